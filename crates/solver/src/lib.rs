@@ -1,0 +1,26 @@
+//! Pure-Rust solvers for the matrix equations of stochastic optimal control, on nalgebra:
+//! the continuous-time algebraic Riccati equation with a cross term ([`care`]), the
+//! Lyapunov equation ([`lyap`]) and its transient form ([`lyap_transient`]).
+//!
+//! The crate knows nothing of vehicles; it takes and returns `nalgebra::DMatrix<f64>`.
+//! Every solve validates its input, returns `Err` for a problem that has no solution and a
+//! report (status, residual, iterations) for one that has; it never panics on user input
+//! and never returns a NaN inside an `Ok`. Non-goals: discrete-time equations, generalized
+//! (descriptor) forms, sparse or large-scale problems (everything is dense, O(n^3)).
+
+// Dense kernels index matrices by (row, column) as the algorithms in the literature do.
+#![allow(clippy::needless_range_loop)]
+
+mod care;
+mod check;
+mod error;
+mod lyap;
+mod schur;
+
+pub use care::{care, care_with, Care, CareReport, CareSettings};
+pub use error::{NoStabilizingCause, SolverError};
+pub use lyap::{
+    discretize, lyap, lyap_transient, lyap_with, relative_residual as lyap_relative_residual, Lyap,
+    LyapReport, LyapSettings, Status,
+};
+pub use nalgebra::{Complex, DMatrix};

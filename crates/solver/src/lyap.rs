@@ -1,0 +1,350 @@
+//! The continuous-time Lyapunov equation `A P + P A' + W = 0` and its transient form
+//! `P'(t) = A P + P A' + W`.
+//!
+//! Sign convention: ridelab writes the covariance equation of `x' = A x + w` with
+//! `E[w w'] = W delta`, so `P` here is the stationary covariance. SciPy's
+//! `solve_continuous_lyapunov(a, q)` solves `A X + X A^H = Q`, i.e. our `P` is SciPy's
+//! solution for `q = -W`.
+//!
+//! ## Reference
+//!
+//! - R. H. Bartels and G. W. Stewart, "Solution of the matrix equation AX + XB = C",
+//!   Comm. ACM 15(9), 1972 (real Schur form, back substitution over 1x1 and 2x2 blocks).
+//! - C. F. Van Loan, "Computing integrals involving the matrix exponential", IEEE TAC
+//!   23(3), 1978 (the exact discretization used by the transient solution).
+
+use nalgebra::{Complex, DMatrix};
+
+use crate::check;
+use crate::SolverError;
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Status {
+    /// The solution satisfies the equation to the requested accuracy.
+    Converged,
+    /// A solution was found, but its residual is above the accuracy the settings ask for.
+    Inaccurate,
+    /// An iteration stopped at its limit before converging.
+    MaxIterations,
+}
+
+/// What a Lyapunov solve did and how good its answer is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LyapReport {
+    /// `Converged`, or `Inaccurate` when the residual is above the settings' tolerance.
+    pub status: Status,
+    /// `||A P + P A' + W||_F / (2 ||A||_F ||P||_F + ||W||_F)`.
+    pub residual: f64,
+    /// QR sweeps of the Schur decomposition (the method is otherwise direct).
+    pub iterations: usize,
+}
+
+/// The solution of `A P + P A' + W = 0`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lyap {
+    /// The symmetric solution.
+    pub p: DMatrix<f64>,
+    /// The eigenvalues of `A`, from its real Schur form.
+    pub eigenvalues: Vec<Complex<f64>>,
+    pub report: LyapReport,
+}
+
+/// Settings of [`lyap_with`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LyapSettings {
+    /// Refuse an `A` with an eigenvalue whose real part is >= 0 (default true). With
+    /// `false`, any `A` whose operator is non-singular is accepted.
+    pub require_stable: bool,
+    /// Relative asymmetry of `W` that is accepted (default 1e-10).
+    pub symmetry_tolerance: f64,
+    /// Relative residual above which the status is `Inaccurate` (default 1e-10).
+    pub residual_tolerance: f64,
+}
+
+impl Default for LyapSettings {
+    fn default() -> Self {
+        Self {
+            require_stable: true,
+            symmetry_tolerance: 1e-10,
+            residual_tolerance: 1e-10,
+        }
+    }
+}
+
+/// Solves `A P + P A' + W = 0` for a stable `A` and symmetric `W`.
+///
+/// # Errors
+///
+/// Dimension mismatch, non-finite or non-symmetric `W`, `A` not stable, a singular
+/// operator (eigenvalues with `lambda_i + lambda_j = 0`), or a Schur decomposition that
+/// did not converge.
+pub fn lyap(a: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<Lyap, SolverError> {
+    lyap_with(a, w, &LyapSettings::default())
+}
+
+/// [`lyap`] with explicit settings.
+///
+/// # Errors
+///
+/// As [`lyap`]; with `require_stable = false` an unstable `A` is accepted.
+pub fn lyap_with(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    settings: &LyapSettings,
+) -> Result<Lyap, SolverError> {
+    let n = check::square("A", a)?;
+    check::shape("W", w, n, n)?;
+    check::finite("A", a)?;
+    check::finite("W", w)?;
+    check::symmetric("W", w, settings.symmetry_tolerance)?;
+    let schur = RealSchur::new(a)?;
+    if settings.require_stable {
+        if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= 0.0) {
+            return Err(SolverError::NotStable { re: l.re, im: l.im });
+        }
+    }
+    let p = schur.solve_lyapunov(w)?;
+    let residual = relative_residual(a, &p, w);
+    let status = if residual <= settings.residual_tolerance {
+        Status::Converged
+    } else {
+        Status::Inaccurate
+    };
+    Ok(Lyap {
+        p,
+        eigenvalues: schur.eigenvalues,
+        report: LyapReport {
+            status,
+            residual,
+            iterations: schur.sweeps,
+        },
+    })
+}
+
+/// `||A P + P A' + W||_F / (2 ||A||_F ||P||_F + ||W||_F)`.
+pub fn relative_residual(a: &DMatrix<f64>, p: &DMatrix<f64>, w: &DMatrix<f64>) -> f64 {
+    let ap = a * p;
+    let res = &ap + ap.transpose() + w;
+    let scale = 2.0 * a.norm() * p.norm() + w.norm();
+    if scale == 0.0 {
+        0.0
+    } else {
+        res.norm() / scale
+    }
+}
+
+/// A real Schur decomposition `A = U T U'` with its eigenvalues and diagonal blocks.
+pub(crate) struct RealSchur {
+    pub(crate) u: DMatrix<f64>,
+    pub(crate) t: DMatrix<f64>,
+    /// Start index and size (1 or 2) of each diagonal block of `T`.
+    blocks: Vec<(usize, usize)>,
+    pub(crate) eigenvalues: Vec<Complex<f64>>,
+    sweeps: usize,
+}
+
+impl RealSchur {
+    pub(crate) fn new(a: &DMatrix<f64>) -> Result<Self, SolverError> {
+        let n = a.nrows();
+        let (u, t, sweeps) =
+            crate::schur::real_schur(a).ok_or(SolverError::SchurNotConverged { n })?;
+        let mut blocks = Vec::with_capacity(n);
+        let mut eigenvalues = Vec::with_capacity(n);
+        let mut i = 0;
+        while i < n {
+            if i + 1 < n && t[(i + 1, i)] != 0.0 {
+                let (p, q, r, s) = (t[(i, i)], t[(i, i + 1)], t[(i + 1, i)], t[(i + 1, i + 1)]);
+                let mean = 0.5 * (p + s);
+                let disc = 0.25 * (p - s) * (p - s) + q * r;
+                if disc >= 0.0 {
+                    let d = disc.sqrt();
+                    eigenvalues.push(Complex::new(mean + d, 0.0));
+                    eigenvalues.push(Complex::new(mean - d, 0.0));
+                } else {
+                    let d = (-disc).sqrt();
+                    eigenvalues.push(Complex::new(mean, d));
+                    eigenvalues.push(Complex::new(mean, -d));
+                }
+                blocks.push((i, 2));
+                i += 2;
+            } else {
+                eigenvalues.push(Complex::new(t[(i, i)], 0.0));
+                blocks.push((i, 1));
+                i += 1;
+            }
+        }
+        Ok(Self {
+            u,
+            t,
+            blocks,
+            eigenvalues,
+            sweeps,
+        })
+    }
+
+    /// Solves `A P + P A' + W = 0` by back substitution on `T Y + Y T' = -U' W U`.
+    pub(crate) fn solve_lyapunov(&self, w: &DMatrix<f64>) -> Result<DMatrix<f64>, SolverError> {
+        let n = self.t.nrows();
+        let c = self.u.transpose() * w * &self.u;
+        let t = &self.t;
+        let mut y = DMatrix::<f64>::zeros(n, n);
+        let scale = t.amax().max(f64::MIN_POSITIVE);
+        for (bj, &(j0, q)) in self.blocks.iter().enumerate().rev() {
+            for &(i0, p) in self.blocks.iter().take(bj + 1).rev() {
+                let mut rhs = [0.0_f64; 4];
+                for b in 0..q {
+                    for a in 0..p {
+                        let (ra, cb) = (i0 + a, j0 + b);
+                        let mut s = -c[(ra, cb)];
+                        for k in (i0 + p)..n {
+                            s -= t[(ra, k)] * y[(k, cb)];
+                        }
+                        for l in (j0 + q)..n {
+                            s -= y[(ra, l)] * t[(cb, l)];
+                        }
+                        rhs[a + p * b] = s;
+                    }
+                }
+                let mut m = [[0.0_f64; 4]; 4];
+                for b in 0..q {
+                    for a in 0..p {
+                        let row = a + p * b;
+                        for cc in 0..p {
+                            m[row][cc + p * b] += t[(i0 + a, i0 + cc)];
+                        }
+                        for d in 0..q {
+                            m[row][a + p * d] += t[(j0 + b, j0 + d)];
+                        }
+                    }
+                }
+                let sol = solve_small(&mut m, &mut rhs, p * q, scale).ok_or_else(|| {
+                    let li = self.eigenvalues[i0];
+                    let lj = self.eigenvalues[j0];
+                    SolverError::SingularLyapunov {
+                        re_i: li.re,
+                        im_i: li.im,
+                        re_j: lj.re,
+                        im_j: lj.im,
+                    }
+                })?;
+                for b in 0..q {
+                    for a in 0..p {
+                        let v = sol[a + p * b];
+                        y[(i0 + a, j0 + b)] = v;
+                        y[(j0 + b, i0 + a)] = v;
+                    }
+                }
+            }
+        }
+        let mut p = &self.u * y * self.u.transpose();
+        check::symmetrize(&mut p);
+        Ok(p)
+    }
+}
+
+/// Gaussian elimination with partial pivoting on a system of order `k <= 4`; `None` when a
+/// pivot is negligible against `scale` (a singular operator).
+fn solve_small(
+    m: &mut [[f64; 4]; 4],
+    rhs: &mut [f64; 4],
+    k: usize,
+    scale: f64,
+) -> Option<[f64; 4]> {
+    let tiny = scale * f64::EPSILON * 8.0;
+    for col in 0..k {
+        let piv = (col..k).max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))?;
+        if m[piv][col].abs() <= tiny {
+            return None;
+        }
+        m.swap(col, piv);
+        rhs.swap(col, piv);
+        for row in (col + 1)..k {
+            let f = m[row][col] / m[col][col];
+            if f != 0.0 {
+                for cc in col..k {
+                    m[row][cc] -= f * m[col][cc];
+                }
+                rhs[row] -= f * rhs[col];
+            }
+        }
+    }
+    let mut x = [0.0_f64; 4];
+    for row in (0..k).rev() {
+        let mut s = rhs[row];
+        for cc in (row + 1)..k {
+            s -= m[row][cc] * x[cc];
+        }
+        x[row] = s / m[row][row];
+    }
+    Some(x)
+}
+
+/// The exact discretization of `x' = A x + w` over one step `h` (Van Loan 1978):
+/// `Phi = exp(A h)` and `W_d = int_0^h exp(A s) W exp(A' s) ds`, so that
+/// `P(t + h) = Phi P(t) Phi' + W_d`.
+pub fn discretize(a: &DMatrix<f64>, w: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = a.nrows();
+    let mut c = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    c.view_mut((0, 0), (n, n)).copy_from(&(-a * h));
+    c.view_mut((0, n), (n, n)).copy_from(&(w * h));
+    c.view_mut((n, n), (n, n)).copy_from(&(a.transpose() * h));
+    let e = c.exp();
+    let phi = e.view((n, n), (n, n)).transpose();
+    let mut wd = &phi * e.view((0, n), (n, n));
+    check::symmetrize(&mut wd);
+    (phi, wd)
+}
+
+/// The transient covariance `P(t)` of `P' = A P + P A' + W` from `P(0) = p0`, at each time of
+/// the non-decreasing grid `times` (>= 0). Exact for a time-invariant `A` (stable or not):
+/// each step applies the Van Loan discretization, recomputed only when the step changes.
+///
+/// # Errors
+///
+/// Dimension mismatch, non-finite or non-symmetric input, or a time grid that is negative,
+/// non-finite or decreasing.
+pub fn lyap_transient(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    p0: &DMatrix<f64>,
+    times: &[f64],
+) -> Result<Vec<DMatrix<f64>>, SolverError> {
+    let n = check::square("A", a)?;
+    check::shape("W", w, n, n)?;
+    check::shape("P0", p0, n, n)?;
+    check::finite("A", a)?;
+    check::finite("W", w)?;
+    check::finite("P0", p0)?;
+    let tol = LyapSettings::default().symmetry_tolerance;
+    check::symmetric("W", w, tol)?;
+    check::symmetric("P0", p0, tol)?;
+    let mut out = Vec::with_capacity(times.len());
+    let mut p = p0.clone();
+    let mut t_prev = 0.0_f64;
+    let mut cached: Option<(f64, DMatrix<f64>, DMatrix<f64>)> = None;
+    for (i, &t) in times.iter().enumerate() {
+        if !t.is_finite() || t < t_prev {
+            return Err(SolverError::InvalidTimeGrid {
+                reason: format!(
+                    "times[{i}] = {t} must be finite, >= 0 and >= the previous time {t_prev}"
+                ),
+            });
+        }
+        let h = t - t_prev;
+        if h > 0.0 {
+            let reuse = matches!(&cached, Some((hc, _, _)) if (hc - h).abs() <= 1e-12 * h);
+            if !reuse {
+                let (phi, wd) = discretize(a, w, h);
+                cached = Some((h, phi, wd));
+            }
+            let (_, phi, wd) = cached.as_ref().expect("set just above");
+            p = phi * &p * phi.transpose() + wd;
+            check::symmetrize(&mut p);
+        }
+        out.push(p.clone());
+        t_prev = t;
+    }
+    Ok(out)
+}
