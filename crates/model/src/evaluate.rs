@@ -1,0 +1,364 @@
+//! One design point by the covariance method: equivalent linearization iterated with the
+//! optimal controller and the stationary covariance (MODEL.md sections 7-9).
+
+use nalgebra::DMatrix;
+use ridelab_solver::{care_with, lyap, CareSettings};
+
+use crate::linearization::{equivalent, Equivalent, Moments};
+use crate::params::{Control, ModelKind, Params};
+use crate::system::{state, System, STATES};
+use crate::ModelError;
+
+/// Settings of the fixed-point iteration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    /// Largest relative change of c_eq, c_h, k_h at which the iteration has converged
+    /// (default 1e-10).
+    pub tolerance: f64,
+    /// Iteration limit (default 200).
+    pub max_iterations: usize,
+    /// Relaxation factor in (0, 1]: the next coefficients are `w new + (1 - w) old`
+    /// (default 1, no relaxation).
+    pub relaxation: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-10,
+            max_iterations: 200,
+            relaxation: 1.0,
+        }
+    }
+}
+
+impl Settings {
+    fn validate(&self) -> Result<(), ModelError> {
+        if !(self.tolerance > 0.0 && self.tolerance.is_finite()) {
+            return Err(ModelError::InvalidSetting {
+                name: "tolerance",
+                value: self.tolerance,
+                expected: "a finite tolerance > 0",
+            });
+        }
+        if self.max_iterations == 0 {
+            return Err(ModelError::InvalidSetting {
+                name: "max_iterations",
+                value: 0.0,
+                expected: "at least one iteration",
+            });
+        }
+        if !(self.relaxation > 0.0 && self.relaxation <= 1.0) {
+            return Err(ModelError::InvalidSetting {
+                name: "relaxation",
+                value: self.relaxation,
+                expected: "a factor in (0, 1]",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// How the iteration ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Status {
+    /// The relative change fell below the tolerance.
+    Converged,
+    /// The iteration limit was reached first: the result is not a fixed point.
+    MaxIterations,
+}
+
+/// The iteration's record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IterationReport {
+    pub status: Status,
+    /// Passes through F -> (Riccati) -> Lyapunov -> coefficients.
+    pub iterations: usize,
+    /// The relative change of the coefficients after each pass.
+    pub history: Vec<f64>,
+}
+
+impl IterationReport {
+    pub fn converged(&self) -> bool {
+        self.status == Status::Converged
+    }
+
+    /// The last relative change (0 for the linear model, which needs no iteration).
+    pub fn last_change(&self) -> f64 {
+        self.history.last().copied().unwrap_or(0.0)
+    }
+}
+
+/// The performance measures of MODEL.md section 9.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Metrics {
+    /// E[y1''^2], (m/s^2)^2: ride comfort.
+    pub j1: f64,
+    /// E[q^2], m^2: suspension stroke.
+    pub j2: f64,
+    /// E[(y2 - h)^2], m^2: road holding.
+    pub j3: f64,
+    /// E[u^2], N^2: control effort.
+    pub j4: f64,
+    /// rho1 J1 + rho2 J2 + rho3 J3 + rho4 J4.
+    pub j: f64,
+}
+
+impl Metrics {
+    pub fn rms_acceleration(&self) -> f64 {
+        self.j1.sqrt()
+    }
+    pub fn rms_stroke(&self) -> f64 {
+        self.j2.sqrt()
+    }
+    pub fn rms_tyre_deflection(&self) -> f64 {
+        self.j3.sqrt()
+    }
+    pub fn rms_control_force(&self) -> f64 {
+        self.j4.sqrt()
+    }
+}
+
+/// The result of one design point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evaluation {
+    pub control: Control,
+    pub model: ModelKind,
+    /// The parameters actually used (the linear model's have alpha = 1, c1 = 0).
+    pub params: Params,
+    /// The coefficients of the system that `gain` and `covariance` belong to.
+    pub equivalent: Equivalent,
+    /// The equivalent-linear system at the fixed point.
+    pub system: System,
+    /// `u = -gain . x` (zero for passive control).
+    pub gain: [f64; STATES],
+    /// The Riccati solution S (active control only).
+    pub riccati: Option<DMatrix<f64>>,
+    /// The stationary state covariance P.
+    pub covariance: DMatrix<f64>,
+    pub metrics: Metrics,
+    pub report: IterationReport,
+}
+
+impl Evaluation {
+    /// `F - G K`.
+    pub fn closed_loop(&self) -> DMatrix<f64> {
+        let k = DMatrix::from_row_slice(1, STATES, &self.gain);
+        &self.system.f - &self.system.g * k
+    }
+}
+
+/// Evaluates one design point.
+///
+/// # Errors
+///
+/// Invalid parameters or settings; a Riccati or Lyapunov solve that fails (no stabilizing
+/// controller, an unstable equivalent system); coefficients that diverge. An iteration
+/// that merely reaches its limit is not an error: its report says `MaxIterations`.
+pub fn evaluate(
+    params: &Params,
+    control: Control,
+    model: ModelKind,
+    settings: &Settings,
+) -> Result<Evaluation, ModelError> {
+    params.validate(control)?;
+    settings.validate()?;
+    let p = match model {
+        ModelKind::Linear => params.linear(),
+        ModelKind::Nonlinear => *params,
+    };
+    let linear = p.hysteresis.alpha == 1.0 && p.vehicle.quadratic_damping == 0.0;
+
+    // Start from the statistics of the linear passive model, with E[q'z] = 0 and
+    // sigma_z = A sigma_q (MODEL.md section 8). With alpha = 1 the hysteretic state is
+    // decoupled and kept as a stable, noise-free mode.
+    let decoupled = Equivalent {
+        c_eq: 0.0,
+        c_h: 0.0,
+        k_h: 1.0,
+    };
+    let mut eq = decoupled;
+    if !linear {
+        let base = System::new(&p.linear(), &decoupled);
+        let p0 = lyap(&base.f, &base.noise())
+            .map_err(|source| ModelError::Solver {
+                stage: "Lyapunov equation of the linear passive start",
+                iteration: 0,
+                source,
+            })?
+            .p;
+        let m0 = Moments {
+            sigma_rate: rate_variance(&p0).sqrt(),
+            sigma_z: p.hysteresis.amplitude * stroke_variance(&p0).sqrt(),
+            cross: 0.0,
+        };
+        eq = equivalent(&p.vehicle, &p.hysteresis, &m0);
+        if p.hysteresis.alpha == 1.0 {
+            eq.c_h = decoupled.c_h;
+            eq.k_h = decoupled.k_h;
+        }
+    }
+
+    let care_settings = CareSettings::default();
+    let mut history = Vec::new();
+    let mut riccati: Option<DMatrix<f64>> = None;
+    let mut iteration = 0;
+    loop {
+        iteration += 1;
+        let sys = System::new(&p, &eq);
+        let (gain, s) = match control {
+            Control::Passive => (DMatrix::zeros(1, STATES), None),
+            Control::Active => {
+                let sol = care_with(
+                    &sys.f,
+                    &sys.g,
+                    &sys.a,
+                    &sys.b,
+                    Some(&sys.n),
+                    &care_settings,
+                    riccati.as_ref(),
+                )
+                .map_err(|source| ModelError::Solver {
+                    stage: "Riccati equation",
+                    iteration,
+                    source,
+                })?;
+                (sol.k, Some(sol.x))
+            }
+        };
+        let closed = &sys.f - &sys.g * &gain;
+        let cov = lyap(&closed, &sys.noise())
+            .map_err(|source| ModelError::Solver {
+                stage: "Lyapunov equation",
+                iteration,
+                source,
+            })?
+            .p;
+        let done = if linear {
+            Some(Status::Converged)
+        } else {
+            let m = moments(&cov);
+            let mut next = equivalent(&p.vehicle, &p.hysteresis, &m);
+            if p.hysteresis.alpha == 1.0 {
+                next.c_h = decoupled.c_h;
+                next.k_h = decoupled.k_h;
+            }
+            for (what, value) in [("c_eq", next.c_eq), ("c_h", next.c_h), ("k_h", next.k_h)] {
+                if !value.is_finite() {
+                    return Err(ModelError::Diverged {
+                        iteration,
+                        what,
+                        value,
+                    });
+                }
+            }
+            let change = relative_change(&eq, &next);
+            history.push(change);
+            if change <= settings.tolerance {
+                Some(Status::Converged)
+            } else if iteration >= settings.max_iterations {
+                Some(Status::MaxIterations)
+            } else {
+                let w = settings.relaxation;
+                eq = Equivalent {
+                    c_eq: w * next.c_eq + (1.0 - w) * eq.c_eq,
+                    c_h: w * next.c_h + (1.0 - w) * eq.c_h,
+                    k_h: w * next.k_h + (1.0 - w) * eq.k_h,
+                };
+                None
+            }
+        };
+        riccati = s;
+        if let Some(status) = done {
+            let mut k = [0.0; STATES];
+            k.copy_from_slice(gain.as_slice());
+            if p.hysteresis.alpha == 1.0 {
+                // z is decoupled from the dynamics and the cost: its gain is zero by
+                // structure, not by rounding.
+                k[state::Z] = 0.0;
+            }
+            let metrics = metrics(&sys, &p, &k, &cov);
+            return Ok(Evaluation {
+                control,
+                model,
+                params: p,
+                equivalent: eq,
+                system: sys,
+                gain: k,
+                riccati,
+                covariance: cov,
+                metrics,
+                report: IterationReport {
+                    status,
+                    iterations: iteration,
+                    history,
+                },
+            });
+        }
+    }
+}
+
+/// sigma_q'^2 = P22 - 2 P24 + P44.
+fn rate_variance(p: &DMatrix<f64>) -> f64 {
+    use state::{Y1_RATE, Y2_RATE};
+    (p[(Y1_RATE, Y1_RATE)] - 2.0 * p[(Y1_RATE, Y2_RATE)] + p[(Y2_RATE, Y2_RATE)]).max(0.0)
+}
+
+/// sigma_q^2 = P11 - 2 P13 + P33.
+fn stroke_variance(p: &DMatrix<f64>) -> f64 {
+    use state::{Y1, Y2};
+    (p[(Y1, Y1)] - 2.0 * p[(Y1, Y2)] + p[(Y2, Y2)]).max(0.0)
+}
+
+/// The moments that drive the linearization, from the state covariance.
+pub fn moments(p: &DMatrix<f64>) -> Moments {
+    use state::{Y1_RATE, Y2_RATE, Z};
+    Moments {
+        sigma_rate: rate_variance(p).sqrt(),
+        sigma_z: p[(Z, Z)].max(0.0).sqrt(),
+        cross: p[(Y1_RATE, Z)] - p[(Y2_RATE, Z)],
+    }
+}
+
+/// The largest relative change of the three coefficients.
+fn relative_change(old: &Equivalent, new: &Equivalent) -> f64 {
+    [(old.c_eq, new.c_eq), (old.c_h, new.c_h), (old.k_h, new.k_h)]
+        .iter()
+        .map(|&(o, n)| {
+            let d = (n - o).abs();
+            if d == 0.0 {
+                0.0
+            } else {
+                d / n.abs().max(o.abs())
+            }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// J1-J4 and J from the covariance (MODEL.md section 9).
+pub fn metrics(sys: &System, p: &Params, gain: &[f64; STATES], cov: &DMatrix<f64>) -> Metrics {
+    let quad = |v: &[f64]| -> f64 {
+        let mut s = 0.0;
+        for i in 0..STATES {
+            for j in 0..STATES {
+                s += v[i] * cov[(i, j)] * v[j];
+            }
+        }
+        s.max(0.0)
+    };
+    let m = p.vehicle.sprung_mass;
+    let acc: Vec<f64> = (0..STATES).map(|i| sys.f_row[i] - gain[i] / m).collect();
+    let j1 = quad(&acc);
+    let j2 = quad(sys.e_q.as_slice());
+    let j3 = quad(sys.e_t.as_slice());
+    let j4 = quad(gain);
+    let w = &p.weights;
+    Metrics {
+        j1,
+        j2,
+        j3,
+        j4,
+        j: w.rho1 * j1 + w.rho2 * j2 + w.rho3 * j3 + w.rho4 * j4,
+    }
+}

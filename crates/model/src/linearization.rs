@@ -1,0 +1,263 @@
+//! Equivalent (statistical) linearization of the quadratic damper and the Bouc-Wen spring
+//! for a zero-mean Gaussian response (MODEL.md section 3).
+//!
+//! The coefficients are expectations of the derivatives of the non-linear terms over the
+//! joint Gaussian of `(q', z)` (Atalik & Utku 1976):
+//!
+//! ```text
+//! c_eq = 2 sqrt(2/pi) c1 sigma_q'
+//! c_h  = E[d g / d q'] = gamma E[sgn(q') z |z|^(n-1)] + eta E[|z|^n] - A
+//! k_h  = E[d g / d z]  = n gamma E[|q'| |z|^(n-1)] + n eta E[q' sgn(z) |z|^(n-1)]
+//! ```
+//!
+//! with `g = gamma |q'| z |z|^(n-1) + eta q' |z|^n - A q'` and `z' = -g`. For n = 1 these are
+//! Wen's closed forms (paper eqs. 14-15). For any n >= 1 each expectation is of a function
+//! homogeneous of degree n, so in polar coordinates it factors into the radial moment
+//! `E[r^n] = 2^(n/2) Gamma(1 + n/2)` and an angular mean, computed by Gauss-Legendre
+//! quadrature between the kinks of the integrand (where q' or z changes sign), with an
+//! end-point-clustering map that tames the `|z|^(n-1)` cusp.
+//!
+//! ## Reference
+//!
+//! - Y. K. Wen, "Equivalent linearization for hysteretic systems under random excitation",
+//!   J. Appl. Mech. 47, 1980.
+//! - T. T. Baber and Y. K. Wen, "Random vibration of hysteretic, degrading systems", J. Eng.
+//!   Mech. Div. 107, 1981.
+
+use std::f64::consts::{FRAC_2_PI, PI};
+use std::sync::OnceLock;
+
+use crate::params::{Hysteresis, Vehicle};
+
+/// The equivalent linear coefficients of one design point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Equivalent {
+    /// Equivalent viscous damping of the quadratic damper, N s/m.
+    pub c_eq: f64,
+    /// Bouc-Wen: coefficient of q' in `z' + c_h q' + k_h z = 0` (dimensionless).
+    pub c_h: f64,
+    /// Bouc-Wen: coefficient of z, 1/s.
+    pub k_h: f64,
+}
+
+/// Second-order statistics of the suspension's relative velocity and hysteretic variable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Moments {
+    /// sigma_q', m/s.
+    pub sigma_rate: f64,
+    /// sigma_z, m.
+    pub sigma_z: f64,
+    /// E[q' z], m^2/s.
+    pub cross: f64,
+}
+
+/// `c_eq`, `c_h`, `k_h` from the moments.
+pub fn equivalent(vehicle: &Vehicle, hysteresis: &Hysteresis, m: &Moments) -> Equivalent {
+    let c_eq = 2.0 * FRAC_2_PI.sqrt() * vehicle.quadratic_damping * m.sigma_rate;
+    let (c_h, k_h) = bouc_wen(hysteresis, m);
+    Equivalent { c_eq, c_h, k_h }
+}
+
+/// `(c_h, k_h)` of the Bouc-Wen element.
+pub fn bouc_wen(h: &Hysteresis, m: &Moments) -> (f64, f64) {
+    let (sx, sz) = (m.sigma_rate.max(0.0), m.sigma_z.max(0.0));
+    let rho = if sx > 0.0 && sz > 0.0 {
+        (m.cross / (sx * sz)).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    let n = h.exponent;
+    if n == 1.0 {
+        let s = FRAC_2_PI.sqrt();
+        // rho * sigma_z = E[q'z] / sigma_q' and rho * sigma_q' = E[q'z] / sigma_z.
+        let c_h = s * (h.gamma * rho * sz + h.eta * sz) - h.amplitude;
+        let k_h = s * (h.eta * rho * sx + h.gamma * sx);
+        return (c_h, k_h);
+    }
+    let e = standard_moments(n, rho);
+    let szn1 = sz.powf(n - 1.0);
+    let c_h = h.gamma * szn1 * sz * e.sgn_x_z + h.eta * szn1 * sz * e.abs_z - h.amplitude;
+    let k_h = n * sx * szn1 * (h.gamma * e.abs_x_z + h.eta * e.x_sgn_z);
+    (c_h, k_h)
+}
+
+/// Expectations over a standard bivariate normal `(X, Z)` with correlation `rho`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StandardMoments {
+    /// E[sgn(X) Z |Z|^(n-1)].
+    pub sgn_x_z: f64,
+    /// E[|Z|^n].
+    pub abs_z: f64,
+    /// E[|X| |Z|^(n-1)].
+    pub abs_x_z: f64,
+    /// E[X sgn(Z) |Z|^(n-1)].
+    pub x_sgn_z: f64,
+}
+
+/// The four expectations for exponent `n >= 1`, by polar factorization.
+pub fn standard_moments(n: f64, rho: f64) -> StandardMoments {
+    let rho = rho.clamp(-1.0, 1.0);
+    let s = (1.0 - rho * rho).max(0.0).sqrt();
+    // X = cos t, Z = rho cos t + s sin t = cos(t - phi) with phi = atan2(s, rho).
+    let phi = s.atan2(rho);
+    let radial = 2f64.powf(0.5 * n) * gamma_fn(1.0 + 0.5 * n);
+    // Kinks: X = 0 at pi/2, 3pi/2; Z = 0 at phi +- pi/2.
+    let mut cuts = vec![
+        0.0,
+        0.5 * PI,
+        1.5 * PI,
+        2.0 * PI,
+        (phi + 0.5 * PI).rem_euclid(2.0 * PI),
+        (phi + 1.5 * PI).rem_euclid(2.0 * PI),
+    ];
+    cuts.sort_by(f64::total_cmp);
+    cuts.dedup_by(|a, b| (*a - *b).abs() < 1e-15);
+    let (nodes, weights) = gauss_legendre();
+    let mut acc = [0.0_f64; 4];
+    for w in cuts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if b - a <= 0.0 {
+            continue;
+        }
+        for (&x, &wt) in nodes.iter().zip(weights) {
+            // u in (0, 1), mapped twice through u -> (1 - cos(pi u)) / 2, which clusters
+            // nodes at both ends where |Z|^(n-1) has its cusp.
+            let u = 0.5 * (x + 1.0);
+            let (u1, d1) = (0.5 * (1.0 - (PI * u).cos()), 0.5 * PI * (PI * u).sin());
+            let (u2, d2) = (0.5 * (1.0 - (PI * u1).cos()), 0.5 * PI * (PI * u1).sin());
+            let t = a + (b - a) * u2;
+            let jac = 0.5 * wt * d1 * d2 * (b - a);
+            let xv = t.cos();
+            let zv = (t - phi).cos();
+            let az = zv.abs();
+            let azn1 = az.powf(n - 1.0);
+            acc[0] += jac * xv.signum() * zv * azn1;
+            acc[1] += jac * az * azn1;
+            acc[2] += jac * xv.abs() * azn1;
+            acc[3] += jac * xv * zv.signum() * azn1;
+        }
+    }
+    let f = radial / (2.0 * PI);
+    StandardMoments {
+        sgn_x_z: f * acc[0],
+        abs_z: f * acc[1],
+        abs_x_z: f * acc[2],
+        x_sgn_z: f * acc[3],
+    }
+}
+
+/// Nodes and weights of 48-point Gauss-Legendre quadrature on [-1, 1], computed once.
+fn gauss_legendre() -> (&'static [f64], &'static [f64]) {
+    const ORDER: usize = 48;
+    static RULE: OnceLock<(Vec<f64>, Vec<f64>)> = OnceLock::new();
+    let (x, w) = RULE.get_or_init(|| {
+        let mut x = vec![0.0; ORDER];
+        let mut w = vec![0.0; ORDER];
+        for i in 0..ORDER {
+            // Newton's method on P_n from the Chebyshev-like initial guess.
+            let mut z = (PI * (i as f64 + 0.75) / (ORDER as f64 + 0.5)).cos();
+            let mut dp = 1.0;
+            for _ in 0..100 {
+                let (mut p0, mut p1) = (1.0, z);
+                for k in 2..=ORDER {
+                    let kf = k as f64;
+                    let p2 = ((2.0 * kf - 1.0) * z * p1 - (kf - 1.0) * p0) / kf;
+                    p0 = p1;
+                    p1 = p2;
+                }
+                dp = ORDER as f64 * (z * p1 - p0) / (z * z - 1.0);
+                let dz = p1 / dp;
+                z -= dz;
+                if dz.abs() < 1e-16 {
+                    break;
+                }
+            }
+            x[i] = z;
+            w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+        }
+        (x, w)
+    });
+    (x, w)
+}
+
+/// The Gamma function for positive arguments (Lanczos, g = 7, 9 terms; relative error
+/// below 1e-15 on the range used here).
+pub fn gamma_fn(x: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        return PI / ((PI * x).sin() * gamma_fn(1.0 - x));
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + G + 0.5;
+    for (i, c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    (2.0 * PI).sqrt() * t.powf(x + 0.5) * (-t).exp() * a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gamma_function_known_values() {
+        assert!((gamma_fn(1.0) - 1.0).abs() < 1e-14);
+        assert!((gamma_fn(0.5) - PI.sqrt()).abs() < 1e-14);
+        assert!((gamma_fn(5.0) - 24.0).abs() < 1e-12);
+        assert!((gamma_fn(2.5) - 1.329_340_388_179_137).abs() < 1e-14);
+    }
+
+    #[test]
+    fn quadrature_matches_closed_forms_at_n_1() {
+        for rho in [-0.99, -0.5, 0.0, 0.3, 0.9, 1.0] {
+            let e = standard_moments(1.0, rho);
+            let s = FRAC_2_PI.sqrt();
+            // E[sgn X Z] = sqrt(2/pi) rho, E|Z| = sqrt(2/pi), E|X| = sqrt(2/pi),
+            // E[X sgn Z] = sqrt(2/pi) rho.
+            assert!((e.sgn_x_z - s * rho).abs() < 1e-12, "rho {rho}: {e:?}");
+            assert!((e.abs_z - s).abs() < 1e-12);
+            assert!((e.abs_x_z - s).abs() < 1e-12);
+            assert!((e.x_sgn_z - s * rho).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn quadrature_matches_absolute_moments_at_any_n() {
+        // E|Z|^n = 2^(n/2) Gamma((n+1)/2) / sqrt(pi); at rho = 0, E[|X||Z|^(n-1)] factors.
+        for n in [1.0, 1.3, 1.5, 2.0, 2.7, 3.0] {
+            let e = standard_moments(n, 0.4);
+            let exact = 2f64.powf(0.5 * n) * gamma_fn(0.5 * (n + 1.0)) / PI.sqrt();
+            assert!(
+                (e.abs_z - exact).abs() < 1e-9 * exact,
+                "n {n}: {} vs {exact}",
+                e.abs_z
+            );
+            let e0 = standard_moments(n, 0.0);
+            let m1 = FRAC_2_PI.sqrt();
+            let mn1 = 2f64.powf(0.5 * (n - 1.0)) * gamma_fn(0.5 * n) / PI.sqrt();
+            assert!((e0.abs_x_z - m1 * mn1).abs() < 1e-9, "n {n}");
+            assert!(e0.sgn_x_z.abs() < 1e-12 && e0.x_sgn_z.abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn n_2_moment_by_conditioning() {
+        // X = rho Z + s W with W independent of Z, so E[X sgn(Z) |Z|] = E[X Z] = rho.
+        for rho in [-0.7, 0.0, 0.5, 0.95] {
+            let e = standard_moments(2.0, rho);
+            assert!((e.x_sgn_z - rho).abs() < 1e-10, "rho {rho}: {}", e.x_sgn_z);
+        }
+    }
+}

@@ -1,0 +1,109 @@
+//! The equivalent-linear state space of the quarter car (MODEL.md section 5) and its
+//! performance index built from the general formula (section 6).
+//!
+//! State `x = [y1, y1', y2, y2', z, h]`; `x' = F x + G u + D W` with white noise `W` of
+//! intensity `Q_w = 2 sigma^2 a V`.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::linearization::Equivalent;
+use crate::params::Params;
+
+/// Number of states.
+pub const STATES: usize = 6;
+
+/// Indices of the states, 0-based.
+pub mod state {
+    pub const Y1: usize = 0;
+    pub const Y1_RATE: usize = 1;
+    pub const Y2: usize = 2;
+    pub const Y2_RATE: usize = 3;
+    pub const Z: usize = 4;
+    pub const H: usize = 5;
+}
+
+/// The matrices of one equivalent-linear design point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct System {
+    pub f: DMatrix<f64>,
+    pub g: DMatrix<f64>,
+    pub d: DMatrix<f64>,
+    /// Noise intensity `2 sigma^2 a V`.
+    pub q_w: f64,
+    /// State weight `A` of the performance index.
+    pub a: DMatrix<f64>,
+    /// Cross weight `N` (6 x 1).
+    pub n: DMatrix<f64>,
+    /// Control weight `B = rho1 / M^2 + rho4` (1 x 1).
+    pub b: DMatrix<f64>,
+    /// Row 2 of F: `y1'' = f x + u / M`.
+    pub f_row: DVector<f64>,
+    /// `e_q`: suspension deflection `q = e_q x`.
+    pub e_q: DVector<f64>,
+    /// `e_t`: tyre deflection `y2 - h = e_t x`.
+    pub e_t: DVector<f64>,
+}
+
+impl System {
+    /// Assembles F, G, D and the weights for the given coefficients.
+    pub fn new(p: &Params, eq: &Equivalent) -> Self {
+        let v = &p.vehicle;
+        let (big_m, small_m) = (v.sprung_mass, v.unsprung_mass);
+        let alpha = p.hysteresis.alpha;
+        let ak = alpha * v.stiffness;
+        let hk = (1.0 - alpha) * v.stiffness;
+        let c2 = v.damping + eq.c_eq;
+        let av = p.road.roughness * p.road.velocity;
+        let mut f = DMatrix::<f64>::zeros(STATES, STATES);
+        f[(0, 1)] = 1.0;
+        f[(1, 0)] = -ak / big_m;
+        f[(1, 1)] = -c2 / big_m;
+        f[(1, 2)] = ak / big_m;
+        f[(1, 3)] = c2 / big_m;
+        f[(1, 4)] = -hk / big_m;
+        f[(2, 3)] = 1.0;
+        f[(3, 0)] = ak / small_m;
+        f[(3, 1)] = c2 / small_m;
+        f[(3, 2)] = -(ak + v.tyre_stiffness) / small_m;
+        f[(3, 3)] = -c2 / small_m;
+        f[(3, 4)] = hk / small_m;
+        f[(3, 5)] = v.tyre_stiffness / small_m;
+        f[(4, 1)] = -eq.c_h;
+        f[(4, 3)] = eq.c_h;
+        f[(4, 4)] = -eq.k_h;
+        f[(5, 5)] = -av;
+        let mut g = DMatrix::<f64>::zeros(STATES, 1);
+        g[(1, 0)] = 1.0 / big_m;
+        g[(3, 0)] = -1.0 / small_m;
+        let mut d = DMatrix::<f64>::zeros(STATES, 1);
+        d[(5, 0)] = 1.0;
+        let q_w = 2.0 * p.road.variance * av;
+
+        let f_row = f.row(1).transpose();
+        let e_q = DVector::from_row_slice(&[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]);
+        let e_t = DVector::from_row_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]);
+        let w = &p.weights;
+        let a = &f_row * f_row.transpose() * w.rho1
+            + &e_q * e_q.transpose() * w.rho2
+            + &e_t * e_t.transpose() * w.rho3;
+        let n = DMatrix::from_column_slice(STATES, 1, (&f_row * (w.rho1 / big_m)).as_slice());
+        let b = DMatrix::from_element(1, 1, w.rho1 / (big_m * big_m) + w.rho4);
+        Self {
+            f,
+            g,
+            d,
+            q_w,
+            a,
+            n,
+            b,
+            f_row,
+            e_q,
+            e_t,
+        }
+    }
+
+    /// `D Q_w D'`, the noise intensity matrix of the state equation.
+    pub fn noise(&self) -> DMatrix<f64> {
+        &self.d * self.d.transpose() * self.q_w
+    }
+}
