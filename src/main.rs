@@ -1,13 +1,49 @@
 //! The `ridelab` command line: argument parsing, progress and I/O; nothing numerical.
 
-use clap::Parser;
+mod eval;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Exit code of bad input or a failed solve.
+pub const EXIT_ERROR: u8 = 1;
+/// Exit code of a result whose iteration did not converge (printed, but not a fixed point).
+pub const EXIT_NOT_CONVERGED: u8 = 3;
 
 /// Stochastic design of vehicle suspensions: equivalent linearization, optimal control and
 /// design-space studies of a quarter car with non-linear passive elements.
 #[derive(Debug, Parser)]
 #[command(name = "ridelab", version, about, long_about = None)]
-struct Cli {}
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
 
-fn main() {
-    let _cli = Cli::parse();
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Evaluate one design point by the covariance method.
+    Eval(eval::EvalArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Eval(args) => eval::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
+
+/// Base parameters and settings of a study file (until the study crate lands, only the
+/// defaults exist).
+fn study_base(
+    path: &std::path::Path,
+) -> anyhow::Result<(ridelab_model::Params, ridelab_model::Settings)> {
+    anyhow::bail!("{}: study files are not supported yet", path.display())
 }

@@ -362,3 +362,28 @@ pub fn metrics(sys: &System, p: &Params, gain: &[f64; STATES], cov: &DMatrix<f64
         j: w.rho1 * j1 + w.rho2 * j2 + w.rho3 * j3 + w.rho4 * j4,
     }
 }
+
+impl Evaluation {
+    /// The scalar results under their output names (the keys of `ridelab eval --json` and
+    /// the columns of `results.csv`), in a fixed order. Coefficients that do not exist for
+    /// the linear model (c_h, k_h: the hysteretic state is decoupled) are `None`.
+    pub fn named_values(&self) -> Vec<(&'static str, Option<f64>)> {
+        let m = &self.metrics;
+        let hysteretic = self.params.hysteresis.alpha < 1.0;
+        vec![
+            ("velocity", Some(self.params.road.velocity)),
+            ("rms_acceleration", Some(m.rms_acceleration())),
+            ("rms_stroke", Some(m.rms_stroke())),
+            ("rms_tyre_deflection", Some(m.rms_tyre_deflection())),
+            ("rms_control_force", Some(m.rms_control_force())),
+            ("J1", Some(m.j1)),
+            ("J2", Some(m.j2)),
+            ("J3", Some(m.j3)),
+            ("J4", Some(m.j4)),
+            ("J", Some(m.j)),
+            ("c_eq", Some(self.equivalent.c_eq)),
+            ("c_h", hysteretic.then_some(self.equivalent.c_h)),
+            ("k_h", hysteretic.then_some(self.equivalent.k_h)),
+        ]
+    }
+}

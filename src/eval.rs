@@ -1,0 +1,203 @@
+//! `ridelab eval`: one design point, as a readable table or one JSON object.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params, Settings};
+use serde_json::{json, Map, Value};
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ControlArg {
+    Passive,
+    Active,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ModelArg {
+    Linear,
+    Nonlinear,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Take the base parameters (and solver settings) from a study file.
+    #[arg(long, value_name = "FILE")]
+    pub study: Option<PathBuf>,
+    /// Set a parameter, e.g. `--set vehicle.sprung_mass=1200` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Forward speed in m/s: short for `--set road.velocity=V`.
+    #[arg(long, value_name = "V")]
+    pub velocity: Option<String>,
+    #[arg(long, value_enum, default_value = "active")]
+    pub control: ControlArg,
+    #[arg(long, value_enum, default_value = "nonlinear")]
+    pub model: ModelArg,
+    /// Relative change of the equivalent coefficients at which the iteration stops.
+    #[arg(long, value_name = "TOL")]
+    pub tolerance: Option<f64>,
+    /// Iteration limit of the equivalent linearization.
+    #[arg(long, value_name = "N")]
+    pub max_iterations: Option<usize>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `KEY=VALUE` and applies it.
+pub fn apply_assignment(params: &mut Params, assignment: &str) -> Result<()> {
+    let Some((key, value)) = assignment.split_once('=') else {
+        bail!("`--set {assignment}`: expected KEY=VALUE, e.g. vehicle.sprung_mass=1000");
+    };
+    let key = key.trim();
+    let value = value.trim();
+    let number: f64 = value
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .with_context(|| format!("`{key}`: `{value}` is not a finite number"))?;
+    params.set(key, number)?;
+    Ok(())
+}
+
+pub fn run(args: &EvalArgs) -> Result<ExitCode> {
+    let (mut params, mut settings) = match &args.study {
+        Some(path) => crate::study_base(path)?,
+        None => (Params::default(), Settings::default()),
+    };
+    for a in &args.set {
+        apply_assignment(&mut params, a)?;
+    }
+    if let Some(v) = &args.velocity {
+        apply_assignment(&mut params, &format!("road.velocity={v}"))?;
+    }
+    if let Some(t) = args.tolerance {
+        settings.tolerance = t;
+    }
+    if let Some(n) = args.max_iterations {
+        settings.max_iterations = n;
+    }
+    let control = match args.control {
+        ControlArg::Passive => Control::Passive,
+        ControlArg::Active => Control::Active,
+    };
+    let model = match args.model {
+        ModelArg::Linear => ModelKind::Linear,
+        ModelArg::Nonlinear => ModelKind::Nonlinear,
+    };
+    let e = evaluate(&params, control, model, &settings)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&to_json(&e))?);
+    } else {
+        print!("{}", table(&e));
+    }
+    if e.report.converged() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        eprintln!(
+            "warning: the equivalent linearization did not converge in {} iterations (last \
+             relative change {:e}); the result is not a fixed point",
+            e.report.iterations,
+            e.report.last_change()
+        );
+        Ok(ExitCode::from(crate::EXIT_NOT_CONVERGED))
+    }
+}
+
+fn number(v: Option<f64>) -> Value {
+    v.map_or(Value::Null, |x| json!(x))
+}
+
+/// The JSON object of one evaluation (the contract of `ridelab eval --json`).
+pub fn to_json(e: &Evaluation) -> Value {
+    let mut o = Map::new();
+    let named = e.named_values();
+    let get = |k: &str| named.iter().find(|(n, _)| *n == k).and_then(|(_, v)| *v);
+    o.insert("velocity".into(), number(get("velocity")));
+    o.insert("control".into(), json!(e.control.name()));
+    o.insert("model".into(), json!(e.model.name()));
+    for (k, v) in &named {
+        if !matches!(*k, "velocity" | "c_eq" | "c_h" | "k_h") {
+            o.insert((*k).into(), number(*v));
+        }
+    }
+    o.insert("gain".into(), json!(e.gain.to_vec()));
+    o.insert(
+        "equivalent".into(),
+        json!({ "c_eq": number(get("c_eq")), "c_h": number(get("c_h")), "k_h": number(get("k_h")) }),
+    );
+    o.insert("iterations".into(), json!(e.report.iterations));
+    o.insert("converged".into(), json!(e.report.converged()));
+    o.insert("last_change".into(), json!(e.report.last_change()));
+    let cov: Vec<Vec<f64>> = (0..e.covariance.nrows())
+        .map(|r| e.covariance.row(r).iter().copied().collect())
+        .collect();
+    o.insert("covariance".into(), json!(cov));
+    Value::Object(o)
+}
+
+fn table(e: &Evaluation) -> String {
+    let m = &e.metrics;
+    let mut s = String::new();
+    let p = &e.params;
+    s.push_str(&format!(
+        "ridelab eval: {} control, {} model, V = {} m/s\n\n",
+        e.control.name(),
+        e.model.name(),
+        p.road.velocity
+    ));
+    let rms = [
+        (
+            "RMS sprung-mass acceleration",
+            m.rms_acceleration(),
+            "m/s^2",
+        ),
+        ("RMS suspension stroke", 1e3 * m.rms_stroke(), "mm"),
+        ("RMS tyre deflection", 1e3 * m.rms_tyre_deflection(), "mm"),
+        ("RMS control force", m.rms_control_force(), "N"),
+    ];
+    for (name, v, unit) in rms {
+        s.push_str(&format!("  {name:<30} {v:>14.6}  {unit}\n"));
+    }
+    let indices = [
+        ("J1 = E[y1''^2]", m.j1, "(m/s^2)^2"),
+        ("J2 = E[q^2]", m.j2, "m^2"),
+        ("J3 = E[(y2-h)^2]", m.j3, "m^2"),
+        ("J4 = E[u^2]", m.j4, "N^2"),
+        ("J", m.j, "-"),
+    ];
+    for (name, v, unit) in indices {
+        s.push_str(&format!("  {name:<30} {v:>14.6e}  {unit}\n"));
+    }
+    s.push_str("\n  equivalent coefficients\n");
+    s.push_str(&format!(
+        "  {:<30} {:>14.6}  N s/m\n",
+        "c_eq", e.equivalent.c_eq
+    ));
+    if p.hysteresis.alpha < 1.0 {
+        s.push_str(&format!("  {:<30} {:>14.6}  -\n", "c_h", e.equivalent.c_h));
+        s.push_str(&format!(
+            "  {:<30} {:>14.6}  1/s\n",
+            "k_h", e.equivalent.k_h
+        ));
+    } else {
+        s.push_str("  c_h, k_h                       (hysteresis decoupled: alpha = 1)\n");
+    }
+    s.push_str("\n  gain K (u = -K x, x = y1, y1', y2, y2', z, h)\n  ");
+    for k in e.gain {
+        s.push_str(&format!("{k:>13.6e}"));
+    }
+    s.push_str(&format!(
+        "\n\n  iterations {}, {} (last relative change {:.2e})\n",
+        e.report.iterations,
+        if e.report.converged() {
+            "converged"
+        } else {
+            "NOT CONVERGED"
+        },
+        e.report.last_change()
+    ));
+    s
+}

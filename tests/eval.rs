@@ -1,0 +1,170 @@
+//! End-to-end tests of `ridelab eval`: the JSON contract, bad input and exit codes.
+
+use std::process::Command;
+
+fn ridelab(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ridelab"))
+        .args(args)
+        .output()
+        .expect("ridelab runs")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = ridelab(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+#[test]
+fn json_has_the_contract_keys_and_the_reference_values() {
+    let v = json(&["eval", "--json"]);
+    for key in [
+        "velocity",
+        "control",
+        "model",
+        "rms_acceleration",
+        "rms_stroke",
+        "rms_tyre_deflection",
+        "rms_control_force",
+        "J1",
+        "J2",
+        "J3",
+        "J4",
+        "J",
+        "gain",
+        "equivalent",
+        "iterations",
+        "converged",
+        "covariance",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["control"], "active");
+    assert_eq!(v["model"], "nonlinear");
+    assert_eq!(v["velocity"], 20.0);
+    assert_eq!(v["converged"], true);
+    // MODEL.md section 11, active non-linear.
+    let acc = v["rms_acceleration"].as_f64().expect("number");
+    assert!((acc - 0.14273).abs() < 5e-6, "{acc}");
+    let gain = v["gain"].as_array().expect("gain array");
+    assert_eq!(gain.len(), 6);
+    assert!((gain[4].as_f64().expect("number") + 16082.3).abs() < 0.05);
+    let cov = v["covariance"].as_array().expect("covariance");
+    assert_eq!(cov.len(), 6);
+    assert!(cov.iter().all(|r| r.as_array().map(Vec::len) == Some(6)));
+    for k in ["c_eq", "c_h", "k_h"] {
+        assert!(v["equivalent"][k].is_number(), "equivalent.{k}");
+    }
+}
+
+#[test]
+fn velocity_set_and_cases_are_applied() {
+    let a = json(&[
+        "eval",
+        "--json",
+        "--velocity",
+        "10",
+        "--control",
+        "passive",
+        "--model",
+        "linear",
+    ]);
+    let b = json(&[
+        "eval",
+        "--json",
+        "--set",
+        "road.velocity=10",
+        "--control",
+        "passive",
+        "--model",
+        "linear",
+    ]);
+    assert_eq!(a, b);
+    assert_eq!(a["velocity"], 10.0);
+    assert_eq!(a["rms_control_force"], 0.0);
+    assert!(
+        a["equivalent"]["k_h"].is_null(),
+        "linear model has no hysteretic coefficients"
+    );
+    let heavier = json(&["eval", "--json", "--set", "vehicle.sprung_mass=1500"]);
+    assert_ne!(
+        heavier["rms_acceleration"],
+        json(&["eval", "--json"])["rms_acceleration"]
+    );
+}
+
+#[test]
+fn bad_input_is_one_line_naming_key_value_and_expectation() {
+    let cases: [(&[&str], &[&str]); 7] = [
+        (
+            &["eval", "--set", "vehicle.sprung_mass=-5"],
+            &["vehicle.sprung_mass", "-5", "> 0"],
+        ),
+        (
+            &["eval", "--set", "hysteresis.alpha=1.5"],
+            &["hysteresis.alpha", "1.5", "[0, 1]"],
+        ),
+        (
+            &["eval", "--set", "hysteresis.n=0.5"],
+            &["hysteresis.n", "0.5", ">= 1"],
+        ),
+        (
+            &["eval", "--set", "nope.key=1"],
+            &["nope.key", "expected one of"],
+        ),
+        (
+            &["eval", "--set", "road.velocity=fast"],
+            &["road.velocity", "fast", "number"],
+        ),
+        (
+            &["eval", "--set", "vehicle.damping"],
+            &["vehicle.damping", "KEY=VALUE"],
+        ),
+        (
+            &["eval", "--set", "weights.rho1=0", "--set", "weights.rho4=0"],
+            &["weights.rho4", "0", "active control"],
+        ),
+    ];
+    for (args, words) in cases {
+        let out = ridelab(args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        for w in words {
+            assert!(err.contains(w), "{args:?}: `{w}` not in {err}");
+        }
+    }
+}
+
+#[test]
+fn passive_control_needs_no_control_weight() {
+    let v = json(&[
+        "eval",
+        "--json",
+        "--control",
+        "passive",
+        "--set",
+        "weights.rho1=0",
+        "--set",
+        "weights.rho4=0",
+    ]);
+    assert_eq!(v["converged"], true);
+}
+
+#[test]
+fn non_convergence_prints_the_result_and_exits_3() {
+    let out = ridelab(&["eval", "--json", "--max-iterations", "2"]);
+    assert_eq!(out.status.code(), Some(3));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON result");
+    assert_eq!(v["converged"], false);
+    assert_eq!(v["iterations"], 2);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("did not converge"));
+    let bad = ridelab(&["eval", "--tolerance", "-1"]);
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("tolerance"));
+}
