@@ -29,14 +29,14 @@ pub struct EvalArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Forward speed in m/s: short for `--set road.velocity=V`.
-    #[arg(long, value_name = "V")]
+    #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub velocity: Option<String>,
     #[arg(long, value_enum, default_value = "active")]
     pub control: ControlArg,
     #[arg(long, value_enum, default_value = "nonlinear")]
     pub model: ModelArg,
     /// Relative change of the equivalent coefficients at which the iteration stops.
-    #[arg(long, value_name = "TOL")]
+    #[arg(long, value_name = "TOL", allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
     /// Iteration limit of the equivalent linearization.
     #[arg(long, value_name = "N")]
