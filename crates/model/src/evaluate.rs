@@ -18,7 +18,8 @@ pub struct Settings {
     /// Iteration limit (default 200).
     pub max_iterations: usize,
     /// Relaxation factor in (0, 1]: the next coefficients are `w new + (1 - w) old`
-    /// (default 1, no relaxation).
+    /// (default 1, no relaxation). Whenever the change grows from one pass to the next the
+    /// factor is halved, down to 1/16.
     pub relaxation: f64,
 }
 
@@ -188,9 +189,18 @@ pub fn evaluate(
                 source,
             })?
             .p;
+        // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping
+        // the guess there keeps a strongly hysteretic start (gamma sigma_z >> 1) from
+        // giving a destabilizing c_h. At the paper's values the cap is 1.5 m and inactive.
+        let h = &p.hysteresis;
+        let ultimate = if h.gamma + h.eta > 0.0 {
+            (h.amplitude / (h.gamma + h.eta)).powf(1.0 / h.exponent)
+        } else {
+            f64::INFINITY
+        };
         let m0 = Moments {
             sigma_rate: rate_variance(&p0).sqrt(),
-            sigma_z: p.hysteresis.amplitude * stroke_variance(&p0).sqrt(),
+            sigma_z: (h.amplitude * stroke_variance(&p0).sqrt()).min(ultimate),
             cross: 0.0,
         };
         eq = equivalent(&p.vehicle, &p.hysteresis, &m0);
@@ -204,6 +214,7 @@ pub fn evaluate(
     let mut history = Vec::new();
     let mut riccati: Option<DMatrix<f64>> = None;
     let mut iteration = 0;
+    let mut relaxation = settings.relaxation;
     loop {
         iteration += 1;
         let sys = System::new(&p, &eq);
@@ -254,13 +265,18 @@ pub fn evaluate(
                 }
             }
             let change = relative_change(&eq, &next);
+            // An oscillating iteration (the change grows) is damped by halving the
+            // relaxation factor, down to 1/16.
+            if history.last().is_some_and(|&last| change > last) {
+                relaxation = (0.5 * relaxation).max(1.0 / 16.0);
+            }
             history.push(change);
             if change <= settings.tolerance {
                 Some(Status::Converged)
             } else if iteration >= settings.max_iterations {
                 Some(Status::MaxIterations)
             } else {
-                let w = settings.relaxation;
+                let w = relaxation;
                 eq = Equivalent {
                     c_eq: w * next.c_eq + (1.0 - w) * eq.c_eq,
                     c_h: w * next.c_h + (1.0 - w) * eq.c_h,

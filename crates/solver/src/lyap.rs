@@ -284,16 +284,33 @@ fn solve_small(
 /// The exact discretization of `x' = A x + w` over one step `h` (Van Loan 1978):
 /// `Phi = exp(A h)` and `W_d = int_0^h exp(A s) W exp(A' s) ds`, so that
 /// `P(t + h) = Phi P(t) Phi' + W_d`.
+///
+/// Van Loan's block exponential contains `exp(-A h)`, which overflows (or cancels
+/// catastrophically) once `||A|| h` is large for a stable `A`; it is therefore applied to a
+/// substep `h / 2^s` with `||A|| h / 2^s <= 1`, and the step is doubled `s` times with
+/// `Phi(2 t) = Phi(t)^2`, `W_d(2 t) = Phi(t) W_d(t) Phi(t)' + W_d(t)`.
 pub fn discretize(a: &DMatrix<f64>, w: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = a.nrows();
+    let norm = check::norm1(a) * h.abs();
+    let doublings = if norm > 1.0 {
+        (norm.log2().ceil() as i32).min(1000)
+    } else {
+        0
+    };
+    let h0 = h / 2f64.powi(doublings);
     let mut c = DMatrix::<f64>::zeros(2 * n, 2 * n);
-    c.view_mut((0, 0), (n, n)).copy_from(&(-a * h));
-    c.view_mut((0, n), (n, n)).copy_from(&(w * h));
-    c.view_mut((n, n), (n, n)).copy_from(&(a.transpose() * h));
+    c.view_mut((0, 0), (n, n)).copy_from(&(-a * h0));
+    c.view_mut((0, n), (n, n)).copy_from(&(w * h0));
+    c.view_mut((n, n), (n, n)).copy_from(&(a.transpose() * h0));
     let e = c.exp();
-    let phi = e.view((n, n), (n, n)).transpose();
+    let mut phi = e.view((n, n), (n, n)).transpose();
     let mut wd = &phi * e.view((0, n), (n, n));
     check::symmetrize(&mut wd);
+    for _ in 0..doublings {
+        wd = &phi * &wd * phi.transpose() + &wd;
+        check::symmetrize(&mut wd);
+        phi = &phi * &phi;
+    }
     (phi, wd)
 }
 
