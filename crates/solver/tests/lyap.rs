@@ -1,0 +1,331 @@
+//! The Lyapunov solvers against independent computations: `lyap` against the Kronecker
+//! form `(I (x) A + A (x) I) vec(P) = -vec(W)` solved by LU, on random stable matrices of
+//! orders 1 to 12 (normal, non-normal and with complex eigenvalues); `lyap_transient`
+//! against its limit (the stationary `P` after fifty time constants of the slowest mode),
+//! against a fine RK4 integration of `P' = A P + P A' + W`, and against itself on a
+//! uniform and a non-uniform grid; `discretize` against the same integration.
+
+use nalgebra::DMatrix;
+use ridelab_solver::{discretize, lyap, lyap_transient, Status};
+
+/// SplitMix64: a small deterministic generator, so that the tests need no extra crate.
+struct Rng(u64);
+
+impl Rng {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [-1, 1).
+    fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+
+    fn matrix(&mut self, rows: usize, cols: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(rows, cols, |_, _| self.uniform())
+    }
+}
+
+fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    (a - b).norm() / b.norm().max(f64::MIN_POSITIVE)
+}
+
+/// The largest eigenvalue of the symmetric part bounds the real parts of all eigenvalues.
+fn sym_max(m: &DMatrix<f64>) -> f64 {
+    let s = (m + m.transpose()) * 0.5;
+    s.symmetric_eigenvalues().max()
+}
+
+/// Three kinds of stable matrices of order `n`:
+/// 0: a random matrix shifted left of its numerical range (`M - (lmax(sym M) + margin) I`);
+/// 1: `-(S S' + eps I)` plus a skew-symmetric part (complex eigenvalues);
+/// 2: a non-normal upper triangle with a stable diagonal, rotated by an orthogonal matrix.
+fn stable(rng: &mut Rng, n: usize, kind: usize) -> DMatrix<f64> {
+    match kind % 3 {
+        0 => {
+            let m = rng.matrix(n, n) * 2.0;
+            let margin = 0.1 + 0.5 * (rng.uniform() + 1.0);
+            &m - DMatrix::identity(n, n) * (sym_max(&m) + margin)
+        }
+        1 => {
+            let s = rng.matrix(n, n);
+            let k = rng.matrix(n, n) * 3.0;
+            -(&s * s.transpose() + DMatrix::identity(n, n) * 0.05) + (&k - k.transpose())
+        }
+        _ => {
+            let mut t = rng.matrix(n, n);
+            for c in 0..n {
+                for r in 0..n {
+                    if r > c {
+                        t[(r, c)] = 0.0;
+                    }
+                }
+                t[(c, c)] = -(0.2 + 2.0 * (rng.uniform() + 1.0));
+            }
+            let u = rng.matrix(n, n).qr().q();
+            &u * t * u.transpose()
+        }
+    }
+}
+
+fn symmetric_psd(rng: &mut Rng, n: usize) -> DMatrix<f64> {
+    let c = rng.matrix(n, n);
+    &c * c.transpose()
+}
+
+fn symmetric(rng: &mut Rng, n: usize) -> DMatrix<f64> {
+    let c = rng.matrix(n, n);
+    &c + c.transpose()
+}
+
+/// `P` from `(I (x) A + A (x) I) vec(P) = -vec(W)` (column-major `vec`).
+fn kron_oracle(a: &DMatrix<f64>, w: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = a.nrows();
+    let i = DMatrix::<f64>::identity(n, n);
+    let op = i.kronecker(a) + a.kronecker(&i);
+    let rhs = -DMatrix::from_column_slice(n * n, 1, w.as_slice());
+    let v = op.lu().solve(&rhs).expect("Lyapunov operator non-singular");
+    DMatrix::from_column_slice(n, n, v.as_slice())
+}
+
+#[test]
+fn lyap_matches_kronecker_oracle() {
+    let mut rng = Rng(0x5EED_0001);
+    let mut worst = 0.0_f64;
+    for n in 1..=12 {
+        for kind in 0..6 {
+            let a = stable(&mut rng, n, kind);
+            let w = if kind < 3 {
+                symmetric_psd(&mut rng, n)
+            } else {
+                symmetric(&mut rng, n)
+            };
+            let sol = lyap(&a, &w).unwrap_or_else(|e| panic!("n={n} kind={kind}: {e}"));
+            let want = kron_oracle(&a, &w);
+            let err = rel(&sol.p, &want);
+            worst = worst.max(err);
+            assert!(
+                err <= 1e-10,
+                "n={n} kind={kind}: relative difference {err:e}"
+            );
+            assert_eq!(
+                sol.p,
+                sol.p.transpose(),
+                "n={n} kind={kind}: P not symmetric"
+            );
+            assert_eq!(sol.report.status, Status::Converged);
+            assert!(
+                sol.report.residual <= 1e-13,
+                "n={n}: residual {:e}",
+                sol.report.residual
+            );
+            assert_eq!(sol.eigenvalues.len(), n);
+            assert!(sol.eigenvalues.iter().all(|l| l.re < 0.0));
+            // The eigenvalues reported are those of A: their sum is the trace.
+            let tr: f64 = sol.eigenvalues.iter().map(|l| l.re).sum();
+            assert!((tr - a.trace()).abs() <= 1e-10 * a.norm() * n as f64);
+            let im: f64 = sol.eigenvalues.iter().map(|l| l.im).sum();
+            assert!(im.abs() <= 1e-10 * a.norm() * n as f64);
+            // A PSD W gives a PSD covariance.
+            if kind < 3 {
+                let min = sol.p.clone().symmetric_eigenvalues().min();
+                assert!(
+                    min >= -1e-12 * sol.p.norm(),
+                    "n={n}: min eigenvalue {min:e}"
+                );
+            }
+        }
+    }
+    assert!(worst <= 1e-10, "worst {worst:e}");
+}
+
+#[test]
+fn lyap_closed_forms() {
+    // Scalar: 2 a p + w = 0.
+    let l = lyap(
+        &DMatrix::from_element(1, 1, -4.0),
+        &DMatrix::from_element(1, 1, 2.0),
+    )
+    .expect("scalar");
+    assert!((l.p[(0, 0)] - 0.25).abs() <= 1e-16);
+    // Diagonal A: P_ij = -W_ij / (a_i + a_j).
+    let d = [-1.0, -0.5, -3.0, -1e-3];
+    let a = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&d));
+    let w = DMatrix::from_fn(4, 4, |i, j| 1.0 + (i + j) as f64);
+    let l = lyap(&a, &w).expect("diagonal");
+    let want = DMatrix::from_fn(4, 4, |i, j| -w[(i, j)] / (d[i] + d[j]));
+    assert!(rel(&l.p, &want) <= 1e-14, "P = {}", l.p);
+    // Damped oscillator x'' + 2 z w x' + w^2 x = white noise of intensity s:
+    // var x = s / (4 z w^3), var x' = s / (4 z w), cov = 0.
+    let (z, om, s) = (0.05, 3.0, 2.0);
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -om * om, -2.0 * z * om]);
+    let w = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, s]);
+    let l = lyap(&a, &w).expect("oscillator");
+    let want = DMatrix::from_row_slice(
+        2,
+        2,
+        &[s / (4.0 * z * om.powi(3)), 0.0, 0.0, s / (4.0 * z * om)],
+    );
+    assert!(rel(&l.p, &want) <= 1e-14, "P = {}", l.p);
+}
+
+/// `P' = A P + P A' + W` by classical RK4 with step `h` from `p0` over `[0, t]`.
+fn rk4(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    p0: &DMatrix<f64>,
+    t: f64,
+    steps: usize,
+) -> DMatrix<f64> {
+    let h = t / steps as f64;
+    let f = |p: &DMatrix<f64>| {
+        let ap = a * p;
+        &ap + ap.transpose() + w
+    };
+    let mut p = p0.clone();
+    for _ in 0..steps {
+        let k1 = f(&p);
+        let k2 = f(&(&p + &k1 * (0.5 * h)));
+        let k3 = f(&(&p + &k2 * (0.5 * h)));
+        let k4 = f(&(&p + &k3 * h));
+        p += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    p
+}
+
+#[test]
+fn transient_agrees_with_rk4() {
+    let mut rng = Rng(0x5EED_0002);
+    for n in [1, 2, 3, 5, 8] {
+        for kind in 0..3 {
+            let a = stable(&mut rng, n, kind);
+            let w = symmetric_psd(&mut rng, n);
+            let p0 = symmetric_psd(&mut rng, n) * 0.5;
+            // Times in [0, 1]; RK4 with h = 1e-4 from 0 to each time.
+            let times = [0.0, 0.1, 0.25, 0.5, 1.0];
+            let got = lyap_transient(&a, &w, &p0, &times).expect("transient");
+            assert_eq!(got.len(), times.len());
+            assert_eq!(got[0], p0, "P(0) must be p0");
+            for (i, &t) in times.iter().enumerate().skip(1) {
+                let steps = (t / 1e-4).round() as usize;
+                let want = rk4(&a, &w, &p0, t, steps);
+                let err = rel(&got[i], &want);
+                assert!(
+                    err <= 1e-8,
+                    "n={n} kind={kind} t={t}: relative difference {err:e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn transient_also_integrates_unstable_a() {
+    // The transient solution is exact for any A: an unstable one grows as RK4 says.
+    let a = DMatrix::from_row_slice(2, 2, &[0.3, 1.0, -0.5, 0.1]);
+    let w = DMatrix::from_row_slice(2, 2, &[1.0, 0.2, 0.2, 0.5]);
+    let p0 = DMatrix::zeros(2, 2);
+    let got = lyap_transient(&a, &w, &p0, &[1.0]).expect("transient");
+    let want = rk4(&a, &w, &p0, 1.0, 10_000);
+    assert!(rel(&got[0], &want) <= 1e-8, "got {}, want {want}", got[0]);
+}
+
+#[test]
+fn discretize_matches_rk4() {
+    let mut rng = Rng(0x5EED_0003);
+    for n in [1, 3, 6] {
+        let a = stable(&mut rng, n, n);
+        let w = symmetric_psd(&mut rng, n);
+        let h = 0.37;
+        let (phi, wd) = discretize(&a, &w, h);
+        // W_d is P(h) from P(0) = 0; Phi maps the homogeneous solution: Phi Phi' = P(h)
+        // from P(0) = I with W = 0.
+        let zero = DMatrix::zeros(n, n);
+        let wd_want = rk4(&a, &w, &zero, h, 4000);
+        assert!(rel(&wd, &wd_want) <= 1e-8, "n={n}: W_d");
+        let pp_want = rk4(&a, &zero, &DMatrix::identity(n, n), h, 4000);
+        assert!(
+            rel(&(&phi * phi.transpose()), &pp_want) <= 1e-8,
+            "n={n}: Phi Phi'"
+        );
+        // Phi = exp(A h) by a Taylor series (h ||A|| is small enough for 40 terms).
+        let mut term = DMatrix::<f64>::identity(n, n);
+        let mut e = term.clone();
+        for k in 1..40 {
+            term = &term * &a * (h / k as f64);
+            e += &term;
+        }
+        assert!(rel(&phi, &e) <= 1e-12, "n={n}: Phi vs Taylor exp");
+    }
+}
+
+#[test]
+fn transient_approaches_stationary() {
+    let mut rng = Rng(0x5EED_0004);
+    for n in [1, 2, 4, 6, 9, 12] {
+        for kind in 0..3 {
+            let a = stable(&mut rng, n, kind);
+            let w = symmetric_psd(&mut rng, n);
+            let p0 = symmetric_psd(&mut rng, n);
+            let st = lyap(&a, &w).expect("stationary");
+            let slowest = st
+                .eigenvalues
+                .iter()
+                .map(|l| l.re.abs())
+                .fold(f64::INFINITY, f64::min);
+            let t_end = 50.0 / slowest;
+            // On a uniform grid of 200 steps up to t_end.
+            let times: Vec<f64> = (0..=200).map(|i| t_end * i as f64 / 200.0).collect();
+            let got = lyap_transient(&a, &w, &p0, &times).expect("transient");
+            let err = rel(got.last().expect("non-empty"), &st.p);
+            assert!(
+                err <= 1e-8,
+                "n={n} kind={kind}: P(t_end) vs stationary {err:e}"
+            );
+            // Starting at the stationary value, it stays there.
+            let still = lyap_transient(&a, &w, &st.p, &times[..20]).expect("transient");
+            for p in &still {
+                assert!(
+                    rel(p, &st.p) <= 1e-10,
+                    "n={n} kind={kind}: drift from stationary"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn nonuniform_grid_matches_uniform_grid() {
+    let mut rng = Rng(0x5EED_0005);
+    for n in [1, 3, 7] {
+        let a = stable(&mut rng, n, n);
+        let w = symmetric_psd(&mut rng, n);
+        let p0 = symmetric_psd(&mut rng, n);
+        let uniform: Vec<f64> = (0..=40).map(|i| 0.05 * i as f64).collect();
+        // A grid with repeated times, tiny and large steps, sharing every fourth time.
+        let mut nonuniform = vec![0.0, 0.0, 1e-9, 0.013, 0.2, 0.2];
+        for i in 5..=10 {
+            nonuniform.push(0.2 * i as f64 - 0.037);
+            nonuniform.push(0.2 * i as f64);
+        }
+        let pu = lyap_transient(&a, &w, &p0, &uniform).expect("uniform");
+        let pn = lyap_transient(&a, &w, &p0, &nonuniform).expect("non-uniform");
+        let mut shared = 0;
+        for (i, &tn) in nonuniform.iter().enumerate() {
+            if let Some(j) = uniform.iter().position(|&tu| (tu - tn).abs() <= 1e-12) {
+                let err = rel(&pn[i], &pu[j]);
+                assert!(err <= 1e-12, "n={n} t={tn}: {err:e}");
+                shared += 1;
+            }
+        }
+        assert!(shared >= 8, "only {shared} shared times");
+        // A repeated time repeats the value; an empty grid gives no values.
+        assert_eq!(pn[0], pn[1]);
+        assert_eq!(pn[4], pn[5]);
+        assert!(lyap_transient(&a, &w, &p0, &[]).expect("empty").is_empty());
+    }
+}
