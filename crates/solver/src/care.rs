@@ -129,6 +129,14 @@ pub fn care_with(
     settings: &CareSettings,
     initial: Option<&DMatrix<f64>>,
 ) -> Result<Care, SolverError> {
+    for (name, value) in [
+        ("symmetry_tolerance", settings.symmetry_tolerance),
+        ("psd_tolerance", settings.psd_tolerance),
+        ("sign_tolerance", settings.sign_tolerance),
+        ("residual_tolerance", settings.residual_tolerance),
+    ] {
+        check::positive_setting(name, value)?;
+    }
     let nx = check::square("A", a)?;
     if b.nrows() != nx || b.ncols() == 0 {
         return Err(SolverError::DimensionMismatch {
@@ -199,6 +207,8 @@ pub fn care_with(
         bx_n += n.transpose();
     }
     let k = chol.solve(&bx_n);
+    check::no_overflow("the gain K", &k)?;
+    check::no_overflow("the Riccati solution X", &x)?;
     let closed = a - b * &k;
     let schur = RealSchur::new(&closed)?;
     let residual = reduced.relative_residual(&x);

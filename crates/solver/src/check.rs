@@ -87,3 +87,24 @@ pub(crate) fn norm1(m: &DMatrix<f64>) -> f64 {
         .map(|c| m.column(c).iter().map(|v| v.abs()).sum::<f64>())
         .fold(0.0, f64::max)
 }
+
+/// Fails unless the setting is finite and > 0.
+pub(crate) fn positive_setting(name: &'static str, value: f64) -> Result<(), SolverError> {
+    if !(value.is_finite() && value > 0.0) {
+        return Err(SolverError::InvalidSetting {
+            name,
+            value,
+            expected: "a finite value > 0",
+        });
+    }
+    Ok(())
+}
+
+/// Fails unless every entry is finite.
+pub(crate) fn no_overflow(what: &'static str, m: &DMatrix<f64>) -> Result<(), SolverError> {
+    if m.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(SolverError::Overflow { what })
+    }
+}

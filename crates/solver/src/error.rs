@@ -93,6 +93,10 @@ pub enum SolverError {
     /// A time grid for the transient solution is not valid.
     #[error("invalid time grid: {reason}")]
     InvalidTimeGrid { reason: String },
+    /// A result left the range of floating-point numbers (overflow), e.g. a transient of an
+    /// unstable system over a long time, or extremely scaled data.
+    #[error("{what} overflowed the floating-point range")]
+    Overflow { what: &'static str },
     /// A setting is out of its range.
     #[error("invalid setting {name} = {value}: expected {expected}")]
     InvalidSetting {

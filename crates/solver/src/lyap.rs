@@ -94,6 +94,8 @@ pub fn lyap_with(
     w: &DMatrix<f64>,
     settings: &LyapSettings,
 ) -> Result<Lyap, SolverError> {
+    check::positive_setting("symmetry_tolerance", settings.symmetry_tolerance)?;
+    check::positive_setting("residual_tolerance", settings.residual_tolerance)?;
     let n = check::square("A", a)?;
     check::shape("W", w, n, n)?;
     check::finite("A", a)?;
@@ -106,7 +108,12 @@ pub fn lyap_with(
         }
     }
     let p = schur.solve_lyapunov(w)?;
-    let residual = relative_residual(a, &p, w);
+    check::no_overflow("the Lyapunov solution P", &p)?;
+    // Extremely scaled data can make the residual's norms overflow; report that as an
+    // infinitely poor (Inaccurate) residual rather than a NaN.
+    let residual = Some(relative_residual(a, &p, w))
+        .filter(|r| !r.is_nan())
+        .unwrap_or(f64::INFINITY);
     let status = if residual <= settings.residual_tolerance {
         Status::Converged
     } else {
@@ -359,6 +366,7 @@ pub fn lyap_transient(
             let (_, phi, wd) = cached.as_ref().expect("set just above");
             p = phi * &p * phi.transpose() + wd;
             check::symmetrize(&mut p);
+            check::no_overflow("the transient covariance P(t)", &p)?;
         }
         out.push(p.clone());
         t_prev = t;

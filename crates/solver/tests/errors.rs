@@ -499,3 +499,50 @@ fn ok_results_are_nan_free() {
     let (phi, wd) = discretize(&stable(), &DMatrix::identity(2, 2), 0.5);
     assert!(all_finite([&phi, &wd]));
 }
+
+#[test]
+fn settings_out_of_range_are_invalid_settings() {
+    use ridelab_solver::{care_with, lyap_with, CareSettings, LyapSettings};
+    let a = DMatrix::from_row_slice(1, 1, &[-1.0]);
+    let one = DMatrix::from_row_slice(1, 1, &[1.0]);
+    for bad in [f64::NAN, -1.0, 0.0] {
+        let s = LyapSettings {
+            symmetry_tolerance: bad,
+            ..LyapSettings::default()
+        };
+        assert!(matches!(
+            lyap_with(&a, &one, &s),
+            Err(SolverError::InvalidSetting {
+                name: "symmetry_tolerance",
+                ..
+            })
+        ));
+        let s = CareSettings {
+            psd_tolerance: bad,
+            ..CareSettings::default()
+        };
+        assert!(matches!(
+            care_with(&a, &one, &one, &one, None, &s, None),
+            Err(SolverError::InvalidSetting {
+                name: "psd_tolerance",
+                ..
+            })
+        ));
+    }
+}
+
+#[test]
+fn overflow_is_an_error_not_a_nan() {
+    // An unstable scalar over 800 s: exp(1600) overflows.
+    let a = DMatrix::from_row_slice(1, 1, &[1.0]);
+    let w = DMatrix::from_row_slice(1, 1, &[1.0]);
+    let p0 = DMatrix::from_row_slice(1, 1, &[0.0]);
+    assert!(matches!(
+        ridelab_solver::lyap_transient(&a, &w, &p0, &[800.0]),
+        Err(SolverError::Overflow { .. })
+    ));
+    // A long step of a stable system is fine (Van Loan on a substep, then doubling).
+    let a = DMatrix::from_row_slice(1, 1, &[-1.0]);
+    let p = ridelab_solver::lyap_transient(&a, &w, &p0, &[1000.0]).expect("stable");
+    assert!((p[0][(0, 0)] - 0.5).abs() < 1e-14);
+}
