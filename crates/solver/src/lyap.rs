@@ -227,8 +227,13 @@ impl RealSchur {
                     }
                 }
                 let sol = solve_small(&mut m, &mut rhs, p * q, scale).ok_or_else(|| {
-                    let li = self.eigenvalues[i0];
-                    let lj = self.eigenvalues[j0];
+                    // Name the pair of the two blocks' eigenvalues that (nearly) sums to
+                    // zero, not merely the first eigenvalue of each block.
+                    let (li, lj) = (i0..i0 + p)
+                        .flat_map(|x| (j0..j0 + q).map(move |y| (x, y)))
+                        .map(|(x, y)| (self.eigenvalues[x], self.eigenvalues[y]))
+                        .min_by(|a, b| (a.0 + a.1).norm().total_cmp(&(b.0 + b.1).norm()))
+                        .unwrap_or((self.eigenvalues[i0], self.eigenvalues[j0]));
                     SolverError::SingularLyapunov {
                         re_i: li.re,
                         im_i: li.im,

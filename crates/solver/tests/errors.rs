@@ -546,3 +546,29 @@ fn overflow_is_an_error_not_a_nan() {
     let p = ridelab_solver::lyap_transient(&a, &w, &p0, &[1000.0]).expect("stable");
     assert!((p[0][(0, 0)] - 0.5).abs() < 1e-14);
 }
+
+#[test]
+fn singular_lyapunov_names_the_pair_that_sums_to_zero() {
+    use ridelab_solver::{lyap_with, LyapSettings};
+    // An oscillator: eigenvalues +i and -i sit in one 2x2 Schur block.
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]);
+    let w = DMatrix::identity(2, 2);
+    let s = LyapSettings {
+        require_stable: false,
+        ..LyapSettings::default()
+    };
+    match lyap_with(&a, &w, &s) {
+        Err(SolverError::SingularLyapunov {
+            re_i,
+            im_i,
+            re_j,
+            im_j,
+        }) => {
+            assert!(
+                (re_i + re_j).abs() < 1e-12 && (im_i + im_j).abs() < 1e-12,
+                "{im_i} {im_j}"
+            );
+        }
+        other => panic!("expected SingularLyapunov, got {other:?}"),
+    }
+}
