@@ -1,0 +1,295 @@
+//! Building blocks shared by the figures: the Cartesian frame with its mesh and labels,
+//! the colour bar, the legend placement and the "no data" note.
+
+use std::ops::Range;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use crate::axis::{Axis, Scale};
+use crate::theme::{colour_scale, Theme, INK};
+use crate::ReportError;
+
+/// The coordinates of every Cartesian figure: plot space on both axes, with the ticks and
+/// labels computed in [`crate::axis`].
+pub(crate) type Coord = Cartesian2d<Axis, Axis>;
+
+/// Turns any plotters error into ours; the backends' errors carry no data worth keeping
+/// beyond their message.
+pub(crate) fn drawing_error<E: std::fmt::Display>(e: E) -> ReportError {
+    ReportError::Drawing(e.to_string())
+}
+
+/// The pixel size of `text` in `style`, or a rough estimate should measuring fail (it only
+/// fails for a font that is not registered, which [`crate::theme::ensure_font`] rules out).
+pub(crate) fn text_size<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+) -> (u32, u32) {
+    area.estimate_text_size(text, style).unwrap_or_else(|_| {
+        let size = style.font.get_size();
+        (
+            (size * 0.6 * text.chars().count() as f64) as u32,
+            size as u32,
+        )
+    })
+}
+
+/// `text`, cut short with an ellipsis if it is wider than `max_width` pixels in `style`:
+/// a label that runs off the image is worse than a shortened one.
+pub(crate) fn fit_text<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+    max_width: u32,
+) -> String {
+    if text_size(area, text, style).0 <= max_width {
+        return text.to_string();
+    }
+    let chars: Vec<char> = text.chars().collect();
+    let shortened = |n: usize| {
+        let mut s: String = chars[..n].iter().collect::<String>().trim_end().to_string();
+        s.push('…');
+        s
+    };
+    // The longest prefix that fits, by bisection on its length in characters.
+    let (mut fits, mut fails) = (0, chars.len());
+    while fails - fits > 1 {
+        let mid = (fits + fails) / 2;
+        if text_size(area, &shortened(mid), style).0 <= max_width {
+            fits = mid;
+        } else {
+            fails = mid;
+        }
+    }
+    shortened(fits)
+}
+
+/// Draws the title across the top of `root` and returns the area below it.
+pub(crate) fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    theme: &Theme,
+) -> Result<DrawingArea<DB, Shift>, ReportError> {
+    if title.trim().is_empty() {
+        return Ok(root.clone());
+    }
+    let width = root.dim_in_pixel().0.saturating_sub(theme.upx(20.0));
+    let title = fit_text(root, title, &theme.title(), width);
+    root.titled(&title, theme.title()).map_err(drawing_error)
+}
+
+/// Builds a Cartesian chart over two fitted axes and draws its frame, grid, tick labels and
+/// axis labels. The label areas are sized from the actual tick label text, so long labels
+/// are never clipped and short ones waste no space.
+pub(crate) fn cartesian<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    theme: &Theme,
+    x: &Axis,
+    y: &Axis,
+    x_label: &str,
+    y_label: &str,
+) -> Result<ChartContext<'a, DB, Coord>, ReportError> {
+    let tick = theme.tick();
+    let desc = theme.axis_label();
+    let widest_y = y
+        .ticks
+        .iter()
+        .map(|(_, label)| text_size(area, label, &tick).0)
+        .max()
+        .unwrap_or(0);
+    let tick_h = text_size(area, "0", &tick).1;
+    let desc_h = text_size(area, "Xg", &desc).1;
+    let gap = theme.upx(8.0);
+    let has = |label: &str| !label.trim().is_empty();
+    let y_area = widest_y + 2 * gap + if has(y_label) { desc_h + gap } else { 0 };
+    let x_area = tick_h + 2 * gap + if has(x_label) { desc_h + gap } else { 0 };
+
+    let (width, height) = area.dim_in_pixel();
+    let (margin, margin_right) = (theme.upx(12.0), theme.upx(20.0));
+    // Axis labels are centred on the plotting area, so that is the room they have.
+    let plot_w = width.saturating_sub(y_area + margin + margin_right);
+    let plot_h = height.saturating_sub(x_area + 2 * margin);
+    let x_label = fit_text(area, x_label, &desc, plot_w);
+    let y_label = fit_text(area, y_label, &desc, plot_h);
+    let mut chart = ChartBuilder::on(area)
+        .margin(margin)
+        .margin_right(margin_right)
+        .x_label_area_size(x_area)
+        .y_label_area_size(y_area)
+        .build_cartesian_2d(x.clone(), y.clone())
+        .map_err(drawing_error)?;
+
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(tick)
+        .axis_desc_style(desc)
+        .axis_style(INK.stroke_width(1))
+        .bold_line_style(RGBColor(210, 210, 210).stroke_width(1))
+        .light_line_style(RGBColor(238, 238, 238).stroke_width(1))
+        .set_all_tick_mark_size(theme.px(5.0))
+        .draw()
+        .map_err(drawing_error)?;
+    Ok(chart)
+}
+
+/// The legend corner that covers the fewest of the given points (as fractions 0..1 of the
+/// plot width and height, y up), preferring the upper right on ties.
+pub(crate) fn legend_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosition {
+    // The legend box takes roughly this fraction of the plot in each direction.
+    const EXTENT: f64 = 0.4;
+    let mut counts = [0usize; 4];
+    for (fx, fy) in points {
+        let right = fx > 1.0 - EXTENT;
+        let left = fx < EXTENT;
+        let upper = fy > 1.0 - EXTENT;
+        let lower = fy < EXTENT;
+        counts[0] += usize::from(right && upper);
+        counts[1] += usize::from(left && upper);
+        counts[2] += usize::from(right && lower);
+        counts[3] += usize::from(left && lower);
+    }
+    let corners = [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ];
+    let best = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    corners[best].clone()
+}
+
+/// Draws the series labels of `chart` in a framed box at `corner`.
+pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Coord>,
+    theme: &Theme,
+    corner: SeriesLabelPosition,
+) -> Result<(), ReportError> {
+    chart
+        .configure_series_labels()
+        .position(corner)
+        .margin(theme.px(10.0))
+        .legend_area_size(theme.px(28.0))
+        .label_font(theme.tick())
+        .background_style(WHITE.mix(0.9))
+        .border_style(INK.mix(0.5))
+        .draw()
+        .map_err(drawing_error)
+}
+
+/// Writes "no data" in the middle of the chart, so that an empty figure says why it is.
+pub(crate) fn no_data<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Coord>,
+    theme: &Theme,
+    centre: (f64, f64),
+) -> Result<(), ReportError> {
+    let grey = INK.mix(0.6);
+    let style = theme
+        .text(16.0)
+        .color(&grey)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    chart
+        .draw_series(std::iter::once(Text::new("no data", centre, style)))
+        .map_err(drawing_error)?;
+    Ok(())
+}
+
+/// The width the colour bar needs beside a plot, from its tick labels.
+pub(crate) fn colour_bar_width<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    theme: &Theme,
+    scale: &Axis,
+    label: &str,
+) -> u32 {
+    let widest = scale
+        .ticks
+        .iter()
+        .map(|(_, l)| text_size(area, l, &theme.tick()).0)
+        .max()
+        .unwrap_or(0);
+    let desc = if label.trim().is_empty() {
+        0
+    } else {
+        text_size(area, "Xg", &theme.axis_label()).1 + theme.upx(8.0)
+    };
+    theme.upx(10.0) + theme.upx(18.0) + widest + theme.upx(16.0) + desc + theme.upx(8.0)
+}
+
+/// Draws a vertical viridis colour bar for `scale` in `area`, its ends level with the
+/// plotting rows `rows` (absolute pixel rows of the neighbouring plot) so the two line up.
+pub(crate) fn colour_bar<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    theme: &Theme,
+    scale: &Axis,
+    label: &str,
+    rows: Range<i32>,
+) -> Result<(), ReportError> {
+    /// Bands that make up the gradient: enough that no step between them is visible.
+    const BANDS: usize = 128;
+    let (_, own_rows) = area.get_pixel_range();
+    let top = (rows.start - own_rows.start).max(0);
+    let bottom = (own_rows.end - rows.end).max(0);
+    let widest = scale
+        .ticks
+        .iter()
+        .map(|(_, l)| text_size(area, l, &theme.tick()).0)
+        .max()
+        .unwrap_or(0);
+    let desc = if label.trim().is_empty() {
+        0
+    } else {
+        text_size(area, "Xg", &theme.axis_label()).1 + theme.upx(8.0)
+    };
+    let label = fit_text(
+        area,
+        label,
+        &theme.axis_label(),
+        (rows.end - rows.start).max(0) as u32,
+    );
+    let mut bar = ChartBuilder::on(area)
+        .margin_left(theme.px(10.0))
+        .margin_right(theme.px(8.0))
+        .margin_top(top)
+        .margin_bottom(bottom)
+        .set_label_area_size(LabelAreaPosition::Right, widest + theme.upx(16.0) + desc)
+        .build_cartesian_2d(Axis::bare(0.0, 1.0), scale.clone())
+        .map_err(drawing_error)?;
+    bar.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(label)
+        .label_style(theme.tick())
+        .axis_desc_style(theme.axis_label())
+        .axis_style(INK.stroke_width(1))
+        .set_all_tick_mark_size(theme.px(5.0))
+        .draw()
+        .map_err(drawing_error)?;
+    let (lo, hi) = (scale.lo, scale.hi);
+    let band = (hi - lo) / BANDS as f64;
+    bar.draw_series((0..BANDS).map(|i| {
+        let v0 = lo + band * i as f64;
+        let colour = colour_scale(v0 + 0.5 * band, lo, hi);
+        // Each band reaches into the next one, which overdraws it: bands that merely met
+        // could leave a white row where both edges round away from each other.
+        Rectangle::new(
+            [(0.0, v0), (1.0, (v0 + 2.0 * band).min(hi))],
+            colour.filled(),
+        )
+    }))
+    .map_err(drawing_error)?;
+    bar.draw_series(std::iter::once(Rectangle::new(
+        [(0.0, lo), (1.0, hi)],
+        INK.stroke_width(1),
+    )))
+    .map_err(drawing_error)?;
+    Ok(())
+}
+
+/// Fits the colour scale to the finite colour values: linear, exactly their range.
+pub(crate) fn colour_axis(values: impl IntoIterator<Item = f64>) -> Result<Axis, ReportError> {
+    Axis::fit("colour", Scale::Linear, values, false)
+}
