@@ -212,8 +212,7 @@ pub fn care_with(
     let closed = a - b * &k;
     let schur = RealSchur::new(&closed)?;
     let residual = reduced.relative_residual(&x);
-    if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= 0.0) {
-        let _ = l;
+    if schur.eigenvalues.iter().any(|l| l.re >= 0.0) {
         return Err(diagnose(&reduced, b, residual));
     }
     let status = if residual <= settings.residual_tolerance {
