@@ -1,6 +1,8 @@
 //! The `ridelab` command line: argument parsing, progress and I/O; nothing numerical.
 
 mod eval;
+mod figures;
+mod run;
 
 use std::process::ExitCode;
 
@@ -24,12 +26,23 @@ struct Cli {
 enum Command {
     /// Evaluate one design point by the covariance method.
     Eval(eval::EvalArgs),
+    /// Run a study: evaluate its points in parallel, write results.csv, the Pareto
+    /// tables, figures (SVG, PNG), index.html and manifest.json.
+    Run(run::RunArgs),
+    /// Validate a study file without running it and print its plan.
+    Check(run::CheckArgs),
+    /// Merge the shard directories of a study run with `--shard I/N` into what the
+    /// unsharded run writes.
+    Merge(run::MergeArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Eval(args) => eval::run(&args),
+        Command::Run(args) => run::run(&args),
+        Command::Check(args) => run::check(&args),
+        Command::Merge(args) => run::merge(&args),
     };
     match result {
         Ok(code) => code,
@@ -40,10 +53,10 @@ fn main() -> ExitCode {
     }
 }
 
-/// Base parameters and settings of a study file (until the study crate lands, only the
-/// defaults exist).
+/// Base parameters and settings of a study file.
 fn study_base(
     path: &std::path::Path,
 ) -> anyhow::Result<(ridelab_model::Params, ridelab_model::Settings)> {
-    anyhow::bail!("{}: study files are not supported yet", path.display())
+    let loaded = run::load(path)?;
+    Ok((loaded.study.base, loaded.study.settings))
 }

@@ -1,0 +1,25 @@
+//! Study files and what they drive: a TOML study (base parameters, solver settings,
+//! sweep axes combined as a grid, zipped or sampled, cases, figures) parsed into a
+//! validated [`Study`]; the [`Plan`] of points it expands to; evaluation of the points in
+//! parallel, with results independent of the thread count; the results.csv format, written
+//! and read back bit for bit; and Pareto fronts of two or three objectives.
+//!
+//! Only this crate knows TOML. Non-goals: file system access (the CLI reads and writes the
+//! files), progress display, rendering figures (ridelab-report).
+
+mod error;
+pub mod pareto;
+mod results;
+mod spec;
+mod study;
+
+pub use error::{Location, StudyError};
+pub use results::{
+    column_label, evaluate_point, evaluate_points, format_number, header, is_metric, read_rows,
+    record, write_rows, write_table, Row, METRICS,
+};
+pub use spec::parse;
+pub use study::{
+    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Study, Sweep,
+    MAX_EVALUATIONS,
+};

@@ -1,0 +1,340 @@
+//! Result rows: evaluating the points of a plan (in parallel, independent of the thread
+//! count), and the results.csv format, written and read back bit for bit.
+
+use rayon::prelude::*;
+use ridelab_model::{evaluate, Params};
+
+use crate::study::{Case, Plan, Study};
+use crate::StudyError;
+
+/// The numeric results of one evaluation, in column order: the names of
+/// `ridelab eval --json` (the coefficients flattened out of its `equivalent` object).
+pub const METRICS: [&str; 16] = [
+    "velocity",
+    "rms_acceleration",
+    "rms_stroke",
+    "rms_tyre_deflection",
+    "rms_control_force",
+    "J1",
+    "J2",
+    "J3",
+    "J4",
+    "J",
+    "c_eq",
+    "c_h",
+    "k_h",
+    "iterations",
+    "converged",
+    "last_change",
+];
+
+/// The number of [`METRICS`] that come from the evaluation's named values.
+const NAMED: usize = 13;
+
+/// Whether `name` is a result column a figure can show.
+pub fn is_metric(name: &str) -> bool {
+    METRICS.contains(&name)
+}
+
+/// A label with units for a column, for figure axes.
+pub fn column_label(name: &str) -> String {
+    let label = match name {
+        "velocity" | "road.velocity" => "Speed V [m/s]",
+        "rms_acceleration" => "RMS sprung-mass acceleration [m/s²]",
+        "rms_stroke" => "RMS suspension stroke [m]",
+        "rms_tyre_deflection" => "RMS tyre deflection [m]",
+        "rms_control_force" => "RMS control force [N]",
+        "J1" => "J1 = E[ÿ1²] [(m/s²)²]",
+        "J2" => "J2 = E[q²] [m²]",
+        "J3" => "J3 = E[(y2 − h)²] [m²]",
+        "J4" => "J4 = E[u²] [N²]",
+        "J" => "Performance index J [–]",
+        "c_eq" => "Equivalent damping c_eq [N s/m]",
+        "c_h" => "Equivalent hysteretic coefficient c_h [–]",
+        "k_h" => "Equivalent hysteretic rate k_h [1/s]",
+        "iterations" => "Iterations [–]",
+        "converged" => "Converged [1 = yes]",
+        "last_change" => "Last relative change [–]",
+        "vehicle.sprung_mass" => "Sprung mass M [kg]",
+        "vehicle.unsprung_mass" => "Unsprung mass m [kg]",
+        "vehicle.stiffness" => "Spring stiffness k [N/m]",
+        "vehicle.damping" => "Linear damping c [N s/m]",
+        "vehicle.quadratic_damping" => "Quadratic damping c1 [N s²/m²]",
+        "vehicle.tyre_stiffness" => "Tyre stiffness kt [N/m]",
+        "hysteresis.alpha" => "Elastic share α [–]",
+        "hysteresis.gamma" => "Bouc-Wen γ [1/mⁿ]",
+        "hysteresis.eta" => "Bouc-Wen η [1/mⁿ]",
+        "hysteresis.A" => "Bouc-Wen A [–]",
+        "hysteresis.n" => "Bouc-Wen n [–]",
+        "road.roughness" => "Road roughness a [1/m]",
+        "road.variance" => "Road variance σ² [m²]",
+        "weights.rho1" => "Weight ρ1 (ride) [–]",
+        "weights.rho2" => "Weight ρ2 (stroke) [–]",
+        "weights.rho3" => "Weight ρ3 (road holding) [–]",
+        "weights.rho4" => "Weight ρ4 (control) [–]",
+        other => other,
+    };
+    label.to_string()
+}
+
+/// One evaluation: a point of the plan under one case.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// The point's index in the plan.
+    pub point: usize,
+    pub case: Case,
+    /// The swept values, in axis order.
+    pub swept: Vec<f64>,
+    /// [`METRICS`] in order; `None` where a value does not exist (c_h and k_h of the
+    /// linear model) or the evaluation failed. `converged` is 1 or 0.
+    pub metrics: [Option<f64>; METRICS.len()],
+    /// Why the evaluation failed, if it did (the metrics are then `None`).
+    pub error: Option<String>,
+}
+
+impl Row {
+    /// Whether the evaluation converged (a failed one did not).
+    pub fn converged(&self) -> bool {
+        self.metrics[14] == Some(1.0)
+    }
+
+    /// The value of a column by name: a swept key or a metric.
+    pub fn get(&self, study_keys: &[&str], name: &str) -> Option<f64> {
+        if let Some(i) = study_keys.iter().position(|k| *k == name) {
+            return Some(self.swept[i]);
+        }
+        METRICS
+            .iter()
+            .position(|m| *m == name)
+            .and_then(|i| self.metrics[i])
+    }
+}
+
+/// Evaluates every case at point `i` of the plan.
+pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
+    let params: Params = plan.params(&study.base, &study.sweep.axes, i);
+    study
+        .cases
+        .iter()
+        .map(|&case| {
+            let mut metrics = [None; METRICS.len()];
+            let error = match evaluate(&params, case.control, case.model, &study.settings) {
+                Ok(e) => {
+                    for (slot, (_, v)) in metrics.iter_mut().zip(e.named_values()) {
+                        *slot = v;
+                    }
+                    metrics[NAMED] = Some(e.report.iterations as f64);
+                    metrics[NAMED + 1] = Some(if e.report.converged() { 1.0 } else { 0.0 });
+                    let change = e.report.last_change();
+                    metrics[NAMED + 2] = change.is_finite().then_some(change);
+                    // A non-finite metric would be a defect upstream; never let it
+                    // reach a table.
+                    if metrics.iter().flatten().any(|v| !v.is_finite()) {
+                        metrics = [None; METRICS.len()];
+                        Some("non-finite result".to_string())
+                    } else {
+                        None
+                    }
+                }
+                Err(e) => Some(e.to_string()),
+            };
+            if error.is_some() && metrics[NAMED + 1].is_none() {
+                metrics[NAMED + 1] = Some(0.0);
+            }
+            Row {
+                point: i,
+                case,
+                swept: plan.point(i).to_vec(),
+                metrics,
+                error,
+            }
+        })
+        .collect()
+}
+
+/// Evaluates the given points in parallel; the rows come back in the order of `points`,
+/// cases in study order, whatever the number of threads.
+pub fn evaluate_points(study: &Study, plan: &Plan, points: &[usize]) -> Vec<Row> {
+    points
+        .par_iter()
+        .map(|&i| evaluate_point(study, plan, i))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// The header of results.csv: `point`, the swept keys, `control`, `model`, the metrics,
+/// `error`.
+pub fn header(study: &Study) -> Vec<String> {
+    let mut h = vec!["point".to_string()];
+    h.extend(study.swept_keys().iter().map(|k| k.to_string()));
+    h.push("control".into());
+    h.push("model".into());
+    h.extend(METRICS.iter().map(|m| m.to_string()));
+    h.push("error".into());
+    h
+}
+
+/// A number in the shortest decimal form that reads back to the same bits.
+pub fn format_number(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || (1e-4..1e15).contains(&a) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// The cells of one row, in [`header`] order.
+pub fn record(row: &Row) -> Vec<String> {
+    let mut r = Vec::with_capacity(row.swept.len() + METRICS.len() + 4);
+    r.push(row.point.to_string());
+    r.extend(row.swept.iter().map(|&v| format_number(v)));
+    r.push(row.case.control.name().to_string());
+    r.push(row.case.model.name().to_string());
+    for (i, m) in row.metrics.iter().enumerate() {
+        r.push(match m {
+            None => String::new(),
+            Some(v) if (NAMED..NAMED + 2).contains(&i) => format!("{}", *v as u64),
+            Some(v) => format_number(*v),
+        });
+    }
+    r.push(row.error.clone().unwrap_or_default());
+    r
+}
+
+/// CSV text of rows without the header, one line each.
+pub fn write_rows(rows: &[Row]) -> Vec<u8> {
+    let mut w = csv::WriterBuilder::new()
+        .has_headers(false)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    for row in rows {
+        // Writing to a Vec cannot fail.
+        let _ = w.write_record(record(row));
+    }
+    w.into_inner().unwrap_or_default()
+}
+
+/// The complete results.csv: header and rows.
+pub fn write_table(study: &Study, rows: &[Row]) -> Vec<u8> {
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    let _ = w.write_record(header(study));
+    let mut out = w.into_inner().unwrap_or_default();
+    out.extend(write_rows(rows));
+    out
+}
+
+/// Reads rows written by [`write_rows`] / [`write_table`] back. With `header`, the first
+/// line must be the study's header. With `lenient`, a last line without its newline (a
+/// write cut short) is dropped instead of being an error.
+///
+/// # Errors
+///
+/// [`StudyError::Results`] naming the line for a header of another study, a cell that does
+/// not parse or a point outside the plan.
+pub fn read_rows(
+    study: &Study,
+    plan: &Plan,
+    file: &str,
+    bytes: &[u8],
+    has_header: bool,
+    lenient: bool,
+) -> Result<Vec<Row>, StudyError> {
+    let err = |line: usize, message: String| StudyError::Results {
+        file: file.to_string(),
+        message: format!("line {line}: {message}"),
+    };
+    let mut bytes = bytes;
+    if lenient {
+        if let Some(end) = bytes.iter().rposition(|&b| b == b'\n') {
+            bytes = &bytes[..=end];
+        } else {
+            bytes = &[];
+        }
+    }
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(bytes);
+    let expected = header(study);
+    let width = expected.len();
+    let keys = study.swept_keys();
+    let mut rows = Vec::new();
+    for (n, record) in reader.records().enumerate() {
+        let line = n + 1;
+        let record = record.map_err(|e| err(line, e.to_string()))?;
+        if has_header && n == 0 {
+            let got: Vec<&str> = record.iter().collect();
+            if got != expected.iter().map(String::as_str).collect::<Vec<_>>() {
+                return Err(err(line, "the columns are not those of this study".into()));
+            }
+            continue;
+        }
+        if record.len() != width {
+            return Err(err(
+                line,
+                format!("expected {width} cells, got {}", record.len()),
+            ));
+        }
+        let num = |j: usize| -> Result<f64, StudyError> {
+            record[j]
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    err(
+                        line,
+                        format!("column `{}`: {:?} is not a number", expected[j], &record[j]),
+                    )
+                })
+        };
+        let point: usize = record[0]
+            .parse()
+            .ok()
+            .filter(|&p| p < plan.len())
+            .ok_or_else(|| {
+                err(
+                    line,
+                    format!("point {:?} is not a point of the plan", &record[0]),
+                )
+            })?;
+        let mut swept = Vec::with_capacity(keys.len());
+        for j in 0..keys.len() {
+            swept.push(num(1 + j)?);
+        }
+        if swept.as_slice() != plan.point(point) {
+            return Err(err(
+                line,
+                format!("the swept values of point {point} differ from the plan"),
+            ));
+        }
+        let c = 1 + keys.len();
+        let case = Case::parse(&format!("{} {}", &record[c], &record[c + 1]))
+            .filter(|case| study.cases.contains(case))
+            .ok_or_else(|| {
+                err(
+                    line,
+                    format!("unknown case {:?} {:?}", &record[c], &record[c + 1]),
+                )
+            })?;
+        let mut metrics = [None; METRICS.len()];
+        for (i, slot) in metrics.iter_mut().enumerate() {
+            let j = c + 2 + i;
+            if !record[j].is_empty() {
+                *slot = Some(num(j)?);
+            }
+        }
+        let error = (!record[width - 1].is_empty()).then(|| record[width - 1].to_string());
+        rows.push(Row {
+            point,
+            case,
+            swept,
+            metrics,
+            error,
+        });
+    }
+    Ok(rows)
+}

@@ -1,0 +1,912 @@
+//! The serde image of a study file (`*Spec` types) and its conversion into a validated
+//! [`Study`]. Every spec struct denies unknown fields, and every value that can be wrong
+//! keeps its span, so that each error names the file, line and column.
+
+use std::collections::BTreeMap;
+
+use ridelab_model::{Control, Params, Settings, KEYS};
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::error::Source;
+use crate::study::{
+    Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Study, Sweep, MAX_EVALUATIONS,
+};
+use crate::{column_label, is_metric, StudyError};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StudySpec {
+    name: Spanned<String>,
+    title: Option<String>,
+    description: Option<String>,
+    seed: Option<Spanned<i64>>,
+    #[serde(default)]
+    base: BaseSpec,
+    #[serde(default)]
+    settings: SettingsSpec,
+    cases: Option<Spanned<Vec<Spanned<String>>>>,
+    sweep: Option<SweepSpec>,
+    #[serde(default)]
+    figure: Vec<FigureSpecRaw>,
+}
+
+type Value = Option<Spanned<f64>>;
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BaseSpec {
+    vehicle: Option<VehicleSpec>,
+    hysteresis: Option<HysteresisSpec>,
+    road: Option<RoadSpec>,
+    weights: Option<WeightsSpec>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VehicleSpec {
+    sprung_mass: Value,
+    unsprung_mass: Value,
+    stiffness: Value,
+    damping: Value,
+    quadratic_damping: Value,
+    tyre_stiffness: Value,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HysteresisSpec {
+    alpha: Value,
+    gamma: Value,
+    eta: Value,
+    #[serde(rename = "A")]
+    amplitude: Value,
+    n: Value,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RoadSpec {
+    roughness: Value,
+    variance: Value,
+    velocity: Value,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WeightsSpec {
+    rho1: Value,
+    rho2: Value,
+    rho3: Value,
+    rho4: Value,
+}
+
+fn push<'a>(out: &mut Vec<(&'static str, &'a Spanned<f64>)>, key: &'static str, v: &'a Value) {
+    if let Some(v) = v {
+        out.push((key, v));
+    }
+}
+
+impl BaseSpec {
+    /// Every value given, under its parameter key.
+    fn entries(&self) -> Vec<(&'static str, &Spanned<f64>)> {
+        let mut out = Vec::new();
+        if let Some(s) = &self.vehicle {
+            push(&mut out, "vehicle.sprung_mass", &s.sprung_mass);
+            push(&mut out, "vehicle.unsprung_mass", &s.unsprung_mass);
+            push(&mut out, "vehicle.stiffness", &s.stiffness);
+            push(&mut out, "vehicle.damping", &s.damping);
+            push(&mut out, "vehicle.quadratic_damping", &s.quadratic_damping);
+            push(&mut out, "vehicle.tyre_stiffness", &s.tyre_stiffness);
+        }
+        if let Some(s) = &self.hysteresis {
+            push(&mut out, "hysteresis.alpha", &s.alpha);
+            push(&mut out, "hysteresis.gamma", &s.gamma);
+            push(&mut out, "hysteresis.eta", &s.eta);
+            push(&mut out, "hysteresis.A", &s.amplitude);
+            push(&mut out, "hysteresis.n", &s.n);
+        }
+        if let Some(s) = &self.road {
+            push(&mut out, "road.roughness", &s.roughness);
+            push(&mut out, "road.variance", &s.variance);
+            push(&mut out, "road.velocity", &s.velocity);
+        }
+        if let Some(s) = &self.weights {
+            push(&mut out, "weights.rho1", &s.rho1);
+            push(&mut out, "weights.rho2", &s.rho2);
+            push(&mut out, "weights.rho3", &s.rho3);
+            push(&mut out, "weights.rho4", &s.rho4);
+        }
+        out
+    }
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SettingsSpec {
+    tolerance: Value,
+    max_iterations: Option<Spanned<i64>>,
+    relaxation: Value,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepSpec {
+    mode: Option<Spanned<String>>,
+    samples: Option<Spanned<i64>>,
+    #[serde(default)]
+    axis: Vec<AxisSpec>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisSpec {
+    key: Spanned<String>,
+    values: Option<Spanned<Vec<f64>>>,
+    from: Value,
+    to: Value,
+    steps: Option<Spanned<i64>>,
+    scale: Option<Spanned<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FigureSpecRaw {
+    kind: Spanned<String>,
+    name: Option<Spanned<String>>,
+    title: Option<String>,
+    x: Option<Spanned<String>>,
+    y: Option<Spanned<String>>,
+    objectives: Option<Spanned<Vec<Spanned<String>>>>,
+    columns: Option<Spanned<Vec<Spanned<String>>>>,
+    colour: Option<Spanned<String>>,
+    cases: Option<Spanned<Vec<Spanned<String>>>>,
+    mark: Option<Spanned<Vec<Spanned<String>>>>,
+    #[serde(rename = "where")]
+    filter: Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
+    amplitudes: Option<Spanned<Vec<f64>>>,
+    set: Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
+    log_x: Option<Spanned<bool>>,
+    log_y: Option<Spanned<bool>>,
+}
+
+/// Parses and validates a study file. `file` names it in error messages.
+///
+/// # Errors
+///
+/// [`StudyError::Spec`] with the line and column of the first problem found: TOML syntax,
+/// an unknown key, a value of the wrong type or out of range, a lower bound above an upper
+/// bound, an inconsistent sweep or figure.
+pub fn parse(file: &str, text: &str) -> Result<Study, StudyError> {
+    let src = Source { file, text };
+    let spec: StudySpec = toml::from_str(text).map_err(|e| {
+        let offset = e.span().map_or(0, |s| s.start);
+        src.error(offset, e.message().trim_end())
+    })?;
+    convert(&src, spec)
+}
+
+fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
+    let name = spec.name.get_ref().clone();
+    if name.is_empty()
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.')
+        || name.starts_with('.')
+    {
+        return Err(src.error(
+            spec.name.span().start,
+            format!(
+                "`name` = {name:?}: expected a file name of letters, digits, `-`, `_` and `.` \
+                 (the default output directory is reports/<name>/)"
+            ),
+        ));
+    }
+    let seed = match &spec.seed {
+        None => 0,
+        Some(s) => u64::try_from(*s.get_ref()).map_err(|_| {
+            src.error(
+                s.span().start,
+                format!("`seed` = {}: expected an integer >= 0", s.get_ref()),
+            )
+        })?,
+    };
+
+    let mut base = Params::default();
+    for (key, v) in spec.base.entries() {
+        base.set(key, *v.get_ref())
+            .map_err(|e| src.error(v.span().start, format!("`base.{key}`: {e}")))?;
+    }
+    let settings = convert_settings(src, &spec.settings)?;
+
+    let cases = match &spec.cases {
+        None => Case::ALL.to_vec(),
+        Some(list) => {
+            let cases = parse_cases(src, "cases", list)?;
+            if cases.is_empty() {
+                return Err(src.error(
+                    list.span().start,
+                    "`cases`: expected at least one case, e.g. \"active nonlinear\"",
+                ));
+            }
+            cases
+        }
+    };
+
+    let sweep = match &spec.sweep {
+        None => Sweep {
+            mode: Mode::Grid,
+            axes: Vec::new(),
+            samples: 0,
+        },
+        Some(s) => convert_sweep(src, &base, s)?,
+    };
+    let plan = sweep.plan(seed);
+    let evaluations = plan.len().saturating_mul(cases.len());
+    if evaluations > MAX_EVALUATIONS {
+        let offset = spec
+            .sweep
+            .as_ref()
+            .and_then(|s| s.axis.first())
+            .map_or(0, |a| a.key.span().start);
+        return Err(src.error(
+            offset,
+            format!(
+                "the study has {} points x {} cases = {evaluations} evaluations; at most \
+                 {MAX_EVALUATIONS} fit one run (split it into several studies)",
+                plan.len(),
+                cases.len()
+            ),
+        ));
+    }
+    // Cross-parameter conditions (the control weight of active control) depend on the
+    // combination of values, so every planned point is checked.
+    for case in cases.iter().filter(|c| c.control == Control::Active) {
+        for i in 0..plan.len() {
+            let p = plan.params(&base, &sweep.axes, i);
+            if let Err(e) = p.validate(case.control) {
+                let offset = spec.cases.as_ref().map_or(0, |c| c.span().start);
+                return Err(src.error(
+                    offset,
+                    format!("point {i} is invalid for the {} case: {e}", case.name()),
+                ));
+            }
+        }
+    }
+
+    let mut study = Study {
+        name,
+        title: spec.title.clone().unwrap_or_default(),
+        description: spec.description.clone().unwrap_or_default(),
+        seed,
+        base,
+        settings,
+        cases,
+        sweep,
+        figures: Vec::new(),
+    };
+    let mut figures = Vec::new();
+    for (i, f) in spec.figure.iter().enumerate() {
+        let fig = convert_figure(src, &study, &plan, i, f)?;
+        if figures.iter().any(|g: &FigureSpec| g.name == fig.name) {
+            let offset = f
+                .name
+                .as_ref()
+                .map_or(f.kind.span().start, |n| n.span().start);
+            return Err(src.error(offset, format!("figure name `{}` is used twice", fig.name)));
+        }
+        figures.push(fig);
+    }
+    study.figures = figures;
+    Ok(study)
+}
+
+fn convert_settings(src: &Source<'_>, s: &SettingsSpec) -> Result<Settings, StudyError> {
+    let mut settings = Settings::default();
+    if let Some(t) = &s.tolerance {
+        let v = *t.get_ref();
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(src.error(
+                t.span().start,
+                format!("`settings.tolerance` = {v}: expected a finite tolerance > 0"),
+            ));
+        }
+        settings.tolerance = v;
+    }
+    if let Some(n) = &s.max_iterations {
+        let v = *n.get_ref();
+        if !(1..=1_000_000).contains(&v) {
+            return Err(src.error(
+                n.span().start,
+                format!("`settings.max_iterations` = {v}: expected an integer in 1..=1000000"),
+            ));
+        }
+        settings.max_iterations = v as usize;
+    }
+    if let Some(r) = &s.relaxation {
+        let v = *r.get_ref();
+        if !(v > 0.0 && v <= 1.0) {
+            return Err(src.error(
+                r.span().start,
+                format!("`settings.relaxation` = {v}: expected a factor in (0, 1]"),
+            ));
+        }
+        settings.relaxation = v;
+    }
+    Ok(settings)
+}
+
+fn parse_cases(
+    src: &Source<'_>,
+    field: &str,
+    list: &Spanned<Vec<Spanned<String>>>,
+) -> Result<Vec<Case>, StudyError> {
+    let mut out: Vec<Case> = Vec::new();
+    for item in list.get_ref() {
+        let case = Case::parse(item.get_ref()).ok_or_else(|| {
+            src.error(
+                item.span().start,
+                format!(
+                    "`{field}`: unknown case {:?}; expected one of \"passive nonlinear\", \
+                     \"active nonlinear\", \"passive linear\", \"active linear\"",
+                    item.get_ref()
+                ),
+            )
+        })?;
+        if out.contains(&case) {
+            return Err(src.error(
+                item.span().start,
+                format!("`{field}`: case {:?} is listed twice", item.get_ref()),
+            ));
+        }
+        out.push(case);
+    }
+    Ok(out)
+}
+
+fn known_key(
+    src: &Source<'_>,
+    field: &str,
+    key: &Spanned<String>,
+) -> Result<&'static str, StudyError> {
+    KEYS.iter()
+        .copied()
+        .find(|k| *k == key.get_ref())
+        .ok_or_else(|| {
+            src.error(
+                key.span().start,
+                format!(
+                    "`{field}`: unknown parameter key {:?}; expected one of {}",
+                    key.get_ref(),
+                    KEYS.join(", ")
+                ),
+            )
+        })
+}
+
+fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep, StudyError> {
+    let mode = match &s.mode {
+        None => Mode::Grid,
+        Some(m) => Mode::parse(m.get_ref()).ok_or_else(|| {
+            src.error(
+                m.span().start,
+                format!(
+                    "`sweep.mode` = {:?}: expected \"grid\", \"zip\", \"latin-hypercube\" or \
+                     \"random\"",
+                    m.get_ref()
+                ),
+            )
+        })?,
+    };
+    let sampled = matches!(mode, Mode::LatinHypercube | Mode::Random);
+    let samples = match (&s.samples, sampled) {
+        (Some(n), true) => {
+            let v = *n.get_ref();
+            if !(1..=MAX_EVALUATIONS as i64).contains(&v) {
+                return Err(src.error(
+                    n.span().start,
+                    format!("`sweep.samples` = {v}: expected an integer in 1..={MAX_EVALUATIONS}"),
+                ));
+            }
+            v as usize
+        }
+        (None, true) => {
+            let offset = s.mode.as_ref().map_or(0, |m| m.span().start);
+            return Err(src.error(
+                offset,
+                format!(
+                    "`sweep.samples` is missing: mode {:?} needs a number of samples",
+                    mode.name()
+                ),
+            ));
+        }
+        (Some(n), false) => return Err(src.error(
+            n.span().start,
+            format!(
+                "`sweep.samples` does not apply to mode {:?} (only to latin-hypercube and random)",
+                mode.name()
+            ),
+        )),
+        (None, false) => 0,
+    };
+    let mut axes: Vec<Axis> = Vec::new();
+    for a in &s.axis {
+        let key = known_key(src, "sweep.axis.key", &a.key)?;
+        if axes.iter().any(|b| b.key == key) {
+            return Err(src.error(a.key.span().start, format!("`{key}` is swept twice")));
+        }
+        let values = convert_axis(src, key, a, sampled)?;
+        // Range of every value (or both bounds) against the parameter's own range.
+        let check = |v: f64, offset: usize| {
+            let mut p = *base;
+            p.set(key, v)
+                .map_err(|e| src.error(offset, format!("axis `{key}`: {e}")))
+        };
+        match &values {
+            AxisValues::List(list) => {
+                let offset = a
+                    .values
+                    .as_ref()
+                    .map_or(a.key.span().start, |v| v.span().start);
+                for &v in list {
+                    check(v, offset)?;
+                }
+            }
+            AxisValues::Range { from, to, .. } | AxisValues::Bounds { from, to, .. } => {
+                check(*from, a.from.as_ref().map_or(0, |f| f.span().start))?;
+                check(*to, a.to.as_ref().map_or(0, |f| f.span().start))?;
+            }
+        }
+        axes.push(Axis { key, values });
+    }
+    if mode == Mode::Zip {
+        if let Some(first) = axes.first() {
+            let n = first.values.len();
+            for (a, spec) in axes.iter().zip(&s.axis) {
+                if a.values.len() != n {
+                    return Err(src.error(
+                        spec.key.span().start,
+                        format!(
+                            "mode \"zip\" needs axes of equal length: `{}` has {} values, `{}` has {n}",
+                            a.key,
+                            a.values.len(),
+                            first.key
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    if sampled && axes.is_empty() {
+        let offset = s.mode.as_ref().map_or(0, |m| m.span().start);
+        return Err(src.error(
+            offset,
+            "a sampled sweep needs at least one `[[sweep.axis]]`",
+        ));
+    }
+    Ok(Sweep {
+        mode,
+        axes,
+        samples,
+    })
+}
+
+fn convert_axis(
+    src: &Source<'_>,
+    key: &str,
+    a: &AxisSpec,
+    sampled: bool,
+) -> Result<AxisValues, StudyError> {
+    let at = a.key.span().start;
+    let log = match &a.scale {
+        None => false,
+        Some(s) => match s.get_ref().as_str() {
+            "linear" => false,
+            "log" => true,
+            other => {
+                return Err(src.error(
+                    s.span().start,
+                    format!("axis `{key}`: `scale` = {other:?}: expected \"linear\" or \"log\""),
+                ))
+            }
+        },
+    };
+    if let Some(values) = &a.values {
+        if sampled {
+            return Err(src.error(
+                values.span().start,
+                format!("axis `{key}`: a sampled sweep draws values between `from` and `to`; `values` does not apply"),
+            ));
+        }
+        for (name, present) in [
+            ("from", a.from.is_some()),
+            ("to", a.to.is_some()),
+            ("steps", a.steps.is_some()),
+            ("scale", a.scale.is_some()),
+        ] {
+            if present {
+                return Err(src.error(
+                    values.span().start,
+                    format!("axis `{key}`: give either `values` or a range (`from`, `to`, `steps`), not both (`{name}` is set)"),
+                ));
+            }
+        }
+        if values.get_ref().is_empty() {
+            return Err(src.error(
+                values.span().start,
+                format!("axis `{key}`: `values` is empty"),
+            ));
+        }
+        return Ok(AxisValues::List(values.get_ref().clone()));
+    }
+    let (Some(from), Some(to)) = (&a.from, &a.to) else {
+        return Err(src.error(
+            at,
+            format!("axis `{key}`: expected `values = [...]` or a range with `from` and `to`"),
+        ));
+    };
+    let (lo, hi) = (*from.get_ref(), *to.get_ref());
+    if !lo.is_finite() || !hi.is_finite() {
+        return Err(src.error(
+            from.span().start,
+            format!("axis `{key}`: bounds must be finite"),
+        ));
+    }
+    if lo > hi {
+        return Err(src.error(
+            from.span().start,
+            format!("axis `{key}`: lower bound `from` = {lo} is above upper bound `to` = {hi}"),
+        ));
+    }
+    if log && lo <= 0.0 {
+        return Err(src.error(
+            from.span().start,
+            format!("axis `{key}`: a log scale needs `from` > 0, got {lo}"),
+        ));
+    }
+    if sampled {
+        if let Some(steps) = &a.steps {
+            return Err(src.error(
+                steps.span().start,
+                format!(
+                    "axis `{key}`: `steps` does not apply to a sampled sweep (use `sweep.samples`)"
+                ),
+            ));
+        }
+        return Ok(AxisValues::Bounds {
+            from: lo,
+            to: hi,
+            log,
+        });
+    }
+    let Some(steps) = &a.steps else {
+        return Err(src.error(
+            at,
+            format!("axis `{key}`: a range needs `steps` (the number of values)"),
+        ));
+    };
+    let n = *steps.get_ref();
+    if !(1..=MAX_EVALUATIONS as i64).contains(&n) {
+        return Err(src.error(
+            steps.span().start,
+            format!("axis `{key}`: `steps` = {n}: expected an integer in 1..={MAX_EVALUATIONS}"),
+        ));
+    }
+    if n == 1 && lo != hi {
+        return Err(src.error(
+            steps.span().start,
+            format!("axis `{key}`: `steps` = 1 needs `from` = `to`"),
+        ));
+    }
+    Ok(AxisValues::Range {
+        from: lo,
+        to: hi,
+        steps: n as usize,
+        log,
+    })
+}
+
+/// A quantity a figure can show: a swept key or a result column.
+fn quantity(
+    src: &Source<'_>,
+    study: &Study,
+    field: &str,
+    name: &Spanned<String>,
+    swept_only: bool,
+) -> Result<String, StudyError> {
+    let n = name.get_ref();
+    let swept = study.sweep.axes.iter().any(|a| a.key == n);
+    if swept || (!swept_only && is_metric(n)) {
+        return Ok(n.clone());
+    }
+    let keys: Vec<&str> = study.sweep.axes.iter().map(|a| a.key).collect();
+    let expected = if swept_only {
+        format!(
+            "a swept key ({})",
+            if keys.is_empty() {
+                "none is swept".into()
+            } else {
+                keys.join(", ")
+            }
+        )
+    } else {
+        format!(
+            "a swept key ({}) or a result ({})",
+            if keys.is_empty() {
+                "none is swept".into()
+            } else {
+                keys.join(", ")
+            },
+            crate::results::METRICS.join(", ")
+        )
+    };
+    Err(src.error(
+        name.span().start,
+        format!("`{field}` = {n:?}: expected {expected}"),
+    ))
+}
+
+fn quantities(
+    src: &Source<'_>,
+    study: &Study,
+    field: &str,
+    list: &Spanned<Vec<Spanned<String>>>,
+) -> Result<Vec<String>, StudyError> {
+    let mut out: Vec<String> = Vec::new();
+    for item in list.get_ref() {
+        let q = quantity(src, study, field, item, false)?;
+        if out.contains(&q) {
+            return Err(src.error(
+                item.span().start,
+                format!("`{field}`: {q:?} is listed twice"),
+            ));
+        }
+        out.push(q);
+    }
+    Ok(out)
+}
+
+fn convert_filter(
+    src: &Source<'_>,
+    study: &Study,
+    plan: &crate::Plan,
+    filter: &Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
+) -> Result<Vec<(String, f64)>, StudyError> {
+    let Some(filter) = filter else {
+        return Ok(Vec::new());
+    };
+    if matches!(study.sweep.mode, Mode::LatinHypercube | Mode::Random) {
+        return Err(src.error(
+            filter.span().start,
+            "`where` selects points by exact swept values, which a sampled sweep does not have",
+        ));
+    }
+    let mut out = Vec::new();
+    for (key, value) in filter.get_ref() {
+        let Some(axis) = study.sweep.axes.iter().position(|a| a.key == key) else {
+            let keys: Vec<&str> = study.sweep.axes.iter().map(|a| a.key).collect();
+            return Err(src.error(
+                value.span().start,
+                format!(
+                    "`where`: {key:?} is not a swept key (swept: {})",
+                    keys.join(", ")
+                ),
+            ));
+        };
+        let v = *value.get_ref();
+        if !(0..plan.len()).any(|i| crate::study::same_value(plan.point(i)[axis], v)) {
+            return Err(src.error(
+                value.span().start,
+                format!("`where`: {key} = {v} is not one of the swept values"),
+            ));
+        }
+        out.push((key.clone(), v));
+    }
+    Ok(out)
+}
+
+fn reject(
+    src: &Source<'_>,
+    kind: &str,
+    fields: &[(&str, Option<usize>)],
+) -> Result<(), StudyError> {
+    for (name, offset) in fields {
+        if let Some(offset) = offset {
+            return Err(src.error(
+                *offset,
+                format!("`{name}` does not apply to a {kind:?} figure"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn span_of<T>(v: &Option<Spanned<T>>) -> Option<usize> {
+    v.as_ref().map(|s| s.span().start)
+}
+
+fn convert_figure(
+    src: &Source<'_>,
+    study: &Study,
+    plan: &crate::Plan,
+    index: usize,
+    f: &FigureSpecRaw,
+) -> Result<FigureSpec, StudyError> {
+    let kind_name = f.kind.get_ref().as_str();
+    let name = match &f.name {
+        Some(n) => {
+            let s = n.get_ref();
+            if s.is_empty()
+                || !s
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            {
+                return Err(src.error(
+                    n.span().start,
+                    format!("figure `name` = {s:?}: expected letters, digits, `-` and `_` (it names the files)"),
+                ));
+            }
+            s.clone()
+        }
+        None => format!("{kind_name}-{}", index + 1),
+    };
+    let at = f.kind.span().start;
+    let cases_of = |list: &Option<Spanned<Vec<Spanned<String>>>>,
+                    default: Vec<Case>,
+                    field: &str| {
+        match list {
+            None => Ok(default),
+            Some(l) => {
+                let cases = parse_cases(src, field, l)?;
+                if let Some(c) = cases.iter().find(|c| !study.cases.contains(c)) {
+                    return Err(src.error(
+                        l.span().start,
+                        format!(
+                            "`{field}`: case \"{}\" is not one of the study's `cases`",
+                            c.name()
+                        ),
+                    ));
+                }
+                Ok(cases)
+            }
+        }
+    };
+    let log = |v: &Option<Spanned<bool>>| v.as_ref().is_some_and(|b| *b.get_ref());
+    let kind = match kind_name {
+        "line" => {
+            reject(src, kind_name, &[
+                ("objectives", span_of(&f.objectives)),
+                ("columns", span_of(&f.columns)),
+                ("colour", span_of(&f.colour)),
+                ("mark", span_of(&f.mark)),
+                ("amplitudes", span_of(&f.amplitudes)),
+                ("set", span_of(&f.set)),
+            ])?;
+            let (Some(x), Some(y)) = (&f.x, &f.y) else {
+                return Err(src.error(at, "a \"line\" figure needs `x` (a swept key) and `y` (a result)"));
+            };
+            FigureKind::Line {
+                x: quantity(src, study, "x", x, true)?,
+                y: quantity(src, study, "y", y, false)?,
+                cases: cases_of(&f.cases, study.cases.clone(), "cases")?,
+                filter: convert_filter(src, study, plan, &f.filter)?,
+                log_x: log(&f.log_x),
+                log_y: log(&f.log_y),
+            }
+        }
+        "pareto" => {
+            reject(src, kind_name, &[
+                ("x", span_of(&f.x)),
+                ("y", span_of(&f.y)),
+                ("columns", span_of(&f.columns)),
+                ("colour", span_of(&f.colour)),
+                ("amplitudes", span_of(&f.amplitudes)),
+                ("set", span_of(&f.set)),
+            ])?;
+            let Some(obj) = &f.objectives else {
+                return Err(src.error(at, "a \"pareto\" figure needs `objectives` (2 or 3 results, all minimized)"));
+            };
+            let objectives = quantities(src, study, "objectives", obj)?;
+            if !(2..=3).contains(&objectives.len()) {
+                return Err(src.error(
+                    obj.span().start,
+                    format!("`objectives`: expected 2 or 3, got {}", objectives.len()),
+                ));
+            }
+            let active: Vec<Case> = study.cases.iter().copied().filter(|c| c.control == Control::Active).collect();
+            let passive: Vec<Case> = study.cases.iter().copied().filter(|c| c.control == Control::Passive).collect();
+            let cases = cases_of(&f.cases, if active.is_empty() { study.cases.clone() } else { active }, "cases")?;
+            let mark = cases_of(&f.mark, passive, "mark")?;
+            FigureKind::Pareto {
+                objectives,
+                cases,
+                mark,
+                filter: convert_filter(src, study, plan, &f.filter)?,
+                log_x: log(&f.log_x),
+                log_y: log(&f.log_y),
+            }
+        }
+        "parallel" => {
+            reject(src, kind_name, &[
+                ("x", span_of(&f.x)),
+                ("y", span_of(&f.y)),
+                ("objectives", span_of(&f.objectives)),
+                ("mark", span_of(&f.mark)),
+                ("amplitudes", span_of(&f.amplitudes)),
+                ("set", span_of(&f.set)),
+                ("log_x", span_of(&f.log_x)),
+                ("log_y", span_of(&f.log_y)),
+            ])?;
+            let Some(cols) = &f.columns else {
+                return Err(src.error(at, "a \"parallel\" figure needs `columns` (swept keys and results)"));
+            };
+            let columns = quantities(src, study, "columns", cols)?;
+            if columns.len() < 2 {
+                return Err(src.error(cols.span().start, "`columns`: expected at least 2"));
+            }
+            let colour = match &f.colour {
+                None => None,
+                Some(c) => Some(quantity(src, study, "colour", c, false)?),
+            };
+            FigureKind::Parallel {
+                columns,
+                colour,
+                cases: cases_of(&f.cases, study.cases.clone(), "cases")?,
+                filter: convert_filter(src, study, plan, &f.filter)?,
+            }
+        }
+        "hysteresis" => {
+            reject(src, kind_name, &[
+                ("x", span_of(&f.x)),
+                ("y", span_of(&f.y)),
+                ("objectives", span_of(&f.objectives)),
+                ("columns", span_of(&f.columns)),
+                ("colour", span_of(&f.colour)),
+                ("cases", span_of(&f.cases)),
+                ("mark", span_of(&f.mark)),
+                ("where", span_of(&f.filter)),
+                ("log_x", span_of(&f.log_x)),
+                ("log_y", span_of(&f.log_y)),
+            ])?;
+            let mut params = study.base;
+            if let Some(set) = &f.set {
+                for (key, v) in set.get_ref() {
+                    params.set(key, *v.get_ref()).map_err(|e| src.error(v.span().start, format!("`set`: {e}")))?;
+                }
+            }
+            let amplitudes = match &f.amplitudes {
+                None => vec![0.5, 1.0, 2.0],
+                Some(a) => {
+                    if a.get_ref().is_empty() || a.get_ref().iter().any(|q| !(*q > 0.0 && q.is_finite())) {
+                        return Err(src.error(
+                            a.span().start,
+                            "`amplitudes`: expected one or more deflection amplitudes > 0 (m)",
+                        ));
+                    }
+                    a.get_ref().clone()
+                }
+            };
+            FigureKind::Hysteresis { amplitudes, params }
+        }
+        other => {
+            return Err(src.error(
+                at,
+                format!("figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\" or \"hysteresis\""),
+            ))
+        }
+    };
+    let title = f.title.clone().unwrap_or_else(|| default_title(&kind));
+    Ok(FigureSpec { name, title, kind })
+}
+
+fn default_title(kind: &FigureKind) -> String {
+    match kind {
+        FigureKind::Line { x, y, .. } => format!("{} vs {}", column_label(y), column_label(x)),
+        FigureKind::Pareto { objectives, .. } => {
+            let names: Vec<String> = objectives.iter().map(|o| column_label(o)).collect();
+            format!("Pareto front: {}", names.join(" vs "))
+        }
+        FigureKind::Parallel { .. } => "Parallel coordinates".into(),
+        FigureKind::Hysteresis { .. } => "Hysteresis loop of the suspension spring".into(),
+    }
+}
