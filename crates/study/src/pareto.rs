@@ -14,7 +14,12 @@
 use std::cmp::Ordering;
 use std::collections::BTreeMap;
 
-/// `f64` ordered by `total_cmp`, for the staircase's keys.
+/// The order of objective values: `total_cmp` with -0 and +0 equal (NaN never gets here).
+fn cmp(a: f64, b: f64) -> Ordering {
+    (a + 0.0).total_cmp(&(b + 0.0))
+}
+
+/// `f64` ordered by [`cmp`], for the staircase's keys.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Key(f64);
 
@@ -28,7 +33,7 @@ impl PartialOrd for Key {
 
 impl Ord for Key {
     fn cmp(&self, other: &Self) -> Ordering {
-        self.0.total_cmp(&other.0)
+        cmp(self.0, other.0)
     }
 }
 
@@ -46,7 +51,7 @@ pub fn front<const D: usize>(points: &[[f64; D]]) -> Vec<usize> {
         let (pa, pb) = (&points[a], &points[b]);
         pa.iter()
             .zip(pb)
-            .map(|(x, y)| x.total_cmp(y))
+            .map(|(x, y)| cmp(*x, *y))
             .find(|o| o.is_ne())
             .unwrap_or(Ordering::Equal)
             .then(a.cmp(&b))
@@ -71,19 +76,19 @@ fn front2<const D: usize>(points: &[[f64; D]], order: &[usize]) -> Vec<usize> {
     while g < order.len() {
         let f1 = points[order[g]][0];
         let mut end = g;
-        while end < order.len() && points[order[end]][0].total_cmp(&f1).is_eq() {
+        while end < order.len() && cmp(points[order[end]][0], f1).is_eq() {
             end += 1;
         }
         // Sorted by f2 inside the group: its minimum comes first.
         let group_min = points[order[g]][1];
-        if !any || group_min.total_cmp(&best).is_lt() {
+        if !any || cmp(group_min, best).is_lt() {
             for &i in &order[g..end] {
-                if points[i][1].total_cmp(&group_min).is_eq() {
+                if cmp(points[i][1], group_min).is_eq() {
                     out.push(i);
                 }
             }
         }
-        if !any || group_min.total_cmp(&best).is_lt() {
+        if !any || cmp(group_min, best).is_lt() {
             best = group_min;
         }
         any = true;
@@ -102,14 +107,14 @@ fn front3<const D: usize>(points: &[[f64; D]], order: &[usize]) -> Vec<usize> {
         stair
             .range(..=Key(f2))
             .next_back()
-            .is_some_and(|(_, &s3)| s3.total_cmp(&f3).is_le())
+            .is_some_and(|(_, &s3)| cmp(s3, f3).is_le())
     };
     let mut g = 0;
     let mut group: Vec<usize> = Vec::new();
     while g < order.len() {
         let f1 = points[order[g]][0];
         let mut end = g;
-        while end < order.len() && points[order[end]][0].total_cmp(&f1).is_eq() {
+        while end < order.len() && cmp(points[order[end]][0], f1).is_eq() {
             end += 1;
         }
         // Inside the group (equal f1, sorted by f2 then f3), the 2-D rule in (f2, f3);
@@ -121,15 +126,13 @@ fn front3<const D: usize>(points: &[[f64; D]], order: &[usize]) -> Vec<usize> {
         while h < end {
             let f2 = points[order[h]][1];
             let mut stop = h;
-            while stop < end && points[order[stop]][1].total_cmp(&f2).is_eq() {
+            while stop < end && cmp(points[order[stop]][1], f2).is_eq() {
                 stop += 1;
             }
             let min3 = points[order[h]][2];
-            if !any || min3.total_cmp(&best).is_lt() {
+            if !any || cmp(min3, best).is_lt() {
                 for &i in &order[h..stop] {
-                    if points[i][2].total_cmp(&min3).is_eq()
-                        && !dominated_by_stair(&stair, f2, min3)
-                    {
+                    if cmp(points[i][2], min3).is_eq() && !dominated_by_stair(&stair, f2, min3) {
                         group.push(i);
                     }
                 }
@@ -150,13 +153,13 @@ fn front3<const D: usize>(points: &[[f64; D]], order: &[usize]) -> Vec<usize> {
 /// Adds (f2, f3) to the staircase and removes what it dominates.
 fn insert(stair: &mut BTreeMap<Key, f64>, f2: f64, f3: f64) {
     if let Some((_, &s3)) = stair.range(..=Key(f2)).next_back() {
-        if s3.total_cmp(&f3).is_le() {
+        if cmp(s3, f3).is_le() {
             return;
         }
     }
     let doomed: Vec<Key> = stair
         .range(Key(f2)..)
-        .take_while(|(_, &s3)| s3.total_cmp(&f3).is_ge())
+        .take_while(|(_, &s3)| cmp(s3, f3).is_ge())
         .map(|(k, _)| *k)
         .collect();
     for k in doomed {

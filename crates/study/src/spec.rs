@@ -420,13 +420,15 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
                 ),
             ));
         }
-        (Some(n), false) => return Err(src.error(
-            n.span().start,
-            format!(
+        (Some(n), false) => {
+            return Err(src.error(
+                n.span().start,
+                format!(
                 "`sweep.samples` does not apply to mode {:?} (only to latin-hypercube and random)",
                 mode.name()
             ),
-        )),
+            ))
+        }
         (None, false) => 0,
     };
     let mut axes: Vec<Axis> = Vec::new();

@@ -133,7 +133,7 @@ impl AxisValues {
                 steps,
                 log,
             } => {
-                if *steps == 1 {
+                if *steps == 1 || i == 0 {
                     return *from;
                 }
                 if i + 1 == *steps {

@@ -1,0 +1,190 @@
+//! Result rows: evaluation order and thread count do not matter, the CSV reads back bit for
+//! bit, and the columns are those of `ridelab eval --json`.
+
+use proptest::prelude::*;
+use ridelab_model::{evaluate, Settings};
+use ridelab_study::{
+    evaluate_point, evaluate_points, header, parse, read_rows, write_rows, write_table, Case, Row,
+    StudyError, METRICS,
+};
+
+const STUDY: &str = r#"
+name = "t"
+cases = ["passive nonlinear", "active nonlinear", "active linear"]
+[[sweep.axis]]
+key = "road.velocity"
+values = [5, 20, 33.3]
+[[sweep.axis]]
+key = "weights.rho3"
+from = 1e3
+to = 1e5
+steps = 3
+scale = "log"
+"#;
+
+fn rows_bits(rows: &[Row]) -> Vec<Vec<u64>> {
+    rows.iter()
+        .map(|r| {
+            r.swept
+                .iter()
+                .chain(r.metrics.iter().map(|m| m.as_ref().unwrap_or(&-1.0)))
+                .map(|v| v.to_bits())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn metric_columns_are_the_named_values_of_an_evaluation() {
+    let e = evaluate(
+        &Default::default(),
+        ridelab_model::Control::Active,
+        ridelab_model::ModelKind::Nonlinear,
+        &Settings::default(),
+    )
+    .unwrap();
+    let names: Vec<&str> = e.named_values().iter().map(|(n, _)| *n).collect();
+    assert_eq!(&METRICS[..names.len()], names.as_slice());
+    assert_eq!(
+        &METRICS[names.len()..],
+        &["iterations", "converged", "last_change"]
+    );
+}
+
+#[test]
+fn rows_match_direct_evaluation() {
+    let study = parse("t.toml", STUDY).unwrap();
+    let plan = study.plan();
+    let rows = evaluate_point(&study, &plan, 4);
+    assert_eq!(rows.len(), 3);
+    assert_eq!(rows[0].swept[0], 20.0);
+    assert!((rows[0].swept[1] - 1e4).abs() < 1e-8);
+    let mut p = study.base;
+    p.road.velocity = 20.0;
+    p.weights.rho3 = rows[0].swept[1];
+    for (row, case) in rows.iter().zip(&study.cases) {
+        assert_eq!(row.case, *case);
+        let e = evaluate(&p, case.control, case.model, &study.settings).unwrap();
+        assert!(row.converged() && row.error.is_none());
+        assert_eq!(row.metrics[1], Some(e.metrics.rms_acceleration()));
+        assert_eq!(row.metrics[9], Some(e.metrics.j));
+        assert_eq!(row.metrics[13], Some(e.report.iterations as f64));
+        let linear = case.model == ridelab_model::ModelKind::Linear;
+        assert_eq!(
+            row.metrics[11].is_none(),
+            linear,
+            "c_h exists for the non-linear model only"
+        );
+    }
+}
+
+#[test]
+fn thread_count_and_order_do_not_change_the_rows() {
+    let study = parse("t.toml", STUDY).unwrap();
+    let plan = study.plan();
+    let all: Vec<usize> = (0..plan.len()).collect();
+    let pool = |n| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .unwrap()
+    };
+    let one = pool(1).install(|| evaluate_points(&study, &plan, &all));
+    let two = pool(2).install(|| evaluate_points(&study, &plan, &all));
+    let reversed: Vec<Row> = all
+        .iter()
+        .rev()
+        .flat_map(|&i| evaluate_point(&study, &plan, i))
+        .collect();
+    let mut reversed_sorted = reversed.clone();
+    reversed_sorted.sort_by_key(|r| (r.point, study.cases.iter().position(|c| *c == r.case)));
+    assert_eq!(rows_bits(&one), rows_bits(&two));
+    assert_eq!(rows_bits(&one), rows_bits(&reversed_sorted));
+    assert_eq!(write_table(&study, &one), write_table(&study, &two));
+}
+
+#[test]
+fn csv_reads_back_bit_for_bit() {
+    let study = parse("t.toml", STUDY).unwrap();
+    let plan = study.plan();
+    let all: Vec<usize> = (0..plan.len()).collect();
+    let rows = evaluate_points(&study, &plan, &all);
+    let table = write_table(&study, &rows);
+    let back = read_rows(&study, &plan, "r.csv", &table, true, false).unwrap();
+    assert_eq!(back, rows);
+    let text = String::from_utf8(table).unwrap();
+    let first = text.lines().next().unwrap();
+    assert_eq!(first, header(&study).join(","));
+    assert!(first.starts_with("point,road.velocity,weights.rho3,control,model,velocity,"));
+    assert!(first.ends_with(",iterations,converged,last_change,error"));
+}
+
+#[test]
+fn a_line_cut_short_is_dropped_only_when_lenient() {
+    let study = parse("t.toml", STUDY).unwrap();
+    let plan = study.plan();
+    let rows = evaluate_points(&study, &plan, &[0, 1]);
+    let mut bytes = write_rows(&rows);
+    bytes.truncate(bytes.len() - 20);
+    let back = read_rows(&study, &plan, "p.csv", &bytes, false, true).unwrap();
+    assert_eq!(back, rows[..rows.len() - 1].to_vec());
+    assert!(matches!(
+        read_rows(&study, &plan, "p.csv", &bytes, false, false),
+        Err(StudyError::Results { .. })
+    ));
+}
+
+#[test]
+fn foreign_tables_are_refused() {
+    let study = parse("t.toml", STUDY).unwrap();
+    let other = parse("o.toml", &STUDY.replace("33.3", "34")).unwrap();
+    let plan = study.plan();
+    let rows = evaluate_points(&study, &plan, &[6]);
+    assert_eq!(rows[0].swept[0], 33.3);
+    let table = write_table(&study, &rows);
+    // Same columns, other swept values.
+    let err = read_rows(&other, &other.plan(), "r.csv", &table, true, false).unwrap_err();
+    assert!(err.to_string().contains("differ from the plan"), "{err}");
+    let fewer = parse(
+        "f.toml",
+        &STUDY.replace(
+            "[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [5, 20, 33.3]\n",
+            "",
+        ),
+    )
+    .unwrap();
+    let err = read_rows(&fewer, &fewer.plan(), "r.csv", &table, true, false).unwrap_err();
+    assert!(err.to_string().contains("columns"), "{err}");
+}
+
+#[test]
+fn failed_evaluations_are_rows_with_an_error() {
+    // The row format of a failure (no metrics, converged 0, an error text with a comma
+    // and quotes), constructed: the shipped parameter ranges give no failing point to use.
+    let study = parse("t.toml", STUDY).unwrap();
+    let plan = study.plan();
+    let mut row = evaluate_point(&study, &plan, 0).remove(0);
+    row.metrics = [None; METRICS.len()];
+    row.metrics[14] = Some(0.0);
+    row.error = Some("solver: no stabilizing solution, \"quoted\"".into());
+    let bytes = write_rows(std::slice::from_ref(&row));
+    let back = read_rows(&study, &plan, "r.csv", &bytes, false, false).unwrap();
+    assert_eq!(back, vec![row]);
+    assert!(!back[0].converged());
+}
+
+proptest! {
+    #[test]
+    fn numbers_round_trip(x in proptest::num::f64::NORMAL | proptest::num::f64::SUBNORMAL | proptest::num::f64::ZERO) {
+        let s = ridelab_study::format_number(x);
+        prop_assert_eq!(s.parse::<f64>().unwrap().to_bits(), x.to_bits());
+    }
+}
+
+#[test]
+fn case_names_round_trip() {
+    for c in Case::ALL {
+        assert_eq!(Case::parse(&c.name()), Some(c));
+    }
+    assert_eq!(Case::parse("active nonlinear extra"), None);
+}

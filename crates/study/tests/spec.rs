@@ -1,0 +1,356 @@
+//! Study files: every kind of error names file, line and column; valid files give the
+//! expected plan.
+
+use ridelab_model::{Control, ModelKind, Params, KEYS};
+use ridelab_study::{parse, AxisValues, Case, FigureKind, Location, Mode, StudyError};
+
+fn error_at(text: &str) -> (Location, String) {
+    match parse("s.toml", text) {
+        Err(StudyError::Spec {
+            file,
+            location,
+            message,
+        }) => {
+            assert_eq!(file, "s.toml");
+            (location, message)
+        }
+        other => panic!("expected a spec error for {text:?}, got {other:?}"),
+    }
+}
+
+const MINIMAL: &str = "name = \"x\"\n";
+
+#[test]
+fn minimal_study_is_the_base_point_under_all_cases() {
+    let s = parse("s.toml", MINIMAL).unwrap();
+    assert_eq!(s.base, Params::default());
+    assert_eq!(s.cases, Case::ALL.to_vec());
+    assert_eq!(s.plan().len(), 1);
+    assert!(s.plan().point(0).is_empty());
+    assert_eq!(s.seed, 0);
+}
+
+#[test]
+fn every_parameter_key_can_be_set_in_base() {
+    // One value per key, each different from the default and inside its range.
+    let mut text = String::from("name = \"x\"\n");
+    let mut expected = Params::default();
+    let mut last_table = "";
+    for (i, key) in KEYS.iter().enumerate() {
+        let (table, field) = key.split_once('.').unwrap();
+        if table != last_table {
+            text.push_str(&format!("[base.{table}]\n"));
+            last_table = table;
+        }
+        let v = match *key {
+            "hysteresis.alpha" => 0.3,
+            "hysteresis.n" => 2.0,
+            _ => 1.0 + i as f64,
+        };
+        text.push_str(&format!("{field} = {v}\n"));
+        expected.set(key, v).unwrap();
+    }
+    let s = parse("s.toml", &text).unwrap();
+    assert_eq!(s.base, expected);
+}
+
+#[test]
+fn unknown_keys_are_errors_with_their_position() {
+    let (at, msg) = error_at("name = \"x\"\n[base.vehicle]\nsprung_mas = 1000\n");
+    assert_eq!(at, Location { line: 3, column: 1 });
+    assert!(msg.contains("sprung_mas"), "{msg}");
+    let (at, msg) = error_at("name = \"x\"\ncolour = 1\n");
+    assert_eq!(at.line, 2);
+    assert!(msg.contains("colour"), "{msg}");
+    let (at, msg) = error_at("name = \"x\"\n[[sweep.axis]]\nkey = \"road.speed\"\nvalues = [1]\n");
+    assert_eq!(at, Location { line: 3, column: 7 });
+    assert!(
+        msg.contains("road.speed") && msg.contains("road.velocity"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn syntax_errors_have_a_position() {
+    let (at, _) = error_at("name = \"x\"\nseed = = 3\n");
+    assert_eq!(at.line, 2);
+}
+
+#[test]
+fn values_out_of_range_are_errors() {
+    let (at, msg) = error_at("name = \"x\"\n[base.vehicle]\nsprung_mass = -5\n");
+    assert_eq!(
+        at,
+        Location {
+            line: 3,
+            column: 15
+        }
+    );
+    assert!(
+        msg.contains("vehicle.sprung_mass") && msg.contains("-5"),
+        "{msg}"
+    );
+    let (at, msg) =
+        error_at("name = \"x\"\n[[sweep.axis]]\nkey = \"hysteresis.alpha\"\nvalues = [0.5, 1.5]\n");
+    assert_eq!(at.line, 4);
+    assert!(
+        msg.contains("hysteresis.alpha") && msg.contains("1.5"),
+        "{msg}"
+    );
+    let (at, msg) = error_at("name = \"x\"\n[settings]\ntolerance = 0\n");
+    assert_eq!(at.line, 3);
+    assert!(msg.contains("settings.tolerance"), "{msg}");
+    let (_, msg) = error_at("name = \"x\"\nseed = -1\n");
+    assert!(msg.contains("seed"), "{msg}");
+}
+
+#[test]
+fn lower_bound_above_upper_bound_is_an_error() {
+    let (at, msg) = error_at(
+        "name = \"x\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 40\nto = 5\nsteps = 3\n",
+    );
+    assert_eq!(at, Location { line: 4, column: 8 });
+    assert!(msg.contains("lower bound") && msg.contains("40"), "{msg}");
+}
+
+#[test]
+fn inconsistent_sweeps_are_errors() {
+    let axis = |body: &str| format!("name = \"x\"\n[sweep]\n{body}");
+    for (text, needle) in [
+        (axis("mode = \"spiral\"\n"), "sweep.mode"),
+        (axis("mode = \"random\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\n"), "samples"),
+        (axis("samples = 3\n"), "samples"),
+        (
+            axis("mode = \"zip\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1, 2]\n[[sweep.axis]]\nkey = \"weights.rho3\"\nvalues = [1]\n"),
+            "equal length",
+        ),
+        (axis("[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\n"), "steps"),
+        (axis("[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1]\nfrom = 1\n"), "not both"),
+        (axis("[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = []\n"), "empty"),
+        (axis("[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1]\n[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [2]\n"), "twice"),
+        (axis("[[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 0\nto = 10\nsteps = 3\nscale = \"log\"\n"), "log scale"),
+        (axis("[[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 1\nto = 10\nsteps = 3\nscale = \"ln\"\n"), "scale"),
+        (axis("[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\nsteps = 1\n"), "steps"),
+        (axis("[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\nsteps = 0\n"), "steps"),
+    ] {
+        let (_, msg) = error_at(&text);
+        assert!(msg.contains(needle), "{text:?}: {msg}");
+    }
+}
+
+#[test]
+fn active_control_needs_a_control_weight_at_every_point() {
+    let text = "name = \"x\"\ncases = [\"active linear\"]\n[base.weights]\nrho1 = 0\n\
+                [[sweep.axis]]\nkey = \"weights.rho4\"\nvalues = [1e-6, 0]\n";
+    let (at, msg) = error_at(text);
+    assert_eq!(at.line, 2);
+    assert!(
+        msg.contains("point 1") && msg.contains("weights.rho4"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn cases_are_checked() {
+    let (at, msg) = error_at("name = \"x\"\ncases = [\"active\"]\n");
+    assert_eq!(
+        at,
+        Location {
+            line: 2,
+            column: 10
+        }
+    );
+    assert!(msg.contains("\"active\""), "{msg}");
+    let (_, msg) = error_at("name = \"x\"\ncases = [\"active linear\", \"active linear\"]\n");
+    assert!(msg.contains("twice"), "{msg}");
+    let (_, msg) = error_at("name = \"x\"\ncases = []\n");
+    assert!(msg.contains("at least one"), "{msg}");
+    let s = parse(
+        "s.toml",
+        "name = \"x\"\ncases = [\"active linear\", \"passive nonlinear\"]\n",
+    )
+    .unwrap();
+    assert_eq!(
+        s.cases,
+        vec![
+            Case {
+                control: Control::Active,
+                model: ModelKind::Linear
+            },
+            Case {
+                control: Control::Passive,
+                model: ModelKind::Nonlinear
+            }
+        ]
+    );
+}
+
+const SWEPT: &str = "name = \"x\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [10, 20]\n";
+
+#[test]
+fn figures_are_checked() {
+    for (figure, needle) in [
+        ("kind = \"pie\"\n", "kind"),
+        ("kind = \"line\"\nx = \"road.velocity\"\n", "needs `x`"),
+        ("kind = \"line\"\nx = \"weights.rho3\"\ny = \"J\"\n", "swept key"),
+        ("kind = \"line\"\nx = \"road.velocity\"\ny = \"comfort\"\n", "comfort"),
+        ("kind = \"line\"\nx = \"road.velocity\"\ny = \"J\"\nobjectives = [\"J\"]\n", "does not apply"),
+        ("kind = \"pareto\"\nobjectives = [\"J\"]\n", "2 or 3"),
+        ("kind = \"pareto\"\nobjectives = [\"J\", \"J\"]\n", "twice"),
+        ("kind = \"pareto\"\nobjectives = [\"J1\", \"J3\"]\nmark = [\"passive linear\", \"passive linear\"]\n", "twice"),
+        ("kind = \"pareto\"\nobjectives = [\"J1\", \"J3\"]\nwhere = { \"road.velocity\" = 15 }\n", "not one of the swept values"),
+        ("kind = \"pareto\"\nobjectives = [\"J1\", \"J3\"]\nwhere = { \"weights.rho3\" = 15 }\n", "not a swept key"),
+        ("kind = \"parallel\"\ncolumns = [\"J\"]\n", "at least 2"),
+        ("kind = \"hysteresis\"\namplitudes = [0]\n", "amplitudes"),
+        ("kind = \"hysteresis\"\nset = { \"hysteresis.alpha\" = 2 }\n", "hysteresis.alpha"),
+        ("kind = \"line\"\nname = \"a b\"\nx = \"road.velocity\"\ny = \"J\"\n", "name"),
+    ] {
+        let text = format!("{SWEPT}[[figure]]\n{figure}");
+        let (at, msg) = error_at(&text);
+        assert!(at.line >= 5, "{figure:?}: {at:?}");
+        assert!(msg.contains(needle), "{figure:?}: {msg}");
+    }
+    let (_, msg) = error_at(&format!(
+        "name = \"x\"\ncases = [\"active nonlinear\"]\n{}[[figure]]\nkind = \"pareto\"\n\
+         objectives = [\"J1\", \"J3\"]\ncases = [\"active linear\"]\n",
+        &SWEPT["name = \"x\"\n".len()..]
+    ));
+    assert!(msg.contains("not one of the study's"), "{msg}");
+    let text = format!(
+        "{SWEPT}[[figure]]\nkind = \"parallel\"\nname = \"a\"\ncolumns = [\"J\", \"J1\"]\n\
+         [[figure]]\nkind = \"parallel\"\nname = \"a\"\ncolumns = [\"J\", \"J1\"]\n"
+    );
+    let (at, msg) = error_at(&text);
+    assert_eq!(at.line, 11);
+    assert!(msg.contains("twice"), "{msg}");
+}
+
+#[test]
+fn figure_defaults() {
+    let text = format!(
+        "{SWEPT}cases = [\"passive nonlinear\", \"active nonlinear\"]\n[[figure]]\nkind = \"pareto\"\nobjectives = [\"J1\", \"J3\"]\n"
+    );
+    // `cases` after a table belongs to that table: this is an error, not a silent default.
+    assert!(parse("s.toml", &text).is_err());
+    let text = format!(
+        "name = \"x\"\ncases = [\"passive nonlinear\", \"active nonlinear\"]\n{}[[figure]]\nkind = \"pareto\"\nobjectives = [\"J1\", \"J3\"]\n",
+        &SWEPT["name = \"x\"\n".len()..]
+    );
+    let s = parse("s.toml", &text).unwrap();
+    let f = &s.figures[0];
+    assert_eq!(f.name, "pareto-1");
+    let FigureKind::Pareto { cases, mark, .. } = &f.kind else {
+        panic!()
+    };
+    assert_eq!(
+        cases,
+        &vec![Case {
+            control: Control::Active,
+            model: ModelKind::Nonlinear
+        }]
+    );
+    assert_eq!(
+        mark,
+        &vec![Case {
+            control: Control::Passive,
+            model: ModelKind::Nonlinear
+        }]
+    );
+}
+
+fn plan_of(sweep: &str) -> Vec<Vec<f64>> {
+    let s = parse("s.toml", &format!("name = \"x\"\nseed = 42\n{sweep}")).unwrap();
+    let plan = s.plan();
+    (0..plan.len()).map(|i| plan.point(i).to_vec()).collect()
+}
+
+#[test]
+fn grid_varies_the_last_axis_fastest() {
+    let p = plan_of(
+        "[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1, 2]\n\
+         [[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 10\nto = 1000\nsteps = 3\nscale = \"log\"\n",
+    );
+    assert_eq!(p.len(), 6);
+    assert_eq!(p[0], vec![1.0, 10.0]);
+    assert_eq!(p[2], vec![1.0, 1000.0]);
+    assert_eq!(p[3], vec![2.0, 10.0]);
+    assert!((p[1][1] - 100.0).abs() < 1e-12);
+}
+
+#[test]
+fn linear_range_hits_both_ends_exactly() {
+    let p = plan_of("[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 0.1\nto = 0.7\nsteps = 7\n");
+    assert_eq!(p.first().unwrap()[0], 0.1);
+    assert_eq!(p.last().unwrap()[0], 0.7);
+    for (i, v) in p.iter().enumerate() {
+        assert!((v[0] - (0.1 + 0.1 * i as f64)).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn zip_pairs_values() {
+    let p = plan_of(
+        "[sweep]\nmode = \"zip\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1, 2, 3]\n\
+         [[sweep.axis]]\nkey = \"weights.rho3\"\nvalues = [7, 8, 9]\n",
+    );
+    assert_eq!(p, vec![vec![1.0, 7.0], vec![2.0, 8.0], vec![3.0, 9.0]]);
+}
+
+const SAMPLED: &str = "[sweep]\nmode = \"MODE\"\nsamples = 200\n\
+    [[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 5\nto = 40\n\
+    [[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 1e2\nto = 1e6\nscale = \"log\"\n";
+
+#[test]
+fn latin_hypercube_puts_one_sample_in_every_stratum() {
+    let p = plan_of(&SAMPLED.replace("MODE", "latin-hypercube"));
+    assert_eq!(p.len(), 200);
+    let mut v: Vec<usize> = p
+        .iter()
+        .map(|x| ((x[0] - 5.0) / 35.0 * 200.0) as usize)
+        .collect();
+    v.sort();
+    assert_eq!(v, (0..200).collect::<Vec<_>>());
+    let mut r: Vec<usize> = p
+        .iter()
+        .map(|x| ((x[1] / 1e2).log10() / 4.0 * 200.0) as usize)
+        .collect();
+    r.sort();
+    assert_eq!(r, (0..200).collect::<Vec<_>>());
+}
+
+#[test]
+fn sampling_is_seeded_and_within_bounds() {
+    let random = SAMPLED.replace("MODE", "random");
+    let a = plan_of(&random);
+    let b = plan_of(&random);
+    assert_eq!(a, b);
+    assert!(a
+        .iter()
+        .all(|x| (5.0..=40.0).contains(&x[0]) && (1e2..=1e6).contains(&x[1])));
+    let s = parse("s.toml", &format!("name = \"x\"\nseed = 43\n{random}")).unwrap();
+    assert_ne!(s.plan().point(0), a[0].as_slice());
+    // Mean of a uniform sample on [5, 40]: 22.5 +- 3 sigma/sqrt(200).
+    let mean = a.iter().map(|x| x[0]).sum::<f64>() / 200.0;
+    assert!(
+        (mean - 22.5).abs() < 3.0 * 35.0 / 12f64.sqrt() / 200f64.sqrt(),
+        "{mean}"
+    );
+}
+
+#[test]
+fn axes_keep_their_description() {
+    let s = parse(
+        "s.toml",
+        &format!("name = \"x\"\n{}", SAMPLED.replace("MODE", "lhs")),
+    )
+    .unwrap();
+    assert_eq!(s.sweep.mode, Mode::LatinHypercube);
+    assert_eq!(
+        s.sweep.axes[1].values,
+        AxisValues::Bounds {
+            from: 1e2,
+            to: 1e6,
+            log: true
+        }
+    );
+}

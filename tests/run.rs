@@ -1,0 +1,528 @@
+//! End-to-end tests of `ridelab run`, `check` and `merge`: the shipped study against the
+//! reference values of MODEL.md, determinism across thread counts, shards and their merge,
+//! resume after an interruption, Pareto tables against the definition, and bad input.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use sha2::{Digest, Sha256};
+
+fn ridelab(args: &[&str], threads: Option<usize>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ridelab"));
+    cmd.args(args);
+    if let Some(n) = threads {
+        cmd.env("RAYON_NUM_THREADS", n.to_string());
+    }
+    cmd.output().expect("ridelab runs")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let out = ridelab(args, None);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn fails(args: &[&str]) -> String {
+    let out = ridelab(args, None);
+    assert_eq!(out.status.code(), Some(1), "{args:?} should fail");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Every file of a directory by name, except the manifest (whose time differs).
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .map(|e| {
+            (
+                e.file_name().into_string().unwrap(),
+                fs::read(e.path()).unwrap(),
+            )
+        })
+        .filter(|(n, _)| n != "manifest.json")
+        .collect()
+}
+
+/// results.csv as header and rows of cells (no cell of ours needs quoting when no
+/// evaluation failed).
+fn table(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    (header, rows)
+}
+
+const SMALL: &str = r#"
+name = "small"
+seed = 7
+cases = ["passive nonlinear", "active nonlinear"]
+
+[sweep]
+mode = "grid"
+
+[[sweep.axis]]
+key = "road.velocity"
+values = [10.0, 20.0]
+
+[[sweep.axis]]
+key = "weights.rho3"
+from = 1e2
+to = 1e6
+steps = 5
+scale = "log"
+
+[[sweep.axis]]
+key = "weights.rho2"
+values = [1e2, 1e3, 1e4]
+
+[[figure]]
+kind = "pareto"
+name = "two"
+objectives = ["rms_acceleration", "rms_tyre_deflection"]
+where = { "road.velocity" = 20.0 }
+
+[[figure]]
+kind = "pareto"
+name = "three"
+objectives = ["rms_acceleration", "rms_tyre_deflection", "rms_stroke"]
+
+[[figure]]
+kind = "line"
+name = "line"
+x = "weights.rho3"
+y = "rms_tyre_deflection"
+log_x = true
+
+[[figure]]
+kind = "parallel"
+name = "parallel"
+columns = ["weights.rho2", "weights.rho3", "rms_acceleration", "rms_stroke"]
+colour = "J"
+"#;
+
+fn small_study(dir: &Path) -> PathBuf {
+    let path = dir.join("small.toml");
+    fs::write(&path, SMALL).unwrap();
+    path
+}
+
+#[test]
+fn the_paper_study_reproduces_the_reference_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("n98");
+    ok(&["run", "studies/narayanan1998.toml", "--out", s(&out)]);
+    let (header, rows) = table(&out.join("results.csv"));
+    assert_eq!(
+        &header[..4],
+        &["point", "road.velocity", "control", "model"]
+    );
+    assert_eq!(rows.len(), 36 * 4);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    // MODEL.md section 11: V = 20 m/s; stroke and tyre deflection in mm.
+    let reference = [
+        (
+            "passive",
+            "linear",
+            [0.18901, 4.1610, 1.3582, 0.0, 0.071485],
+        ),
+        (
+            "passive",
+            "nonlinear",
+            [0.23619, 4.0373, 1.3255, 0.0, 0.089658],
+        ),
+        (
+            "active",
+            "linear",
+            [0.13361, 2.4414, 1.2950, 57.690, 0.043908],
+        ),
+        (
+            "active",
+            "nonlinear",
+            [0.14273, 2.3770, 1.2547, 75.903, 0.047527],
+        ),
+    ];
+    for (control, model, values) in reference {
+        let row = rows
+            .iter()
+            .find(|r| {
+                r[col("road.velocity")] == "20"
+                    && r[col("control")] == control
+                    && r[col("model")] == model
+            })
+            .unwrap();
+        assert_eq!(row[col("converged")], "1");
+        let got = [
+            row[col("rms_acceleration")].parse::<f64>().unwrap(),
+            1e3 * row[col("rms_stroke")].parse::<f64>().unwrap(),
+            1e3 * row[col("rms_tyre_deflection")].parse::<f64>().unwrap(),
+            row[col("rms_control_force")].parse::<f64>().unwrap(),
+            row[col("J")].parse::<f64>().unwrap(),
+        ];
+        for (g, r) in got.iter().zip(values) {
+            // The printed digits: five significant figures.
+            assert!(
+                (g - r).abs() <= 5e-5 * r.abs().max(1e-12) + 1e-12,
+                "{control} {model}: {g} vs {r}"
+            );
+        }
+        // And exactly what `ridelab eval --json` prints for that point.
+        let e: serde_json::Value = serde_json::from_slice(
+            &ok(&[
+                "eval",
+                "--json",
+                "--velocity",
+                "20",
+                "--control",
+                control,
+                "--model",
+                model,
+            ])
+            .stdout,
+        )
+        .unwrap();
+        for name in ["rms_acceleration", "rms_stroke", "J1", "J", "iterations"] {
+            let v: f64 = row[col(name)].parse().unwrap();
+            assert_eq!(v, e[name].as_f64().unwrap(), "{name}");
+        }
+        let c_eq: f64 = row[col("c_eq")].parse().unwrap();
+        assert_eq!(c_eq, e["equivalent"]["c_eq"].as_f64().unwrap());
+        assert_eq!(row[col("c_h")].is_empty(), e["equivalent"]["c_h"].is_null());
+    }
+
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let sha: String = Sha256::digest(fs::read("studies/narayanan1998.toml").unwrap())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(manifest["study_sha256"], sha.as_str());
+    assert_eq!(manifest["points"], 36);
+    assert_eq!(manifest["evaluations"], 144);
+    assert_eq!(manifest["seed"], 0);
+    assert_eq!(manifest["ridelab_version"], env!("CARGO_PKG_VERSION"));
+    assert!(manifest["time_seconds"].as_f64().unwrap() >= 0.0);
+    let listed = manifest["files"].as_array().unwrap();
+    for f in listed {
+        let name = f.as_str().unwrap();
+        let bytes = fs::read(out.join(name)).unwrap();
+        if name.ends_with(".png") {
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name}");
+        }
+        if name.ends_with(".svg") {
+            assert!(String::from_utf8(bytes).unwrap().contains("<svg"), "{name}");
+        }
+    }
+    for fig in [
+        "fig2-hysteresis-loop",
+        "fig4-acceleration",
+        "fig6-stroke",
+        "fig7-tyre-deflection",
+        "fig8-performance-index",
+    ] {
+        assert!(listed.iter().any(|f| f == &format!("{fig}.png")), "{fig}");
+    }
+    let html = fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(html.matches("<svg").count(), 7, "every figure inline");
+    assert!(!html.contains("<script") && !html.contains("https://") && !html.contains(" src="));
+    assert!(html.contains(&sha));
+    // Nothing temporary is left behind.
+    assert!(fs::read_dir(&out).unwrap().all(|e| {
+        let n = e.unwrap().file_name().into_string().unwrap();
+        !n.starts_with('.') && !n.ends_with(".partial")
+    }));
+}
+
+#[test]
+fn the_thread_count_does_not_change_a_byte() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    for (dir, n) in [(&a, 1), (&b, 2)] {
+        let out = ridelab(&["run", s(&study), "--out", s(dir)], Some(n));
+        assert!(out.status.success());
+    }
+    let fa = files(&a);
+    assert!(
+        fa.contains_key("pareto-two.csv")
+            && fa.contains_key("three.png")
+            && fa.contains_key("parallel.svg")
+    );
+    assert_eq!(fa, files(&b));
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let whole = tmp.path().join("whole");
+    ok(&["run", s(&study), "--out", s(&whole)]);
+    let shard = |i: usize, n: usize| {
+        let dir = tmp.path().join(format!("shard{i}of{n}"));
+        ok(&[
+            "run",
+            s(&study),
+            "--shard",
+            &format!("{i}/{n}"),
+            "--out",
+            s(&dir),
+        ]);
+        dir
+    };
+    let dirs: Vec<PathBuf> = (1..=3).map(|i| shard(i, 3)).collect();
+    let (_, rows) = table(&dirs[1].join("results.csv"));
+    assert_eq!(rows.len(), 10 * 2, "30 points in 3 shards, 2 cases");
+    assert!(rows.iter().all(|r| r[0].parse::<usize>().unwrap() % 3 == 1));
+    let merged = tmp.path().join("merged");
+    // Shards in any order.
+    ok(&[
+        "merge",
+        s(&dirs[2]),
+        s(&dirs[0]),
+        s(&dirs[1]),
+        "--out",
+        s(&merged),
+    ]);
+    assert_eq!(files(&merged), files(&whole));
+
+    let err = fails(&[
+        "merge",
+        s(&dirs[0]),
+        s(&dirs[1]),
+        "--out",
+        s(&tmp.path().join("x")),
+    ]);
+    assert!(err.contains("missing shards 3/3"), "{err}");
+    let err = fails(&[
+        "merge",
+        s(&dirs[0]),
+        s(&dirs[0]),
+        s(&dirs[1]),
+        s(&dirs[2]),
+        "--out",
+        s(&tmp.path().join("x")),
+    ]);
+    assert!(err.contains("twice"), "{err}");
+    let err = fails(&["merge", s(&whole), "--out", s(&tmp.path().join("x"))]);
+    assert!(err.contains("not a shard"), "{err}");
+    let other = shard(2, 2);
+    let err = fails(&[
+        "merge",
+        s(&dirs[0]),
+        s(&other),
+        s(&dirs[2]),
+        "--out",
+        s(&tmp.path().join("x")),
+    ]);
+    assert!(err.contains("shard counts"), "{err}");
+    // A shard of another study file (here: one changed comment) is refused.
+    let changed = tmp.path().join("changed.toml");
+    fs::write(&changed, format!("# changed\n{SMALL}")).unwrap();
+    let foreign = tmp.path().join("foreign");
+    ok(&["run", s(&changed), "--shard", "2/3", "--out", s(&foreign)]);
+    let err = fails(&[
+        "merge",
+        s(&dirs[0]),
+        s(&foreign),
+        s(&dirs[2]),
+        "--out",
+        s(&tmp.path().join("x")),
+    ]);
+    assert!(err.contains("different study files"), "{err}");
+    assert!(
+        !tmp.path().join("x").exists(),
+        "a refused merge writes nothing"
+    );
+
+    for bad in ["0/3", "4/3", "3", "a/b", "1/0"] {
+        let err = fails(&[
+            "run",
+            s(&study),
+            "--shard",
+            bad,
+            "--out",
+            s(&tmp.path().join("y")),
+        ]);
+        assert!(err.contains("--shard"), "{err}");
+    }
+}
+
+#[test]
+fn resume_evaluates_only_what_is_missing_and_ends_identical() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let whole = tmp.path().join("whole");
+    ok(&["run", s(&study), "--out", s(&whole)]);
+    let text = fs::read_to_string(whole.join("results.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().skip(1).collect();
+    let sha: String = Sha256::digest(SMALL.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+
+    // A run killed part-way: 7 whole points (14 rows), then point 7's first row, then half
+    // of its second row.
+    let cut = tmp.path().join("cut");
+    fs::create_dir(&cut).unwrap();
+    let mut partial = format!("# ridelab checkpoint study_sha256={sha} shard=all\n");
+    for l in &lines[..15] {
+        partial.push_str(l);
+        partial.push('\n');
+    }
+    partial.push_str(&lines[15][..lines[15].len() / 2]);
+    fs::write(cut.join("results.csv.partial"), &partial).unwrap();
+    let out = ok(&["run", s(&study), "--out", s(&cut), "--resume"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("7 of 30 points already evaluated"), "{err}");
+    assert_eq!(files(&cut), files(&whole));
+
+    // A checkpoint of another study is refused, and nothing is overwritten.
+    let wrong = tmp.path().join("wrong");
+    fs::create_dir(&wrong).unwrap();
+    fs::write(
+        wrong.join("results.csv.partial"),
+        partial.replace(&sha, "00"),
+    )
+    .unwrap();
+    let err = fails(&["run", s(&study), "--out", s(&wrong), "--resume"]);
+    assert!(err.contains("another study"), "{err}");
+    assert!(!wrong.join("results.csv").exists());
+}
+
+#[test]
+fn pareto_tables_are_the_non_dominated_rows() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let out = tmp.path().join("out");
+    ok(&["run", s(&study), "--out", s(&out)]);
+    let (header, rows) = table(&out.join("results.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for (file, objectives, speed) in [
+        (
+            "pareto-two.csv",
+            &["rms_acceleration", "rms_tyre_deflection"][..],
+            Some("20"),
+        ),
+        (
+            "pareto-three.csv",
+            &["rms_acceleration", "rms_tyre_deflection", "rms_stroke"][..],
+            None,
+        ),
+    ] {
+        let (h, front) = table(&out.join(file));
+        assert_eq!(h, header, "same columns as results.csv");
+        // The candidates: active rows (the default), at the selected speed.
+        let cands: Vec<&Vec<String>> = rows
+            .iter()
+            .filter(|r| {
+                r[col("control")] == "active" && speed.is_none_or(|v| r[col("road.velocity")] == v)
+            })
+            .collect();
+        let obj = |r: &Vec<String>| -> Vec<f64> {
+            objectives
+                .iter()
+                .map(|o| r[col(o)].parse().unwrap())
+                .collect()
+        };
+        let dominated = |r: &Vec<String>| {
+            let p = obj(r);
+            cands.iter().any(|q| {
+                let q = obj(q);
+                q.iter().zip(&p).all(|(a, b)| a <= b) && q.iter().zip(&p).any(|(a, b)| a < b)
+            })
+        };
+        let expected: Vec<&Vec<String>> = cands.iter().copied().filter(|r| !dominated(r)).collect();
+        assert!(!expected.is_empty());
+        assert_eq!(front.iter().collect::<Vec<_>>(), expected, "{file}");
+    }
+}
+
+#[test]
+fn check_prints_the_plan_and_runs_nothing() {
+    let out = ok(&["check", "studies/narayanan1998.toml"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("36 points") && text.contains("evaluations  144"),
+        "{text}"
+    );
+    assert!(text.contains("road.velocity"));
+}
+
+#[test]
+fn bad_study_files_name_file_line_and_column_and_write_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (body, at, needle) in [
+        (
+            "name = \"b\"\n[base.vehicle]\nsprung_mas = 1\n",
+            ":3:1:",
+            "sprung_mas",
+        ),
+        (
+            "name = \"b\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 40\nto = 5\nsteps = 2\n",
+            ":4:8:",
+            "lower bound",
+        ),
+        (
+            "name = \"b\"\n[base.hysteresis]\nalpha = 1.5\n",
+            ":3:9:",
+            "hysteresis.alpha",
+        ),
+        (
+            "name = \"b\"\n[[figure]]\nkind = \"line\"\nx = \"road.velocity\"\ny = \"J\"\n",
+            ":4:5:",
+            "swept key",
+        ),
+    ] {
+        let path = tmp.path().join("bad.toml");
+        fs::write(&path, body).unwrap();
+        let err = fails(&["check", s(&path)]);
+        assert!(
+            err.contains(&format!("{}{at}", s(&path))) && err.contains(needle),
+            "{err}"
+        );
+        let out = tmp.path().join("out");
+        let err = fails(&["run", s(&path), "--out", s(&out)]);
+        assert!(err.contains(needle), "{err}");
+        assert!(!out.exists(), "nothing is written for a bad study");
+    }
+    let err = fails(&["check", s(&tmp.path().join("missing.toml"))]);
+    assert!(err.contains("missing.toml"), "{err}");
+}
+
+#[test]
+fn eval_takes_its_base_from_a_study_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("m.toml");
+    fs::write(
+        &path,
+        "name = \"m\"\n[base.vehicle]\nsprung_mass = 1200\n[base.road]\nvelocity = 15\n",
+    )
+    .unwrap();
+    let v: serde_json::Value =
+        serde_json::from_slice(&ok(&["eval", "--json", "--study", s(&path)]).stdout).unwrap();
+    let w: serde_json::Value = serde_json::from_slice(
+        &ok(&[
+            "eval",
+            "--json",
+            "--set",
+            "vehicle.sprung_mass=1200",
+            "--velocity",
+            "15",
+        ])
+        .stdout,
+    )
+    .unwrap();
+    assert_eq!(v, w);
+}
