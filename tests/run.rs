@@ -526,3 +526,46 @@ fn eval_takes_its_base_from_a_study_file() {
     .unwrap();
     assert_eq!(v, w);
 }
+
+#[test]
+fn the_committed_paper_report_is_current() {
+    // reports/narayanan1998/ is what the README's command writes. Its results must match a
+    // fresh run well inside what the report shows: the iteration stops at a relative change
+    // of 1e-10, so a different (equally valid) rounding path, e.g. another C library's
+    // exp/ln, moves results by about 1e-9 relative. It must hold the same files.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("n98");
+    ok(&["run", "studies/narayanan1998.toml", "--out", s(&out)]);
+    let committed = Path::new("reports/narayanan1998");
+    let names = |d: &Path| files(d).into_keys().collect::<Vec<_>>();
+    assert_eq!(
+        names(committed),
+        names(&out),
+        "regenerate with the README's command"
+    );
+    assert_eq!(
+        fs::read(committed.join("study.toml")).unwrap(),
+        fs::read("studies/narayanan1998.toml").unwrap(),
+        "the study changed since the report was generated"
+    );
+    let (h1, r1) = table(&committed.join("results.csv"));
+    let (h2, r2) = table(&out.join("results.csv"));
+    assert_eq!(h1, h2);
+    assert_eq!(r1.len(), r2.len());
+    for (a, b) in r1.iter().zip(&r2) {
+        for ((x, y), name) in a.iter().zip(b).zip(&h1) {
+            match (x.parse::<f64>(), y.parse::<f64>()) {
+                // The size of the last step and the iteration count are diagnostics of
+                // rounding-level differences, not results.
+                _ if name == "last_change" || name == "iterations" => {}
+                (Ok(x), Ok(y)) => {
+                    assert!(
+                        (x - y).abs() <= 1e-7 * x.abs().max(y.abs()) + 1e-15,
+                        "{name}: {x} vs {y}"
+                    )
+                }
+                _ => assert_eq!(x, y, "{name}"),
+            }
+        }
+    }
+}
