@@ -1,9 +1,14 @@
 //! Criterion benchmarks of the quarter car's shape: n = 6, m = 1, with a cross term and an
-//! uncontrollable road pole (the system of MODEL.md at V = 20 m/s).
+//! uncontrollable road pole (the system of MODEL.md at V = 20 m/s). The plain names run the
+//! default kernel (the fixed-size path at n = 6); `[dynamic]` runs the general path on the
+//! same data, for the comparison of the two.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
-use ridelab_solver::{care, care_with, lyap, CareSettings};
+use ridelab_solver::{
+    care, care_lyap_with, care_with, care_with_kernel, lyap, lyap_with_kernel, CareSettings,
+    Kernel, LyapSettings,
+};
 
 /// F, G, A, B, N and D Q_w D' of the paper's active non-linear point at V = 20 m/s.
 fn quarter_car() -> [DMatrix<f64>; 6] {
@@ -49,6 +54,28 @@ fn benches(c: &mut Criterion) {
     });
     c.bench_function("lyap n=6 closed loop", |bench| {
         bench.iter(|| lyap(&closed, &w).expect("stable"))
+    });
+    c.bench_function("care+lyap n=6 shared Schur (warm start)", |bench| {
+        bench.iter(|| {
+            care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &settings, Some(&nearby))
+                .expect("solvable")
+        })
+    });
+    let dynamic = Kernel::Dynamic;
+    c.bench_function("care n=6 m=1 cross term (cold) [dynamic]", |bench| {
+        bench.iter(|| {
+            care_with_kernel(&f, &g, &a, &b, Some(&n), &settings, None, dynamic).expect("solvable")
+        })
+    });
+    c.bench_function("care n=6 m=1 cross term (warm start) [dynamic]", |bench| {
+        bench.iter(|| {
+            care_with_kernel(&f, &g, &a, &b, Some(&n), &settings, Some(&nearby), dynamic)
+                .expect("solvable")
+        })
+    });
+    let lyap_settings = LyapSettings::default();
+    c.bench_function("lyap n=6 closed loop [dynamic]", |bench| {
+        bench.iter(|| lyap_with_kernel(&closed, &w, &lyap_settings, dynamic).expect("stable"))
     });
 }
 

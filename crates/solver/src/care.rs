@@ -31,8 +31,9 @@
 use nalgebra::{Complex, DMatrix};
 
 use crate::check;
+use crate::fixed::{self, ORDER};
 use crate::lyap::{RealSchur, Status};
-use crate::{NoStabilizingCause, SolverError};
+use crate::{Kernel, Lyap, LyapReport, LyapSettings, NoStabilizingCause, SolverError};
 
 /// Settings of [`care_with`]; the defaults suit problems of any size.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,6 +130,105 @@ pub fn care_with(
     settings: &CareSettings,
     initial: Option<&DMatrix<f64>>,
 ) -> Result<Care, SolverError> {
+    solve(a, b, q, r, n, settings, initial, Kernel::Auto).map(|(sol, _)| sol)
+}
+
+/// [`care_with`] on a chosen [`Kernel`]: `Kernel::Dynamic` always takes the general path,
+/// which the fixed-size path is checked and benchmarked against.
+///
+/// # Errors
+///
+/// As [`care`].
+#[allow(clippy::too_many_arguments)] // the equation's five matrices, settings, start, kernel
+pub fn care_with_kernel(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    settings: &CareSettings,
+    initial: Option<&DMatrix<f64>>,
+    kernel: Kernel,
+) -> Result<Care, SolverError> {
+    solve(a, b, q, r, n, settings, initial, kernel).map(|(sol, _)| sol)
+}
+
+/// The Riccati solution and the stationary covariance of its optimal closed loop,
+///
+/// ```text
+/// (A - B K) P + P (A - B K)' + W = 0,
+/// ```
+///
+/// the pair the equivalent-linearization loop needs at every pass. On the fixed-size path
+/// one real Schur form of the closed loop serves the Newton step's convergence test, the
+/// closed-loop eigenvalues and the covariance; otherwise this is [`care_with`] followed by
+/// [`lyap_with`](crate::lyap_with). `W` is checked as `lyap` checks it, with the tolerances
+/// of `settings`; the `Lyap` report's residual is that of `lyap`.
+///
+/// # Errors
+///
+/// As [`care`], and as [`lyap`](crate::lyap) for `W` (shape, finiteness, symmetry).
+#[allow(clippy::too_many_arguments)] // the equation's five matrices, W, settings, start
+pub fn care_lyap_with(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    w: &DMatrix<f64>,
+    settings: &CareSettings,
+    initial: Option<&DMatrix<f64>>,
+) -> Result<(Care, Lyap), SolverError> {
+    let nx = check::square("A", a)?;
+    check::shape("W", w, nx, nx)?;
+    check::finite("W", w)?;
+    check::symmetric("W", w, settings.symmetry_tolerance)?;
+    let (sol, schur) = solve(a, b, q, r, n, settings, initial, Kernel::Auto)?;
+    let closed = a - b * &sol.k;
+    let lyap_settings = LyapSettings {
+        require_stable: true,
+        symmetry_tolerance: settings.symmetry_tolerance,
+        residual_tolerance: settings.residual_tolerance,
+    };
+    let fast = schur.and_then(|schur| {
+        let wf = fixed::load::<ORDER>(w);
+        let p = schur.solve_lyapunov(&wf)?;
+        let af = fixed::load::<ORDER>(&closed);
+        let residual = fixed::lyap_relative_residual(&af, &p, &wf);
+        residual.is_finite().then(|| Lyap {
+            p: fixed::store(&p),
+            eigenvalues: schur.eigenvalues.to_vec(),
+            report: LyapReport {
+                status: if residual <= lyap_settings.residual_tolerance {
+                    Status::Converged
+                } else {
+                    Status::Inaccurate
+                },
+                residual,
+                iterations: schur.sweeps,
+            },
+        })
+    });
+    let cov = match fast {
+        Some(cov) => cov,
+        None => crate::lyap::lyap_with(&closed, w, &lyap_settings)?,
+    };
+    Ok((sol, cov))
+}
+
+/// The Riccati solve behind [`care_with_kernel`]; on the fixed-size path it also returns
+/// the Schur form of the closed loop `A - B K`.
+#[allow(clippy::too_many_arguments)]
+fn solve(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    settings: &CareSettings,
+    initial: Option<&DMatrix<f64>>,
+    kernel: Kernel,
+) -> Result<(Care, Option<fixed::Schur<ORDER>>), SolverError> {
     for (name, value) in [
         ("symmetry_tolerance", settings.symmetry_tolerance),
         ("psd_tolerance", settings.psd_tolerance),
@@ -192,9 +292,51 @@ pub fn care_with(
     }
 
     let reduced = Reduced { a: ar, g, q: qr };
+    if kernel == Kernel::Auto && nx == ORDER && nu == 1 {
+        let mut fast = fixed::Reduced::<ORDER> {
+            a: fixed::load(&reduced.a),
+            g: fixed::load(&reduced.g),
+            q: fixed::load(&reduced.q),
+            a0: fixed::load(a),
+            b: [0.0; ORDER],
+            n: [0.0; ORDER],
+            r: r[(0, 0)],
+        };
+        for i in 0..ORDER {
+            fast.b[i] = b[(i, 0)];
+            fast.n[i] = n.map_or(0.0, |n| n[(i, 0)]);
+        }
+        if let Some(sol) = fixed::care::<ORDER, { 2 * ORDER }>(&fast, settings, initial) {
+            let x = fixed::store(&sol.x);
+            let k = DMatrix::from_row_slice(1, ORDER, &fast.gain(&sol.x));
+            if k.iter().all(|v| v.is_finite()) {
+                // The Schur form is that of A - B K, from the same K.
+                let schur = sol.closed;
+                let status = if sol.residual <= settings.residual_tolerance {
+                    Status::Converged
+                } else {
+                    Status::Inaccurate
+                };
+                let care = Care {
+                    x,
+                    k,
+                    closed_loop_eigenvalues: schur.eigenvalues.to_vec(),
+                    report: CareReport {
+                        status,
+                        residual: sol.residual,
+                        iterations: sol.sign_iterations + sol.newton_iterations,
+                        sign_iterations: sol.sign_iterations,
+                        newton_iterations: sol.newton_iterations,
+                        scaled: false,
+                    },
+                };
+                return Ok((care, Some(schur)));
+            }
+        }
+    }
     let mut solved = None;
     if let Some(x0) = initial {
-        solved = refine(&reduced, x0.clone(), settings).ok();
+        solved = refine(&reduced, x0.clone(), settings, true).ok();
     }
     let (x, sign_iterations, newton_iterations, scaled) = match solved {
         Some((x, newton)) => (x, 0, newton, false),
@@ -220,7 +362,7 @@ pub fn care_with(
     } else {
         Status::Inaccurate
     };
-    Ok(Care {
+    let care = Care {
         x,
         k,
         closed_loop_eigenvalues: schur.eigenvalues,
@@ -232,7 +374,8 @@ pub fn care_with(
             newton_iterations,
             scaled,
         },
-    })
+    };
+    Ok((care, None))
 }
 
 /// The Riccati equation without cross term: `A'X + XA - XGX + Q = 0`.
@@ -289,7 +432,7 @@ fn solve_cold(
     settings: &CareSettings,
 ) -> Result<(DMatrix<f64>, usize, usize, bool), SolverError> {
     let plain = sign_solve(p, settings).and_then(|(x, its)| {
-        let (x, newton) = refine(p, x, settings)?;
+        let (x, newton) = refine(p, x, settings, false)?;
         Ok((x, its, newton))
     });
     let good = |x: &DMatrix<f64>| p.relative_residual(x) <= settings.residual_tolerance;
@@ -316,7 +459,7 @@ fn solve_cold(
                         x[(r, c)] *= d[r] * d[c];
                     }
                 }
-                let (x, newton) = refine(p, x, settings)?;
+                let (x, newton) = refine(p, x, settings, false)?;
                 Ok((x, its, newton))
             });
             match (first, second) {
@@ -434,19 +577,30 @@ fn sign_solve(p: &Reduced, settings: &CareSettings) -> Result<(DMatrix<f64>, usi
     Ok((x, iterations))
 }
 
-/// Newton-Kleinman with exact line search from a stabilizing `x`; returns the refined `X`
-/// and the steps taken. Fails when `x` does not stabilize `A - G X`.
+/// A Newton step larger than this (relative to `X`) is followed by one more, even when the
+/// residual is already at rounding level: Newton converges quadratically, so the error
+/// after a step of relative size `d` is of order `d^2`, and the CAREX residual, dominated
+/// by `||G|| ||X||^2`, can be at rounding level while `X` is still wrong in its 9th digit.
+pub(crate) const NEWTON_STEP_FLOOR: f64 = 1e-7;
+
+/// Newton-Kleinman with exact line search from a stabilizing `x` (`warm`: a caller's guess
+/// rather than the sign function's solution); returns the refined `X` and the steps taken.
+/// Fails when `x` does not stabilize `A - G X`.
 fn refine(
     p: &Reduced,
     mut x: DMatrix<f64>,
     settings: &CareSettings,
+    warm: bool,
 ) -> Result<(DMatrix<f64>, usize), Failed> {
     let mut res = p.residual(&x);
     let mut res_norm = res.norm();
     let mut steps = 0;
     let floor = 4.0 * f64::EPSILON;
+    // A guess from outside (a warm start) is not trusted to be accurate for its small
+    // residual alone: it gets at least one step.
+    let mut last_step = if warm { f64::INFINITY } else { 0.0 };
     while steps < settings.newton_max_iterations {
-        if p.relative_residual(&x) <= floor {
+        if p.relative_residual(&x) <= floor && last_step <= NEWTON_STEP_FLOOR {
             break;
         }
         let closed_t = (&p.a - &p.g * &x).transpose();
@@ -470,6 +624,7 @@ fn refine(
         }
         steps += 1;
         let slow = new_norm > 0.5 * res_norm;
+        last_step = t * delta.norm() / x_new.norm().max(f64::MIN_POSITIVE);
         x = x_new;
         res = res_new;
         res_norm = new_norm;
@@ -482,9 +637,11 @@ fn refine(
 
 /// The step `t` in `[0, 2]` minimizing `||(1 - t) R - t^2 V||_F` (Benner & Byers 1998).
 fn line_search(res: &DMatrix<f64>, v: &DMatrix<f64>) -> f64 {
-    let alpha = res.norm_squared();
-    let beta = res.dot(v);
-    let gamma = v.norm_squared();
+    line_search_coefficients(res.norm_squared(), res.dot(v), v.norm_squared())
+}
+
+/// [`line_search`] from `alpha = ||R||_F^2`, `beta = <R, V>` and `gamma = ||V||_F^2`.
+pub(crate) fn line_search_coefficients(alpha: f64, beta: f64, gamma: f64) -> f64 {
     let f = |t: f64| alpha * (1.0 - t).powi(2) - 2.0 * beta * (1.0 - t) * t * t + gamma * t.powi(4);
     let df = |t: f64| {
         -2.0 * alpha * (1.0 - t) - 2.0 * beta * (2.0 * t - 3.0 * t * t) + 4.0 * gamma * t.powi(3)

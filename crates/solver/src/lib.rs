@@ -14,13 +14,14 @@
 mod care;
 mod check;
 mod error;
+mod fixed;
 mod lyap;
 mod schur;
 
-pub use care::{care, care_with, Care, CareReport, CareSettings};
+pub use care::{care, care_lyap_with, care_with, care_with_kernel, Care, CareReport, CareSettings};
 pub use error::{NoStabilizingCause, SolverError};
 pub use lyap::{
-    discretize, lyap, lyap_transient, lyap_with, relative_residual as lyap_relative_residual, Lyap,
-    LyapReport, LyapSettings, Status,
+    discretize, lyap, lyap_transient, lyap_with, lyap_with_kernel,
+    relative_residual as lyap_relative_residual, Kernel, Lyap, LyapReport, LyapSettings, Status,
 };
 pub use nalgebra::{Complex, DMatrix};

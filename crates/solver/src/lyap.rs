@@ -16,6 +16,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use crate::check;
+use crate::fixed;
 use crate::SolverError;
 
 /// How a solve ended.
@@ -28,6 +29,19 @@ pub enum Status {
     Inaccurate,
     /// An iteration stopped at its limit before converging.
     MaxIterations,
+}
+
+/// Which implementation a solve runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Kernel {
+    /// The fixed-size path (stack arrays, no allocation) when the order is that of the
+    /// quarter car (n = 6), the general one otherwise or whenever the fixed-size path
+    /// cannot finish cleanly (default).
+    #[default]
+    Auto,
+    /// Always the general, dynamic-size path (`DMatrix`).
+    Dynamic,
 }
 
 /// What a Lyapunov solve did and how good its answer is.
@@ -94,6 +108,21 @@ pub fn lyap_with(
     w: &DMatrix<f64>,
     settings: &LyapSettings,
 ) -> Result<Lyap, SolverError> {
+    lyap_with_kernel(a, w, settings, Kernel::Auto)
+}
+
+/// [`lyap_with`] on a chosen [`Kernel`]: `Kernel::Dynamic` always takes the general path,
+/// which the fixed-size path is checked and benchmarked against.
+///
+/// # Errors
+///
+/// As [`lyap_with`].
+pub fn lyap_with_kernel(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    settings: &LyapSettings,
+    kernel: Kernel,
+) -> Result<Lyap, SolverError> {
     check::positive_setting("symmetry_tolerance", settings.symmetry_tolerance)?;
     check::positive_setting("residual_tolerance", settings.residual_tolerance)?;
     let n = check::square("A", a)?;
@@ -101,6 +130,11 @@ pub fn lyap_with(
     check::finite("A", a)?;
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
+    if kernel == Kernel::Auto && n == fixed::ORDER {
+        if let Some(sol) = lyap_fixed::<{ fixed::ORDER }>(a, w, settings) {
+            return Ok(sol);
+        }
+    }
     let schur = RealSchur::new(a)?;
     if settings.require_stable {
         if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= 0.0) {
@@ -124,6 +158,39 @@ pub fn lyap_with(
         eigenvalues: schur.eigenvalues,
         report: LyapReport {
             status,
+            residual,
+            iterations: schur.sweeps,
+        },
+    })
+}
+
+/// The fixed-size path of [`lyap_with`]; `None` leaves the decision (an unstable `A`, a
+/// singular operator, overflow) to the general path.
+fn lyap_fixed<const N: usize>(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    settings: &LyapSettings,
+) -> Option<Lyap> {
+    let af = fixed::load::<N>(a);
+    let schur = fixed::Schur::new(&af)?;
+    if settings.require_stable && !schur.all_below(0.0) {
+        return None;
+    }
+    let wf = fixed::load::<N>(w);
+    let p = schur.solve_lyapunov(&wf)?;
+    let residual = fixed::lyap_relative_residual(&af, &p, &wf);
+    if !residual.is_finite() {
+        return None;
+    }
+    Some(Lyap {
+        p: fixed::store(&p),
+        eigenvalues: schur.eigenvalues.to_vec(),
+        report: LyapReport {
+            status: if residual <= settings.residual_tolerance {
+                Status::Converged
+            } else {
+                Status::Inaccurate
+            },
             residual,
             iterations: schur.sweeps,
         },
@@ -258,7 +325,7 @@ impl RealSchur {
 
 /// Gaussian elimination with partial pivoting on a system of order `k <= 4`; `None` when a
 /// pivot is negligible against `scale` (a singular operator).
-fn solve_small(
+pub(crate) fn solve_small(
     m: &mut [[f64; 4]; 4],
     rhs: &mut [f64; 4],
     k: usize,

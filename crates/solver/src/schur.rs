@@ -16,10 +16,10 @@
 use nalgebra::DMatrix;
 
 /// Sweeps allowed per eigenvalue before the iteration gives up (LAPACK uses 30).
-const SWEEPS_PER_EIGENVALUE: usize = 40;
+pub(crate) const SWEEPS_PER_EIGENVALUE: usize = 40;
 
 /// Sweeps without a deflation after which the normwise deflation test is tried.
-const STALLED_SWEEPS: usize = 30;
+pub(crate) const STALLED_SWEEPS: usize = 30;
 
 /// `(U, T, sweeps)`, or `None` if the iteration did not converge.
 pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>, usize)> {
@@ -131,7 +131,7 @@ fn negligible(h: &DMatrix<f64>, k: usize, small: f64) -> bool {
 
 /// A Householder reflector `I - beta v v'` with `v[0] = 1` that maps `w` to a multiple of
 /// `e1`; `None` when `w` is already such a multiple.
-fn householder<const K: usize>(w: [f64; K]) -> Option<([f64; K], f64)> {
+pub(crate) fn householder<const K: usize>(w: [f64; K]) -> Option<([f64; K], f64)> {
     let tail: f64 = w[1..].iter().map(|x| x * x).sum();
     if tail == 0.0 {
         return None;

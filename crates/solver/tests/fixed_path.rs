@@ -1,0 +1,312 @@
+//! The fixed-size path (n = 6) against the general, dynamic-size path on random quarter
+//! cars: the same statuses, solutions that agree to ~1e-12 relative, residuals that are as
+//! small, and the shared-Schur `care_lyap_with` against `care_with` followed by `lyap`.
+
+use nalgebra::DMatrix;
+use proptest::prelude::*;
+use ridelab_solver::{
+    care_lyap_with, care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings, Status,
+};
+
+/// The quarter car of MODEL.md sections 5 and 6 for the given parameters:
+/// `[F, G, A, B, N, D Q_w D']`.
+#[allow(clippy::too_many_arguments)]
+fn quarter_car(
+    bm: f64,
+    m: f64,
+    k: f64,
+    c: f64,
+    kt: f64,
+    alpha: f64,
+    c_h: f64,
+    k_h: f64,
+    av: f64,
+    rho: [f64; 4],
+) -> [DMatrix<f64>; 6] {
+    let (ak, hk) = (alpha * k, (1.0 - alpha) * k);
+    #[rustfmt::skip]
+    let f = DMatrix::from_row_slice(6, 6, &[
+        0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+        -ak / bm, -c / bm, ak / bm, c / bm, -hk / bm, 0.0,
+        0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+        ak / m, c / m, -(ak + kt) / m, -c / m, hk / m, kt / m,
+        0.0, -c_h, 0.0, c_h, -k_h, 0.0,
+        0.0, 0.0, 0.0, 0.0, 0.0, -av,
+    ]);
+    let g = DMatrix::from_column_slice(6, 1, &[0.0, 1.0 / bm, 0.0, -1.0 / m, 0.0, 0.0]);
+    let fr = f.row(1).transpose();
+    let eq = DMatrix::from_column_slice(6, 1, &[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]);
+    let et = DMatrix::from_column_slice(6, 1, &[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]);
+    let a = &fr * fr.transpose() * rho[0]
+        + &eq * eq.transpose() * rho[1]
+        + &et * et.transpose() * rho[2];
+    let n = DMatrix::from_column_slice(6, 1, (&fr * (rho[0] / bm)).as_slice());
+    let b = DMatrix::from_element(1, 1, rho[0] / (bm * bm) + rho[3]);
+    let mut w = DMatrix::zeros(6, 6);
+    w[(5, 5)] = 2.0 * 9e-6 * av;
+    [f, g, a, b, n, w]
+}
+
+/// The tolerance of an agreement: 1e-12 relative, or 64 eps times the condition estimate
+/// `||A||_F / (2 min |Re lambda|)` of the Lyapunov operator of `a` when that is larger
+/// (two backward-stable solutions differ by their forward errors, no less).
+fn tolerance(a: &DMatrix<f64>, eigenvalues: &[nalgebra::Complex<f64>]) -> f64 {
+    let gap = eigenvalues
+        .iter()
+        .map(|l| l.re.abs())
+        .fold(f64::INFINITY, f64::min);
+    let kappa = a.norm() / (2.0 * gap);
+    1e-12_f64.max(64.0 * f64::EPSILON * kappa)
+}
+
+/// How far apart two approximate solutions of `A P + P A' + W = 0` can be given their
+/// residuals: `||P1 - P2||_F <= (||R1||_F + ||R2||_F) / sigma_min(I (x) A + A (x) I)`, with
+/// the rounding of the residuals themselves added.
+fn lyap_distance_bound(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    p1: &DMatrix<f64>,
+    p2: &DMatrix<f64>,
+) -> f64 {
+    let n = a.nrows();
+    let id = DMatrix::<f64>::identity(n, n);
+    let op = id.kronecker(a) + a.kronecker(&id);
+    let smin = op.singular_values().min();
+    let res = |p: &DMatrix<f64>| (a * p + p * a.transpose() + w).norm();
+    let rounding = 8.0 * f64::EPSILON * (2.0 * a.norm() * p1.norm() + w.norm());
+    (res(p1) + res(p2) + 2.0 * rounding) / smin
+}
+
+/// Element-wise agreement relative to the matrix's largest entry.
+fn elementwise(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
+    (a - b).amax() / b.amax().max(f64::MIN_POSITIVE)
+}
+
+#[derive(Debug, Clone)]
+struct Car {
+    bm: f64,
+    m: f64,
+    k: f64,
+    c: f64,
+    kt: f64,
+    alpha: f64,
+    c_h: f64,
+    k_h: f64,
+    velocity: f64,
+    rho: [f64; 4],
+}
+
+fn car() -> impl Strategy<Value = Car> {
+    (
+        (
+            200.0..2000.0f64,
+            20.0..200.0f64,
+            1e4..1e5f64,
+            200.0..5000.0f64,
+        ),
+        (1e5..1e6f64, 0.05..1.0f64, -3.0..-0.2f64, -3.0..1.0f64),
+        (
+            1.0..60.0f64,
+            -1.0..1.0f64,
+            2.0..4.0f64,
+            3.0..5.0f64,
+            -7.0..-4.0f64,
+        ),
+    )
+        .prop_map(
+            |((bm, m, k, c), (kt, alpha, c_h, log_kh), (velocity, r1, r2, r3, r4))| Car {
+                bm,
+                m,
+                k,
+                c,
+                kt,
+                alpha,
+                c_h,
+                k_h: 10f64.powf(log_kh),
+                velocity,
+                rho: [
+                    10f64.powf(r1),
+                    10f64.powf(r2),
+                    10f64.powf(r3),
+                    10f64.powf(r4),
+                ],
+            },
+        )
+}
+
+fn matrices(p: &Car) -> [DMatrix<f64>; 6] {
+    quarter_car(
+        p.bm,
+        p.m,
+        p.k,
+        p.c,
+        p.kt,
+        p.alpha,
+        p.c_h,
+        p.k_h,
+        0.15 * p.velocity,
+        p.rho,
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn fixed_and_dynamic_care_agree(p in car()) {
+        let [f, g, a, b, n, _] = matrices(&p);
+        let s = CareSettings::default();
+        let fast = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Auto);
+        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic);
+        match (fast, slow) {
+            (Ok(fast), Ok(slow)) => {
+                prop_assert_eq!(fast.report.status, slow.report.status);
+                prop_assert!(fast.report.residual <= 1e-13, "{:?}", fast.report);
+                prop_assert!(
+                    fast.report.residual <= 10.0 * slow.report.residual.max(1e-16),
+                    "fixed {:?} vs dynamic {:?}", fast.report, slow.report
+                );
+                let tol = tolerance(&(&f - &g * &slow.k), &slow.closed_loop_eigenvalues);
+                let dx = elementwise(&fast.x, &slow.x);
+                let dk = elementwise(&fast.k, &slow.k);
+                prop_assert!(dx <= tol && dk <= tol, "X {:e}, K {:e} (tolerance {:e})", dx, dk, tol);
+                // Warm start from a nearby X, as the equivalent-linearization loop does.
+                let nearby = &slow.x * (1.0 + 1e-4);
+                let fast = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, Some(&nearby), Kernel::Auto)
+                    .expect("warm start solves");
+                prop_assert!(fast.report.residual <= 1e-13, "{:?}", fast.report);
+                let dx = elementwise(&fast.x, &slow.x);
+                prop_assert!(dx <= tol, "warm X {:e} (tolerance {:e})", dx, tol);
+            }
+            (Err(fast), Err(slow)) => prop_assert_eq!(fast, slow),
+            (fast, slow) => prop_assert!(false, "fixed {:?} vs dynamic {:?}", fast, slow),
+        }
+    }
+
+    #[test]
+    fn fixed_and_dynamic_lyap_agree(p in car()) {
+        let [f, g, a, b, n, w] = matrices(&p);
+        let s = LyapSettings::default();
+        // The passive system and the optimal closed loop.
+        let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &CareSettings::default(), None, Kernel::Dynamic)
+            .expect("solvable");
+        for sys in [f.clone(), &f - &g * &sol.k] {
+            let fast = lyap_with_kernel(&sys, &w, &s, Kernel::Auto);
+            let slow = lyap_with_kernel(&sys, &w, &s, Kernel::Dynamic);
+            match (fast, slow) {
+                (Ok(fast), Ok(slow)) => {
+                    prop_assert_eq!(fast.report.status, Status::Converged);
+                    prop_assert_eq!(slow.report.status, Status::Converged);
+                    prop_assert!(fast.report.residual <= 1e-14, "{:?}", fast.report);
+                    prop_assert!(
+                        fast.report.residual <= 100.0 * slow.report.residual.max(1e-17),
+                        "fixed {:?} vs dynamic {:?}", fast.report, slow.report
+                    );
+                    let bound = lyap_distance_bound(&sys, &w, &fast.p, &slow.p);
+                    let d = (&fast.p - &slow.p).norm();
+                    prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
+                }
+                (Err(fast), Err(slow)) => prop_assert_eq!(fast, slow),
+                (fast, slow) => prop_assert!(false, "fixed {:?} vs dynamic {:?}", fast, slow),
+            }
+        }
+    }
+
+    #[test]
+    fn shared_schur_matches_separate_solves(p in car()) {
+        let [f, g, a, b, n, w] = matrices(&p);
+        let s = CareSettings::default();
+        let (sol, cov) = care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &s, None).expect("solvable");
+        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
+            .expect("solvable");
+        // The covariance of the same gain by a separate, general solve.
+        let closed = &f - &g * &sol.k;
+        let slow_cov = lyap_with_kernel(&closed, &w, &LyapSettings::default(), Kernel::Dynamic)
+            .expect("stable");
+        let tol = tolerance(&closed, &slow.closed_loop_eigenvalues);
+        let dx = elementwise(&sol.x, &slow.x);
+        prop_assert!(dx <= tol, "X differs by {:e} (tolerance {:e})", dx, tol);
+        prop_assert_eq!(cov.report.status, Status::Converged);
+        prop_assert!(cov.report.residual <= 1e-14, "{:?}", cov.report);
+        prop_assert!(
+            cov.report.residual <= 100.0 * slow_cov.report.residual.max(1e-17),
+            "shared {:?} vs separate {:?}", cov.report, slow_cov.report
+        );
+        let bound = lyap_distance_bound(&closed, &w, &cov.p, &slow_cov.p);
+        let d = (&cov.p - &slow_cov.p).norm();
+        prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
+        // The eigenvalues come from the Schur form of the same closed loop.
+        let mut a_eig: Vec<f64> = sol.closed_loop_eigenvalues.iter().map(|l| l.re).collect();
+        let mut b_eig: Vec<f64> = slow_cov.eigenvalues.iter().map(|l| l.re).collect();
+        a_eig.sort_by(f64::total_cmp);
+        b_eig.sort_by(f64::total_cmp);
+        for (x, y) in a_eig.iter().zip(&b_eig) {
+            prop_assert!((x - y).abs() <= 1e-9 * y.abs().max(1.0), "{:?} vs {:?}", a_eig, b_eig);
+        }
+    }
+}
+
+/// Residuals differ from one rounding to another by an order of magnitude either way;
+/// over many cars the fixed-size path must be as accurate as the general one (the median
+/// of the ratio of their residuals at most 2), and so must the shared Schur form.
+#[test]
+fn residuals_are_as_small_as_the_general_paths_over_many_cars() {
+    let mut state = 0x5eed_u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    let mut lyap_ratios = Vec::new();
+    let mut shared_ratios = Vec::new();
+    let mut care_ratios = Vec::new();
+    for _ in 0..300 {
+        let p = Car {
+            bm: uniform(200.0, 2000.0),
+            m: uniform(20.0, 200.0),
+            k: uniform(1e4, 1e5),
+            c: uniform(200.0, 5000.0),
+            kt: uniform(1e5, 1e6),
+            alpha: uniform(0.05, 1.0),
+            c_h: uniform(-3.0, -0.2),
+            k_h: 10f64.powf(uniform(-3.0, 1.0)),
+            velocity: uniform(1.0, 60.0),
+            rho: [
+                10f64.powf(uniform(-1.0, 1.0)),
+                10f64.powf(uniform(2.0, 4.0)),
+                10f64.powf(uniform(3.0, 5.0)),
+                10f64.powf(uniform(-7.0, -4.0)),
+            ],
+        };
+        let [f, g, a, b, n, w] = matrices(&p);
+        let s = CareSettings::default();
+        let ls = LyapSettings::default();
+        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
+            .expect("solvable");
+        let fast =
+            care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Auto).expect("solvable");
+        care_ratios.push(fast.report.residual / slow.report.residual.max(1e-30));
+        let fast_lyap = lyap_with_kernel(&f, &w, &ls, Kernel::Auto).expect("stable");
+        let slow_lyap = lyap_with_kernel(&f, &w, &ls, Kernel::Dynamic).expect("stable");
+        lyap_ratios.push(fast_lyap.report.residual / slow_lyap.report.residual.max(1e-30));
+        let (sol, cov) = care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &s, None).expect("solvable");
+        let closed = &f - &g * &sol.k;
+        let separate = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
+        shared_ratios.push(cov.report.residual / separate.report.residual.max(1e-30));
+    }
+    for (what, mut ratios) in [
+        ("care", care_ratios),
+        ("lyap", lyap_ratios),
+        ("shared Schur covariance", shared_ratios),
+    ] {
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        println!(
+            "{what}: residual ratio fixed/dynamic median {median:.3}, 90th percentile {:.3}, max {:.3}",
+            ratios[ratios.len() * 9 / 10],
+            ratios[ratios.len() - 1]
+        );
+        assert!(median <= 2.0, "{what}: median ratio {median}");
+    }
+}
