@@ -2,7 +2,7 @@
 //! optimal controller and the stationary covariance (MODEL.md sections 7-9).
 
 use nalgebra::DMatrix;
-use ridelab_solver::{care_with, lyap, CareSettings};
+use ridelab_solver::{care_lyap_with, lyap, CareSettings};
 
 use crate::linearization::{equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
@@ -218,34 +218,39 @@ pub fn evaluate(
     loop {
         iteration += 1;
         let sys = System::new(&p, &eq);
-        let (gain, s) = match control {
-            Control::Passive => (DMatrix::zeros(1, STATES), None),
+        let noise = sys.noise();
+        let (gain, s, cov) = match control {
+            Control::Passive => {
+                let cov = lyap(&sys.f, &noise)
+                    .map_err(|source| ModelError::Solver {
+                        stage: "Lyapunov equation",
+                        iteration,
+                        source,
+                    })?
+                    .p;
+                (DMatrix::zeros(1, STATES), None, cov)
+            }
             Control::Active => {
-                let sol = care_with(
+                // The Riccati solution and the covariance of its closed loop, on one Schur
+                // form of the closed loop.
+                let (sol, cov) = care_lyap_with(
                     &sys.f,
                     &sys.g,
                     &sys.a,
                     &sys.b,
                     Some(&sys.n),
+                    &noise,
                     &care_settings,
                     riccati.as_ref(),
                 )
                 .map_err(|source| ModelError::Solver {
-                    stage: "Riccati equation",
+                    stage: "Riccati equation and closed-loop covariance",
                     iteration,
                     source,
                 })?;
-                (sol.k, Some(sol.x))
+                (sol.k, Some(sol.x), cov.p)
             }
         };
-        let closed = &sys.f - &sys.g * &gain;
-        let cov = lyap(&closed, &sys.noise())
-            .map_err(|source| ModelError::Solver {
-                stage: "Lyapunov equation",
-                iteration,
-                source,
-            })?
-            .p;
         let done = if linear {
             Some(Status::Converged)
         } else {

@@ -230,6 +230,17 @@ impl<const N: usize> Schur<N> {
                         rhs[a + p * b] = s;
                     }
                 }
+                if p == 1 && q == 1 {
+                    // The common 1x1 case of `solve_small`, without its generic loops.
+                    let d = t[i0][i0] + t[j0][j0];
+                    if d.abs() <= scale * f64::EPSILON * 8.0 {
+                        return None;
+                    }
+                    let v = rhs[0] / d;
+                    y[i0][j0] = v;
+                    y[j0][i0] = v;
+                    continue;
+                }
                 let mut m = [[0.0_f64; 4]; 4];
                 for b in 0..q {
                     for a in 0..p {
@@ -460,22 +471,19 @@ fn reflect<const N: usize, const K: usize>(
     c0: usize,
     r1: usize,
 ) {
+    // Slices of length K, taken once, let the compiler drop the bounds checks inside.
+    let rows = &mut h[k..k + K];
     for c in c0..N {
-        let s: f64 = (0..K).map(|i| v[i] * h[k + i][c]).sum::<f64>() * beta;
+        let s: f64 = (0..K).map(|i| v[i] * rows[i][c]).sum::<f64>() * beta;
         for i in 0..K {
-            h[k + i][c] -= s * v[i];
+            rows[i][c] -= s * v[i];
         }
     }
-    for r in 0..=r1 {
-        let s: f64 = (0..K).map(|i| v[i] * h[r][k + i]).sum::<f64>() * beta;
+    for row in h[..=r1].iter_mut().chain(u.iter_mut()) {
+        let seg = &mut row[k..k + K];
+        let s: f64 = (0..K).map(|i| v[i] * seg[i]).sum::<f64>() * beta;
         for i in 0..K {
-            h[r][k + i] -= s * v[i];
-        }
-    }
-    for row in u.iter_mut() {
-        let s: f64 = (0..K).map(|i| v[i] * row[k + i]).sum::<f64>() * beta;
-        for i in 0..K {
-            row[k + i] -= s * v[i];
+            seg[i] -= s * v[i];
         }
     }
 }
