@@ -247,17 +247,71 @@ fn checkpoint_tag(sha256: &str, shard: Option<(usize, usize)>) -> String {
     format!("# ridelab checkpoint study_sha256={sha256} shard={shard}\n")
 }
 
-/// The rows of whole points in a checkpoint (a point cut short by a kill is dropped).
+/// Groups rows by point and keeps the points that have every case, in study order.
+fn whole_points(study: &Study, rows: Vec<Row>) -> BTreeMap<usize, Vec<Row>> {
+    let mut by_point: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
+    for r in rows {
+        by_point.entry(r.point).or_default().push(r);
+    }
+    let cases = &study.cases;
+    by_point.retain(|_, rows| {
+        rows.len() == cases.len() && rows.iter().zip(cases).all(|(r, c)| r.case == *c)
+    });
+    by_point
+}
+
+/// For `--resume` without a checkpoint: the rows of a finished run of the same study file
+/// and shard in `dir` (so that a requeued job that had finished does no work), or none.
+fn read_finished(
+    loaded: &Loaded,
+    plan: &Plan,
+    dir: &Path,
+    shard: Option<(usize, usize)>,
+) -> Result<BTreeMap<usize, Vec<Row>>> {
+    let Ok(text) = fs::read_to_string(dir.join("manifest.json")) else {
+        return Ok(BTreeMap::new());
+    };
+    let Ok(m) = serde_json::from_str::<Value>(&text) else {
+        return Ok(BTreeMap::new());
+    };
+    let same_shard = match (shard, m.get("shard")) {
+        (None, Some(Value::Null)) => true,
+        (Some((i, n)), Some(s)) => {
+            s.get("index").and_then(Value::as_u64) == Some(i as u64)
+                && s.get("count").and_then(Value::as_u64) == Some(n as u64)
+        }
+        _ => false,
+    };
+    if !same_shard || m.get("study_sha256").and_then(Value::as_str) != Some(&loaded.sha256) {
+        return Ok(BTreeMap::new());
+    }
+    let path = dir.join("results.csv");
+    let Ok(bytes) = fs::read(&path) else {
+        return Ok(BTreeMap::new());
+    };
+    let rows = read_rows(
+        &loaded.study,
+        plan,
+        &path.display().to_string(),
+        &bytes,
+        true,
+        false,
+    )?;
+    Ok(whole_points(&loaded.study, rows))
+}
+
+/// The rows of whole points in a checkpoint (a point cut short by a kill is dropped), or
+/// `None` without a checkpoint.
 fn read_checkpoint(
     loaded: &Loaded,
     plan: &Plan,
     dir: &Path,
     tag: &str,
-) -> Result<BTreeMap<usize, Vec<Row>>> {
+) -> Result<Option<BTreeMap<usize, Vec<Row>>>> {
     let path = dir.join(CHECKPOINT);
     let bytes = match fs::read(&path) {
         Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
     };
     let Some(body) = bytes.strip_prefix(tag.as_bytes()) else {
@@ -275,15 +329,7 @@ fn read_checkpoint(
         false,
         true,
     )?;
-    let mut by_point: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
-    for r in rows {
-        by_point.entry(r.point).or_default().push(r);
-    }
-    let cases = &loaded.study.cases;
-    by_point.retain(|_, rows| {
-        rows.len() == cases.len() && rows.iter().zip(cases).all(|(r, c)| r.case == *c)
-    });
-    Ok(by_point)
+    Ok(Some(whole_points(&loaded.study, rows)))
 }
 
 /// Runs (part of) a study into `dir`.
@@ -305,7 +351,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     };
     let tag = checkpoint_tag(&loaded.sha256, shard);
     let mut done = if args.resume {
-        read_checkpoint(&loaded, &plan, &dir, &tag)?
+        match read_checkpoint(&loaded, &plan, &dir, &tag)? {
+            Some(done) => done,
+            None => read_finished(&loaded, &plan, &dir, shard)?,
+        }
     } else {
         BTreeMap::new()
     };

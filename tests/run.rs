@@ -569,3 +569,30 @@ fn the_committed_paper_report_is_current() {
         }
     }
 }
+
+#[test]
+fn resume_of_a_finished_run_evaluates_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let out = tmp.path().join("out");
+    ok(&["run", s(&study), "--out", s(&out)]);
+    let before = files(&out);
+    let again = ok(&["run", s(&study), "--out", s(&out), "--resume"]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("30 of 30 points already evaluated"), "{err}");
+    assert_eq!(files(&out), before);
+    // A shard directory resumes only from its own shard.
+    let shard = tmp.path().join("shard");
+    ok(&["run", s(&study), "--shard", "1/2", "--out", s(&shard)]);
+    let again = ok(&[
+        "run",
+        s(&study),
+        "--shard",
+        "2/2",
+        "--out",
+        s(&shard),
+        "--resume",
+    ]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("0 of 15 points already evaluated"), "{err}");
+}
