@@ -215,41 +215,33 @@ pub fn evaluate(
     let mut riccati: Option<DMatrix<f64>> = None;
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
+    let mut accelerator = Anderson::new(&eq);
+    // The plain (relaxed) update that an accelerated point replaced: if the equivalent
+    // system at the accelerated point cannot be solved, the iteration goes on from it.
+    let mut fallback: Option<Equivalent> = None;
     loop {
         iteration += 1;
-        let sys = System::new(&p, &eq);
-        let noise = sys.noise();
-        let (gain, s, cov) = match control {
-            Control::Passive => {
-                let cov = lyap(&sys.f, &noise)
-                    .map_err(|source| ModelError::Solver {
-                        stage: "Lyapunov equation",
-                        iteration,
-                        source,
-                    })?
-                    .p;
-                (DMatrix::zeros(1, STATES), None, cov)
+        let solved = solve_pass(
+            &p,
+            &eq,
+            control,
+            &care_settings,
+            riccati.as_ref(),
+            iteration,
+        );
+        let Pass {
+            sys,
+            gain,
+            riccati: s,
+            cov,
+        } = match (solved, fallback.take()) {
+            (Ok(pass), _) => pass,
+            (Err(_), Some(plain)) if iteration < settings.max_iterations => {
+                accelerator.reset();
+                eq = plain;
+                continue;
             }
-            Control::Active => {
-                // The Riccati solution and the covariance of its closed loop, on one Schur
-                // form of the closed loop.
-                let (sol, cov) = care_lyap_with(
-                    &sys.f,
-                    &sys.g,
-                    &sys.a,
-                    &sys.b,
-                    Some(&sys.n),
-                    &noise,
-                    &care_settings,
-                    riccati.as_ref(),
-                )
-                .map_err(|source| ModelError::Solver {
-                    stage: "Riccati equation and closed-loop covariance",
-                    iteration,
-                    source,
-                })?;
-                (sol.k, Some(sol.x), cov.p)
-            }
+            (Err(e), _) => return Err(e),
         };
         let done = if linear {
             Some(Status::Converged)
@@ -271,9 +263,10 @@ pub fn evaluate(
             }
             let change = relative_change(&eq, &next);
             // An oscillating iteration (the change grows) is damped by halving the
-            // relaxation factor, down to 1/16.
+            // relaxation factor, down to 1/16, and the acceleration starts afresh.
             if history.last().is_some_and(|&last| change > last) {
                 relaxation = (0.5 * relaxation).max(1.0 / 16.0);
+                accelerator.reset();
             }
             history.push(change);
             if change <= settings.tolerance {
@@ -282,10 +275,17 @@ pub fn evaluate(
                 Some(Status::MaxIterations)
             } else {
                 let w = relaxation;
-                eq = Equivalent {
+                let plain = Equivalent {
                     c_eq: w * next.c_eq + (1.0 - w) * eq.c_eq,
                     c_h: w * next.c_h + (1.0 - w) * eq.c_h,
                     k_h: w * next.k_h + (1.0 - w) * eq.k_h,
+                };
+                eq = match accelerator.next(&eq, &next, w) {
+                    Some(accelerated) => {
+                        fallback = Some(plain);
+                        accelerated
+                    }
+                    None => plain,
                 };
                 None
             }
@@ -317,6 +317,175 @@ pub fn evaluate(
                 },
             });
         }
+    }
+}
+
+/// What one pass computes.
+struct Pass {
+    sys: System,
+    gain: DMatrix<f64>,
+    riccati: Option<DMatrix<f64>>,
+    cov: DMatrix<f64>,
+}
+
+/// One pass: the equivalent-linear system for `eq`, its gain (active: the Riccati solution,
+/// warm-started from `riccati`) and the stationary covariance.
+fn solve_pass(
+    p: &Params,
+    eq: &Equivalent,
+    control: Control,
+    care_settings: &CareSettings,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+) -> Result<Pass, ModelError> {
+    let sys = System::new(p, eq);
+    let noise = sys.noise();
+    match control {
+        Control::Passive => {
+            let cov = lyap(&sys.f, &noise)
+                .map_err(|source| ModelError::Solver {
+                    stage: "Lyapunov equation",
+                    iteration,
+                    source,
+                })?
+                .p;
+            Ok(Pass {
+                sys,
+                gain: DMatrix::zeros(1, STATES),
+                riccati: None,
+                cov,
+            })
+        }
+        Control::Active => {
+            // The Riccati solution and the covariance of its closed loop, on one Schur form
+            // of the closed loop.
+            let (sol, cov) = care_lyap_with(
+                &sys.f,
+                &sys.g,
+                &sys.a,
+                &sys.b,
+                Some(&sys.n),
+                &noise,
+                care_settings,
+                riccati,
+            )
+            .map_err(|source| ModelError::Solver {
+                stage: "Riccati equation and closed-loop covariance",
+                iteration,
+                source,
+            })?;
+            Ok(Pass {
+                sys,
+                gain: sol.k,
+                riccati: Some(sol.x),
+                cov: cov.p,
+            })
+        }
+    }
+}
+
+/// Anderson acceleration (type II, depth [`Anderson::DEPTH`]) of the fixed point
+/// `x = g(x)` in the three coefficients, each scaled by its starting magnitude: the next
+/// point is `x + w f - (dX + w dF) c` with `f = g(x) - x` and `c` the least-squares
+/// coefficients of `f` in the differences `dF` of the last residuals. The iteration's
+/// linear rate (about 0.04 per pass at the paper's values) becomes superlinear; the
+/// fixed point and the stopping test (`|g(x) - x|` relative) are unchanged.
+///
+/// ## Reference
+///
+/// - D. G. Anderson, "Iterative procedures for nonlinear integral equations", J. ACM
+///   12(4), 1965.
+/// - H. F. Walker and P. Ni, "Anderson acceleration for fixed-point iterations", SIAM J.
+///   Numer. Anal. 49(4), 2011.
+struct Anderson {
+    scale: [f64; 3],
+    x: Vec<[f64; 3]>,
+    f: Vec<[f64; 3]>,
+}
+
+impl Anderson {
+    /// Residual differences kept (the problem has three unknowns).
+    const DEPTH: usize = 2;
+
+    fn new(start: &Equivalent) -> Self {
+        let scale = [start.c_eq, start.c_h, start.k_h].map(|v| v.abs().max(1e-300));
+        Self {
+            scale,
+            x: Vec::with_capacity(Self::DEPTH + 1),
+            f: Vec::with_capacity(Self::DEPTH + 1),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.x.clear();
+        self.f.clear();
+    }
+
+    /// The accelerated next point, or `None` while there is no history (or the history
+    /// is degenerate): then the plain relaxed step is the next point.
+    fn next(&mut self, x: &Equivalent, g: &Equivalent, w: f64) -> Option<Equivalent> {
+        let xv = [x.c_eq, x.c_h, x.k_h];
+        let gv = [g.c_eq, g.c_h, g.k_h];
+        let xs: [f64; 3] = std::array::from_fn(|i| xv[i] / self.scale[i]);
+        let fs: [f64; 3] = std::array::from_fn(|i| (gv[i] - xv[i]) / self.scale[i]);
+        if self.x.len() > Self::DEPTH {
+            self.x.remove(0);
+            self.f.remove(0);
+        }
+        self.x.push(xs);
+        self.f.push(fs);
+        let m = self.x.len() - 1;
+        if m == 0 {
+            return None;
+        }
+        let df: Vec<[f64; 3]> = (0..m)
+            .map(|j| std::array::from_fn(|i| self.f[j + 1][i] - self.f[j][i]))
+            .collect();
+        let dx: Vec<[f64; 3]> = (0..m)
+            .map(|j| std::array::from_fn(|i| self.x[j + 1][i] - self.x[j][i]))
+            .collect();
+        let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        // Normal equations of min |f - dF c| (m <= 2), solved by Cramer's rule; a
+        // near-singular system keeps only the newest difference.
+        let c: Vec<f64> = if m == 2 {
+            let (a11, a12, a22) = (
+                dot(&df[0], &df[0]),
+                dot(&df[0], &df[1]),
+                dot(&df[1], &df[1]),
+            );
+            let (b1, b2) = (dot(&df[0], &fs), dot(&df[1], &fs));
+            let det = a11 * a22 - a12 * a12;
+            if det > 1e-12 * a11 * a22 {
+                vec![(b1 * a22 - b2 * a12) / det, (a11 * b2 - a12 * b1) / det]
+            } else if a22 > 0.0 {
+                vec![0.0, b2 / a22]
+            } else {
+                return None;
+            }
+        } else {
+            let a = dot(&df[0], &df[0]);
+            if a > 0.0 {
+                vec![dot(&df[0], &fs) / a]
+            } else {
+                return None;
+            }
+        };
+        let mut next = [0.0; 3];
+        for i in 0..3 {
+            let mut v = xs[i] + w * fs[i];
+            for j in 0..m {
+                v -= (dx[j][i] + w * df[j][i]) * c[j];
+            }
+            next[i] = v * self.scale[i];
+        }
+        if !next.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some(Equivalent {
+            c_eq: next[0],
+            c_h: next[1],
+            k_h: next[2],
+        })
     }
 }
 
