@@ -469,7 +469,8 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
                     return Err(src.error(
                         spec.key.span().start,
                         format!(
-                            "mode \"zip\" needs axes of equal length: `{}` has {} values, `{}` has {n}",
+                            "mode \"zip\" needs axes of equal length: `{}` has {} values, `{}` \
+                             has {n}",
                             a.key,
                             a.values.len(),
                             first.key
@@ -517,7 +518,10 @@ fn convert_axis(
         if sampled {
             return Err(src.error(
                 values.span().start,
-                format!("axis `{key}`: a sampled sweep draws values between `from` and `to`; `values` does not apply"),
+                format!(
+                    "axis `{key}`: a sampled sweep draws values between `from` and `to`; \
+                     `values` does not apply"
+                ),
             ));
         }
         for (name, present) in [
@@ -529,7 +533,10 @@ fn convert_axis(
             if present {
                 return Err(src.error(
                     values.span().start,
-                    format!("axis `{key}`: give either `values` or a range (`from`, `to`, `steps`), not both (`{name}` is set)"),
+                    format!(
+                        "axis `{key}`: give either `values` or a range (`from`, `to`, \
+                         `steps`), not both (`{name}` is set)"
+                    ),
                 ));
             }
         }
@@ -707,20 +714,33 @@ fn convert_filter(
     Ok(out)
 }
 
-fn reject(
-    src: &Source<'_>,
-    kind: &str,
-    fields: &[(&str, Option<usize>)],
-) -> Result<(), StudyError> {
-    for (name, offset) in fields {
-        if let Some(offset) = offset {
-            return Err(src.error(
-                *offset,
-                format!("`{name}` does not apply to a {kind:?} figure"),
-            ));
-        }
+/// The fields that only some kinds of figure take, where given.
+fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 12] {
+    [
+        ("x", span_of(&f.x)),
+        ("y", span_of(&f.y)),
+        ("objectives", span_of(&f.objectives)),
+        ("columns", span_of(&f.columns)),
+        ("colour", span_of(&f.colour)),
+        ("cases", span_of(&f.cases)),
+        ("mark", span_of(&f.mark)),
+        ("where", span_of(&f.filter)),
+        ("amplitudes", span_of(&f.amplitudes)),
+        ("set", span_of(&f.set)),
+        ("log_x", span_of(&f.log_x)),
+        ("log_y", span_of(&f.log_y)),
+    ]
+}
+
+/// The kind-specific fields each kind of figure takes.
+fn fields_of_kind(kind: &str) -> &'static [&'static str] {
+    match kind {
+        "line" => &["x", "y", "cases", "where", "log_x", "log_y"],
+        "pareto" => &["objectives", "cases", "mark", "where", "log_x", "log_y"],
+        "parallel" => &["columns", "colour", "cases", "where"],
+        "hysteresis" => &["amplitudes", "set"],
+        _ => &[],
     }
-    Ok(())
 }
 
 fn span_of<T>(v: &Option<Spanned<T>>) -> Option<usize> {
@@ -745,7 +765,10 @@ fn convert_figure(
             {
                 return Err(src.error(
                     n.span().start,
-                    format!("figure `name` = {s:?}: expected letters, digits, `-` and `_` (it names the files)"),
+                    format!(
+                        "figure `name` = {s:?}: expected letters, digits, `-` and `_` (it \
+                         names the files)"
+                    ),
                 ));
             }
             s.clone()
@@ -774,18 +797,25 @@ fn convert_figure(
         }
     };
     let log = |v: &Option<Spanned<bool>>| v.as_ref().is_some_and(|b| *b.get_ref());
+    if !fields_of_kind(kind_name).is_empty() {
+        for (field, offset) in kind_specific_fields(f) {
+            if let Some(offset) = offset {
+                if !fields_of_kind(kind_name).contains(&field) {
+                    return Err(src.error(
+                        offset,
+                        format!("`{field}` does not apply to a {kind_name:?} figure"),
+                    ));
+                }
+            }
+        }
+    }
     let kind = match kind_name {
         "line" => {
-            reject(src, kind_name, &[
-                ("objectives", span_of(&f.objectives)),
-                ("columns", span_of(&f.columns)),
-                ("colour", span_of(&f.colour)),
-                ("mark", span_of(&f.mark)),
-                ("amplitudes", span_of(&f.amplitudes)),
-                ("set", span_of(&f.set)),
-            ])?;
             let (Some(x), Some(y)) = (&f.x, &f.y) else {
-                return Err(src.error(at, "a \"line\" figure needs `x` (a swept key) and `y` (a result)"));
+                return Err(src.error(
+                    at,
+                    "a \"line\" figure needs `x` (a swept key) and `y` (a result)",
+                ));
             };
             FigureKind::Line {
                 x: quantity(src, study, "x", x, true)?,
@@ -797,16 +827,11 @@ fn convert_figure(
             }
         }
         "pareto" => {
-            reject(src, kind_name, &[
-                ("x", span_of(&f.x)),
-                ("y", span_of(&f.y)),
-                ("columns", span_of(&f.columns)),
-                ("colour", span_of(&f.colour)),
-                ("amplitudes", span_of(&f.amplitudes)),
-                ("set", span_of(&f.set)),
-            ])?;
             let Some(obj) = &f.objectives else {
-                return Err(src.error(at, "a \"pareto\" figure needs `objectives` (2 or 3 results, all minimized)"));
+                return Err(src.error(
+                    at,
+                    "a \"pareto\" figure needs `objectives` (2 or 3 results, all minimized)",
+                ));
             };
             let objectives = quantities(src, study, "objectives", obj)?;
             if !(2..=3).contains(&objectives.len()) {
@@ -815,9 +840,21 @@ fn convert_figure(
                     format!("`objectives`: expected 2 or 3, got {}", objectives.len()),
                 ));
             }
-            let active: Vec<Case> = study.cases.iter().copied().filter(|c| c.control == Control::Active).collect();
-            let passive: Vec<Case> = study.cases.iter().copied().filter(|c| c.control == Control::Passive).collect();
-            let cases = cases_of(&f.cases, if active.is_empty() { study.cases.clone() } else { active }, "cases")?;
+            let of = |control: Control| -> Vec<Case> {
+                study
+                    .cases
+                    .iter()
+                    .copied()
+                    .filter(|c| c.control == control)
+                    .collect()
+            };
+            let (active, passive) = (of(Control::Active), of(Control::Passive));
+            let default = if active.is_empty() {
+                study.cases.clone()
+            } else {
+                active
+            };
+            let cases = cases_of(&f.cases, default, "cases")?;
             let mark = cases_of(&f.mark, passive, "mark")?;
             FigureKind::Pareto {
                 objectives,
@@ -829,18 +866,11 @@ fn convert_figure(
             }
         }
         "parallel" => {
-            reject(src, kind_name, &[
-                ("x", span_of(&f.x)),
-                ("y", span_of(&f.y)),
-                ("objectives", span_of(&f.objectives)),
-                ("mark", span_of(&f.mark)),
-                ("amplitudes", span_of(&f.amplitudes)),
-                ("set", span_of(&f.set)),
-                ("log_x", span_of(&f.log_x)),
-                ("log_y", span_of(&f.log_y)),
-            ])?;
             let Some(cols) = &f.columns else {
-                return Err(src.error(at, "a \"parallel\" figure needs `columns` (swept keys and results)"));
+                return Err(src.error(
+                    at,
+                    "a \"parallel\" figure needs `columns` (swept keys and results)",
+                ));
             };
             let columns = quantities(src, study, "columns", cols)?;
             if columns.len() < 2 {
@@ -858,28 +888,19 @@ fn convert_figure(
             }
         }
         "hysteresis" => {
-            reject(src, kind_name, &[
-                ("x", span_of(&f.x)),
-                ("y", span_of(&f.y)),
-                ("objectives", span_of(&f.objectives)),
-                ("columns", span_of(&f.columns)),
-                ("colour", span_of(&f.colour)),
-                ("cases", span_of(&f.cases)),
-                ("mark", span_of(&f.mark)),
-                ("where", span_of(&f.filter)),
-                ("log_x", span_of(&f.log_x)),
-                ("log_y", span_of(&f.log_y)),
-            ])?;
             let mut params = study.base;
             if let Some(set) = &f.set {
                 for (key, v) in set.get_ref() {
-                    params.set(key, *v.get_ref()).map_err(|e| src.error(v.span().start, format!("`set`: {e}")))?;
+                    params
+                        .set(key, *v.get_ref())
+                        .map_err(|e| src.error(v.span().start, format!("`set`: {e}")))?;
                 }
             }
             let amplitudes = match &f.amplitudes {
                 None => vec![0.5, 1.0, 2.0],
                 Some(a) => {
-                    if a.get_ref().is_empty() || a.get_ref().iter().any(|q| !(*q > 0.0 && q.is_finite())) {
+                    let bad = |q: &f64| !(*q > 0.0 && q.is_finite());
+                    if a.get_ref().is_empty() || a.get_ref().iter().any(bad) {
                         return Err(src.error(
                             a.span().start,
                             "`amplitudes`: expected one or more deflection amplitudes > 0 (m)",
@@ -893,7 +914,10 @@ fn convert_figure(
         other => {
             return Err(src.error(
                 at,
-                format!("figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\" or \"hysteresis\""),
+                format!(
+                    "figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\" \
+                     or \"hysteresis\""
+                ),
             ))
         }
     };
