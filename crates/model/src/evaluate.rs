@@ -405,7 +405,7 @@ struct Anderson {
 
 impl Anderson {
     /// Residual differences kept (the problem has three unknowns).
-    const DEPTH: usize = 2;
+    const DEPTH: usize = 3;
 
     fn new(start: &Equivalent) -> Self {
         let scale = [start.c_eq, start.c_h, start.k_h].map(|v| v.abs().max(1e-300));
@@ -444,32 +444,51 @@ impl Anderson {
         let dx: Vec<[f64; 3]> = (0..m)
             .map(|j| std::array::from_fn(|i| self.x[j + 1][i] - self.x[j][i]))
             .collect();
+        // min |f - dF c| by modified Gram-Schmidt on the columns of dF, newest first; a
+        // column (nearly) in the span of the newer ones is dropped.
         let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-        // Normal equations of min |f - dF c| (m <= 2), solved by Cramer's rule; a
-        // near-singular system keeps only the newest difference.
-        let c: Vec<f64> = if m == 2 {
-            let (a11, a12, a22) = (
-                dot(&df[0], &df[0]),
-                dot(&df[0], &df[1]),
-                dot(&df[1], &df[1]),
-            );
-            let (b1, b2) = (dot(&df[0], &fs), dot(&df[1], &fs));
-            let det = a11 * a22 - a12 * a12;
-            if det > 1e-12 * a11 * a22 {
-                vec![(b1 * a22 - b2 * a12) / det, (a11 * b2 - a12 * b1) / det]
-            } else if a22 > 0.0 {
-                vec![0.0, b2 / a22]
-            } else {
-                return None;
+        let mut q: Vec<[f64; 3]> = Vec::with_capacity(m);
+        let mut r = [[0.0_f64; 3]; 3];
+        let mut kept: Vec<usize> = Vec::with_capacity(m);
+        for j in (0..m).rev() {
+            let mut v = df[j];
+            let norm0 = dot(&v, &v).sqrt();
+            let mut coeffs = [0.0; 3];
+            for (k, qk) in q.iter().enumerate() {
+                let h = dot(qk, &v);
+                coeffs[k] = h;
+                for i in 0..3 {
+                    v[i] -= h * qk[i];
+                }
             }
-        } else {
-            let a = dot(&df[0], &df[0]);
-            if a > 0.0 {
-                vec![dot(&df[0], &fs) / a]
-            } else {
-                return None;
+            let norm = dot(&v, &v).sqrt();
+            if norm0 == 0.0 || norm <= 1e-8 * norm0 {
+                continue;
             }
-        };
+            let col = q.len();
+            for (k, c) in coeffs.iter().enumerate().take(col) {
+                r[k][col] = *c;
+            }
+            r[col][col] = norm;
+            q.push(v.map(|x| x / norm));
+            kept.push(j);
+        }
+        if kept.is_empty() {
+            return None;
+        }
+        let kk = kept.len();
+        let mut c_kept = [0.0; 3];
+        for row in (0..kk).rev() {
+            let mut v = dot(&q[row], &fs);
+            for col in (row + 1)..kk {
+                v -= r[row][col] * c_kept[col];
+            }
+            c_kept[row] = v / r[row][row];
+        }
+        let mut c = vec![0.0; m];
+        for (k, &j) in kept.iter().enumerate() {
+            c[j] = c_kept[k];
+        }
         let mut next = [0.0; 3];
         for i in 0..3 {
             let mut v = xs[i] + w * fs[i];

@@ -241,6 +241,45 @@ impl<const N: usize> Schur<N> {
                     y[j0][i0] = v;
                     continue;
                 }
+                if p * q == 2 {
+                    // A 1x1 against a 2x2 block: `solve_small`'s elimination with partial
+                    // pivoting, written out.
+                    let (s0, s1) = if p == 2 { (i0, j0) } else { (j0, i0) };
+                    let d = t[s1][s1];
+                    let (m00, m01, m10, m11) = (
+                        t[s0][s0] + d,
+                        t[s0][s0 + 1],
+                        t[s0 + 1][s0],
+                        t[s0 + 1][s0 + 1] + d,
+                    );
+                    let tiny = scale * f64::EPSILON * 8.0;
+                    let (mut a, mut b, mut c2, mut e, mut r0, mut r1) =
+                        (m00, m01, m10, m11, rhs[0], rhs[1]);
+                    if c2.abs() >= a.abs() {
+                        std::mem::swap(&mut a, &mut c2);
+                        std::mem::swap(&mut b, &mut e);
+                        std::mem::swap(&mut r0, &mut r1);
+                    }
+                    if a.abs() <= tiny {
+                        return None;
+                    }
+                    let f = c2 / a;
+                    if f != 0.0 {
+                        e -= f * b;
+                        r1 -= f * r0;
+                    }
+                    if e.abs() <= tiny {
+                        return None;
+                    }
+                    let x1 = r1 / e;
+                    let x0 = (r0 - b * x1) / a;
+                    for (k, v) in [x0, x1].into_iter().enumerate() {
+                        let (r, c) = if p == 2 { (i0 + k, j0) } else { (i0, j0 + k) };
+                        y[r][c] = v;
+                        y[c][r] = v;
+                    }
+                    continue;
+                }
                 let mut m = [[0.0_f64; 4]; 4];
                 for b in 0..q {
                     for a in 0..p {
@@ -276,8 +315,8 @@ fn real_schur<const N: usize>(a: &Mat<N>) -> Option<(Mat<N>, Mat<N>, usize)> {
     if N <= 1 {
         return Some((v, h, 0));
     }
-    let (perm, lo, hi) = isolate(&mut h);
-    hessenberg(&mut h, &mut v, lo, hi);
+    let (perm, lo, window_hi) = isolate(&mut h);
+    hessenberg(&mut h, &mut v, lo, window_hi);
     let h_norm = norm_fro(&h);
     let small = f64::MIN_POSITIVE * (N as f64 / f64::EPSILON);
     let mut hi = N - 1;
@@ -331,7 +370,7 @@ fn real_schur<const N: usize>(a: &Mat<N>) -> Option<(Mat<N>, Mat<N>, usize)> {
             let (p, q, r, t) = (h[hi - 1][hi - 1], h[hi - 1][hi], h[hi][hi - 1], h[hi][hi]);
             (p + t, p * t - q * r)
         };
-        francis_sweep(&mut h, &mut v, l, hi, tr, det);
+        francis_sweep(&mut h, &mut v, (lo, window_hi), l, hi, tr, det);
     }
     if !all_finite(&h) || !all_finite(&v) {
         return None;
@@ -463,9 +502,34 @@ fn negligible<const N: usize>(h: &Mat<N>, k: usize, small: f64) -> bool {
     ba * (ab / s) <= small.max(f64::EPSILON * (bb * (aa / s)))
 }
 
+/// A Householder reflector `I - beta v v'` with `v[0] = 1` mapping `w` to a multiple of
+/// `e1` (as `schur.rs`'s, with one division instead of `K`); `None` when `w` already is.
+fn householder<const K: usize>(w: [f64; K]) -> Option<([f64; K], f64)> {
+    let tail: f64 = w[1..].iter().map(|x| x * x).sum();
+    if tail == 0.0 {
+        return None;
+    }
+    let norm = (w[0] * w[0] + tail).sqrt();
+    let alpha = if w[0] > 0.0 { -norm } else { norm };
+    let v0 = w[0] - alpha;
+    let inv = 1.0 / v0;
+    let mut v = w;
+    v[0] = 1.0;
+    for x in v[1..].iter_mut() {
+        *x *= inv;
+    }
+    // v'v = 1 + tail / v0^2.
+    let vtv = 1.0 + tail * inv * inv;
+    Some((v, 2.0 / vtv))
+}
+
+/// Applies `P = I - beta v v'` to rows `k..k+K` of `h` (columns `c0..`), to its columns
+/// `k..k+K` (rows `..=r1`), and to the columns `k..k+K` of `u` in its rows `urows` (the
+/// others are zero there: the isolated part of the permuted matrix is never rotated).
 fn reflect<const N: usize, const K: usize>(
     h: &mut Mat<N>,
     u: &mut Mat<N>,
+    urows: (usize, usize),
     k: usize,
     (v, beta): ([f64; K], f64),
     c0: usize,
@@ -474,23 +538,36 @@ fn reflect<const N: usize, const K: usize>(
     // Slices of length K, taken once, let the compiler drop the bounds checks inside.
     let rows = &mut h[k..k + K];
     for c in c0..N {
-        let s: f64 = (0..K).map(|i| v[i] * rows[i][c]).sum::<f64>() * beta;
+        let mut s = 0.0;
+        for i in 0..K {
+            s += v[i] * rows[i][c];
+        }
+        s *= beta;
         for i in 0..K {
             rows[i][c] -= s * v[i];
         }
     }
-    for row in h[..=r1].iter_mut().chain(u.iter_mut()) {
-        let seg = &mut row[k..k + K];
-        let s: f64 = (0..K).map(|i| v[i] * seg[i]).sum::<f64>() * beta;
-        for i in 0..K {
-            seg[i] -= s * v[i];
+    let columns = |m: &mut [[f64; N]]| {
+        for row in m.iter_mut() {
+            let seg: &mut [f64; K] = (&mut row[k..k + K]).try_into().expect("K columns");
+            let mut s = 0.0;
+            for i in 0..K {
+                s += v[i] * seg[i];
+            }
+            s *= beta;
+            for i in 0..K {
+                seg[i] -= s * v[i];
+            }
         }
-    }
+    };
+    columns(&mut h[..=r1]);
+    columns(&mut u[urows.0..=urows.1]);
 }
 
 fn francis_sweep<const N: usize>(
     h: &mut Mat<N>,
     u: &mut Mat<N>,
+    urows: (usize, usize),
     l: usize,
     hi: usize,
     tr: f64,
@@ -508,9 +585,9 @@ fn francis_sweep<const N: usize>(
     let mut y = h10 * (h00 + h11 - tr) / scale;
     let mut z = h10 * h21 / scale;
     for k in l..hi - 1 {
-        if let Some(refl) = crate::schur::householder([x, y, z]) {
+        if let Some(refl) = householder([x, y, z]) {
             let c0 = if k > l { k - 1 } else { l };
-            reflect(h, u, k, refl, c0, (k + 3).min(hi));
+            reflect(h, u, urows, k, refl, c0, (k + 3).min(hi));
             if k > l {
                 h[k + 1][k - 1] = 0.0;
                 h[k + 2][k - 1] = 0.0;
@@ -522,8 +599,8 @@ fn francis_sweep<const N: usize>(
             z = h[k + 3][k];
         }
     }
-    if let Some(refl) = crate::schur::householder([x, y]) {
-        reflect(h, u, hi - 1, refl, hi - 2, hi);
+    if let Some(refl) = householder([x, y]) {
+        reflect(h, u, urows, hi - 1, refl, hi - 2, hi);
         h[hi][hi - 2] = 0.0;
     }
 }
@@ -678,11 +755,13 @@ pub(crate) fn refine<const N: usize>(
     })
 }
 
-/// In-place Gauss-Jordan inverse with partial pivoting; returns `log |det|`, or `None`
-/// for an exactly singular (or non-finite) matrix.
-fn invert<const M: usize>(a: &mut Mat<M>) -> Option<f64> {
+/// In-place Gauss-Jordan inverse with partial pivoting; returns `log |det|` (if `want_det`,
+/// else 0), or `None` for an exactly singular (or non-finite) matrix.
+fn invert<const M: usize>(a: &mut Mat<M>, want_det: bool) -> Option<f64> {
     let mut pivots = [0usize; M];
+    // log |det| = log of the product of the pivots, taken in pieces that stay in range.
     let mut log_det = 0.0;
+    let mut product = 1.0_f64;
     for k in 0..M {
         let mut p = k;
         let mut best = a[k][k].abs();
@@ -697,7 +776,13 @@ fn invert<const M: usize>(a: &mut Mat<M>) -> Option<f64> {
         }
         a.swap(k, p);
         pivots[k] = p;
-        log_det += best.ln();
+        if want_det {
+            product *= best;
+            if !(1e-150..=1e150).contains(&product) {
+                log_det += product.ln();
+                product = 1.0;
+            }
+        }
         let inv = 1.0 / a[k][k];
         a[k][k] = 1.0;
         for v in a[k].iter_mut() {
@@ -725,7 +810,11 @@ fn invert<const M: usize>(a: &mut Mat<M>) -> Option<f64> {
             }
         }
     }
-    Some(log_det)
+    Some(if want_det {
+        log_det + product.ln()
+    } else {
+        0.0
+    })
 }
 
 /// `X` from the sign of the Hamiltonian (order `M = 2 N`) and the iterations used, as
@@ -754,7 +843,7 @@ pub(crate) fn sign_solve<const N: usize, const M: usize>(
     while iterations < settings.sign_max_iterations {
         iterations += 1;
         let mut inv = z;
-        let log_det = invert(&mut inv)?;
+        let log_det = invert(&mut inv, scaling)?;
         let c = if scaling {
             let c = (-log_det / M as f64).exp();
             if c.is_finite() && c > 0.0 {
@@ -766,18 +855,22 @@ pub(crate) fn sign_solve<const N: usize, const M: usize>(
             1.0
         };
         let (cz, ci) = (0.5 * c, 0.5 / c);
-        let mut diff = [[0.0; M]; M];
-        for r in 0..M {
+        // The update, and the column sums of |next - Z| and |next| for the 1-norms.
+        let mut diff_sums = [0.0_f64; M];
+        let mut next_sums = [0.0_f64; M];
+        for (zr, ir) in z.iter_mut().zip(inv.iter()) {
             for col in 0..M {
-                let next = cz * z[r][col] + ci * inv[r][col];
-                diff[r][col] = next - z[r][col];
-                z[r][col] = next;
+                let next = cz * zr[col] + ci * ir[col];
+                diff_sums[col] += (next - zr[col]).abs();
+                next_sums[col] += next.abs();
+                zr[col] = next;
             }
         }
-        if !all_finite(&z) {
+        let next_norm = next_sums.iter().fold(0.0_f64, |a, &b| a.max(b));
+        if !next_norm.is_finite() || !all_finite(&z) {
             return None;
         }
-        let change = norm1(&diff) / norm1(&z);
+        let change = diff_sums.iter().fold(0.0_f64, |a, &b| a.max(b)) / next_norm;
         scaling = change > 1e-2;
         if change <= settings.sign_tolerance {
             break;
