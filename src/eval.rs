@@ -89,14 +89,14 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
     };
     let e = evaluate(&params, control, model, &settings)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&e))?);
+        out!("{}", serde_json::to_string_pretty(&to_json(&e))?);
     } else {
-        print!("{}", table(&e));
+        out!("{}", table(&e).trim_end());
     }
     if e.report.converged() {
         Ok(ExitCode::SUCCESS)
     } else {
-        eprintln!(
+        say!(
             "warning: the equivalent linearization did not converge in {} iterations (last \
              relative change {:e}); the result is not a fixed point",
             e.report.iterations,

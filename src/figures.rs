@@ -81,6 +81,9 @@ pub fn build(study: &Study, rows: &[Row]) -> Result<Vec<Built>> {
             } => {
                 let chosen = selected(study, rows, cases, filter);
                 let sampled = matches!(study.sweep.mode, Mode::LatinHypercube | Mode::Random);
+                // Curves follow x along the other swept keys only on a grid: zipped keys
+                // move together with x, sampled ones are all different.
+                let grouped = study.sweep.mode == Mode::Grid;
                 let fixed: Vec<&str> = filter.iter().map(|(k, _)| k.as_str()).collect();
                 let mut groups: BTreeMap<(usize, String), Vec<(f64, f64)>> = BTreeMap::new();
                 for r in &chosen {
@@ -90,10 +93,10 @@ pub fn build(study: &Study, rows: &[Row]) -> Result<Vec<Built>> {
                     let case_index = study.cases.iter().position(|c| *c == r.case).unwrap_or(0);
                     let mut skip = fixed.clone();
                     skip.push(x.as_str());
-                    let rest = if sampled {
-                        String::new()
-                    } else {
+                    let rest = if grouped {
                         describe(&keys, r, &skip)
+                    } else {
+                        String::new()
                     };
                     groups.entry((case_index, rest)).or_default().push((xv, yv));
                 }
@@ -285,7 +288,7 @@ pub fn build(study: &Study, rows: &[Row]) -> Result<Vec<Built>> {
             FigureKind::Hysteresis { amplitudes, params } => {
                 let mut series = Vec::new();
                 for &q0 in amplitudes {
-                    let mut points: Vec<(f64, f64)> = hysteresis_loop(params, q0, 3, 400)?
+                    let mut points: Vec<(f64, f64)> = hysteresis_loop(params, q0, 3, 2000)?
                         .into_iter()
                         .map(|p| (p.deflection, p.force / 1e3))
                         .collect();

@@ -1,5 +1,22 @@
 //! The `ridelab` command line: argument parsing, progress and I/O; nothing numerical.
 
+/// `println!` that ignores a closed stdout (e.g. `ridelab check STUDY | head`): the work
+/// is done either way, and a broken pipe must not become a panic.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `eprintln!` that ignores a closed stderr (e.g. `ridelab run STUDY 2>&1 | true`).
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
+}
+
 mod eval;
 mod figures;
 mod run;
@@ -47,7 +64,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            say!("error: {e:#}");
             ExitCode::from(EXIT_ERROR)
         }
     }

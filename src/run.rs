@@ -108,12 +108,21 @@ fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
     result.with_context(|| format!("cannot write {}", target.display()))
 }
 
-fn parse_shard(s: &str) -> Result<(usize, usize)> {
+/// `I/N` of `--shard`, with 1 <= I <= N <= the number of points.
+fn parse_shard(s: &str, points: usize) -> Result<(usize, usize)> {
     let parsed = s
         .split_once('/')
         .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)));
     match parsed {
-        Some((i, n)) if n >= 1 && (1..=n).contains(&i) => Ok((i, n)),
+        Some((i, n)) if n >= 1 && (1..=n).contains(&i) => {
+            if n > points {
+                bail!(
+                    "`--shard {s}`: N = {n} is more than the study's {points} points; use at \
+                     most {points} shards"
+                );
+            }
+            Ok((i, n))
+        }
         _ => bail!("`--shard {s}`: expected I/N with 1 <= I <= N, e.g. --shard 3/8"),
     }
 }
@@ -177,9 +186,9 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
 pub fn check(args: &CheckArgs) -> Result<ExitCode> {
     let loaded = load(&args.study)?;
     let plan = loaded.study.plan();
-    println!("{}: ok", loaded.file);
-    print!("{}", plan_lines(&loaded.study, &plan));
-    println!("output       reports/{}/ (default)", loaded.study.name);
+    out!("{}: ok", loaded.file);
+    out!("{}", plan_lines(&loaded.study, &plan).trim_end());
+    out!("output       reports/{}/ (default)", loaded.study.name);
     Ok(ExitCode::SUCCESS)
 }
 
@@ -223,7 +232,7 @@ impl Progress {
             None => {
                 if self.last_line.elapsed().as_secs_f64() >= 5.0 || self.done == self.total {
                     self.last_line = Instant::now();
-                    eprintln!(
+                    say!(
                         "ridelab: {}/{} points ({:.0}%), {:.1} s",
                         self.done,
                         self.total,
@@ -244,7 +253,8 @@ impl Progress {
 
 fn checkpoint_tag(sha256: &str, shard: Option<(usize, usize)>) -> String {
     let shard = shard.map_or("all".to_string(), |(i, n)| format!("{i}/{n}"));
-    format!("# ridelab checkpoint study_sha256={sha256} shard={shard}\n")
+    let version = env!("CARGO_PKG_VERSION");
+    format!("# ridelab {version} checkpoint study_sha256={sha256} shard={shard}\n")
 }
 
 /// Groups rows by point and keeps the points that have every case, in study order.
@@ -338,7 +348,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let loaded = load(&args.study)?;
     let study = &loaded.study;
     let plan = study.plan();
-    let shard = args.shard.as_deref().map(parse_shard).transpose()?;
+    let shard = args
+        .shard
+        .as_deref()
+        .map(|s| parse_shard(s, plan.len()))
+        .transpose()?;
     let dir = args
         .out
         .clone()
@@ -365,7 +379,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         .filter(|p| !done.contains_key(p))
         .collect();
     if args.resume {
-        eprintln!(
+        say!(
             "ridelab: resuming: {} of {} points already evaluated",
             done.len(),
             selected.len()
@@ -418,7 +432,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
 fn summary(study: &Study, rows: &[Row], dir: &Path, files: usize, start: Instant) {
     let failed = rows.iter().filter(|r| r.error.is_some()).count();
     let converged = rows.iter().filter(|r| r.converged()).count();
-    eprintln!(
+    say!(
         "ridelab: {}: {} evaluations in {:.2} s ({} converged, {} not converged, {} failed); \
          {} files in {}",
         study.name,
@@ -431,7 +445,7 @@ fn summary(study: &Study, rows: &[Row], dir: &Path, files: usize, start: Instant
         dir.display()
     );
     if converged < rows.len() {
-        eprintln!(
+        say!(
             "warning: {} evaluations did not converge or failed: see the `converged` and \
              `error` columns of results.csv",
             rows.len() - converged
@@ -446,6 +460,7 @@ fn manifest(
     shard: Option<(usize, usize)>,
     seconds: f64,
     files: &[String],
+    results: &[u8],
 ) -> Vec<u8> {
     let failed = rows.iter().filter(|r| r.error.is_some()).count();
     let converged = rows.iter().filter(|r| r.converged()).count();
@@ -453,6 +468,7 @@ fn manifest(
         "ridelab_version": env!("CARGO_PKG_VERSION"),
         "study": loaded.study.name,
         "study_file": loaded.file,
+        "results_sha256": sha256_hex(results),
         "study_sha256": loaded.sha256,
         "seed": loaded.study.seed,
         "points": plan.len(),
@@ -479,13 +495,14 @@ fn write_shard(
     start: Instant,
 ) -> Result<usize> {
     let files = vec!["results.csv".to_string(), "study.toml".to_string()];
-    write_atomic(dir, "results.csv", &write_table(&loaded.study, rows))?;
+    let table = write_table(&loaded.study, rows);
+    write_atomic(dir, "results.csv", &table)?;
     write_atomic(dir, "study.toml", loaded.text.as_bytes())?;
     let seconds = start.elapsed().as_secs_f64();
     write_atomic(
         dir,
         "manifest.json",
-        &manifest(loaded, plan, rows, Some(shard), seconds, &files),
+        &manifest(loaded, plan, rows, Some(shard), seconds, &files, &table),
     )?;
     Ok(files.len() + 1)
 }
@@ -515,7 +532,8 @@ fn write_outputs(
     let html = render_html(&figures::page(study, rows, &built, &svgs, &prov));
 
     let mut files = vec!["results.csv".to_string()];
-    write_atomic(dir, "results.csv", &write_table(study, rows))?;
+    let table = write_table(study, rows);
+    write_atomic(dir, "results.csv", &table)?;
     for ((b, svg), png) in built.iter().zip(&svgs).zip(&pngs) {
         if let Some(front) = &b.front {
             let name = format!("pareto-{}.csv", b.spec.name);
@@ -537,7 +555,7 @@ fn write_outputs(
     write_atomic(
         dir,
         "manifest.json",
-        &manifest(loaded, plan, rows, None, seconds, &files),
+        &manifest(loaded, plan, rows, None, seconds, &files, &table),
     )?;
     Ok(files.len() + 1)
 }
@@ -548,6 +566,7 @@ struct ShardDir {
     index: usize,
     count: usize,
     seconds: f64,
+    results_sha256: String,
     loaded: Loaded,
 }
 
@@ -571,12 +590,40 @@ fn read_shard_dir(dir: &Path) -> Result<ShardDir> {
     let (Some(index), Some(count)) = (field(shard, "index"), field(shard, "count")) else {
         bail!("{}: `shard` must have `index` and `count`", mpath.display());
     };
+    let version = m
+        .get("ridelab_version")
+        .and_then(Value::as_str)
+        .unwrap_or("?");
+    if version != env!("CARGO_PKG_VERSION") {
+        bail!(
+            "{}: written by ridelab {version}, this is ridelab {}; rerun the shard with this \
+             version",
+            dir.display(),
+            env!("CARGO_PKG_VERSION")
+        );
+    }
+    let results_sha256 = m
+        .get("results_sha256")
+        .and_then(Value::as_str)
+        .unwrap_or_default()
+        .to_string();
     let sha = m
         .get("study_sha256")
         .and_then(Value::as_str)
         .unwrap_or_default()
         .to_string();
-    let loaded = load(&dir.join("study.toml"))?;
+    let mut loaded = load(&dir.join("study.toml"))?;
+    let points = loaded.study.plan().len();
+    if !(1..=count).contains(&index) || count > points {
+        bail!(
+            "{}: shard {index}/{count} is not a shard of a study of {points} points",
+            mpath.display()
+        );
+    }
+    if let Some(file) = m.get("study_file").and_then(Value::as_str) {
+        // The merged manifest names the study file the shards were run from.
+        loaded.file = file.to_string();
+    }
     if loaded.sha256 != sha {
         bail!(
             "{}: study.toml does not match the manifest's study_sha256 (the directory was \
@@ -590,6 +637,7 @@ fn read_shard_dir(dir: &Path) -> Result<ShardDir> {
         index,
         count,
         seconds,
+        results_sha256,
         loaded,
     })
 }
@@ -656,6 +704,14 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
     for s in &shards {
         let path = s.dir.join("results.csv");
         let bytes = fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        if sha256_hex(&bytes) != s.results_sha256 {
+            bail!(
+                "{}: does not match the manifest's results_sha256 (the file was modified); \
+                 rerun shard {}/{n}",
+                path.display(),
+                s.index
+            );
+        }
         let rows = read_rows(
             study,
             &plan,

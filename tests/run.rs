@@ -376,7 +376,8 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     // of its second row.
     let cut = tmp.path().join("cut");
     fs::create_dir(&cut).unwrap();
-    let mut partial = format!("# ridelab checkpoint study_sha256={sha} shard=all\n");
+    let version = env!("CARGO_PKG_VERSION");
+    let mut partial = format!("# ridelab {version} checkpoint study_sha256={sha} shard=all\n");
     for l in &lines[..15] {
         partial.push_str(l);
         partial.push('\n');
@@ -595,4 +596,116 @@ fn resume_of_a_finished_run_evaluates_nothing() {
     ]);
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("0 of 15 points already evaluated"), "{err}");
+}
+
+#[test]
+fn tampered_or_impossible_shards_are_refused_without_a_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let dirs: Vec<PathBuf> = (1..=2)
+        .map(|i| {
+            let dir = tmp.path().join(format!("s{i}"));
+            ok(&[
+                "run",
+                s(&study),
+                "--shard",
+                &format!("{i}/2"),
+                "--out",
+                s(&dir),
+            ]);
+            dir
+        })
+        .collect();
+    let out = s(&tmp.path().join("m")).to_string();
+    // An edited result.
+    let results = dirs[0].join("results.csv");
+    let original = fs::read_to_string(&results).unwrap();
+    let line = original.lines().nth(1).unwrap().to_string();
+    let mut cells: Vec<&str> = line.split(',').collect();
+    cells[7] = "0.001";
+    fs::write(&results, original.replace(&line, &cells.join(","))).unwrap();
+    let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
+    assert!(err.contains("results_sha256"), "{err}");
+    fs::write(&results, &original).unwrap();
+    // Impossible shard numbers in a manifest.
+    let manifest = dirs[0].join("manifest.json");
+    let m = fs::read_to_string(&manifest).unwrap();
+    for (from, to) in [
+        ("\"index\": 1", "\"index\": 5"),
+        ("\"count\": 2", "\"count\": 0"),
+        ("\"count\": 2", "\"count\": 1000000000000"),
+    ] {
+        fs::write(&manifest, m.replace(from, to)).unwrap();
+        let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
+        assert!(
+            err.contains("is not a shard of a study of 30 points"),
+            "{err}"
+        );
+    }
+    fs::write(&manifest, m.replace(env!("CARGO_PKG_VERSION"), "9.9.9")).unwrap();
+    let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
+    assert!(err.contains("9.9.9"), "{err}");
+    fs::write(&manifest, &m).unwrap();
+    ok(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
+    // More shards than points.
+    let err = fails(&["run", s(&study), "--shard", "1/31", "--out", &out]);
+    assert!(err.contains("30 points"), "{err}");
+}
+
+#[test]
+fn a_closed_output_pipe_is_not_a_panic() {
+    use std::process::Stdio;
+    for args in [
+        &["check", "studies/narayanan1998.toml"][..],
+        &["eval", "--json"][..],
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_ridelab"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let status = child.wait().unwrap();
+        assert_ne!(status.code(), Some(101), "{args:?} panicked");
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let out = tmp.path().join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ridelab"))
+        .args(["run", s(&study), "--out", s(&out)])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    assert!(child.wait().unwrap().success());
+    assert!(out.join("index.html").exists() && !out.join("results.csv.partial").exists());
+}
+
+#[test]
+fn zipped_line_figures_are_one_curve_per_case() {
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("zip.toml");
+    fs::write(
+        &path,
+        "name = \"zip\"\ncases = [\"passive linear\"]\n[sweep]\nmode = \"zip\"\n\
+         [[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [10, 20, 30]\n\
+         [[sweep.axis]]\nkey = \"vehicle.damping\"\nvalues = [1000, 1500, 2000]\n\
+         [[figure]]\nkind = \"line\"\nname = \"l\"\nx = \"road.velocity\"\ny = \"J\"\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    ok(&["run", s(&path), "--out", s(&out)]);
+    let svg = fs::read_to_string(out.join("l.svg")).unwrap();
+    assert!(!svg.contains("damping ="), "one curve, not one per point");
+    // On a grid, the same axes do make one curve per damping value.
+    let grid = tmp.path().join("grid.toml");
+    let text = fs::read_to_string(&path).unwrap();
+    fs::write(&grid, text.replace("\"zip\"", "\"grid\"")).unwrap();
+    ok(&["run", s(&grid), "--out", s(&out)]);
+    let svg = fs::read_to_string(out.join("l.svg")).unwrap();
+    assert!(
+        svg.contains("damping = 1500"),
+        "a curve per other swept value"
+    );
 }

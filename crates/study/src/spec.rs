@@ -18,8 +18,8 @@ use crate::{column_label, is_metric, StudyError};
 #[serde(deny_unknown_fields)]
 struct StudySpec {
     name: Spanned<String>,
-    title: Option<String>,
-    description: Option<String>,
+    title: Option<Spanned<String>>,
+    description: Option<Spanned<String>>,
     seed: Option<Spanned<i64>>,
     #[serde(default)]
     base: BaseSpec,
@@ -142,7 +142,7 @@ struct SweepSpec {
 #[serde(deny_unknown_fields)]
 struct AxisSpec {
     key: Spanned<String>,
-    values: Option<Spanned<Vec<f64>>>,
+    values: Option<Spanned<Vec<Spanned<f64>>>>,
     from: Value,
     to: Value,
     steps: Option<Spanned<i64>>,
@@ -154,7 +154,7 @@ struct AxisSpec {
 struct FigureSpecRaw {
     kind: Spanned<String>,
     name: Option<Spanned<String>>,
-    title: Option<String>,
+    title: Option<Spanned<String>>,
     x: Option<Spanned<String>>,
     y: Option<Spanned<String>>,
     objectives: Option<Spanned<Vec<Spanned<String>>>>,
@@ -181,9 +181,41 @@ pub fn parse(file: &str, text: &str) -> Result<Study, StudyError> {
     let src = Source { file, text };
     let spec: StudySpec = toml::from_str(text).map_err(|e| {
         let offset = e.span().map_or(0, |s| s.start);
-        src.error(offset, e.message().trim_end())
+        let message = e
+            .message()
+            .trim_end()
+            .replace("expected i64", "expected an integer")
+            .replace("expected f64", "expected a number");
+        match field_at(text, offset) {
+            Some(field) if !message.contains(&format!("`{field}`")) => {
+                src.error(offset, format!("`{field}`: {message}"))
+            }
+            _ => src.error(offset, message),
+        }
     })?;
     convert(&src, spec)
+}
+
+/// The dotted name of the key assigned on the line of `offset` (with its table header),
+/// for errors the TOML parser reports by position only.
+fn field_at(text: &str, offset: usize) -> Option<String> {
+    let offset = offset.min(text.len());
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim().trim_matches('"');
+    if key.is_empty() || key.starts_with('[') || key.starts_with('#') {
+        return None;
+    }
+    let table = text[..start].lines().rev().find_map(|l| {
+        let l = l.trim();
+        l.starts_with('[')
+            .then(|| l.trim_matches(|c| c == '[' || c == ']').trim().to_string())
+    });
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
 }
 
 fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
@@ -241,9 +273,10 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
         },
         Some(s) => convert_sweep(src, &base, s)?,
     };
-    let plan = sweep.plan(seed);
-    let evaluations = plan.len().saturating_mul(cases.len());
-    if evaluations > MAX_EVALUATIONS {
+    // The size first, from the axes alone: a plan too large to hold is never built.
+    let points = sweep.len();
+    let evaluations = points.and_then(|n| n.checked_mul(cases.len()));
+    if evaluations.is_none_or(|e| e > MAX_EVALUATIONS) {
         let offset = spec
             .sweep
             .as_ref()
@@ -251,21 +284,49 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
             .map_or(0, |a| a.key.span().start);
         return Err(src.error(
             offset,
-            format!(
-                "the study has {} points x {} cases = {evaluations} evaluations; at most \
-                 {MAX_EVALUATIONS} fit one run (split it into several studies)",
-                plan.len(),
-                cases.len()
-            ),
+            match (points, evaluations) {
+                (Some(p), Some(e)) => format!(
+                    "the study has {p} points x {} cases = {e} evaluations; at most \
+                     {MAX_EVALUATIONS} fit one run (split it into several studies)",
+                    cases.len()
+                ),
+                _ => format!(
+                    "the study has more than {} evaluations; at most {MAX_EVALUATIONS} fit \
+                     one run (split it into several studies)",
+                    usize::MAX
+                ),
+            },
         ));
     }
+    let plan = sweep.plan(seed);
     // Cross-parameter conditions (the control weight of active control) depend on the
     // combination of values, so every planned point is checked.
     for case in cases.iter().filter(|c| c.control == Control::Active) {
         for i in 0..plan.len() {
             let p = plan.params(&base, &sweep.axes, i);
             if let Err(e) = p.validate(case.control) {
-                let offset = spec.cases.as_ref().map_or(0, |c| c.span().start);
+                // Point at what sets the offending weight: its axis, its base value, or
+                // the cases.
+                let culprit = |key: &str| {
+                    let axis = spec
+                        .sweep
+                        .iter()
+                        .flat_map(|s| &s.axis)
+                        .find(|a| a.key.get_ref() == key)
+                        .map(|a| a.key.span().start);
+                    axis.or_else(|| {
+                        spec.base
+                            .entries()
+                            .into_iter()
+                            .find(|(k, _)| *k == key)
+                            .map(|(_, v)| v.span().start)
+                    })
+                };
+                let offset = ["weights.rho4", "weights.rho1", "vehicle.sprung_mass"]
+                    .iter()
+                    .find_map(|k| culprit(k))
+                    .or_else(|| spec.cases.as_ref().map(|c| c.span().start))
+                    .unwrap_or(0);
                 return Err(src.error(
                     offset,
                     format!("point {i} is invalid for the {} case: {e}", case.name()),
@@ -276,8 +337,8 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
 
     let mut study = Study {
         name,
-        title: spec.title.clone().unwrap_or_default(),
-        description: spec.description.clone().unwrap_or_default(),
+        title: text(src, "title", &spec.title)?,
+        description: text(src, "description", &spec.description)?,
         seed,
         base,
         settings,
@@ -299,6 +360,32 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
     }
     study.figures = figures;
     Ok(study)
+}
+
+/// Free text for the report: any characters but control characters (which no SVG or
+/// HTML can hold), line breaks and tabs aside.
+fn text(
+    src: &Source<'_>,
+    field: &str,
+    value: &Option<Spanned<String>>,
+) -> Result<String, StudyError> {
+    let Some(v) = value else {
+        return Ok(String::new());
+    };
+    if let Some(c) = v
+        .get_ref()
+        .chars()
+        .find(|c| c.is_control() && *c != '\n' && *c != '\t')
+    {
+        return Err(src.error(
+            v.span().start,
+            format!(
+                "`{field}` contains the control character U+{:04X}; expected plain text",
+                c as u32
+            ),
+        ));
+    }
+    Ok(v.get_ref().clone())
 }
 
 fn convert_settings(src: &Source<'_>, s: &SettingsSpec) -> Result<Settings, StudyError> {
@@ -445,13 +532,9 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
                 .map_err(|e| src.error(offset, format!("axis `{key}`: {e}")))
         };
         match &values {
-            AxisValues::List(list) => {
-                let offset = a
-                    .values
-                    .as_ref()
-                    .map_or(a.key.span().start, |v| v.span().start);
-                for &v in list {
-                    check(v, offset)?;
+            AxisValues::List(_) => {
+                for v in a.values.iter().flat_map(|v| v.get_ref()) {
+                    check(*v.get_ref(), v.span().start)?;
                 }
             }
             AxisValues::Range { from, to, .. } | AxisValues::Bounds { from, to, .. } => {
@@ -546,7 +629,9 @@ fn convert_axis(
                 format!("axis `{key}`: `values` is empty"),
             ));
         }
-        return Ok(AxisValues::List(values.get_ref().clone()));
+        return Ok(AxisValues::List(
+            values.get_ref().iter().map(|v| *v.get_ref()).collect(),
+        ));
     }
     let (Some(from), Some(to)) = (&a.from, &a.to) else {
         return Err(src.error(
@@ -921,7 +1006,10 @@ fn convert_figure(
             ))
         }
     };
-    let title = f.title.clone().unwrap_or_else(|| default_title(&kind));
+    let title = match &f.title {
+        Some(_) => text(src, "figure.title", &f.title)?,
+        None => default_title(&kind),
+    };
     Ok(FigureSpec { name, title, kind })
 }
 

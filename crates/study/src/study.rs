@@ -6,7 +6,9 @@ use rand_core::{Rng, SeedableRng};
 use ridelab_model::{Control, ModelKind, Params, Settings};
 
 /// The most evaluations (points x cases) one study may plan.
-pub const MAX_EVALUATIONS: usize = 20_000_000;
+/// A run holds its rows in memory (about 1 kB each with the CSV text), so this bounds a
+/// run to a few gigabytes; larger sweeps are split into several studies.
+pub const MAX_EVALUATIONS: usize = 5_000_000;
 
 /// One controller and model combination evaluated at every point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -142,7 +144,8 @@ impl AxisValues {
                 }
                 let t = i as f64 / (*steps - 1) as f64;
                 if *log {
-                    (from.ln() + t * (to.ln() - from.ln())).exp()
+                    // Powers of ten, so that decades land on round values.
+                    10f64.powf(from.log10() + t * (to.log10() - from.log10()))
                 } else {
                     from + t * (to - from)
                 }
@@ -156,7 +159,7 @@ impl AxisValues {
         match self {
             AxisValues::Bounds { from, to, log } => {
                 if *log {
-                    (from.ln() + u * (to.ln() - from.ln())).exp()
+                    10f64.powf(from.log10() + u * (to.log10() - from.log10()))
                 } else {
                     from + u * (to - from)
                 }
@@ -224,6 +227,26 @@ fn unit(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 impl Sweep {
+    /// The number of points, from the axes alone (`None` if it overflows).
+    pub fn len(&self) -> Option<usize> {
+        if self.axes.is_empty() {
+            return Some(1);
+        }
+        match self.mode {
+            Mode::Grid => self
+                .axes
+                .iter()
+                .try_fold(1usize, |n, a| n.checked_mul(a.values.len())),
+            Mode::Zip => Some(self.axes[0].values.len()),
+            Mode::LatinHypercube | Mode::Random => Some(self.samples),
+        }
+    }
+
+    /// Whether the sweep has no point (never: without axes it is the base point).
+    pub fn is_empty(&self) -> bool {
+        self.len() == Some(0)
+    }
+
     /// Expands the sweep. Sampled modes draw from one ChaCha8 stream seeded with `seed`,
     /// sequentially, so the plan depends on the seed only.
     pub fn plan(&self, seed: u64) -> Plan {

@@ -143,7 +143,8 @@ fn active_control_needs_a_control_weight_at_every_point() {
     let text = "name = \"x\"\ncases = [\"active linear\"]\n[base.weights]\nrho1 = 0\n\
                 [[sweep.axis]]\nkey = \"weights.rho4\"\nvalues = [1e-6, 0]\n";
     let (at, msg) = error_at(text);
-    assert_eq!(at.line, 2);
+    // At the axis that sets the offending weight.
+    assert_eq!(at, Location { line: 6, column: 7 });
     assert!(
         msg.contains("point 1") && msg.contains("weights.rho4"),
         "{msg}"
@@ -353,4 +354,88 @@ fn axes_keep_their_description() {
             log: true
         }
     );
+}
+
+#[test]
+fn type_errors_name_the_field() {
+    let (at, msg) = error_at(
+        "name = \"x\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\nsteps = \"3\"\n",
+    );
+    assert_eq!(at.line, 6);
+    assert!(
+        msg.contains("`sweep.axis.steps`") && msg.contains("an integer"),
+        "{msg}"
+    );
+    let (_, msg) = error_at("name = \"x\"\n[base.vehicle]\nsprung_mass = \"heavy\"\n");
+    assert!(
+        msg.contains("`base.vehicle.sprung_mass`") && msg.contains("a number"),
+        "{msg}"
+    );
+    let (_, msg) = error_at("name = \"x\"\n[base.road]\nvelocity = 1\nvelocity = 2\n");
+    assert!(
+        msg.contains("velocity") && msg.contains("duplicate"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_bad_listed_value_is_pointed_at() {
+    let (at, msg) = error_at(
+        "name = \"x\"\n[[sweep.axis]]\nkey = \"hysteresis.alpha\"\nvalues = [0.5, 0.7, 1.5]\n",
+    );
+    assert_eq!(
+        at,
+        Location {
+            line: 4,
+            column: 21
+        }
+    );
+    assert!(msg.contains("1.5"), "{msg}");
+}
+
+#[test]
+fn non_finite_values_are_errors() {
+    for v in ["nan", "inf", "-inf"] {
+        let (_, msg) = error_at(&format!("name = \"x\"\n[base.road]\nvelocity = {v}\n"));
+        assert!(msg.contains("road.velocity"), "{v}: {msg}");
+        let (_, msg) = error_at(&format!(
+            "name = \"x\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = {v}\nsteps = 3\n"
+        ));
+        assert!(msg.contains("road.velocity"), "{v}: {msg}");
+    }
+}
+
+#[test]
+fn log_ranges_land_on_decades() {
+    let p = plan_of(
+        "[[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 1e2\nto = 1e5\nsteps = 4\nscale = \"log\"\n",
+    );
+    assert_eq!(p, vec![vec![1e2], vec![1e3], vec![1e4], vec![1e5]]);
+}
+
+#[test]
+fn huge_plans_are_refused_before_they_are_built() {
+    let axis =
+        |k: &str| format!("[[sweep.axis]]\nkey = \"{k}\"\nfrom = 1\nto = 2\nsteps = 5000000\n");
+    let text = format!(
+        "name = \"x\"\n{}{}{}{}",
+        axis("road.velocity"),
+        axis("weights.rho2"),
+        axis("weights.rho3"),
+        axis("vehicle.damping")
+    );
+    let (_, msg) = error_at(&text);
+    assert!(msg.contains("at most"), "{msg}");
+    let text = "name = \"x\"\n[sweep]\nmode = \"random\"\nsamples = 4000000\n\
+                [[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\n";
+    let (_, msg) = error_at(text);
+    assert!(msg.contains("16000000 evaluations"), "{msg}");
+}
+
+#[test]
+fn control_characters_in_text_are_errors() {
+    let (at, msg) = error_at("name = \"x\"\ntitle = \"a\\u0000b\"\n");
+    assert_eq!(at.line, 2);
+    assert!(msg.contains("U+0000"), "{msg}");
+    assert!(parse("s.toml", "name = \"x\"\ntitle = \"ride, γ = 1\"\n").is_ok());
 }
