@@ -4,7 +4,7 @@
 use nalgebra::DMatrix;
 use ridelab_solver::{care_lyap_with, lyap, CareSettings};
 
-use crate::linearization::{equivalent, Equivalent, Moments};
+use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
 use crate::system::{state, System, STATES};
 use crate::ModelError;
@@ -170,6 +170,14 @@ pub fn evaluate(
         ModelKind::Nonlinear => *params,
     };
     let linear = p.hysteresis.alpha == 1.0 && p.vehicle.quadratic_damping == 0.0;
+    // With gamma = 0 the Bouc-Wen element has no hysteresis: z' = q' (A - eta |z|^n) makes
+    // z a function of q, and as q' is independent of q in a stationary Gaussian response,
+    // k_h = n eta E[q' sgn(z) |z|^(n-1)] = 0 exactly. The equivalent z' = -c_h q' then
+    // ties z = -c_h q: the combination z + c_h q is a mode at 0 that no noise excites
+    // (MODEL.md section 7's trap). It is solved on the five states without z, and c_h is
+    // the root of its own equation given sigma_q (`algebraic_c_h`), the fixed point of the
+    // c_h iteration, which is strongly expansive when eta sigma_q >> 1.
+    let algebraic = p.hysteresis.alpha < 1.0 && p.hysteresis.gamma == 0.0;
 
     // Start from the statistics of the linear passive model, with E[q'z] = 0 and
     // sigma_z = A sigma_q (MODEL.md section 8). With alpha = 1 the hysteretic state is
@@ -208,6 +216,10 @@ pub fn evaluate(
             eq.c_h = decoupled.c_h;
             eq.k_h = decoupled.k_h;
         }
+        if algebraic {
+            eq.c_h = algebraic_c_h(&p.hysteresis, stroke_variance(&p0).sqrt());
+            eq.k_h = 0.0;
+        }
     }
 
     let care_settings = CareSettings::default();
@@ -221,14 +233,28 @@ pub fn evaluate(
     let mut fallback: Option<Equivalent> = None;
     loop {
         iteration += 1;
-        let solved = solve_pass(
-            &p,
-            &eq,
-            control,
-            &care_settings,
-            riccati.as_ref(),
-            iteration,
-        );
+        if algebraic {
+            eq.k_h = 0.0;
+        }
+        let solved = if algebraic {
+            solve_pass_algebraic(
+                &p,
+                &eq,
+                control,
+                &care_settings,
+                riccati.as_ref(),
+                iteration,
+            )
+        } else {
+            solve_pass(
+                &p,
+                &eq,
+                control,
+                &care_settings,
+                riccati.as_ref(),
+                iteration,
+            )
+        };
         let Pass {
             sys,
             gain,
@@ -251,6 +277,10 @@ pub fn evaluate(
             if p.hysteresis.alpha == 1.0 {
                 next.c_h = decoupled.c_h;
                 next.k_h = decoupled.k_h;
+            }
+            if algebraic {
+                next.c_h = algebraic_c_h(&p.hysteresis, stroke_variance(&cov).sqrt());
+                next.k_h = 0.0;
             }
             for (what, value) in [("c_eq", next.c_eq), ("c_h", next.c_h), ("k_h", next.k_h)] {
                 if !value.is_finite() {
@@ -382,6 +412,77 @@ fn solve_pass(
             })
         }
     }
+}
+
+/// [`solve_pass`] for a non-hysteretic Bouc-Wen element (gamma = 0, k_h = 0), on the
+/// states `x5 = [y1, y1', y2, y2', h]` with `z = -c_h q`: `x = T x5`, `x5 = L x`, and the
+/// subspace `x = T x5` is invariant, so `F5 = L F T`, `G5 = L G`, the weights `T' A T`,
+/// `T' N`, and back `P = T P5 T'`, `K = K5 L` (no gain on z), `S = L' S5 L`.
+fn solve_pass_algebraic(
+    p: &Params,
+    eq: &Equivalent,
+    control: Control,
+    care_settings: &CareSettings,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+) -> Result<Pass, ModelError> {
+    use state::{H, Y1, Y1_RATE, Y2, Y2_RATE, Z};
+    const KEPT: [usize; 5] = [Y1, Y1_RATE, Y2, Y2_RATE, H];
+    let sys = System::new(p, eq);
+    let mut t = DMatrix::<f64>::zeros(STATES, 5);
+    let mut l = DMatrix::<f64>::zeros(5, STATES);
+    for (i, &k) in KEPT.iter().enumerate() {
+        t[(k, i)] = 1.0;
+        l[(i, k)] = 1.0;
+    }
+    t[(Z, 0)] = -eq.c_h;
+    t[(Z, 2)] = eq.c_h;
+    let f5 = &l * &sys.f * &t;
+    let g5 = &l * &sys.g;
+    let w5 = &l * sys.noise() * l.transpose();
+    let (gain, s, cov5) = match control {
+        Control::Passive => {
+            let cov5 = lyap(&f5, &w5)
+                .map_err(|source| ModelError::Solver {
+                    stage: "Lyapunov equation (gamma = 0: z = -c_h q eliminated)",
+                    iteration,
+                    source,
+                })?
+                .p;
+            (DMatrix::zeros(1, STATES), None, cov5)
+        }
+        Control::Active => {
+            let a5 = t.transpose() * &sys.a * &t;
+            let n5 = t.transpose() * &sys.n;
+            let start = riccati.map(|s| t.transpose() * s * &t);
+            let (sol, cov) = care_lyap_with(
+                &f5,
+                &g5,
+                &a5,
+                &sys.b,
+                Some(&n5),
+                &w5,
+                care_settings,
+                start.as_ref(),
+            )
+            .map_err(|source| ModelError::Solver {
+                stage: "Riccati equation and closed-loop covariance (gamma = 0: z = -c_h q \
+                        eliminated)",
+                iteration,
+                source,
+            })?;
+            let s6 = l.transpose() * &sol.x * &l;
+            (&sol.k * &l, Some(s6), cov.p)
+        }
+    };
+    let mut cov = &t * cov5 * t.transpose();
+    cov = (&cov + cov.transpose()) * 0.5;
+    Ok(Pass {
+        sys,
+        gain,
+        riccati: s,
+        cov,
+    })
 }
 
 /// Anderson acceleration (type II, depth [`Anderson::DEPTH`]) of the fixed point

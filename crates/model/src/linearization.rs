@@ -81,6 +81,45 @@ pub fn bouc_wen(h: &Hysteresis, m: &Moments) -> (f64, f64) {
     (c_h, k_h)
 }
 
+/// `c_h` of a non-hysteretic element (gamma = 0) whose `z = -c_h q` exactly: the root of
+/// `c_h = eta E[|z|^n] - A` with `sigma_z = |c_h| sigma_q`, i.e. of
+/// `A - c = eta mu_n sigma_q^n c^n` for `c = -c_h` in `[0, A]`, where
+/// `mu_n = E|Z|^n = 2^(n/2) Gamma((n + 1)/2) / sqrt(pi)`. The left side falls and the right
+/// side rises in `c`, so the root is unique; it is what the fixed-point iteration of
+/// `c_h` converges to, found without iterating a map whose slope `n eta mu_n sigma_q^n
+/// c^(n-1)` is far above one when `eta sigma_q >> 1`.
+pub fn algebraic_c_h(h: &Hysteresis, sigma_q: f64) -> f64 {
+    let n = h.exponent;
+    let mu = 2f64.powf(0.5 * n) * gamma_fn(0.5 * (n + 1.0)) / PI.sqrt();
+    let k = h.eta * mu * sigma_q.max(0.0).powf(n);
+    if !(k > 0.0 && k.is_finite()) {
+        return -h.amplitude;
+    }
+    let g = |c: f64| k * c.powf(n) + c - h.amplitude;
+    // Bisection on [0, A] safeguarding Newton.
+    let (mut lo, mut hi) = (0.0, h.amplitude);
+    let mut c = h.amplitude / (1.0 + k * h.amplitude.powf(n - 1.0));
+    for _ in 0..100 {
+        let gc = g(c);
+        if gc > 0.0 {
+            hi = c;
+        } else {
+            lo = c;
+        }
+        let dg = n * k * c.powf(n - 1.0) + 1.0;
+        let mut next = c - gc / dg;
+        if !(next > lo && next < hi) {
+            next = 0.5 * (lo + hi);
+        }
+        if (next - c).abs() <= 1e-15 * h.amplitude {
+            c = next;
+            break;
+        }
+        c = next;
+    }
+    -c
+}
+
 /// Expectations over a standard bivariate normal `(X, Z)` with correlation `rho`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StandardMoments {
@@ -210,6 +249,35 @@ pub fn gamma_fn(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn algebraic_c_h_solves_its_equation() {
+        for n in [1.0, 2.0, 3.0] {
+            for (eta, sq) in [(0.0, 1e-3), (0.5, 4e-3), (1e4, 4e-3), (1e4, 1e-1)] {
+                let h = Hysteresis {
+                    alpha: 0.2,
+                    gamma: 0.0,
+                    eta,
+                    amplitude: 1.5,
+                    exponent: n,
+                };
+                let c_h = algebraic_c_h(&h, sq);
+                // c_h = eta E|z|^n - A with sigma_z = |c_h| sigma_q (bouc_wen at gamma = 0).
+                let m = Moments {
+                    sigma_rate: 0.1,
+                    sigma_z: c_h.abs() * sq,
+                    cross: 0.0,
+                };
+                let (back, k_h) = bouc_wen(&h, &m);
+                assert!(
+                    (back - c_h).abs() <= 1e-12 * h.amplitude,
+                    "n {n} eta {eta}: {c_h} vs {back}"
+                );
+                assert!(k_h.abs() <= 1e-12, "k_h {k_h}");
+                assert!(c_h < 0.0 && c_h >= -h.amplitude);
+            }
+        }
+    }
 
     #[test]
     fn gamma_function_known_values() {
