@@ -78,6 +78,9 @@ pub struct IterationReport {
     pub iterations: usize,
     /// The relative change of the coefficients after each pass.
     pub history: Vec<f64>,
+    /// For an iteration that did not converge: the coefficient (`c_eq`, `c_h` or `k_h`)
+    /// whose relative change was the largest in the last pass.
+    pub unsettled: Option<&'static str>,
 }
 
 impl IterationReport {
@@ -88,6 +91,26 @@ impl IterationReport {
     /// The last relative change (0 for the linear model, which needs no iteration).
     pub fn last_change(&self) -> f64 {
         self.history.last().copied().unwrap_or(0.0)
+    }
+
+    /// Why the iteration did not converge, naming the coefficient that did not settle and
+    /// the parameters that drive it; `None` when it converged.
+    pub fn reason(&self) -> Option<String> {
+        if self.converged() {
+            return None;
+        }
+        let what = self.unsettled.unwrap_or("the coefficients");
+        let keys = match what {
+            "c_eq" => "vehicle.quadratic_damping",
+            "c_h" => "hysteresis.eta, hysteresis.gamma, hysteresis.A, hysteresis.n",
+            "k_h" => "hysteresis.gamma, hysteresis.eta, hysteresis.n",
+            _ => "the hysteresis and damping parameters",
+        };
+        Some(format!(
+            "{what} (set by {keys}) still changed by {:e} relative in the last of {} passes",
+            self.last_change(),
+            self.iterations
+        ))
     }
 }
 
@@ -231,6 +254,7 @@ pub fn evaluate(
     // The plain (relaxed) update that an accelerated point replaced: if the equivalent
     // system at the accelerated point cannot be solved, the iteration goes on from it.
     let mut fallback: Option<Equivalent> = None;
+    let mut unsettled: Option<&'static str> = None;
     loop {
         iteration += 1;
         if algebraic {
@@ -292,6 +316,7 @@ pub fn evaluate(
                 }
             }
             let change = relative_change(&eq, &next);
+            unsettled = Some(most_changed(&eq, &next));
             // An oscillating iteration (the change grows) is damped by halving the
             // relaxation factor, down to 1/16, and the acceleration starts afresh.
             if history.last().is_some_and(|&last| change > last) {
@@ -300,6 +325,7 @@ pub fn evaluate(
             }
             history.push(change);
             if change <= settings.tolerance {
+                unsettled = None;
                 Some(Status::Converged)
             } else if iteration >= settings.max_iterations {
                 Some(Status::MaxIterations)
@@ -344,6 +370,7 @@ pub fn evaluate(
                     status,
                     iterations: iteration,
                     history,
+                    unsettled,
                 },
             });
         }
@@ -629,6 +656,26 @@ pub fn moments(p: &DMatrix<f64>) -> Moments {
         sigma_z: p[(Z, Z)].max(0.0).sqrt(),
         cross: p[(Y1_RATE, Z)] - p[(Y2_RATE, Z)],
     }
+}
+
+/// The name of the coefficient with the largest relative change.
+fn most_changed(old: &Equivalent, new: &Equivalent) -> &'static str {
+    let rel = |o: f64, n: f64| {
+        let d = (n - o).abs();
+        if d == 0.0 {
+            0.0
+        } else {
+            d / n.abs().max(o.abs())
+        }
+    };
+    [
+        ("c_eq", rel(old.c_eq, new.c_eq)),
+        ("c_h", rel(old.c_h, new.c_h)),
+        ("k_h", rel(old.k_h, new.k_h)),
+    ]
+    .into_iter()
+    .max_by(|a, b| a.1.total_cmp(&b.1))
+    .map_or("c_eq", |(name, _)| name)
 }
 
 /// The largest relative change of the three coefficients.

@@ -1,0 +1,119 @@
+//! Convergence over the study ranges of the issue (V 1-60 m/s, alpha 0.05-1, gamma and eta
+//! 0-1e4 1/m, A 0.5-3, n 1-3, c1 0-1e4) and how a point that does not converge says why.
+
+use ridelab_model::{evaluate, Control, ModelKind, Params, Settings, Status};
+
+#[test]
+fn an_unconverged_point_names_the_coefficient_and_its_parameters() {
+    let settings = Settings {
+        max_iterations: 2,
+        ..Settings::default()
+    };
+    let e = evaluate(
+        &Params::default(),
+        Control::Passive,
+        ModelKind::Nonlinear,
+        &settings,
+    )
+    .expect("evaluates");
+    assert_eq!(e.report.status, Status::MaxIterations);
+    let what = e.report.unsettled.expect("names a coefficient");
+    assert!(["c_eq", "c_h", "k_h"].contains(&what), "{what}");
+    let reason = e.report.reason().expect("a reason");
+    assert!(reason.starts_with(what), "{reason}");
+    assert!(
+        reason.contains("vehicle.") || reason.contains("hysteresis."),
+        "{reason}"
+    );
+    // A converged point has neither.
+    let e = evaluate(
+        &Params::default(),
+        Control::Passive,
+        ModelKind::Nonlinear,
+        &Settings::default(),
+    )
+    .expect("evaluates");
+    assert!(e.report.converged());
+    assert_eq!(e.report.unsettled, None);
+    assert_eq!(e.report.reason(), None);
+}
+
+#[test]
+fn the_study_ranges_converge_but_for_nearly_non_hysteretic_loops() {
+    let mut failures = Vec::new();
+    let mut count = 0;
+    for v in [1.0, 2.0, 5.0, 10.0, 20.0, 40.0, 60.0] {
+        for alpha in [0.05, 0.2, 0.5, 1.0] {
+            for (gamma, eta) in [
+                (0.0, 0.0),
+                (0.5, 0.5),
+                (1e2, 1e2),
+                (1e4, 1e4),
+                (1e4, 0.0),
+                (0.0, 1e4),
+            ] {
+                for a in [0.5, 1.5, 3.0] {
+                    for n in [1.0, 2.0, 3.0] {
+                        for c1 in [0.0, 1e3, 1e4] {
+                            let mut p = Params::default();
+                            p.road.velocity = v;
+                            p.hysteresis.alpha = alpha;
+                            p.hysteresis.gamma = gamma;
+                            p.hysteresis.eta = eta;
+                            p.hysteresis.amplitude = a;
+                            p.hysteresis.exponent = n;
+                            p.vehicle.quadratic_damping = c1;
+                            for control in [Control::Passive, Control::Active] {
+                                count += 1;
+                                let tag = format!(
+                                    "V={v} alpha={alpha} gamma={gamma} eta={eta} A={a} n={n} \
+                                     c1={c1} {control:?}"
+                                );
+                                let r = evaluate(
+                                    &p,
+                                    control,
+                                    ModelKind::Nonlinear,
+                                    &Settings::default(),
+                                );
+                                match r {
+                                    Ok(e) if e.report.converged() => {
+                                        let m = e.metrics;
+                                        assert!(
+                                            m.j.is_finite()
+                                                && m.j1 > 0.0
+                                                && m.j2 > 0.0
+                                                && m.j3 > 0.0,
+                                            "{tag}: {m:?}"
+                                        );
+                                        assert!(e.covariance.iter().all(|x| x.is_finite()));
+                                    }
+                                    Ok(e) => failures.push((
+                                        tag,
+                                        e.report.unsettled,
+                                        e.report.reason().expect("a reason"),
+                                    )),
+                                    Err(err) => panic!("{tag}: {err}"),
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("{} of {count} points did not converge", failures.len());
+    for f in failures.iter().take(10) {
+        println!("{}: {}", f.0, f.2);
+    }
+    // What remains are loops so weakly hysteretic (n = 3 at low speed: gamma sigma_z^3 ~
+    // 1e-10) that k_h ~ 1e-8 is set by a mode at ~1e-9 1/s: the covariance that determines
+    // it is conditioned ~1e11, and its relative change stalls near 1e-7. They say so.
+    assert!(failures.len() <= 40, "{} points failed", failures.len());
+    for (tag, what, reason) in &failures {
+        assert!(
+            tag.contains("n=3") && !tag.contains("gamma=10000"),
+            "{tag}: {reason}"
+        );
+        assert_eq!(*what, Some("k_h"), "{tag}: {reason}");
+    }
+}
