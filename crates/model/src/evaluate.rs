@@ -255,29 +255,30 @@ pub fn evaluate(
     // system at the accelerated point cannot be solved, the iteration goes on from it.
     let mut fallback: Option<Equivalent> = None;
     let mut unsettled: Option<&'static str> = None;
+    // While the coefficients still move by more than INEXACT_ABOVE per pass, the Riccati
+    // equation gets one Newton step per pass from the previous pass's solution (its error
+    // is then of the order of the square of the change, below what the pass changes
+    // anyway); once they settle it is solved to rounding level, and only such a pass can
+    // end the iteration.
+    let inexact_settings = CareSettings {
+        newton_max_iterations: 1,
+        ..CareSettings::default()
+    };
     loop {
         iteration += 1;
         if algebraic {
             eq.k_h = 0.0;
         }
-        let solved = if algebraic {
-            solve_pass_algebraic(
-                &p,
-                &eq,
-                control,
-                &care_settings,
-                riccati.as_ref(),
-                iteration,
-            )
+        let inexact = riccati.is_some() && history.last().is_some_and(|&c| c > INEXACT_ABOVE);
+        let care_settings = if inexact {
+            &inexact_settings
         } else {
-            solve_pass(
-                &p,
-                &eq,
-                control,
-                &care_settings,
-                riccati.as_ref(),
-                iteration,
-            )
+            &care_settings
+        };
+        let solved = if algebraic {
+            solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
+        } else {
+            solve_pass(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
         };
         let Pass {
             sys,
@@ -324,7 +325,10 @@ pub fn evaluate(
                 accelerator.reset();
             }
             history.push(change);
-            if change <= settings.tolerance {
+            if change <= settings.tolerance && inexact {
+                // A fixed point found with an inexact gain is confirmed by an exact pass.
+                None
+            } else if change <= settings.tolerance {
                 unsettled = None;
                 Some(Status::Converged)
             } else if iteration >= settings.max_iterations {
@@ -376,6 +380,10 @@ pub fn evaluate(
         }
     }
 }
+
+/// The change per pass above which the Riccati equation is solved inexactly (one Newton
+/// step from the previous pass's solution).
+const INEXACT_ABOVE: f64 = 1e-4;
 
 /// What one pass computes.
 struct Pass {

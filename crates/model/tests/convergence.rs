@@ -117,3 +117,84 @@ fn the_study_ranges_converge_but_for_nearly_non_hysteretic_loops() {
         assert_eq!(*what, Some("k_h"), "{tag}: {reason}");
     }
 }
+
+/// The result is an exact fixed point, however the iteration got there (acceleration,
+/// inexact Riccati solves in early passes): its gain and Riccati solution are those of a
+/// cold, general-path solve of the final system, its covariance that of the final closed
+/// loop, and its coefficients reproduce themselves to the tolerance.
+#[test]
+fn the_result_is_an_exact_fixed_point() {
+    use ridelab_model::linearization::equivalent;
+    use ridelab_model::moments;
+    use ridelab_solver::{care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings};
+    let mut state = 0x5eed_u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
+    };
+    for _ in 0..40 {
+        let mut p = Params::default();
+        p.road.velocity = uniform(2.0, 60.0);
+        p.hysteresis.alpha = uniform(0.05, 0.9);
+        p.hysteresis.gamma = 10f64.powf(uniform(-1.0, 3.0));
+        p.hysteresis.eta = 10f64.powf(uniform(-1.0, 3.0));
+        p.hysteresis.amplitude = uniform(0.5, 3.0);
+        p.vehicle.quadratic_damping = uniform(0.0, 1e4);
+        let e = evaluate(
+            &p,
+            Control::Active,
+            ModelKind::Nonlinear,
+            &Settings::default(),
+        )
+        .expect("evaluates");
+        let tag = format!("{p:?}");
+        assert!(e.report.converged(), "{tag}: {:?}", e.report);
+        let s = &e.system;
+        let sol = care_with_kernel(
+            &s.f,
+            &s.g,
+            &s.a,
+            &s.b,
+            Some(&s.n),
+            &CareSettings::default(),
+            None,
+            Kernel::Dynamic,
+        )
+        .expect("solvable");
+        let k_scale = sol.k.amax();
+        for (i, &k) in e.gain.iter().enumerate() {
+            assert!(
+                (k - sol.k[(0, i)]).abs() <= 1e-9 * k_scale,
+                "{tag}: K[{i}] {k} vs {}",
+                sol.k[(0, i)]
+            );
+        }
+        let x = e.riccati.as_ref().expect("active");
+        assert!((x - &sol.x).amax() <= 1e-9 * sol.x.amax(), "{tag}: S");
+        let cov = lyap_with_kernel(
+            &e.closed_loop(),
+            &s.noise(),
+            &LyapSettings::default(),
+            Kernel::Dynamic,
+        )
+        .expect("stable")
+        .p;
+        assert!(
+            (&cov - &e.covariance).amax() <= 1e-9 * cov.amax(),
+            "{tag}: covariance"
+        );
+        let next = equivalent(&p.vehicle, &p.hysteresis, &moments(&e.covariance));
+        for (what, a, b) in [
+            ("c_eq", e.equivalent.c_eq, next.c_eq),
+            ("c_h", e.equivalent.c_h, next.c_h),
+            ("k_h", e.equivalent.k_h, next.k_h),
+        ] {
+            assert!(
+                (a - b).abs() <= 1e-10 * a.abs().max(b.abs()),
+                "{tag}: {what} {a} vs {b}"
+            );
+        }
+    }
+}
