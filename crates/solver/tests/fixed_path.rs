@@ -197,7 +197,7 @@ proptest! {
                 (Ok(fast), Ok(slow)) => {
                     prop_assert_eq!(fast.report.status, Status::Converged);
                     prop_assert_eq!(slow.report.status, Status::Converged);
-                    prop_assert!(fast.report.residual <= 1e-14, "{:?}", fast.report);
+                    prop_assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
                     prop_assert!(
                         fast.report.residual <= 100.0 * slow.report.residual.max(1e-17),
                         "fixed {:?} vs dynamic {:?}", fast.report, slow.report
@@ -227,7 +227,7 @@ proptest! {
         let dx = elementwise(&sol.x, &slow.x);
         prop_assert!(dx <= tol, "X differs by {:e} (tolerance {:e})", dx, tol);
         prop_assert_eq!(cov.report.status, Status::Converged);
-        prop_assert!(cov.report.residual <= 1e-14, "{:?}", cov.report);
+        prop_assert!(cov.report.residual <= 1e-12, "{:?}", cov.report);
         prop_assert!(
             cov.report.residual <= 100.0 * slow_cov.report.residual.max(1e-17),
             "shared {:?} vs separate {:?}", cov.report, slow_cov.report
@@ -308,5 +308,59 @@ fn residuals_are_as_small_as_the_general_paths_over_many_cars() {
             ratios[ratios.len() - 1]
         );
         assert!(median <= 2.0, "{what}: median ratio {median}");
+    }
+}
+
+/// Two closed loops whose Lyapunov residual is ~1e-14 on both paths (the general one's is
+/// the larger): the absolute bound of the property tests is 1e-12, not 1e-14, for them.
+#[test]
+fn regression_ill_conditioned_closed_loops() {
+    for p in [
+        Car {
+            bm: 313.84561682380433,
+            m: 123.59107396494157,
+            k: 89881.62202332035,
+            c: 1168.585556911439,
+            kt: 948481.1744384932,
+            alpha: 0.6416241523796864,
+            c_h: -0.22952048403951433,
+            k_h: 0.06557444564247009,
+            velocity: 16.458965862370523,
+            rho: [
+                3.374501258537259,
+                735.0379770311168,
+                4164.226776932141,
+                9.370905974221973e-7,
+            ],
+        },
+        Car {
+            bm: 438.5786169969389,
+            m: 37.441825796273896,
+            k: 10000.0,
+            c: 200.0,
+            kt: 925309.408276618,
+            alpha: 0.05,
+            c_h: -0.2,
+            k_h: 0.006407273129416672,
+            velocity: 1.0,
+            rho: [6.363897562632539, 100.0, 1000.0, 1.0742275425727663e-7],
+        },
+    ] {
+        let [f, g, a, b, n, w] = matrices(&p);
+        let s = CareSettings::default();
+        let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
+            .expect("solvable");
+        let closed = &f - &g * &sol.k;
+        let ls = LyapSettings::default();
+        let fast = lyap_with_kernel(&closed, &w, &ls, Kernel::Auto).expect("stable");
+        let slow = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
+        assert_eq!(fast.report.status, Status::Converged);
+        assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
+        assert!(
+            fast.report.residual <= 2.0 * slow.report.residual,
+            "{:?} vs {:?}",
+            fast.report,
+            slow.report
+        );
     }
 }
