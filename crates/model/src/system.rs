@@ -83,10 +83,12 @@ impl System {
         let e_q = DVector::from_row_slice(&[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]);
         let e_t = DVector::from_row_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]);
         let w = &p.weights;
-        let a = &f_row * f_row.transpose() * w.rho1
-            + &e_q * e_q.transpose() * w.rho2
-            + &e_t * e_t.transpose() * w.rho3;
-        let n = DMatrix::from_column_slice(STATES, 1, (&f_row * (w.rho1 / big_m)).as_slice());
+        // rho1 f'f + rho2 e_q'e_q + rho3 e_t'e_t, entry by entry (the same operations as the
+        // matrix expression, without its temporaries).
+        let a = DMatrix::from_fn(STATES, STATES, |i, j| {
+            f_row[i] * f_row[j] * w.rho1 + e_q[i] * e_q[j] * w.rho2 + e_t[i] * e_t[j] * w.rho3
+        });
+        let n = DMatrix::from_fn(STATES, 1, |i, _| f_row[i] * (w.rho1 / big_m));
         let b = DMatrix::from_element(1, 1, w.rho1 / (big_m * big_m) + w.rho4);
         Self {
             f,
@@ -104,6 +106,6 @@ impl System {
 
     /// `D Q_w D'`, the noise intensity matrix of the state equation.
     pub fn noise(&self) -> DMatrix<f64> {
-        &self.d * self.d.transpose() * self.q_w
+        DMatrix::from_fn(STATES, STATES, |i, j| self.d[(i, 0)] * self.d[(j, 0)] * self.q_w)
     }
 }
