@@ -264,6 +264,11 @@ fn solve(
     }
     check::symmetric("Q", q, settings.symmetry_tolerance)?;
     check::symmetric("R", r, settings.symmetry_tolerance)?;
+    if kernel == Kernel::Auto && nx == ORDER && nu == 1 {
+        if let Some(solved) = solve_fixed(a, b, q, r[(0, 0)], n, settings, initial) {
+            return Ok(solved);
+        }
+    }
 
     let chol = r
         .clone()
@@ -292,48 +297,6 @@ fn solve(
     }
 
     let reduced = Reduced { a: ar, g, q: qr };
-    if kernel == Kernel::Auto && nx == ORDER && nu == 1 {
-        let mut fast = fixed::Reduced::<ORDER> {
-            a: fixed::load(&reduced.a),
-            g: fixed::load(&reduced.g),
-            q: fixed::load(&reduced.q),
-            a0: fixed::load(a),
-            b: [0.0; ORDER],
-            n: [0.0; ORDER],
-            r: r[(0, 0)],
-        };
-        for i in 0..ORDER {
-            fast.b[i] = b[(i, 0)];
-            fast.n[i] = n.map_or(0.0, |n| n[(i, 0)]);
-        }
-        if let Some(sol) = fixed::care::<ORDER, { 2 * ORDER }>(&fast, settings, initial) {
-            let x = fixed::store(&sol.x);
-            let k = DMatrix::from_row_slice(1, ORDER, &fast.gain(&sol.x));
-            if k.iter().all(|v| v.is_finite()) {
-                // The Schur form is that of A - B K, from the same K.
-                let schur = sol.closed;
-                let status = if sol.residual <= settings.residual_tolerance {
-                    Status::Converged
-                } else {
-                    Status::Inaccurate
-                };
-                let care = Care {
-                    x,
-                    k,
-                    closed_loop_eigenvalues: schur.eigenvalues.to_vec(),
-                    report: CareReport {
-                        status,
-                        residual: sol.residual,
-                        iterations: sol.sign_iterations + sol.newton_iterations,
-                        sign_iterations: sol.sign_iterations,
-                        newton_iterations: sol.newton_iterations,
-                        scaled: false,
-                    },
-                };
-                return Ok((care, Some(schur)));
-            }
-        }
-    }
     let mut solved = None;
     if let Some(x0) = initial {
         solved = refine(&reduced, x0.clone(), settings, true).ok();
@@ -376,6 +339,85 @@ fn solve(
         },
     };
     Ok((care, None))
+}
+
+/// The fixed-size path of [`solve`] for `n = 6`, `m = 1`: the reduction
+/// `G = b b' / r`, `A_r = A - b n' / r`, `Q_r = Q - n n' / r` and its PSD check on arrays,
+/// then `fixed::care`. `None` (an `r` that is not positive, a `Q_r` that fails the
+/// Cholesky test, a solve that does not finish cleanly, a gain that overflows) leaves
+/// everything, errors included, to the general path.
+fn solve_fixed(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: f64,
+    n: Option<&DMatrix<f64>>,
+    settings: &CareSettings,
+    initial: Option<&DMatrix<f64>>,
+) -> Option<(Care, Option<fixed::Schur<ORDER>>)> {
+    if !(r > 0.0 && r.is_finite()) {
+        return None;
+    }
+    let a0 = fixed::load::<ORDER>(a);
+    let q0 = fixed::load::<ORDER>(q);
+    let mut bv = [0.0; ORDER];
+    let mut nv = [0.0; ORDER];
+    for i in 0..ORDER {
+        bv[i] = b[(i, 0)];
+        nv[i] = n.map_or(0.0, |n| n[(i, 0)]);
+    }
+    let mut fast = fixed::Reduced::<ORDER> {
+        a: a0,
+        g: [[0.0; ORDER]; ORDER],
+        q: q0,
+        a0,
+        b: bv,
+        n: nv,
+        r,
+    };
+    for i in 0..ORDER {
+        for j in 0..ORDER {
+            fast.g[i][j] = bv[i] * (bv[j] / r);
+            fast.a[i][j] -= bv[i] * (nv[j] / r);
+            fast.q[i][j] -= nv[i] * (nv[j] / r);
+        }
+    }
+    fixed::symmetrize(&mut fast.q);
+    if settings.require_psd_q
+        && !fixed::positive_definite_shifted(
+            &fast.q,
+            settings.psd_tolerance * check::norm1(q).max(1.0),
+        )
+    {
+        return None;
+    }
+    let sol = fixed::care::<ORDER, { 2 * ORDER }>(&fast, settings, initial)?;
+    let x = fixed::store(&sol.x);
+    let k = DMatrix::from_row_slice(1, ORDER, &fast.gain(&sol.x));
+    if !k.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    // The Schur form is that of A - B K, from the same K.
+    let schur = sol.closed;
+    let status = if sol.residual <= settings.residual_tolerance {
+        Status::Converged
+    } else {
+        Status::Inaccurate
+    };
+    let care = Care {
+        x,
+        k,
+        closed_loop_eigenvalues: schur.eigenvalues.to_vec(),
+        report: CareReport {
+            status,
+            residual: sol.residual,
+            iterations: sol.sign_iterations + sol.newton_iterations,
+            sign_iterations: sol.sign_iterations,
+            newton_iterations: sol.newton_iterations,
+            scaled: false,
+        },
+    };
+    Some((care, Some(schur)))
 }
 
 /// The Riccati equation without cross term: `A'X + XA - XGX + Q = 0`.

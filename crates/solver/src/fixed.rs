@@ -85,7 +85,7 @@ fn mul_nt<const N: usize>(a: &Mat<N>, b: &Mat<N>) -> Mat<N> {
     c
 }
 
-fn symmetrize<const N: usize>(m: &mut Mat<N>) {
+pub(crate) fn symmetrize<const N: usize>(m: &mut Mat<N>) {
     for c in 0..N {
         for r in 0..c {
             let v = 0.5 * (m[r][c] + m[c][r]);
@@ -1010,6 +1010,31 @@ pub(crate) fn lyap_relative_residual<const N: usize>(a: &Mat<N>, p: &Mat<N>, w: 
     } else {
         norm_fro(&res) / scale
     }
+}
+
+/// Whether `m + shift I` (symmetric) has a Cholesky factorization: `m` has no eigenvalue
+/// below `-shift` (the cheap test of `crate::care`'s `check_psd`).
+pub(crate) fn positive_definite_shifted<const N: usize>(m: &Mat<N>, shift: f64) -> bool {
+    let mut l = [[0.0; N]; N];
+    for j in 0..N {
+        let mut d = m[j][j] + shift;
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        let d = d.sqrt();
+        l[j][j] = d;
+        for i in (j + 1)..N {
+            let mut v = m[i][j];
+            for k in 0..j {
+                v -= l[i][k] * l[j][k];
+            }
+            l[i][j] = v / d;
+        }
+    }
+    true
 }
 
 #[cfg(test)]

@@ -364,3 +364,31 @@ fn regression_ill_conditioned_closed_loops() {
         );
     }
 }
+
+/// Input the fixed-size path does not take (an indefinite `Q - N R^-1 N'`, a negative `R`)
+/// gets the general path's errors.
+#[test]
+fn errors_are_the_general_paths() {
+    let p = Car {
+        bm: 1000.0,
+        m: 100.0,
+        k: 36e3,
+        c: 1518.0,
+        kt: 360e3,
+        alpha: 0.2,
+        c_h: -1.4986,
+        k_h: 0.030021,
+        velocity: 20.0,
+        rho: [1.0, 1e3, 1e4, 1e-6],
+    };
+    let [f, g, a, b, n, _] = matrices(&p);
+    let s = CareSettings::default();
+    let indefinite = &a - DMatrix::<f64>::identity(6, 6) * 10.0;
+    let minus_r = -&b;
+    for (q, r) in [(&indefinite, &b), (&a, &minus_r)] {
+        let fast = care_with_kernel(&f, &g, q, r, Some(&n), &s, None, Kernel::Auto);
+        let slow = care_with_kernel(&f, &g, q, r, Some(&n), &s, None, Kernel::Dynamic);
+        assert!(fast.is_err(), "{fast:?}");
+        assert_eq!(fast, slow);
+    }
+}
