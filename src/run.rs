@@ -207,7 +207,7 @@ impl Progress {
             let bar = indicatif::ProgressBar::new(total as u64);
             bar.set_style(
                 indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:40}] {pos}/{len} points ({per_sec}, eta {eta})",
+                    "{elapsed_precise} [{bar:40}] {human_pos}/{human_len} points (eta {eta})",
                 )
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
                 .progress_chars("=> "),
