@@ -383,7 +383,7 @@ pub fn evaluate(
 
 /// The change per pass above which the Riccati equation is solved inexactly (one Newton
 /// step from the previous pass's solution).
-const INEXACT_ABOVE: f64 = 1e-4;
+const INEXACT_ABOVE: f64 = 1e-7;
 
 /// What one pass computes.
 struct Pass {
