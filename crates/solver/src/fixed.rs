@@ -43,11 +43,16 @@ fn identity<const N: usize>() -> Mat<N> {
     a
 }
 
+/// `a b`; zero entries of `a` are skipped (the noise intensity of the quarter car has one
+/// non-zero entry), which changes nothing but possibly the sign of a zero.
 fn mul<const N: usize>(a: &Mat<N>, b: &Mat<N>) -> Mat<N> {
     let mut c = [[0.0; N]; N];
     for i in 0..N {
         for k in 0..N {
             let aik = a[i][k];
+            if aik == 0.0 {
+                continue;
+            }
             for j in 0..N {
                 c[i][j] += aik * b[k][j];
             }
@@ -60,6 +65,10 @@ fn mul<const N: usize>(a: &Mat<N>, b: &Mat<N>) -> Mat<N> {
 fn mul_tn<const N: usize>(a: &Mat<N>, b: &Mat<N>) -> Mat<N> {
     let mut c = [[0.0; N]; N];
     for k in 0..N {
+        // A zero row of `b` adds nothing (as in `mul`).
+        if b[k].iter().all(|v| *v == 0.0) {
+            continue;
+        }
         for i in 0..N {
             let aki = a[k][i];
             for j in 0..N {
