@@ -106,6 +106,8 @@ impl System {
 
     /// `D Q_w D'`, the noise intensity matrix of the state equation.
     pub fn noise(&self) -> DMatrix<f64> {
-        DMatrix::from_fn(STATES, STATES, |i, j| self.d[(i, 0)] * self.d[(j, 0)] * self.q_w)
+        DMatrix::from_fn(STATES, STATES, |i, j| {
+            self.d[(i, 0)] * self.d[(j, 0)] * self.q_w
+        })
     }
 }
