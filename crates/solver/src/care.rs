@@ -12,9 +12,11 @@
 //! determinant scaling gives the stable invariant subspace `[I; X]` without an ordered
 //! Schur form; its least-squares solution is then refined by Newton-Kleinman steps with
 //! exact line search, which drive the residual to rounding level and repair what the sign
-//! iteration loses on badly conditioned problems. Uncontrollable stable modes (the road
-//! pole of the quarter car) need no special care: they are eigenvalues of `H` off the
-//! imaginary axis. A problem whose solution is large against the data is symplectically
+//! iteration loses on badly conditioned problems; a warm start always gets at least one
+//! Newton step, and a step larger than 1e-7 relative is followed by another, because the
+//! CAREX residual can be at rounding level while `X` is still wrong in its 9th digit.
+//! Uncontrollable stable modes (the road pole of the quarter car) need no special care:
+//! they are eigenvalues of `H` off the imaginary axis. A problem whose solution is large against the data is symplectically
 //! rescaled (`X = D X_s D`) before it is solved.
 //!
 //! ## Reference

@@ -2,7 +2,10 @@
 //! the continuous-time algebraic Riccati equation with a cross term ([`care`]), the
 //! Lyapunov equation ([`lyap`]) and its transient form ([`lyap_transient`]).
 //!
-//! The crate knows nothing of vehicles; it takes and returns `nalgebra::DMatrix<f64>`.
+//! The crate knows nothing of vehicles; it takes and returns `nalgebra::DMatrix<f64>`. At
+//! order 6 with one input (the quarter car's shape) the same algorithms run on stack
+//! arrays without allocation, falling back to the general path whenever they cannot
+//! finish cleanly; [`Kernel::Dynamic`] forces the general path.
 //! Every solve validates its input, returns `Err` for a problem that has no solution and a
 //! report (status, residual, iterations) for one that has; it never panics on user input
 //! and never returns a NaN inside an `Ok`. Non-goals: discrete-time equations, generalized
