@@ -17,9 +17,10 @@ pub struct Settings {
     pub tolerance: f64,
     /// Iteration limit (default 200).
     pub max_iterations: usize,
-    /// Relaxation factor in (0, 1]: the next coefficients are `w new + (1 - w) old`
-    /// (default 1, no relaxation). Whenever the change grows from one pass to the next the
-    /// factor is halved, down to 1/16.
+    /// Relaxation factor in (0, 1]: the plain update is `w new + (1 - w) old` (default 1,
+    /// no relaxation), and `w` is the mixing factor of its Anderson acceleration. Whenever
+    /// the change grows from one pass to the next the factor is halved, down to 1/16, and
+    /// the acceleration starts afresh.
     pub relaxation: f64,
 }
 
