@@ -98,9 +98,12 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
     } else {
         say!(
             "warning: the equivalent linearization did not converge in {} iterations (last \
-             relative change {:e}); the result is not a fixed point",
+             relative change {:e}); the result is not a fixed point{}",
             e.report.iterations,
-            e.report.last_change()
+            e.report.last_change(),
+            e.report
+                .reason()
+                .map_or_else(String::new, |r| format!(": {r}"))
         );
         Ok(ExitCode::from(crate::EXIT_NOT_CONVERGED))
     }

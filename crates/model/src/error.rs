@@ -23,6 +23,24 @@ pub enum ModelError {
         iteration: usize,
         source: SolverError,
     },
+    /// The equivalent-linear system of a pass has an unstable mode (a Lyapunov equation
+    /// with an unstable matrix, or an unstable mode the control cannot reach), so there is
+    /// no stationary response to iterate on. `hint` says which coefficient and which
+    /// parameters make it so.
+    #[error(
+        "the equivalent-linear system is unstable at iteration {iteration} (c_eq = {c_eq:.6e}, \
+         c_h = {c_h:.6e}, k_h = {k_h:.6e}): {hint} ({stage}: {source})"
+    )]
+    Unstable {
+        stage: &'static str,
+        iteration: usize,
+        c_eq: f64,
+        c_h: f64,
+        k_h: f64,
+        hint: String,
+        /// Boxed: this variant would otherwise make every `Result` of the crate large.
+        source: Box<SolverError>,
+    },
     /// The equivalent coefficients left the finite numbers (the iteration diverged).
     #[error("equivalent linearization diverged at iteration {iteration}: {what} = {value}")]
     Diverged {

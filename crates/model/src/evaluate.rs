@@ -2,7 +2,7 @@
 //! optimal controller and the stationary covariance (MODEL.md sections 7-9).
 
 use nalgebra::DMatrix;
-use ridelab_solver::{care_lyap_with, lyap, CareSettings};
+use ridelab_solver::{care_lyap_with, lyap, CareSettings, NoStabilizingCause, SolverError};
 
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
@@ -382,6 +382,70 @@ pub fn evaluate(
     }
 }
 
+/// The error of a failed solve in a pass: [`ModelError::Unstable`], with what makes the
+/// equivalent-linear system unstable, when the solver found an unstable mode; otherwise
+/// [`ModelError::Solver`].
+fn solver_error(
+    stage: &'static str,
+    iteration: usize,
+    p: &Params,
+    eq: &Equivalent,
+    source: SolverError,
+) -> ModelError {
+    let unstable = matches!(
+        source,
+        SolverError::NotStable { .. }
+            | SolverError::NoStabilizingSolution {
+                cause: NoStabilizingCause::Unstabilizable { .. }
+            }
+    );
+    if !unstable {
+        return ModelError::Solver {
+            stage,
+            iteration,
+            source,
+        };
+    }
+    let h = &p.hysteresis;
+    let hint = if eq.k_h <= 0.0 {
+        if h.eta > h.gamma {
+            format!(
+                "k_h <= 0, so the hysteretic variable z grows without bound; Bouc-Wen with \
+                 hysteresis.eta = {} above hysteresis.gamma = {} is not dissipative (expected \
+                 eta <= gamma)",
+                h.eta, h.gamma
+            )
+        } else {
+            "k_h <= 0, so the hysteretic variable z grows without bound (set by \
+             hysteresis.gamma, hysteresis.eta, hysteresis.n)"
+                .to_string()
+        }
+    } else if eq.c_h > 0.0 {
+        format!(
+            "c_h > 0, so the hysteretic part of the spring pushes with the deflection \
+             instead of against it (a negative stiffness (1 - alpha) k c_h = {:.4e} N/m \
+             against the elastic alpha k = {:.4e} N/m); hysteresis.eta = {} is large against \
+             hysteresis.gamma = {} and hysteresis.A = {}",
+            (1.0 - h.alpha) * p.vehicle.stiffness * eq.c_h,
+            h.alpha * p.vehicle.stiffness,
+            h.eta,
+            h.gamma,
+            h.amplitude
+        )
+    } else {
+        "a mode of the suspension with these equivalent coefficients is unstable".to_string()
+    };
+    ModelError::Unstable {
+        stage,
+        iteration,
+        c_eq: eq.c_eq,
+        c_h: eq.c_h,
+        k_h: eq.k_h,
+        hint,
+        source: Box::new(source),
+    }
+}
+
 /// The change per pass above which the Riccati equation is solved inexactly (one Newton
 /// step from the previous pass's solution).
 const INEXACT_ABOVE: f64 = 1e-7;
@@ -409,11 +473,7 @@ fn solve_pass(
     match control {
         Control::Passive => {
             let cov = lyap(&sys.f, &noise)
-                .map_err(|source| ModelError::Solver {
-                    stage: "Lyapunov equation",
-                    iteration,
-                    source,
-                })?
+                .map_err(|source| solver_error("Lyapunov equation", iteration, p, eq, source))?
                 .p;
             Ok(Pass {
                 sys,
@@ -435,10 +495,14 @@ fn solve_pass(
                 care_settings,
                 riccati,
             )
-            .map_err(|source| ModelError::Solver {
-                stage: "Riccati equation and closed-loop covariance",
-                iteration,
-                source,
+            .map_err(|source| {
+                solver_error(
+                    "Riccati equation and closed-loop covariance",
+                    iteration,
+                    p,
+                    eq,
+                    source,
+                )
             })?;
             Ok(Pass {
                 sys,
