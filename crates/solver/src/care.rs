@@ -716,8 +716,16 @@ fn diagnose(p: &Reduced, b: &DMatrix<f64>, residual: f64) -> SolverError {
     let n = p.a.nrows();
     let a_norm = p.a.norm().max(f64::MIN_POSITIVE);
     // The open-loop A of the reduced problem has the same uncontrollable modes as A.
+    // Reachability does not depend on the scale of B, so B is scaled to the norm of A
+    // first: otherwise a mode far larger than B would look unreachable.
+    let b_norm = b.norm();
+    let b = if b_norm > 0.0 {
+        b * (a_norm / b_norm)
+    } else {
+        b.clone()
+    };
     if let Ok(schur) = RealSchur::new(&p.a) {
-        let ab_norm = a_norm.max(b.norm());
+        let ab_norm = a_norm;
         for l in &schur.eigenvalues {
             if l.re < -1e-9 * a_norm.max(1.0) {
                 continue;

@@ -68,7 +68,8 @@ pub struct Lyap {
 /// Settings of [`lyap_with`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct LyapSettings {
-    /// Refuse an `A` with an eigenvalue whose real part is >= 0 (default true). With
+    /// Refuse an `A` with an eigenvalue whose real part is >= 0, within rounding
+    /// (`-8 eps ||A||_1`), as `NotStable` (default true). With
     /// `false`, any `A` whose operator is non-singular is accepted.
     pub require_stable: bool,
     /// Relative asymmetry of `W` that is accepted (default 1e-10).
@@ -137,7 +138,8 @@ pub fn lyap_with_kernel(
     }
     let schur = RealSchur::new(a)?;
     if settings.require_stable {
-        if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= 0.0) {
+        let margin = stability_margin(a);
+        if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= -margin) {
             return Err(SolverError::NotStable { re: l.re, im: l.im });
         }
     }
@@ -164,6 +166,13 @@ pub fn lyap_with_kernel(
     })
 }
 
+/// How far left of the imaginary axis an eigenvalue must be to count as stable: a computed
+/// real part within rounding of zero (8 eps ||A||_1) is a marginal mode, for which no
+/// stationary covariance exists, not a stable one whose operator happens to be singular.
+fn stability_margin(a: &DMatrix<f64>) -> f64 {
+    8.0 * f64::EPSILON * check::norm1(a)
+}
+
 /// The fixed-size path of [`lyap_with`]; `None` leaves the decision (an unstable `A`, a
 /// singular operator, overflow) to the general path.
 fn lyap_fixed<const N: usize>(
@@ -173,7 +182,7 @@ fn lyap_fixed<const N: usize>(
 ) -> Option<Lyap> {
     let af = fixed::load::<N>(a);
     let schur = fixed::Schur::new(&af)?;
-    if settings.require_stable && !schur.all_below(0.0) {
+    if settings.require_stable && !schur.all_below(-stability_margin(a)) {
         return None;
     }
     let wf = fixed::load::<N>(w);

@@ -572,3 +572,42 @@ fn singular_lyapunov_names_the_pair_that_sums_to_zero() {
         other => panic!("expected SingularLyapunov, got {other:?}"),
     }
 }
+
+#[test]
+fn a_zero_eigenvalue_computed_slightly_negative_is_not_stable() {
+    use ridelab_solver::lyap;
+    // U diag(0, -1) U' with a rotation: the zero eigenvalue comes out of the Schur form as
+    // a rounding-level real part of either sign; either way the matrix is not stable and
+    // the error says so (not a singular operator).
+    for angle in [0.1, 0.3, 0.7, 1.1, 1.3] {
+        let u = rotation(angle);
+        let a = &u * m(2, 2, &[0.0, 0.0, 0.0, -1.0]) * u.transpose();
+        let res = lyap(&a, &DMatrix::identity(2, 2));
+        assert!(
+            matches!(res, Err(SolverError::NotStable { re, .. }) if re.abs() < 1e-14),
+            "angle {angle}: {res:?}"
+        );
+    }
+}
+
+#[test]
+fn controllability_is_judged_independently_of_the_scale_of_b() {
+    use ridelab_solver::{care, NoStabilizingCause};
+    // Both modes are reachable (B has no zero entry); the marginal one with Q = 0 puts
+    // Hamiltonian eigenvalues on the imaginary axis. The fast mode is 1e9 times larger
+    // than B: a PBH test against ||A|| alone would call both modes unreachable.
+    let a = m(2, 2, &[1e9, 0.0, 0.0, 0.0]);
+    let b = m(2, 1, &[1.0, 1.0]);
+    let q = DMatrix::zeros(2, 2);
+    let r = DMatrix::identity(1, 1);
+    let res = care(&a, &b, &q, &r, None);
+    assert!(
+        matches!(
+            res,
+            Err(SolverError::NoStabilizingSolution {
+                cause: NoStabilizingCause::ImaginaryAxisEigenvalue { .. }
+            })
+        ),
+        "{res:?}"
+    );
+}
