@@ -439,3 +439,60 @@ fn control_characters_in_text_are_errors() {
     assert!(msg.contains("U+0000"), "{msg}");
     assert!(parse("s.toml", "name = \"x\"\ntitle = \"ride, γ = 1\"\n").is_ok());
 }
+
+mod never_panics {
+    use proptest::prelude::*;
+    use ridelab_study::parse;
+
+    /// Fragments of study files, recombined at random: most combinations are invalid in
+    /// some way, and every one must give `Ok` or a positioned error, never a panic.
+    const FRAGMENTS: &[&str] = &[
+        "name = \"x\"\n",
+        "seed = 3\n",
+        "seed = -3\n",
+        "cases = [\"active nonlinear\"]\n",
+        "cases = [\"passive linear\", \"x\"]\n",
+        "[base.vehicle]\nsprung_mass = 0\n",
+        "[base.road]\nvelocity = 1e308\n",
+        "[base.hysteresis]\nn = nan\n",
+        "[settings]\ntolerance = 1e-300\nmax_iterations = 0\n",
+        "[sweep]\nmode = \"zip\"\n",
+        "[sweep]\nmode = \"random\"\nsamples = 5\n",
+        "[sweep]\nmode = \"latin-hypercube\"\nsamples = 0\n",
+        "[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1, 2]\n",
+        "[[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 1\nto = 1e6\nsteps = 7\nscale = \"log\"\n",
+        "[[sweep.axis]]\nkey = \"weights.rho4\"\nfrom = 0\nto = 1\n",
+        "[[sweep.axis]]\nkey = \"hysteresis.n\"\nvalues = []\n",
+        "[[figure]]\nkind = \"line\"\nx = \"road.velocity\"\ny = \"J\"\n",
+        "[[figure]]\nkind = \"pareto\"\nobjectives = [\"J1\", \"J3\", \"J2\"]\nwhere = { \"road.velocity\" = 1 }\n",
+        "[[figure]]\nkind = \"parallel\"\ncolumns = [\"J\", \"weights.rho3\"]\n",
+        "[[figure]]\nkind = \"hysteresis\"\namplitudes = [1e-300]\n",
+        "[[figure]]\nname = \"\"\n",
+        "title = \"\u{7}\"\n",
+        "]]]\n",
+        "\"\n",
+    ];
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+
+        #[test]
+        fn parse_returns_ok_or_a_positioned_error(picks in prop::collection::vec(0..FRAGMENTS.len(), 0..8)) {
+            let text: String = picks.iter().map(|&i| FRAGMENTS[i]).collect();
+            match parse("f.toml", &text) {
+                Ok(study) => {
+                    let plan = study.plan();
+                    prop_assert!(!plan.is_empty());
+                }
+                Err(e) => prop_assert!(e.to_string().starts_with("f.toml:")),
+            }
+        }
+
+        #[test]
+        fn arbitrary_text_gives_a_positioned_error(text in "\\PC{0,200}") {
+            if let Err(e) = parse("f.toml", &text) {
+                prop_assert!(e.to_string().starts_with("f.toml:"), "{}", e);
+            }
+        }
+    }
+}
