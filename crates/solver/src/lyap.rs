@@ -68,8 +68,9 @@ pub struct Lyap {
 /// Settings of [`lyap_with`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct LyapSettings {
-    /// Refuse an `A` with an eigenvalue whose real part is >= 0, within rounding
-    /// (`-8 eps ||A||_1`), as `NotStable` (default true). With
+    /// Refuse an `A` with an eigenvalue whose real part is >= 0 as `NotStable`, also when
+    /// a computed real part is negative but the operator is singular within rounding (a
+    /// marginal eigenvalue), (default true). With
     /// `false`, any `A` whose operator is non-singular is accepted.
     pub require_stable: bool,
     /// Relative asymmetry of `W` that is accepted (default 1e-10).
@@ -138,12 +139,25 @@ pub fn lyap_with_kernel(
     }
     let schur = RealSchur::new(a)?;
     if settings.require_stable {
-        let margin = stability_margin(a);
-        if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= -margin) {
+        if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= 0.0) {
             return Err(SolverError::NotStable { re: l.re, im: l.im });
         }
     }
-    let p = schur.solve_lyapunov(w)?;
+    let p = match schur.solve_lyapunov(w) {
+        // Every computed real part is negative, yet a pair sums to zero within rounding:
+        // a marginal eigenvalue whose real part came out slightly negative. For a stable
+        // `A` that is the diagnosis, not a singular operator.
+        Err(SolverError::SingularLyapunov { .. }) if settings.require_stable => {
+            let l = schur
+                .eigenvalues
+                .iter()
+                .max_by(|x, y| x.re.total_cmp(&y.re))
+                .copied()
+                .unwrap_or_default();
+            return Err(SolverError::NotStable { re: l.re, im: l.im });
+        }
+        other => other?,
+    };
     check::no_overflow("the Lyapunov solution P", &p)?;
     // Extremely scaled data can make the residual's norms overflow; report that as an
     // infinitely poor (Inaccurate) residual rather than a NaN.
@@ -166,13 +180,6 @@ pub fn lyap_with_kernel(
     })
 }
 
-/// How far left of the imaginary axis an eigenvalue must be to count as stable: a computed
-/// real part within rounding of zero (8 eps ||A||_1) is a marginal mode, for which no
-/// stationary covariance exists, not a stable one whose operator happens to be singular.
-fn stability_margin(a: &DMatrix<f64>) -> f64 {
-    8.0 * f64::EPSILON * check::norm1(a)
-}
-
 /// The fixed-size path of [`lyap_with`]; `None` leaves the decision (an unstable `A`, a
 /// singular operator, overflow) to the general path.
 fn lyap_fixed<const N: usize>(
@@ -182,7 +189,7 @@ fn lyap_fixed<const N: usize>(
 ) -> Option<Lyap> {
     let af = fixed::load::<N>(a);
     let schur = fixed::Schur::new(&af)?;
-    if settings.require_stable && !schur.all_below(-stability_margin(a)) {
+    if settings.require_stable && !schur.all_below(0.0) {
         return None;
     }
     let wf = fixed::load::<N>(w);
@@ -377,7 +384,37 @@ pub(crate) fn solve_small(
 /// catastrophically) once `||A|| h` is large for a stable `A`; it is therefore applied to a
 /// substep `h / 2^s` with `||A|| h / 2^s <= 1`, and the step is doubled `s` times with
 /// `Phi(2 t) = Phi(t)^2`, `W_d(2 t) = Phi(t) W_d(t) Phi(t)' + W_d(t)`.
-pub fn discretize(a: &DMatrix<f64>, w: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+///
+/// # Errors
+///
+/// `DimensionMismatch` for a non-square `A` or a `W` of another order, `NonFinite` for
+/// non-finite entries, `InvalidSetting` for a step `h` that is not finite and >= 0,
+/// `Overflow` when `Phi` or `W_d` leaves the floating-point range (a long step of an
+/// unstable system).
+pub fn discretize(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    h: f64,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), SolverError> {
+    let n = check::square("A", a)?;
+    check::shape("W", w, n, n)?;
+    check::finite("A", a)?;
+    check::finite("W", w)?;
+    if !(h.is_finite() && h >= 0.0) {
+        return Err(SolverError::InvalidSetting {
+            name: "h",
+            value: h,
+            expected: "a finite step >= 0",
+        });
+    }
+    let (phi, wd) = van_loan(a, w, h);
+    check::no_overflow("the discretized transition matrix Phi", &phi)?;
+    check::no_overflow("the discretized noise covariance W_d", &wd)?;
+    Ok((phi, wd))
+}
+
+/// [`discretize`] on validated input.
+fn van_loan(a: &DMatrix<f64>, w: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = a.nrows();
     let norm = check::norm1(a) * h.abs();
     let doublings = if norm > 1.0 {
@@ -441,7 +478,7 @@ pub fn lyap_transient(
         if h > 0.0 {
             let reuse = matches!(&cached, Some((hc, _, _)) if (hc - h).abs() <= 1e-12 * h);
             if !reuse {
-                let (phi, wd) = discretize(a, w, h);
+                let (phi, wd) = van_loan(a, w, h);
                 cached = Some((h, phi, wd));
             }
             let (_, phi, wd) = cached.as_ref().expect("set just above");

@@ -1,11 +1,12 @@
-//! The solvers' errors, each provoked on purpose (every `SolverError` variant except
-//! `SchurNotConverged`, which no small input provokes, and `InvalidSetting`, which no
-//! function returns as of this writing): wrong shapes, NaN and infinite
+//! The solvers' errors, each provoked on purpose (every `SolverError` variant and every
+//! `NoStabilizingCause`): wrong shapes, NaN and infinite
 //! entries in each input, asymmetric weights, an `R` that is not positive definite, a
 //! `Q - N R^-1 N'` that is not positive semi-definite, problems without a stabilizing
 //! solution (an unreachable unstable mode, an unreachable mode at zero, an unobserved mode
 //! on the imaginary axis), an unstable or marginal `A` for `lyap`, a singular Lyapunov
-//! operator, and invalid time grids. Each test matches the `Err` variant and its fields;
+//! operator, invalid time grids and settings, overflow, a Schur iteration that does not
+//! converge, and data whose residual cannot be evaluated. Each test matches the `Err`
+//! variant and its fields;
 //! the last test checks that `Ok` results contain no NaN.
 
 use nalgebra::DMatrix;
@@ -496,8 +497,39 @@ fn ok_results_are_nan_free() {
     )
     .expect("transient");
     assert!(all_finite(&ps));
-    let (phi, wd) = discretize(&stable(), &DMatrix::identity(2, 2), 0.5);
+    let (phi, wd) = discretize(&stable(), &DMatrix::identity(2, 2), 0.5).expect("valid");
     assert!(all_finite([&phi, &wd]));
+}
+
+#[test]
+fn discretize_validates_its_input() {
+    let i2 = DMatrix::identity(2, 2);
+    assert!(matches!(
+        discretize(&DMatrix::zeros(2, 3), &i2, 1.0),
+        Err(SolverError::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        discretize(&stable(), &DMatrix::identity(3, 3), 1.0),
+        Err(SolverError::DimensionMismatch { .. })
+    ));
+    for h in [f64::NAN, f64::INFINITY, -1.0] {
+        assert!(matches!(
+            discretize(&stable(), &i2, h),
+            Err(SolverError::InvalidSetting { name: "h", .. })
+        ));
+    }
+    let mut bad = stable();
+    bad[(0, 1)] = f64::NAN;
+    assert!(matches!(
+        discretize(&bad, &i2, 1.0),
+        Err(SolverError::NonFinite { .. })
+    ));
+    // A long step of an unstable system overflows instead of returning inf.
+    let unstable = DMatrix::from_row_slice(1, 1, &[5.0]);
+    assert!(matches!(
+        discretize(&unstable, &DMatrix::identity(1, 1), 1e3),
+        Err(SolverError::Overflow { .. })
+    ));
 }
 
 #[test]
@@ -606,6 +638,56 @@ fn controllability_is_judged_independently_of_the_scale_of_b() {
             res,
             Err(SolverError::NoStabilizingSolution {
                 cause: NoStabilizingCause::ImaginaryAxisEigenvalue { .. }
+            })
+        ),
+        "{res:?}"
+    );
+}
+
+#[test]
+fn stable_matrices_near_the_limits_are_still_solved() {
+    use ridelab_solver::lyap;
+    // A large off-diagonal entry does not make a stable matrix unstable.
+    let a = m(2, 2, &[-1.0, 1e15, 0.0, -1.0]);
+    let sol = lyap(&a, &DMatrix::identity(2, 2)).expect("stable");
+    assert!(sol.p.iter().all(|v| v.is_finite()));
+    // A very slow stable pole (the road filter at 1e-11 m/s) is solved exactly.
+    let a = m(1, 1, &[-1.5e-12]);
+    let sol = lyap(&a, &DMatrix::identity(1, 1)).expect("stable");
+    assert!((sol.p[(0, 0)] - 1.0 / 3e-12).abs() <= 1e-3 / 3e-12);
+}
+
+#[test]
+fn a_schur_iteration_that_does_not_converge_is_an_error() {
+    // Entries of 1e200 around a -1 diagonal: the QR sweeps' shifts and deflation tests
+    // lose all precision, and the iteration limit is reached.
+    let a = m(
+        3,
+        3,
+        &[-1.0, 1e200, 0.0, -1e200, -1.0, 1e200, 0.0, -1e200, -1.0],
+    );
+    let res = lyap(&a, &DMatrix::identity(3, 3));
+    assert!(
+        matches!(res, Err(SolverError::SchurNotConverged { n: 3 })),
+        "{res:?}"
+    );
+}
+
+#[test]
+fn no_stabilizing_solution_found_without_a_named_cause() {
+    use ridelab_solver::NoStabilizingCause;
+    // A reachable, observable oscillator weighted by 1e300: the solution (about 1e150)
+    // exists, but the residual of any candidate overflows, so none can be certified, and
+    // neither the PBH test nor the Hamiltonian's spectrum names a cause.
+    let a = m(2, 2, &[0.0, 1.0, -1.0, -1.0]);
+    let b = m(2, 1, &[0.0, 1.0]);
+    let q = m(2, 2, &[1e300, 0.0, 0.0, 1e300]);
+    let res = care(&a, &b, &q, &DMatrix::identity(1, 1), None);
+    assert!(
+        matches!(
+            res,
+            Err(SolverError::NoStabilizingSolution {
+                cause: NoStabilizingCause::NotFound { .. }
             })
         ),
         "{res:?}"

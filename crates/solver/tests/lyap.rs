@@ -241,7 +241,7 @@ fn discretize_matches_rk4() {
         let a = stable(&mut rng, n, n);
         let w = symmetric_psd(&mut rng, n);
         let h = 0.37;
-        let (phi, wd) = discretize(&a, &w, h);
+        let (phi, wd) = discretize(&a, &w, h).expect("valid input");
         // W_d is P(h) from P(0) = 0; Phi maps the homogeneous solution: Phi Phi' = P(h)
         // from P(0) = I with W = 0.
         let zero = DMatrix::zeros(n, n);
