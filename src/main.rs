@@ -64,7 +64,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            say!("error: {e:#}");
+            say!("error: {}", message(&e));
             ExitCode::from(EXIT_ERROR)
         }
     }
@@ -76,4 +76,18 @@ fn study_base(
 ) -> anyhow::Result<(ridelab_model::Params, ridelab_model::Settings)> {
     let loaded = run::load(path)?;
     Ok((loaded.study.base, loaded.study.settings))
+}
+
+/// The error and its causes on one line. Library errors already include their source in
+/// their own message, so a cause whose text is already there is not repeated.
+fn message(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
 }

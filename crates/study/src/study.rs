@@ -143,12 +143,14 @@ impl AxisValues {
                     return *to;
                 }
                 let t = i as f64 / (*steps - 1) as f64;
-                if *log {
+                let v = if *log {
                     // Powers of ten, so that decades land on round values.
                     10f64.powf(from.log10() + t * (to.log10() - from.log10()))
                 } else {
                     from + t * (to - from)
-                }
+                };
+                // Inside the checked bounds whatever the rounding.
+                v.clamp(*from, *to)
             }
             AxisValues::Bounds { .. } => f64::NAN,
         }
@@ -158,11 +160,13 @@ impl AxisValues {
     fn at_fraction(&self, u: f64) -> f64 {
         match self {
             AxisValues::Bounds { from, to, log } => {
-                if *log {
+                let v = if *log {
                     10f64.powf(from.log10() + u * (to.log10() - from.log10()))
                 } else {
                     from + u * (to - from)
-                }
+                };
+                // Inside the checked bounds whatever the rounding.
+                v.clamp(*from, *to)
             }
             _ => f64::NAN,
         }
@@ -214,8 +218,11 @@ impl Plan {
     pub fn params(&self, base: &Params, axes: &[Axis], i: usize) -> Params {
         let mut p = *base;
         for (axis, &v) in axes.iter().zip(self.point(i)) {
-            // Checked at parse time (both bounds of a sampled axis, every listed value).
-            let _ = p.set(axis.key, v);
+            // Every listed value and both bounds of a range were checked when the study
+            // was parsed, and values between the bounds are clamped to them; a key's range
+            // is an interval, so this cannot fail.
+            let set = p.set(axis.key, v);
+            debug_assert!(set.is_ok(), "{}: {v}", axis.key);
         }
         p
     }
