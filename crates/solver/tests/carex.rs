@@ -51,9 +51,10 @@ fn carex_residuals_match_or_beat_scipy() {
         if n > 100 || !case["knownfailure"].is_null() {
             continue;
         }
-        // #11 is exact.json's 2.5: the Hamiltonian has eigenvalue pairs within 2.5e-8 of
-        // the imaginary axis; the sign function cannot separate them and ridelab reports
-        // the problem as having no stabilizing solution (see the next test).
+        // #11 is exact.json's 2.5, which has no stabilizing solution: the closed loop of
+        // its exact X has eigenvalues +-i, so the Hamiltonian's lie on the imaginary axis
+        // (SciPy's tiny residual belongs to that non-stabilizing X). The issue asks for
+        // an error there, and its Q is indefinite; the next test checks both.
         if id == "#11" {
             continue;
         }
@@ -104,8 +105,18 @@ fn carex_forward_errors_against_exact_solutions() {
         );
         let result = care_with(&a, &b, &q, &r, None, &settings(), None);
         if id == "2.5" {
-            // Known limit of the sign-function method (SciPy's ordered Schur method reaches
-            // a forward error of 1.3e-8): the error must say why.
+            // No stabilizing solution exists: the exact X leaves the closed loop
+            // A - B R^-1 B' X = [[0, -1], [1, 0]] with eigenvalues +-i. The error must say
+            // so, and the default settings refuse the indefinite Q first.
+            let closed = &a - &b * r.clone().try_inverse().expect("R") * b.transpose() * &x_exact;
+            let eig = closed.complex_eigenvalues();
+            assert!(eig
+                .iter()
+                .all(|l| l.re.abs() < 1e-12 && (l.im.abs() - 1.0).abs() < 1e-12));
+            assert!(matches!(
+                ridelab_solver::care(&a, &b, &q, &r, None),
+                Err(SolverError::QNotPositiveSemidefinite { .. })
+            ));
             assert!(
                 matches!(
                     result,
@@ -115,7 +126,9 @@ fn carex_forward_errors_against_exact_solutions() {
                 ),
                 "CAREX 2.5: {result:?}"
             );
-            report.push_str("2.5: refused, Hamiltonian eigenvalues within 2.5e-8 of the axis\n");
+            report.push_str(
+                "2.5: refused, no stabilizing solution (closed loop of X_exact at +-i)\n",
+            );
             continue;
         }
         let sol = result.unwrap_or_else(|e| panic!("CAREX {id}: {e}"));
