@@ -389,6 +389,33 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     assert!(err.contains("7 of 30 points already evaluated"), "{err}");
     assert_eq!(files(&cut), files(&whole));
 
+    // The checkpointed rows are taken as they are, not evaluated again: a marked value in
+    // one of them survives into results.csv.
+    let marked = tmp.path().join("marked");
+    fs::create_dir(&marked).unwrap();
+    let row = lines[2];
+    let mut cells: Vec<&str> = row.split(',').collect();
+    let col = text
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "J")
+        .unwrap();
+    cells[col] = "12345";
+    let marked_row = cells.join(",");
+    fs::write(
+        marked.join("results.csv.partial"),
+        partial.replacen(row, &marked_row, 1),
+    )
+    .unwrap();
+    ok(&["run", s(&study), "--out", s(&marked), "--resume"]);
+    let results = fs::read_to_string(marked.join("results.csv")).unwrap();
+    assert!(
+        results.contains(&marked_row),
+        "the checkpointed row was recomputed"
+    );
+
     // A checkpoint of another study is refused, and nothing is overwritten.
     let wrong = tmp.path().join("wrong");
     fs::create_dir(&wrong).unwrap();

@@ -244,6 +244,17 @@ pub fn evaluate(
             eq.c_h = algebraic_c_h(&p.hysteresis, stroke_variance(&p0).sqrt());
             eq.k_h = 0.0;
         }
+        // The start's coefficients can already leave the numbers (the Bouc-Wen moments of
+        // a huge exponent n overflow); say so here rather than as a solver's NaN input.
+        for (what, value) in [("c_eq", eq.c_eq), ("c_h", eq.c_h), ("k_h", eq.k_h)] {
+            if !value.is_finite() {
+                return Err(ModelError::Diverged {
+                    iteration: 0,
+                    what,
+                    value,
+                });
+            }
+        }
     }
 
     let care_settings = CareSettings::default();
