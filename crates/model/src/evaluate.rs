@@ -246,15 +246,7 @@ pub fn evaluate(
         }
         // The start's coefficients can already leave the numbers (the Bouc-Wen moments of
         // a huge exponent n overflow); say so here rather than as a solver's NaN input.
-        for (what, value) in [("c_eq", eq.c_eq), ("c_h", eq.c_h), ("k_h", eq.k_h)] {
-            if !value.is_finite() {
-                return Err(ModelError::Diverged {
-                    iteration: 0,
-                    what,
-                    value,
-                });
-            }
-        }
+        check_finite(&eq, 0)?;
     }
 
     let care_settings = CareSettings::default();
@@ -319,15 +311,7 @@ pub fn evaluate(
                 next.c_h = algebraic_c_h(&p.hysteresis, stroke_variance(&cov).sqrt());
                 next.k_h = 0.0;
             }
-            for (what, value) in [("c_eq", next.c_eq), ("c_h", next.c_h), ("k_h", next.k_h)] {
-                if !value.is_finite() {
-                    return Err(ModelError::Diverged {
-                        iteration,
-                        what,
-                        value,
-                    });
-                }
-            }
+            check_finite(&next, iteration)?;
             let change = relative_change(&eq, &next);
             unsettled = Some(most_changed(&eq, &next));
             // An oscillating iteration (the change grows) is damped by halving the
@@ -391,6 +375,20 @@ pub fn evaluate(
             });
         }
     }
+}
+
+/// `Diverged` naming the first equivalent coefficient that is not a finite number.
+fn check_finite(eq: &Equivalent, iteration: usize) -> Result<(), ModelError> {
+    for (what, value) in [("c_eq", eq.c_eq), ("c_h", eq.c_h), ("k_h", eq.k_h)] {
+        if !value.is_finite() {
+            return Err(ModelError::Diverged {
+                iteration,
+                what,
+                value,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The error of a failed solve in a pass: [`ModelError::Unstable`], with what makes the
