@@ -1,6 +1,6 @@
 //! Checks of the covariance method that do not depend on MODEL.md's reference values: the
 //! Riccati value, transfer functions of the 2-DOF system derived from its equations of
-//! motion, frequency-domain integrals, the transient, and convergence over a study's ranges.
+//! motion, frequency-domain integrals, the transient (convergence over the study ranges: tests/convergence.rs).
 
 use std::f64::consts::PI;
 
@@ -176,75 +176,4 @@ fn transient_covariance_tends_to_the_stationary_one() {
     let rel = (&last.covariance - &e.covariance).norm() / e.covariance.norm();
     assert!(rel < 1e-9, "P(2000 s) vs stationary: {rel:e}");
     assert!((last.rms_acceleration - e.metrics.rms_acceleration()).abs() < 1e-9);
-}
-
-#[test]
-fn converges_over_speeds_and_study_ranges() {
-    let mut failures = Vec::new();
-    let mut count = 0;
-    for v in [1.0, 2.0, 5.0, 10.0, 20.0, 40.0, 60.0] {
-        for alpha in [0.05, 0.2, 0.5, 1.0] {
-            for (gamma, eta) in [
-                (0.0, 0.0),
-                (0.5, 0.5),
-                (1e2, 1e2),
-                (1e4, 1e4),
-                (1e4, 0.0),
-                (0.0, 1e4),
-            ] {
-                for a in [0.5, 1.5, 3.0] {
-                    for n in [1.0, 2.0, 3.0] {
-                        for c1 in [0.0, 1e3, 1e4] {
-                            let mut p = Params::default();
-                            p.road.velocity = v;
-                            p.hysteresis.alpha = alpha;
-                            p.hysteresis.gamma = gamma;
-                            p.hysteresis.eta = eta;
-                            p.hysteresis.amplitude = a;
-                            p.hysteresis.exponent = n;
-                            p.vehicle.quadratic_damping = c1;
-                            for control in [Control::Passive, Control::Active] {
-                                count += 1;
-                                match evaluate(&p, control, ModelKind::Nonlinear, &Settings::default()) {
-                                    Ok(e) if e.report.converged() => {
-                                        let m = e.metrics;
-                                        assert!(m.j.is_finite() && m.j1 > 0.0 && m.j2 > 0.0 && m.j3 > 0.0);
-                                    }
-                                    other => failures.push(format!(
-                                        "V={v} alpha={alpha} gamma={gamma} eta={eta} A={a} n={n} c1={c1} {control:?}: {}",
-                                        match other {
-                                            Ok(e) => format!("{:?} after {} iterations", e.report.status, e.report.iterations),
-                                            Err(err) => err.to_string(),
-                                        }
-                                    )),
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
-    println!("{} of {count} points did not converge", failures.len());
-    for f in failures.iter().take(20) {
-        println!("{f}");
-    }
-    // Every point either converges or says why (an error naming the failed stage, or a
-    // non-converged status); none is reported as converged with a non-finite result
-    // (checked above). Where the hysteresis restores (gamma > 0) and the loop is not
-    // saturated at the lowest speed, everything converges.
-    let core: Vec<&String> = failures
-        .iter()
-        .filter(|f| !f.contains("gamma=0 ") && !f.starts_with("V=1 ") && !f.starts_with("V=2 "))
-        .filter(|f| !f.contains("gamma=10000") && !f.contains("n=3"))
-        .collect();
-    assert!(
-        core.is_empty(),
-        "{} core points failed: {:?}",
-        core.len(),
-        core.first()
-    );
-    assert!(failures
-        .iter()
-        .all(|f| f.contains("failed") || f.contains("MaxIterations")));
 }
