@@ -1,6 +1,7 @@
 //! Checks of the covariance method that do not depend on MODEL.md's reference values: the
 //! Riccati value, transfer functions of the 2-DOF system derived from its equations of
-//! motion, frequency-domain integrals, the transient (convergence over the study ranges: tests/convergence.rs).
+//! motion, frequency-domain integrals and the transient. Convergence over the study ranges
+//! is in tests/convergence.rs.
 
 use std::f64::consts::PI;
 

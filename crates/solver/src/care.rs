@@ -35,7 +35,7 @@ use nalgebra::{Complex, DMatrix};
 use crate::check;
 use crate::fixed::{self, ORDER};
 use crate::lyap::{RealSchur, Status};
-use crate::{Kernel, Lyap, LyapReport, LyapSettings, NoStabilizingCause, SolverError};
+use crate::{Kernel, Lyap, LyapSettings, NoStabilizingCause, SolverError};
 
 /// Settings of [`care_with`]; the defaults suit problems of any size.
 #[derive(Debug, Clone, PartialEq)]
@@ -193,23 +193,8 @@ pub fn care_lyap_with(
         residual_tolerance: settings.residual_tolerance,
     };
     let fast = schur.and_then(|schur| {
-        let wf = fixed::load::<ORDER>(w);
-        let p = schur.solve_lyapunov(&wf)?;
         let af = fixed::load::<ORDER>(&closed);
-        let residual = fixed::lyap_relative_residual(&af, &p, &wf);
-        residual.is_finite().then(|| Lyap {
-            p: fixed::store(&p),
-            eigenvalues: schur.eigenvalues.to_vec(),
-            report: LyapReport {
-                status: if residual <= lyap_settings.residual_tolerance {
-                    Status::Converged
-                } else {
-                    Status::Inaccurate
-                },
-                residual,
-                iterations: schur.sweeps,
-            },
-        })
+        crate::lyap::solve_on_schur(&schur, &af, w, lyap_settings.residual_tolerance)
     });
     let cov = match fast {
         Some(cov) => cov,

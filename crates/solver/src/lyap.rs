@@ -192,9 +192,20 @@ fn lyap_fixed<const N: usize>(
     if settings.require_stable && !schur.all_below(0.0) {
         return None;
     }
+    solve_on_schur(&schur, &af, w, settings.residual_tolerance)
+}
+
+/// `A P + P A' + W = 0` on a fixed-size Schur form of `A` (`af`), with its report; `None`
+/// for a singular operator or a residual that is not finite.
+pub(crate) fn solve_on_schur<const N: usize>(
+    schur: &fixed::Schur<N>,
+    af: &fixed::Mat<N>,
+    w: &DMatrix<f64>,
+    residual_tolerance: f64,
+) -> Option<Lyap> {
     let wf = fixed::load::<N>(w);
     let p = schur.solve_lyapunov(&wf)?;
-    let residual = fixed::lyap_relative_residual(&af, &p, &wf);
+    let residual = fixed::lyap_relative_residual(af, &p, &wf);
     if !residual.is_finite() {
         return None;
     }
@@ -202,7 +213,7 @@ fn lyap_fixed<const N: usize>(
         p: fixed::store(&p),
         eigenvalues: schur.eigenvalues.to_vec(),
         report: LyapReport {
-            status: if residual <= settings.residual_tolerance {
+            status: if residual <= residual_tolerance {
                 Status::Converged
             } else {
                 Status::Inaccurate
