@@ -2,7 +2,10 @@
 //! optimal controller and the stationary covariance (MODEL.md sections 7-9).
 
 use nalgebra::DMatrix;
-use ridelab_solver::{care_lyap_with, lyap, CareSettings, NoStabilizingCause, SolverError};
+use ridelab_solver::{
+    care_lyap_with, lyap_with_kernel, CareSettings, Kernel, LyapSettings, NoStabilizingCause,
+    SolverError,
+};
 
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
@@ -213,8 +216,7 @@ pub fn evaluate(
     };
     let mut eq = decoupled;
     if !linear {
-        let base = System::new(&p.linear(), &decoupled);
-        let p0 = lyap(&base.f, &base.noise())
+        let p0 = covariance(&System::dynamics(&p.linear(), &decoupled), &System::noise_of(&p))
             .map_err(|source| ModelError::Solver {
                 stage: "Lyapunov equation of the linear passive start",
                 iteration: 0,
@@ -348,8 +350,11 @@ pub fn evaluate(
         };
         riccati = s;
         if let Some(status) = done {
+            let sys = sys.unwrap_or_else(|| System::new(&p, &eq));
             let mut k = [0.0; STATES];
-            k.copy_from_slice(gain.as_slice());
+            if let Some(gain) = gain {
+                k.copy_from_slice(gain.as_slice());
+            }
             if p.hysteresis.alpha == 1.0 {
                 // z is decoupled from the dynamics and the cost: its gain is zero by
                 // structure, not by rounding.
@@ -461,10 +466,19 @@ const INEXACT_ABOVE: f64 = 1e-7;
 
 /// What one pass computes.
 struct Pass {
-    sys: System,
-    gain: DMatrix<f64>,
+    /// The system of the pass; a passive pass builds only F, and the system is assembled
+    /// once, for the result.
+    sys: Option<System>,
+    /// The gain of an active pass.
+    gain: Option<DMatrix<f64>>,
     riccati: Option<DMatrix<f64>>,
     cov: DMatrix<f64>,
+}
+
+/// The stationary covariance of a passive pass: the direct (Kronecker) kernel, which skips
+/// the Schur form; the solver's Schur path decides whenever it cannot certify its answer.
+fn covariance(f: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<ridelab_solver::Lyap, SolverError> {
+    lyap_with_kernel(f, w, &LyapSettings::default(), Kernel::Direct)
 }
 
 /// One pass: the equivalent-linear system for `eq`, its gain (active: the Riccati solution,
@@ -477,21 +491,21 @@ fn solve_pass(
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
 ) -> Result<Pass, ModelError> {
-    let sys = System::new(p, eq);
-    let noise = sys.noise();
     match control {
         Control::Passive => {
-            let cov = lyap(&sys.f, &noise)
+            let cov = covariance(&System::dynamics(p, eq), &System::noise_of(p))
                 .map_err(|source| solver_error("Lyapunov equation", iteration, p, eq, source))?
                 .p;
             Ok(Pass {
-                sys,
-                gain: DMatrix::zeros(1, STATES),
+                sys: None,
+                gain: None,
                 riccati: None,
                 cov,
             })
         }
         Control::Active => {
+            let sys = System::new(p, eq);
+            let noise = sys.noise();
             // The Riccati solution and the covariance of its closed loop, on one Schur form
             // of the closed loop.
             let (sol, cov) = care_lyap_with(
@@ -514,8 +528,8 @@ fn solve_pass(
                 )
             })?;
             Ok(Pass {
-                sys,
-                gain: sol.k,
+                sys: Some(sys),
+                gain: Some(sol.k),
                 riccati: Some(sol.x),
                 cov: cov.p,
             })
@@ -551,14 +565,14 @@ fn solve_pass_algebraic(
     let w5 = &l * sys.noise() * l.transpose();
     let (gain, s, cov5) = match control {
         Control::Passive => {
-            let cov5 = lyap(&f5, &w5)
+            let cov5 = covariance(&f5, &w5)
                 .map_err(|source| ModelError::Solver {
                     stage: "Lyapunov equation (gamma = 0: z = -c_h q eliminated)",
                     iteration,
                     source,
                 })?
                 .p;
-            (DMatrix::zeros(1, STATES), None, cov5)
+            (None, None, cov5)
         }
         Control::Active => {
             let a5 = t.transpose() * &sys.a * &t;
@@ -581,13 +595,13 @@ fn solve_pass_algebraic(
                 source,
             })?;
             let s6 = l.transpose() * &sol.x * &l;
-            (&sol.k * &l, Some(s6), cov.p)
+            (Some(&sol.k * &l), Some(s6), cov.p)
         }
     };
     let mut cov = &t * cov5 * t.transpose();
     cov = (&cov + cov.transpose()) * 0.5;
     Ok(Pass {
-        sys,
+        sys: Some(sys),
         gain,
         riccati: s,
         cov,

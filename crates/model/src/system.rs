@@ -45,15 +45,14 @@ pub struct System {
 }
 
 impl System {
-    /// Assembles F, G, D and the weights for the given coefficients.
-    pub fn new(p: &Params, eq: &Equivalent) -> Self {
+    /// The state matrix F for the given coefficients (what a passive pass needs).
+    pub fn dynamics(p: &Params, eq: &Equivalent) -> DMatrix<f64> {
         let v = &p.vehicle;
         let (big_m, small_m) = (v.sprung_mass, v.unsprung_mass);
         let alpha = p.hysteresis.alpha;
         let ak = alpha * v.stiffness;
         let hk = (1.0 - alpha) * v.stiffness;
         let c2 = v.damping + eq.c_eq;
-        let av = p.road.roughness * p.road.velocity;
         let mut f = DMatrix::<f64>::zeros(STATES, STATES);
         f[(0, 1)] = 1.0;
         f[(1, 0)] = -ak / big_m;
@@ -71,7 +70,24 @@ impl System {
         f[(4, 1)] = -eq.c_h;
         f[(4, 3)] = eq.c_h;
         f[(4, 4)] = -eq.k_h;
-        f[(5, 5)] = -av;
+        f[(5, 5)] = -p.road.roughness * p.road.velocity;
+        f
+    }
+
+    /// `D Q_w D'`, the noise intensity matrix of the state equation (its only non-zero
+    /// entry is the road state's `Q_w = 2 sigma^2 a V`).
+    pub fn noise_of(p: &Params) -> DMatrix<f64> {
+        let mut w = DMatrix::<f64>::zeros(STATES, STATES);
+        w[(state::H, state::H)] = 2.0 * p.road.variance * (p.road.roughness * p.road.velocity);
+        w
+    }
+
+    /// Assembles F, G, D and the weights for the given coefficients.
+    pub fn new(p: &Params, eq: &Equivalent) -> Self {
+        let big_m = p.vehicle.sprung_mass;
+        let small_m = p.vehicle.unsprung_mass;
+        let av = p.road.roughness * p.road.velocity;
+        let f = Self::dynamics(p, eq);
         let mut g = DMatrix::<f64>::zeros(STATES, 1);
         g[(1, 0)] = 1.0 / big_m;
         g[(3, 0)] = -1.0 / small_m;

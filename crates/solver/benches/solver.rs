@@ -1,7 +1,7 @@
 //! Criterion benchmarks of the quarter car's shape: n = 6, m = 1, with a cross term and an
 //! uncontrollable road pole (the system of MODEL.md at V = 20 m/s). The plain names run the
 //! default kernel (the fixed-size path at n = 6); `[dynamic]` runs the general path on the
-//! same data, for the comparison of the two.
+//! same data, for the comparison of the two, and `[direct]` the Kronecker kernel of `lyap`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
@@ -76,6 +76,13 @@ fn benches(c: &mut Criterion) {
     let lyap_settings = LyapSettings::default();
     c.bench_function("lyap n=6 closed loop [dynamic]", |bench| {
         bench.iter(|| lyap_with_kernel(&closed, &w, &lyap_settings, dynamic).expect("stable"))
+    });
+    // The passive quarter car (F itself is stable): the Schur path and the direct kernel.
+    c.bench_function("lyap n=6 passive", |bench| {
+        bench.iter(|| lyap(&f, &w).expect("stable"))
+    });
+    c.bench_function("lyap n=6 passive [direct]", |bench| {
+        bench.iter(|| lyap_with_kernel(&f, &w, &lyap_settings, Kernel::Direct).expect("stable"))
     });
 }
 

@@ -251,7 +251,7 @@ fn solve(
     }
     check::symmetric("Q", q, settings.symmetry_tolerance)?;
     check::symmetric("R", r, settings.symmetry_tolerance)?;
-    if kernel == Kernel::Auto && nx == ORDER && nu == 1 {
+    if kernel != Kernel::Dynamic && nx == ORDER && nu == 1 {
         if let Some(solved) = solve_fixed(a, b, q, r[(0, 0)], n, settings, initial) {
             return Ok(solved);
         }

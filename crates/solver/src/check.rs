@@ -55,6 +55,12 @@ pub(crate) fn finite(name: &'static str, m: &DMatrix<f64>) -> Result<(), SolverE
 
 /// Fails unless `m` is symmetric to `tol` relative to its largest entry.
 pub(crate) fn symmetric(name: &'static str, m: &DMatrix<f64>, tol: f64) -> Result<(), SolverError> {
+    let n = m.ncols();
+    let s = m.as_slice();
+    // Exactly symmetric (the common case): nothing to measure.
+    if (0..n).all(|c| (0..c).all(|r| s[r + c * n] == s[c + r * n])) {
+        return Ok(());
+    }
     let scale = m.amax().max(f64::MIN_POSITIVE);
     let mut worst = 0.0_f64;
     for c in 0..m.ncols() {

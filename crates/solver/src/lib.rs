@@ -16,6 +16,7 @@
 
 mod care;
 mod check;
+mod direct;
 mod error;
 mod fixed;
 mod lyap;

@@ -16,6 +16,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use crate::check;
+use crate::direct;
 use crate::fixed;
 use crate::SolverError;
 
@@ -42,6 +43,13 @@ pub enum Kernel {
     Auto,
     /// Always the general, dynamic-size path (`DMatrix`).
     Dynamic,
+    /// For orders up to 6, a direct solve of the symmetric Kronecker form without a Schur
+    /// form, its stability certified by Lyapunov's theorem; states driven by nothing else
+    /// (a row of `A` zero off the diagonal) are eliminated first. No eigenvalues are
+    /// computed ([`Lyap::eigenvalues`] is empty). Whenever it cannot certify its answer,
+    /// `Auto` decides, so errors are the same. Only [`lyap`] and its variants take it; for
+    /// the Riccati solvers it means `Auto`.
+    Direct,
 }
 
 /// What a Lyapunov solve did and how good its answer is.
@@ -60,7 +68,8 @@ pub struct LyapReport {
 pub struct Lyap {
     /// The symmetric solution.
     pub p: DMatrix<f64>,
-    /// The eigenvalues of `A`, from its real Schur form.
+    /// The eigenvalues of `A`, from its real Schur form; empty when [`Kernel::Direct`]
+    /// solved without one.
     pub eigenvalues: Vec<Complex<f64>>,
     pub report: LyapReport,
 }
@@ -132,7 +141,12 @@ pub fn lyap_with_kernel(
     check::finite("A", a)?;
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
-    if kernel == Kernel::Auto && n == fixed::ORDER {
+    if kernel == Kernel::Direct && settings.require_stable && n <= direct::MAX_ORDER {
+        if let Some(sol) = lyap_direct(a, w, settings.residual_tolerance) {
+            return Ok(sol);
+        }
+    }
+    if kernel != Kernel::Dynamic && n == fixed::ORDER {
         if let Some(sol) = lyap_fixed::<{ fixed::ORDER }>(a, w, settings) {
             return Ok(sol);
         }
@@ -176,6 +190,44 @@ pub fn lyap_with_kernel(
             status,
             residual,
             iterations: schur.sweeps,
+        },
+    })
+}
+
+/// [`Kernel::Direct`]: `A` padded to order `direct::MAX_ORDER` with decoupled stable
+/// states (which the kernel eliminates first and which have no covariance with the rest).
+fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> Option<Lyap> {
+    const N: usize = direct::MAX_ORDER;
+    let n = a.nrows();
+    let mut af = [[0.0; N]; N];
+    let mut wf = [[0.0; N]; N];
+    for r in 0..N {
+        for c in 0..N {
+            if r < n && c < n {
+                af[r][c] = a[(r, c)];
+                wf[r][c] = w[(r, c)];
+            }
+        }
+        if r >= n {
+            af[r][r] = -1.0;
+        }
+    }
+    let (p, padded_residual) = direct::lyap(&af, &wf, residual_tolerance)?;
+    let pd = DMatrix::from_fn(n, n, |r, c| p[r][c]);
+    // The padding changes the residual's normalization, not the equation.
+    let residual = if n == N {
+        padded_residual
+    } else {
+        let w_sym = DMatrix::from_fn(n, n, |r, c| if r <= c { w[(r, c)] } else { w[(c, r)] });
+        relative_residual(a, &pd, &w_sym)
+    };
+    Some(Lyap {
+        p: pd,
+        eigenvalues: Vec::new(),
+        report: LyapReport {
+            status: Status::Converged,
+            residual,
+            iterations: 0,
         },
     })
 }

@@ -1,5 +1,5 @@
-//! The fixed-size path (n = 6) against the general, dynamic-size path on random quarter
-//! cars: the same statuses, solutions that agree to ~1e-12 relative, residuals that are as
+//! The fixed-size path (n = 6) and the direct (Kronecker) Lyapunov kernel against the
+//! general, dynamic-size path on random quarter cars: the same statuses, solutions that agree to ~1e-12 relative, residuals that are as
 //! small, and the shared-Schur `care_lyap_with` against `care_with` followed by `lyap`.
 
 use nalgebra::DMatrix;
@@ -191,9 +191,10 @@ proptest! {
         let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &CareSettings::default(), None, Kernel::Dynamic)
             .expect("solvable");
         for sys in [f.clone(), &f - &g * &sol.k] {
-            let fast = lyap_with_kernel(&sys, &w, &s, Kernel::Auto);
             let slow = lyap_with_kernel(&sys, &w, &s, Kernel::Dynamic);
-            match (fast, slow) {
+            for kernel in [Kernel::Auto, Kernel::Direct] {
+            let fast = lyap_with_kernel(&sys, &w, &s, kernel);
+            match (fast, slow.clone()) {
                 (Ok(fast), Ok(slow)) => {
                     prop_assert_eq!(fast.report.status, Status::Converged);
                     prop_assert_eq!(slow.report.status, Status::Converged);
@@ -207,7 +208,8 @@ proptest! {
                     prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
                 }
                 (Err(fast), Err(slow)) => prop_assert_eq!(fast, slow),
-                (fast, slow) => prop_assert!(false, "fixed {:?} vs dynamic {:?}", fast, slow),
+                (fast, slow) => prop_assert!(false, "{:?}: {:?} vs dynamic {:?}", kernel, fast, slow),
+            }
             }
         }
     }

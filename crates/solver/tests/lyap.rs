@@ -3,10 +3,14 @@
 //! orders 1 to 12 (normal, non-normal and with complex eigenvalues); `lyap_transient`
 //! against its limit (the stationary `P` after fifty time constants of the slowest mode),
 //! against a fine RK4 integration of `P' = A P + P A' + W`, and against itself on a
-//! uniform and a non-uniform grid; `discretize` against the same integration.
+//! uniform and a non-uniform grid; `discretize` against the same integration. The direct
+//! kernel (`Kernel::Direct`) against the same oracle, with and without states driven by
+//! nothing else, and its refusals against the Schur path's.
 
 use nalgebra::DMatrix;
-use ridelab_solver::{discretize, lyap, lyap_transient, Status};
+use ridelab_solver::{
+    discretize, lyap, lyap_transient, lyap_with_kernel, Kernel, LyapSettings, SolverError, Status,
+};
 
 /// SplitMix64: a small deterministic generator, so that the tests need no extra crate.
 struct Rng(u64);
@@ -328,4 +332,145 @@ fn nonuniform_grid_matches_uniform_grid() {
         assert_eq!(pn[4], pn[5]);
         assert!(lyap_transient(&a, &w, &p0, &[]).expect("empty").is_empty());
     }
+}
+
+/// `A = [[A_r, b], [0, d]]`: a stable `A_r` of order `n - 1` and a last state driven by
+/// nothing else (a shaping filter), stable with `d < 0`.
+fn with_isolated_state(rng: &mut Rng, n: usize, kind: usize) -> DMatrix<f64> {
+    let a_r = stable(rng, n - 1, kind);
+    let mut a = DMatrix::zeros(n, n);
+    a.view_mut((0, 0), (n - 1, n - 1)).copy_from(&a_r);
+    for r in 0..n - 1 {
+        a[(r, n - 1)] = 2.0 * rng.uniform();
+    }
+    a[(n - 1, n - 1)] = -(0.2 + (rng.uniform() + 1.0));
+    a
+}
+
+#[test]
+fn direct_kernel_matches_kronecker_oracle() {
+    let mut rng = Rng(0x5EED_0002);
+    let settings = LyapSettings::default();
+    let mut worst = 0.0_f64;
+    for n in 1..=6 {
+        for kind in 0..6 {
+            for isolated in [false, true] {
+                let a = if isolated && n > 1 {
+                    with_isolated_state(&mut rng, n, kind)
+                } else {
+                    stable(&mut rng, n, kind)
+                };
+                // PSD, indefinite, and one noise input on the last state only.
+                let w = match kind % 3 {
+                    0 => symmetric_psd(&mut rng, n),
+                    1 => symmetric(&mut rng, n),
+                    _ => DMatrix::from_fn(
+                        n,
+                        n,
+                        |r, c| if r == n - 1 && c == n - 1 { 0.7 } else { 0.0 },
+                    ),
+                };
+                let tag = format!("n={n} kind={kind} isolated={isolated}");
+                let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Direct)
+                    .unwrap_or_else(|e| panic!("{tag}: {e}"));
+                // Solved by the kernel itself, not by the Schur path it falls back on.
+                assert!(sol.eigenvalues.is_empty(), "{tag}: fell back");
+                let want = kron_oracle(&a, &w);
+                let err = rel(&sol.p, &want);
+                worst = worst.max(err);
+                assert!(err <= 1e-11, "{tag}: relative difference {err:e}");
+                assert_eq!(sol.p, sol.p.transpose(), "{tag}: P not symmetric");
+                assert_eq!(sol.report.status, Status::Converged);
+                let residual = ridelab_solver::lyap_relative_residual(&a, &sol.p, &w);
+                // The reported residual is the equation's (up to rounding in computing it).
+                assert!(
+                    (sol.report.residual - residual).abs() <= 0.01 * residual + 8.0 * f64::EPSILON,
+                    "{tag}: reported {:e}, recomputed {residual:e}",
+                    sol.report.residual
+                );
+                assert!(residual <= 1e-14, "{tag}: residual {residual:e}");
+            }
+        }
+    }
+    println!("worst relative difference from the Kronecker oracle: {worst:e}");
+}
+
+/// A random orthogonal similarity of `diag(d)`: no row zero off the diagonal.
+fn rotated_diagonal(rng: &mut Rng, d: &[f64]) -> DMatrix<f64> {
+    let n = d.len();
+    let u = rng.matrix(n, n).qr().q();
+    &u * DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(d)) * u.transpose()
+}
+
+#[test]
+fn direct_kernel_refuses_what_the_schur_path_refuses() {
+    let mut rng = Rng(0x5EED_0003);
+    let settings = LyapSettings::default();
+    let id3 = DMatrix::<f64>::identity(3, 3);
+    let cases: Vec<(&str, DMatrix<f64>, DMatrix<f64>)> = vec![
+        // Unstable with a non-singular operator and W = 0: P = 0 solves the equation
+        // exactly and is positive semidefinite, so only the certificate can refuse it.
+        (
+            "unstable, W = 0",
+            rotated_diagonal(&mut rng, &[1.0, -2.0, -3.0]),
+            DMatrix::zeros(3, 3),
+        ),
+        (
+            "unstable, W = I",
+            rotated_diagonal(&mut rng, &[0.5, -2.0, -3.0]),
+            id3.clone(),
+        ),
+        // Eigenvalues +-1: the operator is singular.
+        (
+            "eigenvalues +-1",
+            rotated_diagonal(&mut rng, &[1.0, -1.0, -3.0]),
+            id3.clone(),
+        ),
+        (
+            "eigenvalue 0",
+            rotated_diagonal(&mut rng, &[0.0, -1.0, -3.0]),
+            id3.clone(),
+        ),
+        // An unstable state driven by nothing else.
+        (
+            "unstable isolated state",
+            DMatrix::from_row_slice(2, 2, &[-1.0, 1.0, 0.0, 0.5]),
+            DMatrix::identity(2, 2),
+        ),
+        (
+            "marginal isolated state",
+            DMatrix::from_row_slice(2, 2, &[-1.0, 1.0, 0.0, 0.0]),
+            DMatrix::identity(2, 2),
+        ),
+    ];
+    for (what, a, w) in cases {
+        let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct);
+        let schur = lyap_with_kernel(&a, &w, &settings, Kernel::Auto);
+        assert!(
+            matches!(direct, Err(SolverError::NotStable { .. })),
+            "{what}: {direct:?}"
+        );
+        assert_eq!(direct, schur, "{what}");
+    }
+}
+
+#[test]
+fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
+    let mut rng = Rng(0x5EED_0004);
+    let settings = LyapSettings::default();
+    // A mode at -1e-11 against ||A|| ~ 3: ||Q|| ||A|| ~ 1e11, above the kernel's limit.
+    let a = rotated_diagonal(&mut rng, &[-1e-11, -1.0, -3.0]);
+    let w = symmetric_psd(&mut rng, 3);
+    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    assert_eq!(direct.eigenvalues.len(), 3, "the Schur path solved it");
+    assert_eq!(
+        Ok(direct),
+        lyap_with_kernel(&a, &w, &settings, Kernel::Auto)
+    );
+    // A mode at -1e-7 (||Q|| ||A|| ~ 1e7) is the kernel's, with a step of refinement.
+    let a = rotated_diagonal(&mut rng, &[-1e-7, -1.0, -3.0]);
+    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    assert!(direct.eigenvalues.is_empty(), "the kernel solved it");
+    let err = rel(&direct.p, &kron_oracle(&a, &w));
+    assert!(err <= 1e-8, "relative difference {err:e}");
 }

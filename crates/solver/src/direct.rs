@@ -1,0 +1,391 @@
+//! A direct solve of the Lyapunov equation `A P + P A' + W = 0` for small orders (n <= 6),
+//! without a Schur form: the symmetric Kronecker form, n (n + 1) / 2 unknowns, by LU with
+//! partial pivoting.
+//!
+//! - **Isolated states.** A state whose row of `A` is zero off the diagonal (`x_k' = a_kk
+//!   x_k + w_k`, as a road shaping filter) is driven by nothing else. Its covariances are
+//!   solved first (scalars and a shifted order-m solve for its cross-covariances), and the
+//!   remaining m states have a Lyapunov equation of their own with a modified right side
+//!   (block elimination on `A = [[A_RR, A_RI], [0, D]]`, `D` diagonal).
+//! - **Stability certificate.** With the same LU factors, `A_RR Q + Q A_RR' = -I` is solved
+//!   too. By Lyapunov's theorem `A_RR` is stable if and only if that `Q` is positive
+//!   definite, and then `lambda_min(Q) >= 1 / (2 ||A_RR||_2)`. The kernel asks for a
+//!   Cholesky factorization of `Q - I / (4 ||A_RR||_F)`, which a stable `A_RR` passes
+//!   with room to spare for rounding. The certificate is needed because `P` itself cannot
+//!   serve: with a single noise input the controllability Gramian is singular to rounding.
+//! - **Conditioning.** `||Q||` bounds the inverse of the Lyapunov operator from below, so
+//!   `||Q||_F ||A_RR||_F` estimates its condition. Above `REFINE_ABOVE` (1e6, where the
+//!   LU's forward error would pass 1e-10) the solve takes one step of iterative refinement;
+//!   above `CONDITION_LIMIT` (1e10: an eigenvalue within about 1e-10 relative of the
+//!   imaginary axis, or a nearly singular operator) the kernel gives up.
+//!
+//! Like the other fixed-size kernels this is a fast path only: it returns `None` whenever it
+//! cannot certify its answer (a pivot below rounding, no certificate, an ill-conditioned
+//! operator, a residual above the tolerance, a number that is not finite), and the caller
+//! then runs the Schur path, which decides and diagnoses. The kernel computes no
+//! eigenvalues.
+//!
+//! Cost at n = 6 with one isolated state (the quarter car): an LU of order 15, about 1100
+//! multiply-adds, and no QR sweeps; 1.3 us against 2.7 us for the Schur path.
+
+use crate::fixed::Mat;
+
+/// The largest order the kernel takes.
+pub(crate) const MAX_ORDER: usize = 6;
+
+/// `||Q||_F ||A_RR||_F` above which the operator is too ill-conditioned for the kernel.
+/// For a normal `A_RR` it is about `||A|| / (2 |Re lambda|)` of its slowest eigenvalue.
+/// 1e10 is as far as the model's convergence sweep (9072 points, `tests/convergence.rs`)
+/// was checked to converge as often on the refined kernel as on the Schur path.
+const CONDITION_LIMIT: f64 = 1e10;
+
+/// `||Q||_F ||A_RR||_F` above which the solve takes a step of iterative refinement: the
+/// LU's forward error, about that number times rounding, would otherwise exceed 1e-10,
+/// the default tolerance of the equivalent-linearization iteration.
+const REFINE_ABOVE: f64 = 1e6;
+
+/// `A P + P A' + W = 0` for a stable `A` of order `N <= MAX_ORDER` and a symmetric `W`
+/// (only its upper triangle is read), with its relative residual (as
+/// `fixed::lyap_relative_residual`). `None` when the kernel cannot certify the answer.
+pub(crate) fn lyap<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: f64,
+) -> Option<(Mat<N>, f64)> {
+    if N > MAX_ORDER || N == 0 {
+        return None;
+    }
+    let isolated: [bool; N] = std::array::from_fn(|k| (0..N).all(|j| j == k || a[k][j] == 0.0));
+    let mut rest = [0usize; N];
+    let mut iso = [0usize; N];
+    let (mut m, mut ni) = (0, 0);
+    for k in 0..N {
+        if isolated[k] {
+            iso[ni] = k;
+            ni += 1;
+        } else {
+            rest[m] = k;
+            m += 1;
+        }
+    }
+    let mut p = [[0.0; N]; N];
+    // The isolated block: x_k' = a_kk x_k + w_k, stable iff a_kk < 0.
+    for &k in &iso[..ni] {
+        if a[k][k].is_nan() || a[k][k] >= 0.0 {
+            return None;
+        }
+    }
+    for (x, &k) in iso[..ni].iter().enumerate() {
+        for &l in &iso[x..ni] {
+            let v = -upper(w, k, l) / (a[k][k] + a[l][l]);
+            p[k][l] = v;
+            p[l][k] = v;
+        }
+    }
+    let solved = match m {
+        0 => Some(()),
+        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p),
+        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p),
+        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p),
+        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p),
+        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p),
+        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p),
+    };
+    solved?;
+    let residual = crate::fixed::lyap_relative_residual(a, &p, &symmetric_from_upper(w));
+    if residual <= residual_tolerance && p.iter().flatten().all(|v| v.is_finite()) {
+        Some((p, residual))
+    } else {
+        None
+    }
+}
+
+/// The covariances of the `M` states in `rest` (given those of the isolated states in
+/// `iso`, already in `p`), written into `p`; `U = M (M + 1) / 2`.
+fn rest_block<const N: usize, const M: usize, const U: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    rest: &[usize],
+    iso: &[usize],
+    p: &mut Mat<N>,
+) -> Option<()> {
+    debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
+    let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
+    // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
+    for &k in iso {
+        let mut s = a_rr;
+        let mut rhs = [0.0; M];
+        for (r, &i) in rest.iter().enumerate() {
+            s[r][r] += a[k][k];
+            let mut v = upper(w, i, k);
+            for &l in iso {
+                v += a[i][l] * p[l][k];
+            }
+            rhs[r] = -v;
+        }
+        let x = solve_dense(&mut s, &mut rhs)?;
+        for (r, &i) in rest.iter().enumerate() {
+            p[i][k] = x[r];
+            p[k][i] = x[r];
+        }
+    }
+    // The reduced right side W_RR + A_RI P_IR + P_RI A_RI' (upper triangle).
+    let mut w_rr = [[0.0; M]; M];
+    for (r, &i) in rest.iter().enumerate() {
+        for (c, &j) in rest.iter().enumerate().skip(r) {
+            let mut v = upper(w, i, j);
+            for &l in iso {
+                v += a[i][l] * p[l][j] + p[i][l] * a[j][l];
+            }
+            w_rr[r][c] = v;
+        }
+    }
+    let p_rr = reduced::<M, U>(&a_rr, &w_rr)?;
+    for (r, &i) in rest.iter().enumerate() {
+        for (c, &j) in rest.iter().enumerate() {
+            p[i][j] = p_rr[r][c];
+        }
+    }
+    Some(())
+}
+
+/// `w[i][j]` from the upper triangle.
+fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
+    if i <= j {
+        w[i][j]
+    } else {
+        w[j][i]
+    }
+}
+
+fn symmetric_from_upper<const N: usize>(w: &Mat<N>) -> Mat<N> {
+    std::array::from_fn(|i| std::array::from_fn(|j| upper(w, i, j)))
+}
+
+/// Index of the unknown `P_ij` (`i <= j`) of an order-`m` symmetric matrix, row by row of
+/// the upper triangle.
+fn index(m: usize, i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    i * m - i * (i + 1) / 2 + j
+}
+
+/// `A P + P A' + W = 0` of order `M` (upper triangle of `W`) for an `A` certified stable
+/// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
+/// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
+/// operator is too ill-conditioned.
+fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>) -> Option<Mat<M>> {
+    let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
+    let mut k = [[0.0; U]; U];
+    let mut rhs_p = [0.0; U];
+    let mut rhs_q = [0.0; U];
+    for i in 0..M {
+        for j in i..M {
+            let r = at[i][j];
+            // Equation (i, j): sum_l A_il P_lj + sum_l A_jl P_il = -W_ij.
+            for l in 0..M {
+                k[r][at[l][j]] += a[i][l];
+                k[r][at[i][l]] += a[j][l];
+            }
+            rhs_p[r] = -w[i][j];
+            rhs_q[r] = if i == j { -1.0 } else { 0.0 };
+        }
+    }
+    // Every entry of the operator is a sum of at most two entries of `A`.
+    let scale = 2.0
+        * a.iter()
+            .flatten()
+            .fold(0.0_f64, |acc, v| if v.abs() > acc { v.abs() } else { acc });
+    let pivots = lu(&mut k, scale)?;
+    let mut xy = lu_solve(&k, &pivots, std::array::from_fn(|r| [rhs_p[r], rhs_q[r]]));
+    let unpack = |xy: &[[f64; 2]; U], lane: usize| -> Mat<M> {
+        std::array::from_fn(|i| std::array::from_fn(|j| xy[index(M, i, j)][lane]))
+    };
+    let norm = |m: &Mat<M>| m.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let norm_a = norm(a);
+    let (mut p, mut q) = (unpack(&xy, 0), unpack(&xy, 1));
+    let condition = norm(&q) * norm_a;
+    if condition.is_nan() || condition > CONDITION_LIMIT {
+        return None;
+    }
+    if condition > REFINE_ABOVE {
+        // One step of iterative refinement with the residual of the equations themselves:
+        // the operator's rows differ in scale by ||A|| (kinematic rows hold ones), and the
+        // step makes the solve componentwise backward stable (Skeel), which the small
+        // entries of P (a slow mode's) need.
+        let mut residual = [[0.0; 2]; U];
+        for i in 0..M {
+            for j in i..M {
+                let (mut rp, mut rq) = (w[i][j], if i == j { 1.0 } else { 0.0 });
+                for l in 0..M {
+                    rp += a[i][l] * p[l][j] + a[j][l] * p[i][l];
+                    rq += a[i][l] * q[l][j] + a[j][l] * q[i][l];
+                }
+                residual[index(M, i, j)] = [-rp, -rq];
+            }
+        }
+        let correction = lu_solve(&k, &pivots, residual);
+        for r in 0..U {
+            xy[r][0] += correction[r][0];
+            xy[r][1] += correction[r][1];
+        }
+        (p, q) = (unpack(&xy, 0), unpack(&xy, 1));
+    }
+    if !cholesky(&q, 0.25 / norm_a) {
+        return None;
+    }
+    Some(p)
+}
+
+/// The factors of [`lu`]: the row permutation and the reciprocals of the pivots.
+struct Pivots<const U: usize> {
+    perm: [usize; U],
+    inverse: [f64; U],
+}
+
+/// In-place LU with partial pivoting; `None` for a pivot at rounding level of `scale`, a
+/// bound on the entries.
+fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
+    let tiny = scale * f64::EPSILON * U as f64;
+    let mut perm = [0usize; U];
+    let mut inverses = [0.0; U];
+    for c in 0..U {
+        let mut best = c;
+        let mut largest = k[c][c].abs();
+        for r in (c + 1)..U {
+            let v = k[r][c].abs();
+            if v > largest {
+                best = r;
+                largest = v;
+            }
+        }
+        if largest.is_nan() || largest <= tiny {
+            return None;
+        }
+        perm[c] = best;
+        k.swap(c, best);
+        let inverse = 1.0 / k[c][c];
+        inverses[c] = inverse;
+        let (top, bottom) = k.split_at_mut(c + 1);
+        let row_c = &top[c];
+        for row in bottom.iter_mut() {
+            let f = row[c] * inverse;
+            if f == 0.0 {
+                continue;
+            }
+            row[c] = f;
+            for j in (c + 1)..U {
+                row[j] -= f * row_c[j];
+            }
+        }
+    }
+    Some(Pivots {
+        perm,
+        inverse: inverses,
+    })
+}
+
+/// Solves for two right sides with the factors of [`lu`]: every row swap first, then both
+/// substitutions (the two right sides side by side, for instruction-level parallelism).
+fn lu_solve<const U: usize>(k: &Mat<U>, pivots: &Pivots<U>, mut b: [[f64; 2]; U]) -> [[f64; 2]; U] {
+    for c in 0..U {
+        b.swap(c, pivots.perm[c]);
+    }
+    for r in 1..U {
+        let [mut v0, mut v1] = b[r];
+        for j in 0..r {
+            v0 -= k[r][j] * b[j][0];
+            v1 -= k[r][j] * b[j][1];
+        }
+        b[r] = [v0, v1];
+    }
+    for r in (0..U).rev() {
+        let [mut v0, mut v1] = b[r];
+        for j in (r + 1)..U {
+            v0 -= k[r][j] * b[j][0];
+            v1 -= k[r][j] * b[j][1];
+        }
+        let d = pivots.inverse[r];
+        b[r] = [v0 * d, v1 * d];
+    }
+    b
+}
+
+/// Solves `s x = b` by Gaussian elimination with partial pivoting; `None` for a pivot at
+/// rounding level.
+fn solve_dense<const M: usize>(s: &mut Mat<M>, b: &mut [f64; M]) -> Option<[f64; M]> {
+    let scale = s.iter().flatten().fold(0.0_f64, |acc, v| acc.max(v.abs()));
+    let tiny = scale * f64::EPSILON * M as f64;
+    for c in 0..M {
+        let mut best = c;
+        for r in (c + 1)..M {
+            if s[r][c].abs() > s[best][c].abs() {
+                best = r;
+            }
+        }
+        if s[best][c].is_nan() || s[best][c].abs() <= tiny {
+            return None;
+        }
+        s.swap(c, best);
+        b.swap(c, best);
+        let inverse = 1.0 / s[c][c];
+        for r in (c + 1)..M {
+            let f = s[r][c] * inverse;
+            for j in (c + 1)..M {
+                s[r][j] -= f * s[c][j];
+            }
+            b[r] -= f * b[c];
+        }
+    }
+    let mut x = [0.0; M];
+    for r in (0..M).rev() {
+        let mut v = b[r];
+        for j in (r + 1)..M {
+            v -= s[r][j] * x[j];
+        }
+        x[r] = v / s[r][r];
+    }
+    Some(x)
+}
+
+/// Whether `q - shift I` (symmetric) has a Cholesky factorization.
+fn cholesky<const M: usize>(q: &Mat<M>, shift: f64) -> bool {
+    let mut l = [[0.0; M]; M];
+    for j in 0..M {
+        let mut d = q[j][j] - shift;
+        for x in 0..j {
+            d -= l[j][x] * l[j][x];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        let d = d.sqrt();
+        l[j][j] = d;
+        for i in (j + 1)..M {
+            let mut v = q[i][j];
+            for x in 0..j {
+                v -= l[i][x] * l[j][x];
+            }
+            l[i][j] = v / d;
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknowns_are_numbered_row_by_row_of_the_upper_triangle() {
+        for m in 1..=MAX_ORDER {
+            let mut expected = 0;
+            for i in 0..m {
+                for j in i..m {
+                    assert_eq!(index(m, i, j), expected, "m = {m}, ({i}, {j})");
+                    assert_eq!(index(m, j, i), expected);
+                    expected += 1;
+                }
+            }
+        }
+    }
+}
