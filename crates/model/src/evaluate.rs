@@ -216,13 +216,16 @@ pub fn evaluate(
     };
     let mut eq = decoupled;
     if !linear {
-        let p0 = covariance(&System::dynamics(&p.linear(), &decoupled), &System::noise_of(&p))
-            .map_err(|source| ModelError::Solver {
-                stage: "Lyapunov equation of the linear passive start",
-                iteration: 0,
-                source,
-            })?
-            .p;
+        let p0 = covariance(
+            &System::dynamics(&p.linear(), &decoupled),
+            &System::noise_of(&p),
+        )
+        .map_err(|source| ModelError::Solver {
+            stage: "Lyapunov equation of the linear passive start",
+            iteration: 0,
+            source,
+        })?
+        .p;
         // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping
         // the guess there keeps a strongly hysteretic start (gamma sigma_z >> 1) from
         // giving a destabilizing c_h. At the paper's values the cap is 1.5 m and inactive.
