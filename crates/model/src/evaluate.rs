@@ -665,23 +665,37 @@ impl Anderson {
         if m == 0 {
             return None;
         }
-        let df: Vec<[f64; 3]> = (0..m)
-            .map(|j| std::array::from_fn(|i| self.f[j + 1][i] - self.f[j][i]))
-            .collect();
-        let dx: Vec<[f64; 3]> = (0..m)
-            .map(|j| std::array::from_fn(|i| self.x[j + 1][i] - self.x[j][i]))
-            .collect();
+        // Fixed-size arrays (m <= DEPTH): nothing is allocated per pass.
+        let df: [[f64; 3]; Self::DEPTH] = std::array::from_fn(|j| {
+            std::array::from_fn(|i| {
+                if j < m {
+                    self.f[j + 1][i] - self.f[j][i]
+                } else {
+                    0.0
+                }
+            })
+        });
+        let dx: [[f64; 3]; Self::DEPTH] = std::array::from_fn(|j| {
+            std::array::from_fn(|i| {
+                if j < m {
+                    self.x[j + 1][i] - self.x[j][i]
+                } else {
+                    0.0
+                }
+            })
+        });
         // min |f - dF c| by modified Gram-Schmidt on the columns of dF, newest first; a
         // column (nearly) in the span of the newer ones is dropped.
         let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-        let mut q: Vec<[f64; 3]> = Vec::with_capacity(m);
+        let mut q = [[0.0_f64; 3]; Self::DEPTH];
         let mut r = [[0.0_f64; 3]; 3];
-        let mut kept: Vec<usize> = Vec::with_capacity(m);
+        let mut kept = [0usize; Self::DEPTH];
+        let mut kk = 0;
         for j in (0..m).rev() {
             let mut v = df[j];
             let norm0 = dot(&v, &v).sqrt();
             let mut coeffs = [0.0; 3];
-            for (k, qk) in q.iter().enumerate() {
+            for (k, qk) in q[..kk].iter().enumerate() {
                 let h = dot(qk, &v);
                 coeffs[k] = h;
                 for i in 0..3 {
@@ -692,18 +706,18 @@ impl Anderson {
             if norm0 == 0.0 || norm <= 1e-8 * norm0 {
                 continue;
             }
-            let col = q.len();
+            let col = kk;
             for (k, c) in coeffs.iter().enumerate().take(col) {
                 r[k][col] = *c;
             }
             r[col][col] = norm;
-            q.push(v.map(|x| x / norm));
-            kept.push(j);
+            q[col] = v.map(|x| x / norm);
+            kept[col] = j;
+            kk += 1;
         }
-        if kept.is_empty() {
+        if kk == 0 {
             return None;
         }
-        let kk = kept.len();
         let mut c_kept = [0.0; 3];
         for row in (0..kk).rev() {
             let mut v = dot(&q[row], &fs);
@@ -712,8 +726,8 @@ impl Anderson {
             }
             c_kept[row] = v / r[row][row];
         }
-        let mut c = vec![0.0; m];
-        for (k, &j) in kept.iter().enumerate() {
+        let mut c = [0.0; Self::DEPTH];
+        for (k, &j) in kept[..kk].iter().enumerate() {
             c[j] = c_kept[k];
         }
         let mut next = [0.0; 3];

@@ -111,22 +111,24 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
 ) -> Option<()> {
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
+    let largest = amax(&a_rr);
     // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
     for &k in iso {
         let mut s = a_rr;
-        let mut rhs = [0.0; M];
+        let mut rhs = [[0.0; 1]; M];
         for (r, &i) in rest.iter().enumerate() {
             s[r][r] += a[k][k];
             let mut v = upper(w, i, k);
             for &l in iso {
                 v += a[i][l] * p[l][k];
             }
-            rhs[r] = -v;
+            rhs[r] = [-v];
         }
-        let x = solve_dense(&mut s, &mut rhs)?;
+        let pivots = lu(&mut s, largest + a[k][k].abs())?;
+        let x = lu_solve(&s, &pivots, rhs);
         for (r, &i) in rest.iter().enumerate() {
-            p[i][k] = x[r];
-            p[k][i] = x[r];
+            p[i][k] = x[r][0];
+            p[k][i] = x[r][0];
         }
     }
     // The reduced right side W_RR + A_RI P_IR + P_RI A_RI' (upper triangle).
@@ -140,7 +142,8 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
             w_rr[r][c] = v;
         }
     }
-    let p_rr = reduced::<M, U>(&a_rr, &w_rr)?;
+    // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
+    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest)?;
     for (r, &i) in rest.iter().enumerate() {
         for (c, &j) in rest.iter().enumerate() {
             p[i][j] = p_rr[r][c];
@@ -169,11 +172,18 @@ fn index(m: usize, i: usize, j: usize) -> usize {
     i * m - i * (i + 1) / 2 + j
 }
 
+/// The largest absolute entry.
+fn amax<const M: usize>(m: &Mat<M>) -> f64 {
+    m.iter()
+        .flatten()
+        .fold(0.0, |acc, v| if v.abs() > acc { v.abs() } else { acc })
+}
+
 /// `A P + P A' + W = 0` of order `M` (upper triangle of `W`) for an `A` certified stable
 /// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
-/// operator is too ill-conditioned.
-fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>) -> Option<Mat<M>> {
+/// operator is too ill-conditioned; `scale` bounds the operator's entries.
+fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -> Option<Mat<M>> {
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
     let mut k = [[0.0; U]; U];
     let mut rhs_p = [0.0; U];
@@ -190,11 +200,6 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>) -> Option<Mat
             rhs_q[r] = if i == j { -1.0 } else { 0.0 };
         }
     }
-    // Every entry of the operator is a sum of at most two entries of `A`.
-    let scale = 2.0
-        * a.iter()
-            .flatten()
-            .fold(0.0_f64, |acc, v| if v.abs() > acc { v.abs() } else { acc });
     let pivots = lu(&mut k, scale)?;
     let mut xy = lu_solve(&k, &pivots, std::array::from_fn(|r| [rhs_p[r], rhs_q[r]]));
     let unpack = |xy: &[[f64; 2]; U], lane: usize| -> Mat<M> {
@@ -284,67 +289,35 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
     })
 }
 
-/// Solves for two right sides with the factors of [`lu`]: every row swap first, then both
-/// substitutions (the two right sides side by side, for instruction-level parallelism).
-fn lu_solve<const U: usize>(k: &Mat<U>, pivots: &Pivots<U>, mut b: [[f64; 2]; U]) -> [[f64; 2]; U] {
+/// Solves for `L` right sides with the factors of [`lu`]: every row swap first, then both
+/// substitutions (the right sides side by side, for instruction-level parallelism).
+fn lu_solve<const U: usize, const L: usize>(
+    k: &Mat<U>,
+    pivots: &Pivots<U>,
+    mut b: [[f64; L]; U],
+) -> [[f64; L]; U] {
     for c in 0..U {
         b.swap(c, pivots.perm[c]);
     }
     for r in 1..U {
-        let [mut v0, mut v1] = b[r];
+        let mut v = b[r];
         for j in 0..r {
-            v0 -= k[r][j] * b[j][0];
-            v1 -= k[r][j] * b[j][1];
+            for (x, y) in v.iter_mut().zip(&b[j]) {
+                *x -= k[r][j] * y;
+            }
         }
-        b[r] = [v0, v1];
+        b[r] = v;
     }
     for r in (0..U).rev() {
-        let [mut v0, mut v1] = b[r];
+        let mut v = b[r];
         for j in (r + 1)..U {
-            v0 -= k[r][j] * b[j][0];
-            v1 -= k[r][j] * b[j][1];
+            for (x, y) in v.iter_mut().zip(&b[j]) {
+                *x -= k[r][j] * y;
+            }
         }
-        let d = pivots.inverse[r];
-        b[r] = [v0 * d, v1 * d];
+        b[r] = v.map(|x| x * pivots.inverse[r]);
     }
     b
-}
-
-/// Solves `s x = b` by Gaussian elimination with partial pivoting; `None` for a pivot at
-/// rounding level.
-fn solve_dense<const M: usize>(s: &mut Mat<M>, b: &mut [f64; M]) -> Option<[f64; M]> {
-    let scale = s.iter().flatten().fold(0.0_f64, |acc, v| acc.max(v.abs()));
-    let tiny = scale * f64::EPSILON * M as f64;
-    for c in 0..M {
-        let mut best = c;
-        for r in (c + 1)..M {
-            if s[r][c].abs() > s[best][c].abs() {
-                best = r;
-            }
-        }
-        if s[best][c].is_nan() || s[best][c].abs() <= tiny {
-            return None;
-        }
-        s.swap(c, best);
-        b.swap(c, best);
-        let inverse = 1.0 / s[c][c];
-        for r in (c + 1)..M {
-            let f = s[r][c] * inverse;
-            for j in (c + 1)..M {
-                s[r][j] -= f * s[c][j];
-            }
-            b[r] -= f * b[c];
-        }
-    }
-    let mut x = [0.0; M];
-    for r in (0..M).rev() {
-        let mut v = b[r];
-        for j in (r + 1)..M {
-            v -= s[r][j] * x[j];
-        }
-        x[r] = v / s[r][r];
-    }
-    Some(x)
 }
 
 /// Whether `q - shift I` (symmetric) has a Cholesky factorization.
