@@ -9,15 +9,18 @@
 //!   (block elimination on `A = [[A_RR, A_RI], [0, D]]`, `D` diagonal).
 //! - **Stability certificate.** With the same LU factors, `A_RR Q + Q A_RR' = -I` is solved
 //!   too. By Lyapunov's theorem `A_RR` is stable if and only if that `Q` is positive
-//!   definite, and then `lambda_min(Q) >= 1 / (2 ||A_RR||_2)`. The kernel asks for a
-//!   Cholesky factorization of `Q - I / (4 ||A_RR||_F)`, which a stable `A_RR` passes
-//!   with room to spare for rounding. The certificate is needed because `P` itself cannot
-//!   serve: with a single noise input the controllability Gramian is singular to rounding.
+//!   definite, and then `lambda_min(Q) >= 1 / (2 ||A_RR||_2)`. For the computed `Q` the
+//!   theorem holds with the right side `-(I - E)`, `E` its residual, so the kernel asks
+//!   for `||E||_F <= 1/2` and a Cholesky factorization of `Q - I / (4 ||A_RR||_F)`, which a
+//!   stable `A_RR` passes with room to spare for rounding. The certificate is needed
+//!   because `P` itself cannot serve: with a single noise input the controllability
+//!   Gramian is singular to rounding.
 //! - **Conditioning.** `||Q||` bounds the inverse of the Lyapunov operator from below, so
 //!   `||Q||_F ||A_RR||_F` estimates its condition. Above `REFINE_ABOVE` (1e6, where the
-//!   LU's forward error would pass 1e-10) the solve takes one step of iterative refinement;
-//!   above `CONDITION_LIMIT` (1e10: an eigenvalue within about 1e-10 relative of the
-//!   imaginary axis, or a nearly singular operator) the kernel gives up.
+//!   LU's forward error would pass 1e-10) the solve takes one step of iterative refinement
+//!   with residuals summed in double-double; above `CONDITION_LIMIT` (1e10: an eigenvalue
+//!   within about 1e-10 relative of the imaginary axis, or a nearly singular operator) the
+//!   kernel gives up.
 //!
 //! Like the other fixed-size kernels this is a fast path only: it returns `None` whenever it
 //! cannot certify its answer (a pivot below rounding, no certificate, an ill-conditioned
@@ -207,38 +210,71 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     };
     let norm = |m: &Mat<M>| m.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
     let norm_a = norm(a);
-    let (mut p, mut q) = (unpack(&xy, 0), unpack(&xy, 1));
+    let (mut p, q) = (unpack(&xy, 0), unpack(&xy, 1));
     let condition = norm(&q) * norm_a;
     if condition.is_nan() || condition > CONDITION_LIMIT {
         return None;
     }
-    if condition > REFINE_ABOVE {
-        // One step of iterative refinement with the residual of the equations themselves:
-        // the operator's rows differ in scale by ||A|| (kinematic rows hold ones), and the
-        // step makes the solve componentwise backward stable (Skeel), which the small
-        // entries of P (a slow mode's) need.
-        let mut residual = [[0.0; 2]; U];
-        for i in 0..M {
-            for j in i..M {
-                let (mut rp, mut rq) = (w[i][j], if i == j { 1.0 } else { 0.0 });
-                for l in 0..M {
-                    rp += a[i][l] * p[l][j] + a[j][l] * p[i][l];
-                    rq += a[i][l] * q[l][j] + a[j][l] * q[i][l];
-                }
-                residual[index(M, i, j)] = [-rp, -rq];
-            }
-        }
-        let correction = lu_solve(&k, &pivots, residual);
-        for r in 0..U {
-            xy[r][0] += correction[r][0];
-            xy[r][1] += correction[r][1];
-        }
-        (p, q) = (unpack(&xy, 0), unpack(&xy, 1));
-    }
-    if !cholesky(&q, 0.25 / norm_a) {
+    // Lyapunov's theorem for the computed Q: with E = A Q + Q A' + I, A Q + Q A' = -(I - E)
+    // and ||E||_2 < 1 makes the right side negative definite, so Q > 0 proves A stable.
+    // Above REFINE_ABOVE the residuals are compensated (double-double) and refine P: a
+    // residual in working precision cannot bring the forward error below the condition
+    // times rounding.
+    let refine = condition > REFINE_ABOVE;
+    let identity: Mat<M> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
+    let e_q = residual(a, &q, &identity, refine);
+    let e_norm = e_q.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    if e_norm.is_nan() || e_norm > 0.5 || !cholesky(&q, 0.25 / norm_a) {
         return None;
     }
+    if refine {
+        let e_p = residual(a, &p, w, true);
+        let mut rhs = [[0.0; 2]; U];
+        for i in 0..M {
+            for j in i..M {
+                rhs[index(M, i, j)] = [-e_p[i][j], 0.0];
+            }
+        }
+        let correction = lu_solve(&k, &pivots, rhs);
+        for r in 0..U {
+            xy[r][0] += correction[r][0];
+        }
+        p = unpack(&xy, 0);
+    }
     Some(p)
+}
+
+/// `A X + X A' + W` (`W` from its upper triangle), each entry summed in double-double
+/// (error-free products by `mul_add` and error-free sums) when `compensated`.
+fn residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>, compensated: bool) -> Mat<M> {
+    let mut r = [[0.0; M]; M];
+    for i in 0..M {
+        for j in i..M {
+            let v = if compensated {
+                let (mut sum, mut error) = (w[i][j], 0.0);
+                for l in 0..M {
+                    for (f, g) in [(a[i][l], x[l][j]), (a[j][l], x[i][l])] {
+                        let product = f * g;
+                        let product_error = f.mul_add(g, -product);
+                        let total = sum + product;
+                        let back = total - sum;
+                        error += (sum - (total - back)) + (product - back) + product_error;
+                        sum = total;
+                    }
+                }
+                sum + error
+            } else {
+                let mut v = w[i][j];
+                for l in 0..M {
+                    v += a[i][l] * x[l][j] + a[j][l] * x[i][l];
+                }
+                v
+            };
+            r[i][j] = v;
+            r[j][i] = v;
+        }
+    }
+    r
 }
 
 /// The factors of [`lu`]: the row permutation and the reciprocals of the pivots.

@@ -47,8 +47,10 @@ pub enum Kernel {
     /// form, its stability certified by Lyapunov's theorem; states driven by nothing else
     /// (a row of `A` zero off the diagonal) are eliminated first. No eigenvalues are
     /// computed ([`Lyap::eigenvalues`] is empty). Whenever it cannot certify its answer,
-    /// `Auto` decides, so errors are the same. Only [`lyap`] and its variants take it; for
-    /// the Riccati solvers it means `Auto`.
+    /// `Auto` decides, so what it refuses is refused with `Auto`'s error; it solves some
+    /// extremely scaled stable problems (entries near the limits of the numbers) that the
+    /// Schur path refuses. Only [`lyap`] and its variants take it; for the Riccati solvers
+    /// it means `Auto`.
     Direct,
 }
 
@@ -214,13 +216,17 @@ fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> O
     }
     let (p, padded_residual) = direct::lyap(&af, &wf, residual_tolerance)?;
     let pd = DMatrix::from_fn(n, n, |r, c| p[r][c]);
-    // The padding changes the residual's normalization, not the equation.
+    // The padding changes the residual's normalization, not the equation: the kernel's
+    // check was on the padded one, so the order-n residual is checked again.
     let residual = if n == N {
         padded_residual
     } else {
         let w_sym = DMatrix::from_fn(n, n, |r, c| if r <= c { w[(r, c)] } else { w[(c, r)] });
         relative_residual(a, &pd, &w_sym)
     };
+    if residual.is_nan() || residual > residual_tolerance {
+        return None;
+    }
     Some(Lyap {
         p: pd,
         eigenvalues: Vec::new(),

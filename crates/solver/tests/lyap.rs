@@ -474,3 +474,49 @@ fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
     let err = rel(&direct.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-8, "relative difference {err:e}");
 }
+
+/// Cases found by review: an accepted ill-conditioned operator (estimate 6e9) whose plain
+/// refinement left a relative error of 5e-7 (the Schur path's is 4e-10), and reports of
+/// padded (n < 6) solves that must be the order-n equation's.
+#[test]
+fn direct_kernel_review_cases() {
+    let settings = LyapSettings::default();
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(3, 3, &[
+        78.1467, 15.1434, 74.4449,
+        0.5016, -2.4815, 0.4588,
+        -82.2436, -15.9556, -78.2523,
+    ]);
+    let w = DMatrix::from_fn(3, 3, |r, c| if r == 2 && c == 2 { 1.0 } else { 0.0 });
+    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    let schur = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
+    let d = rel(&direct.p, &schur.p);
+    assert!(d <= 1e-8, "direct and Schur differ by {d:e} relative");
+
+    // A tiny A: the padded residual is normalized by the padding's -1 entries, the
+    // order-3 one is not; with a tolerance between the two, the status is Auto's.
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(3, 3, &[
+        -1.0, 2.0, 0.3,
+        -0.5, -0.7, 1.1,
+        0.2, -1.3, -0.9,
+    ]) * 1e-9;
+    let w = DMatrix::from_row_slice(3, 3, &[1.0, 0.2, 0.1, 0.2, 2.0, 0.3, 0.1, 0.3, 0.5]);
+    let strict = LyapSettings {
+        residual_tolerance: 3e-17,
+        ..LyapSettings::default()
+    };
+    let direct = lyap_with_kernel(&a, &w, &strict, Kernel::Direct).expect("stable");
+    let auto = lyap_with_kernel(&a, &w, &strict, Kernel::Auto).expect("stable");
+    assert_eq!(direct.report.status, auto.report.status);
+
+    // Norms that underflow and overflow: never a NaN residual.
+    let a = DMatrix::from_element(1, 1, -2.0186e-294);
+    let w = DMatrix::from_element(1, 1, 1.0);
+    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    assert!(!direct.report.residual.is_nan(), "{:?}", direct.report);
+    assert_eq!(
+        direct,
+        lyap_with_kernel(&a, &w, &settings, Kernel::Auto).expect("stable")
+    );
+}
