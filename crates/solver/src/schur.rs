@@ -27,7 +27,12 @@ pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>
     if n <= 1 {
         return Some((DMatrix::identity(n, n), a.clone(), 0));
     }
-    let (mut u, mut h) = nalgebra::linalg::Hessenberg::new(a.clone()).unpack();
+    // nalgebra's Hessenberg form can disagree with its own `q`: when a column's tail
+    // underflows (entries below about 1e-154), its reflector is skipped in `h` but not in
+    // `q` (A = [[-4.62, 0.03], [-1e-200, -0.83]] came back with the sign of h01 wrong).
+    // `q' A q` is the Hessenberg form of this `q` by definition.
+    let mut u = nalgebra::linalg::Hessenberg::new(a.clone()).q();
+    let mut h = u.transpose() * a * &u;
     for c in 0..n {
         for r in (c + 2)..n {
             h[(r, c)] = 0.0;

@@ -520,3 +520,36 @@ fn direct_kernel_review_cases() {
         lyap_with_kernel(&a, &w, &settings, Kernel::Auto).expect("stable")
     );
 }
+
+/// A subdiagonal entry whose square underflows: nalgebra's Hessenberg form and its `q`
+/// disagreed (found by review), and the Schur path returned a wrong P (1% off, residual
+/// 7e-3) for this well-conditioned problem.
+#[test]
+fn schur_path_with_an_underflowing_subdiagonal() {
+    let settings = LyapSettings::default();
+    for tiny in [-1e-315, -1e-300, -1e-200, -1e-160] {
+        let a = DMatrix::from_row_slice(2, 2, &[-4.62, 0.03, tiny, -0.83]);
+        let w = DMatrix::from_row_slice(2, 2, &[-1.3, 0.7, 0.7, 1.3]);
+        let mut a0 = a.clone();
+        a0[(1, 0)] = 0.0;
+        let want = kron_oracle(&a0, &w);
+        for kernel in [Kernel::Dynamic, Kernel::Auto, Kernel::Direct] {
+            let sol = lyap_with_kernel(&a, &w, &settings, kernel).expect("stable");
+            assert_eq!(sol.report.status, Status::Converged, "{tiny:e} {kernel:?}");
+            let err = rel(&sol.p, &want);
+            assert!(err <= 1e-14, "{tiny:e} {kernel:?}: relative error {err:e}");
+        }
+    }
+    // The same at order 4, with tiny entries in the first column's tail.
+    #[rustfmt::skip]
+    let a = DMatrix::from_row_slice(4, 4, &[
+        -3.0, 0.5, 0.2, 0.1,
+        1.0, -2.0, 0.3, 0.4,
+        1e-200, 0.7, -1.5, 0.2,
+        -1e-210, 0.1, 0.9, -2.5,
+    ]);
+    let w = DMatrix::<f64>::identity(4, 4);
+    let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
+    let err = rel(&sol.p, &kron_oracle(&a, &w));
+    assert!(err <= 1e-13, "order 4: relative error {err:e}");
+}
