@@ -358,8 +358,10 @@ fn regression_ill_conditioned_closed_loops() {
         let slow = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
         assert_eq!(fast.report.status, Status::Converged);
         assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
+        // Within twice the general path's residual, or at rounding level (100 eps) when
+        // the general path is better still.
         assert!(
-            fast.report.residual <= 2.0 * slow.report.residual,
+            fast.report.residual <= (2.0 * slow.report.residual).max(100.0 * f64::EPSILON),
             "{:?} vs {:?}",
             fast.report,
             slow.report
