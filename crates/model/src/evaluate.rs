@@ -197,6 +197,8 @@ pub fn evaluate(
         ModelKind::Nonlinear => *params,
     };
     let linear = p.hysteresis.alpha == 1.0 && p.vehicle.quadratic_damping == 0.0;
+    // D Q_w D', the same for the start and every pass.
+    let noise = System::noise_of(&p);
     // With gamma = 0 the Bouc-Wen element has no hysteresis: z' = q' (A - eta |z|^n) makes
     // z a function of q, and as q' is independent of q in a stationary Gaussian response,
     // k_h = n eta E[q' sgn(z) |z|^(n-1)] = 0 exactly. The equivalent z' = -c_h q' then
@@ -216,16 +218,13 @@ pub fn evaluate(
     };
     let mut eq = decoupled;
     if !linear {
-        let p0 = covariance(
-            &System::dynamics(&p.linear(), &decoupled),
-            &System::noise_of(&p),
-        )
-        .map_err(|source| ModelError::Solver {
-            stage: "Lyapunov equation of the linear passive start",
-            iteration: 0,
-            source,
-        })?
-        .p;
+        let p0 = covariance(&System::dynamics(&p.linear(), &decoupled), &noise)
+            .map_err(|source| ModelError::Solver {
+                stage: "Lyapunov equation of the linear passive start",
+                iteration: 0,
+                source,
+            })?
+            .p;
         // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping
         // the guess there keeps a strongly hysteretic start (gamma sigma_z >> 1) from
         // giving a destabilizing c_h. At the paper's values the cap is 1.5 m and inactive.
@@ -287,7 +286,15 @@ pub fn evaluate(
         let solved = if algebraic {
             solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
         } else {
-            solve_pass(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
+            solve_pass(
+                &p,
+                &eq,
+                control,
+                &noise,
+                care_settings,
+                riccati.as_ref(),
+                iteration,
+            )
         };
         let Pass {
             sys,
@@ -490,13 +497,14 @@ fn solve_pass(
     p: &Params,
     eq: &Equivalent,
     control: Control,
+    noise: &DMatrix<f64>,
     care_settings: &CareSettings,
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
 ) -> Result<Pass, ModelError> {
     match control {
         Control::Passive => {
-            let cov = covariance(&System::dynamics(p, eq), &System::noise_of(p))
+            let cov = covariance(&System::dynamics(p, eq), noise)
                 .map_err(|source| solver_error("Lyapunov equation", iteration, p, eq, source))?
                 .p;
             Ok(Pass {
@@ -508,7 +516,6 @@ fn solve_pass(
         }
         Control::Active => {
             let sys = System::new(p, eq);
-            let noise = sys.noise();
             // The Riccati solution and the covariance of its closed loop, on one Schur form
             // of the closed loop.
             let (sol, cov) = care_lyap_with(
@@ -517,7 +524,7 @@ fn solve_pass(
                 &sys.a,
                 &sys.b,
                 Some(&sys.n),
-                &noise,
+                noise,
                 care_settings,
                 riccati,
             )

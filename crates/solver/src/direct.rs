@@ -222,8 +222,12 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     // times rounding.
     let refine = condition > REFINE_ABOVE;
     let identity: Mat<M> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
-    let e_q = residual(a, &q, &identity, refine);
-    let e_norm = e_q.iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+    let e_norm = if refine {
+        let e_q = residual(a, &q, &identity, true);
+        e_q.iter().flatten().map(|v| v * v).sum::<f64>().sqrt()
+    } else {
+        identity_residual_norm(a, &q)
+    };
     if e_norm.is_nan() || e_norm > 0.5 || !cholesky(&q, 0.25 / norm_a) {
         return None;
     }
@@ -275,6 +279,29 @@ fn residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>, compensated: boo
         }
     }
     r
+}
+
+/// `||A Q + Q A' + I||_F`, skipping the zeros of `A` (the certificate's cheap case).
+fn identity_residual_norm<const M: usize>(a: &Mat<M>, q: &Mat<M>) -> f64 {
+    let mut aq = [[0.0; M]; M];
+    for i in 0..M {
+        for l in 0..M {
+            let ail = a[i][l];
+            if ail != 0.0 {
+                for j in 0..M {
+                    aq[i][j] += ail * q[l][j];
+                }
+            }
+        }
+    }
+    let mut sum = 0.0;
+    for i in 0..M {
+        for j in 0..M {
+            let e = aq[i][j] + aq[j][i] + f64::from(i == j);
+            sum += e * e;
+        }
+    }
+    sum.sqrt()
 }
 
 /// The factors of [`lu`]: the row permutation and the reciprocals of the pivots.
