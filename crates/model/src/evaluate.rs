@@ -673,24 +673,13 @@ impl Anderson {
             return None;
         }
         // Fixed-size arrays (m <= DEPTH): nothing is allocated per pass.
-        let df: [[f64; 3]; Self::DEPTH] = std::array::from_fn(|j| {
-            std::array::from_fn(|i| {
-                if j < m {
-                    self.f[j + 1][i] - self.f[j][i]
-                } else {
-                    0.0
-                }
+        let differences = |v: &[[f64; 3]]| -> [[f64; 3]; Self::DEPTH] {
+            std::array::from_fn(|j| {
+                std::array::from_fn(|i| if j < m { v[j + 1][i] - v[j][i] } else { 0.0 })
             })
-        });
-        let dx: [[f64; 3]; Self::DEPTH] = std::array::from_fn(|j| {
-            std::array::from_fn(|i| {
-                if j < m {
-                    self.x[j + 1][i] - self.x[j][i]
-                } else {
-                    0.0
-                }
-            })
-        });
+        };
+        let df = differences(&self.f);
+        let dx = differences(&self.x);
         // min |f - dF c| by modified Gram-Schmidt on the columns of dF, newest first; a
         // column (nearly) in the span of the newer ones is dropped.
         let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];

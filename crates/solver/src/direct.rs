@@ -228,7 +228,10 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     } else {
         identity_residual_norm(a, &q)
     };
-    if e_norm.is_nan() || e_norm > 0.5 || !cholesky(&q, 0.25 / norm_a) {
+    if e_norm.is_nan()
+        || e_norm > 0.5
+        || !crate::fixed::positive_definite_shifted(&q, -0.25 / norm_a)
+    {
         return None;
     }
     if refine {
@@ -381,30 +384,6 @@ fn lu_solve<const U: usize, const L: usize>(
         b[r] = v.map(|x| x * pivots.inverse[r]);
     }
     b
-}
-
-/// Whether `q - shift I` (symmetric) has a Cholesky factorization.
-fn cholesky<const M: usize>(q: &Mat<M>, shift: f64) -> bool {
-    let mut l = [[0.0; M]; M];
-    for j in 0..M {
-        let mut d = q[j][j] - shift;
-        for x in 0..j {
-            d -= l[j][x] * l[j][x];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return false;
-        }
-        let d = d.sqrt();
-        l[j][j] = d;
-        for i in (j + 1)..M {
-            let mut v = q[i][j];
-            for x in 0..j {
-                v -= l[i][x] * l[j][x];
-            }
-            l[i][j] = v / d;
-        }
-    }
-    true
 }
 
 #[cfg(test)]
