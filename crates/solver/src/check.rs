@@ -114,3 +114,21 @@ pub(crate) fn no_overflow(what: &'static str, m: &DMatrix<f64>) -> Result<(), So
         Err(SolverError::Overflow { what })
     }
 }
+
+/// The Frobenius norm of `values` without overflow or underflow in the squares: the plain
+/// sum when it is safely inside the range, otherwise scaled by the largest magnitude.
+pub(crate) fn frobenius<I: Iterator<Item = f64> + Clone>(values: I) -> f64 {
+    let plain: f64 = values.clone().map(|v| v * v).sum();
+    if plain == 0.0 && values.clone().all(|v| v == 0.0) || (1e-280..1e280).contains(&plain) {
+        return plain.sqrt();
+    }
+    let largest = values.clone().fold(0.0_f64, |m, v| m.max(v.abs()));
+    if largest == 0.0 || !largest.is_finite() {
+        return largest;
+    }
+    largest
+        * values
+            .map(|v| (v / largest) * (v / largest))
+            .sum::<f64>()
+            .sqrt()
+}

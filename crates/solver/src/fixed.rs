@@ -1013,11 +1013,12 @@ pub(crate) fn lyap_relative_residual<const N: usize>(a: &Mat<N>, p: &Mat<N>, w: 
             res[r][c] = ap[r][c] + ap[c][r] + w[r][c];
         }
     }
-    let scale = 2.0 * norm_fro(a) * norm_fro(p) + norm_fro(w);
+    let norm = |m: &Mat<N>| crate::check::frobenius(m.iter().flatten().copied());
+    let scale = 2.0 * norm(a) * norm(p) + norm(w);
     if scale == 0.0 {
         0.0
     } else {
-        norm_fro(&res) / scale
+        norm(&res) / scale
     }
 }
 

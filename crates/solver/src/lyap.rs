@@ -286,11 +286,12 @@ pub(crate) fn solve_on_schur<const N: usize>(
 pub fn relative_residual(a: &DMatrix<f64>, p: &DMatrix<f64>, w: &DMatrix<f64>) -> f64 {
     let ap = a * p;
     let res = &ap + ap.transpose() + w;
-    let scale = 2.0 * a.norm() * p.norm() + w.norm();
+    let norm = |m: &DMatrix<f64>| check::frobenius(m.iter().copied());
+    let scale = 2.0 * norm(a) * norm(p) + norm(w);
     if scale == 0.0 {
         0.0
     } else {
-        res.norm() / scale
+        norm(&res) / scale
     }
 }
 

@@ -514,11 +514,10 @@ fn direct_kernel_review_cases() {
     let a = DMatrix::from_element(1, 1, -2.0186e-294);
     let w = DMatrix::from_element(1, 1, 1.0);
     let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
-    assert!(!direct.report.residual.is_nan(), "{:?}", direct.report);
-    assert_eq!(
-        direct,
-        lyap_with_kernel(&a, &w, &settings, Kernel::Auto).expect("stable")
-    );
+    let auto = lyap_with_kernel(&a, &w, &settings, Kernel::Auto).expect("stable");
+    assert!(direct.report.residual <= 1e-15, "{:?}", direct.report);
+    assert_eq!(direct.report.status, Status::Converged);
+    assert_eq!((direct.p, direct.report), (auto.p, auto.report));
 }
 
 /// A subdiagonal entry whose square underflows: nalgebra's Hessenberg form and its `q`
@@ -552,4 +551,28 @@ fn schur_path_with_an_underflowing_subdiagonal() {
     let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
     let err = rel(&sol.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-13, "order 4: relative error {err:e}");
+}
+
+/// Norms whose squares overflow or underflow (||A|| ~ 1e200, ||P|| ~ 1e-200): the
+/// residual is that of the equation, not inf or NaN from the norms.
+#[test]
+fn residuals_at_extreme_scales() {
+    let settings = LyapSettings::default();
+    let a = DMatrix::from_row_slice(2, 2, &[-1e200, 1.0, -1.0, -1e200]);
+    let w = DMatrix::<f64>::identity(2, 2);
+    for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
+        let sol = lyap_with_kernel(&a, &w, &settings, kernel).expect("stable");
+        assert_eq!(
+            sol.report.status,
+            Status::Converged,
+            "{kernel:?}: {:?}",
+            sol.report
+        );
+        assert!(sol.report.residual <= 1e-15, "{kernel:?}: {:?}", sol.report);
+        assert!(
+            (sol.p[(0, 0)] - 5e-201).abs() <= 1e-15 * 5e-201,
+            "{kernel:?}: {}",
+            sol.p
+        );
+    }
 }
