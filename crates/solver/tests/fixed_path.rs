@@ -193,23 +193,23 @@ proptest! {
         for sys in [f.clone(), &f - &g * &sol.k] {
             let slow = lyap_with_kernel(&sys, &w, &s, Kernel::Dynamic);
             for kernel in [Kernel::Auto, Kernel::Direct] {
-            let fast = lyap_with_kernel(&sys, &w, &s, kernel);
-            match (fast, slow.clone()) {
-                (Ok(fast), Ok(slow)) => {
-                    prop_assert_eq!(fast.report.status, Status::Converged);
-                    prop_assert_eq!(slow.report.status, Status::Converged);
-                    prop_assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
-                    prop_assert!(
-                        fast.report.residual <= 100.0 * slow.report.residual.max(1e-17),
-                        "fixed {:?} vs dynamic {:?}", fast.report, slow.report
-                    );
-                    let bound = lyap_distance_bound(&sys, &w, &fast.p, &slow.p);
-                    let d = (&fast.p - &slow.p).norm();
-                    prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
+                let fast = lyap_with_kernel(&sys, &w, &s, kernel);
+                match (fast, slow.clone()) {
+                    (Ok(fast), Ok(slow)) => {
+                        prop_assert_eq!(fast.report.status, Status::Converged);
+                        prop_assert_eq!(slow.report.status, Status::Converged);
+                        prop_assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
+                        prop_assert!(
+                            fast.report.residual <= 100.0 * slow.report.residual.max(1e-17),
+                            "fixed {:?} vs dynamic {:?}", fast.report, slow.report
+                        );
+                        let bound = lyap_distance_bound(&sys, &w, &fast.p, &slow.p);
+                        let d = (&fast.p - &slow.p).norm();
+                        prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
+                    }
+                    (Err(fast), Err(slow)) => prop_assert_eq!(fast, slow),
+                    (fast, slow) => prop_assert!(false, "{:?}: {:?} vs dynamic {:?}", kernel, fast, slow),
                 }
-                (Err(fast), Err(slow)) => prop_assert_eq!(fast, slow),
-                (fast, slow) => prop_assert!(false, "{:?}: {:?} vs dynamic {:?}", kernel, fast, slow),
-            }
             }
         }
     }
