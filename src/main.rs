@@ -19,6 +19,7 @@ macro_rules! say {
 
 mod eval;
 mod figures;
+mod outdir;
 mod run;
 
 use std::process::ExitCode;

@@ -2,30 +2,31 @@
 //! the Pareto tables, figures, the HTML report and the manifest out; checkpoints for
 //! `--resume`; shards for `--shard` and their merge.
 //!
-//! Every output file is written to a temporary name in the output directory and renamed
-//! into place, so an interrupted run never leaves a half-written output. Progress rows go
-//! to a checkpoint (`results.csv.partial`) in whole points, which `--resume` reads back.
+//! Rows stream: each chunk of evaluated points is appended to the checkpoint
+//! (`results.csv.partial`, every line behind its checksum) and taken into the figures'
+//! [`Collector`], which keeps only what it draws; results.csv is then assembled from the
+//! checkpoint in point order. A merge streams its shards the same way. Memory is bounded
+//! by a chunk and the figures, not by the size of the study.
 
-use std::collections::BTreeMap;
 use std::fs;
-use std::io::{IsTerminal, Write};
+use std::io::{BufRead, BufReader, IsTerminal, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use rayon::prelude::*;
 use ridelab_report::{render_html, render_png};
 use ridelab_study::{
-    evaluate_points, parse, read_rows, write_rows, write_table, AxisValues, Plan, Row, Study,
+    checkpoint, evaluate_point, parse, write_rows, write_table, AxisValues, Collected, Collector,
+    Manifest, Plan, Row, Shard, Study, VERSION,
 };
-use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 
 use crate::figures::{self, Provenance};
+use crate::outdir::{self, AtomicFile, Identity, MANIFEST, TIMING};
 
-const CHECKPOINT: &str = "results.csv.partial";
 const SVG_SIZE: (u32, u32) = (900, 600);
 const PNG_SIZE: (u32, u32) = (1350, 900);
 
@@ -44,6 +45,10 @@ pub struct RunArgs {
     /// its checkpoint does not have.
     #[arg(long)]
     pub resume: bool,
+    /// Write into a directory that holds another run's outputs (another study file or
+    /// shard), removing that run's files first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, Args)]
@@ -57,9 +62,12 @@ pub struct MergeArgs {
     /// The shard directories, written by `ridelab run --shard I/N`.
     #[arg(required = true, value_name = "DIR")]
     pub dirs: Vec<PathBuf>,
-    /// Output directory of the merged study.
+    /// Output directory of the merged study (never one of the shard directories).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
+    /// Write into a directory that holds another run's outputs, removing them first.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// A study file read and parsed, with its hash.
@@ -71,10 +79,11 @@ pub struct Loaded {
 }
 
 pub fn sha256_hex(bytes: &[u8]) -> String {
-    Sha256::digest(bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    hex(&Sha256::digest(bytes))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Reads and validates a study file.
@@ -90,41 +99,6 @@ pub fn load(path: &Path) -> Result<Loaded> {
         file,
         sha256,
     })
-}
-
-/// Writes `bytes` to `dir/name` through a temporary file and a rename.
-fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let target = dir.join(name);
-    let result = (|| -> std::io::Result<()> {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, &target)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("cannot write {}", target.display()))
-}
-
-/// `I/N` of `--shard`, with 1 <= I <= N <= the number of points.
-fn parse_shard(s: &str, points: usize) -> Result<(usize, usize)> {
-    let parsed = s
-        .split_once('/')
-        .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)));
-    match parsed {
-        Some((i, n)) if n >= 1 && (1..=n).contains(&i) => {
-            if n > points {
-                bail!(
-                    "`--shard {s}`: N = {n} is more than the study's {points} points; use at \
-                     most {points} shards"
-                );
-            }
-            Ok((i, n))
-        }
-        _ => bail!("`--shard {s}`: expected I/N with 1 <= I <= N, e.g. --shard 3/8"),
-    }
 }
 
 fn plan_lines(study: &Study, plan: &Plan) -> String {
@@ -251,95 +225,64 @@ impl Progress {
     }
 }
 
-fn checkpoint_tag(sha256: &str, shard: Option<(usize, usize)>) -> String {
-    let shard = shard.map_or("all".to_string(), |(i, n)| format!("{i}/{n}"));
-    let version = env!("CARGO_PKG_VERSION");
-    format!("# ridelab {version} checkpoint study_sha256={sha256} shard={shard}\n")
+/// A writer that hashes what passes through it.
+struct Hashing<W> {
+    inner: W,
+    hash: Sha256,
 }
 
-/// Groups rows by point and keeps the points that have every case, in study order.
-fn whole_points(study: &Study, rows: Vec<Row>) -> BTreeMap<usize, Vec<Row>> {
-    let mut by_point: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
-    for r in rows {
-        by_point.entry(r.point).or_default().push(r);
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        Ok(n)
     }
-    let cases = &study.cases;
-    by_point.retain(|_, rows| {
-        rows.len() == cases.len() && rows.iter().zip(cases).all(|(r, c)| r.case == *c)
-    });
-    by_point
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
-/// For `--resume` without a checkpoint: the rows of a finished run of the same study file
-/// and shard in `dir` (so that a requeued job that had finished does no work), or none.
-fn read_finished(
-    loaded: &Loaded,
-    plan: &Plan,
-    dir: &Path,
-    shard: Option<(usize, usize)>,
-) -> Result<BTreeMap<usize, Vec<Row>>> {
-    let Ok(text) = fs::read_to_string(dir.join("manifest.json")) else {
-        return Ok(BTreeMap::new());
-    };
-    let Ok(m) = serde_json::from_str::<Value>(&text) else {
-        return Ok(BTreeMap::new());
-    };
-    let same_shard = match (shard, m.get("shard")) {
-        (None, Some(Value::Null)) => true,
-        (Some((i, n)), Some(s)) => {
-            s.get("index").and_then(Value::as_u64) == Some(i as u64)
-                && s.get("count").and_then(Value::as_u64) == Some(n as u64)
+/// The checkpoint being built: its file, the byte offset (after the tag) where each of
+/// its sorted runs starts, and the last point written.
+struct CheckpointWriter {
+    /// Open while the kept rows of a resume are written; then committed.
+    file: Option<AtomicFile>,
+    tag_len: u64,
+    offset: u64,
+    runs: Vec<u64>,
+    last: Option<usize>,
+}
+
+impl CheckpointWriter {
+    fn push(&mut self, point: usize, lines: &[u8]) -> Result<()> {
+        if self.last.is_none_or(|l| point < l) {
+            self.runs.push(self.offset);
         }
-        _ => false,
-    };
-    if !same_shard || m.get("study_sha256").and_then(Value::as_str) != Some(&loaded.sha256) {
-        return Ok(BTreeMap::new());
+        self.last = Some(point);
+        self.offset += lines.len() as u64;
+        match &mut self.file {
+            Some(f) => f.write_all(lines),
+            None => bail!("the checkpoint was already committed"),
+        }
     }
-    let path = dir.join("results.csv");
-    let Ok(bytes) = fs::read(&path) else {
-        return Ok(BTreeMap::new());
-    };
-    let rows = read_rows(
-        &loaded.study,
-        plan,
-        &path.display().to_string(),
-        &bytes,
-        true,
-        false,
-    )?;
-    Ok(whole_points(&loaded.study, rows))
 }
 
-/// The rows of whole points in a checkpoint (a point cut short by a kill is dropped), or
-/// `None` without a checkpoint.
-fn read_checkpoint(
-    loaded: &Loaded,
-    plan: &Plan,
-    dir: &Path,
-    tag: &str,
-) -> Result<Option<BTreeMap<usize, Vec<Row>>>> {
-    let path = dir.join(CHECKPOINT);
-    let bytes = match fs::read(&path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
-    };
-    let Some(body) = bytes.strip_prefix(tag.as_bytes()) else {
-        bail!(
-            "{}: the checkpoint belongs to another study file or shard; run without --resume \
-             to start over",
-            path.display()
-        );
-    };
-    let rows = read_rows(
-        &loaded.study,
-        plan,
-        &path.display().to_string(),
-        body,
-        false,
-        true,
-    )?;
-    Ok(Some(whole_points(&loaded.study, rows)))
+/// What a resume found, for its message.
+fn resume_message(kept: usize, of: usize, scan: &checkpoint::Scan, source: &str) -> String {
+    let mut s = format!("ridelab: resuming: {kept} of {of} points already evaluated ({source})");
+    if scan.damaged > 0 {
+        s.push_str(&format!(
+            "; {} damaged or cut-short lines failed their checksum",
+            scan.damaged
+        ));
+    }
+    if scan.dropped > 0 {
+        s.push_str(&format!(
+            "; {} rows of incomplete points are evaluated again",
+            scan.dropped
+        ));
+    }
+    s
 }
 
 /// Runs (part of) a study into `dir`.
@@ -348,298 +291,426 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let loaded = load(&args.study)?;
     let study = &loaded.study;
     let plan = study.plan();
-    let shard = args
-        .shard
-        .as_deref()
-        .map(|s| parse_shard(s, plan.len()))
-        .transpose()?;
+    let shard = match &args.shard {
+        Some(s) => Shard::parse(s, plan.len()).map_err(|e| anyhow!(e))?,
+        None => Shard::ALL,
+    };
     let dir = args
         .out
         .clone()
         .unwrap_or_else(|| Path::new("reports").join(&study.name));
     fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    outdir::remove_leftovers(&dir)?;
+    outdir::claim(
+        &dir,
+        Identity {
+            study_sha256: &loaded.sha256,
+            shard,
+        },
+        args.force,
+    )?;
+    let previous = outdir::read_manifest(&dir)?;
 
-    let selected: Vec<usize> = match shard {
-        None => (0..plan.len()).collect(),
-        Some((i, n)) => (0..plan.len()).filter(|p| p % n == i - 1).collect(),
+    let mut collector = Collector::new(study, &plan);
+    let mut done = vec![false; plan.len()];
+    let tag = checkpoint::tag(&loaded.sha256, shard);
+    let mut file = AtomicFile::create(&dir, checkpoint::CHECKPOINT)?;
+    file.write_all(tag.as_bytes())?;
+    let mut ck = CheckpointWriter {
+        file: Some(file),
+        tag_len: tag.len() as u64,
+        offset: 0,
+        runs: Vec::new(),
+        last: None,
     };
-    let tag = checkpoint_tag(&loaded.sha256, shard);
-    let mut done = if args.resume {
-        match read_checkpoint(&loaded, &plan, &dir, &tag)? {
-            Some(done) => done,
-            None => read_finished(&loaded, &plan, &dir, shard)?,
-        }
-    } else {
-        BTreeMap::new()
-    };
-    done.retain(|p, _| shard.is_none_or(|(i, n)| p % n == i - 1));
-    let todo: Vec<usize> = selected
-        .iter()
-        .copied()
-        .filter(|p| !done.contains_key(p))
-        .collect();
     if args.resume {
-        say!(
-            "ridelab: resuming: {} of {} points already evaluated",
-            done.len(),
-            selected.len()
-        );
+        resume(
+            &loaded,
+            &plan,
+            shard,
+            &dir,
+            &mut done,
+            &mut collector,
+            &mut ck,
+        )?;
     }
-    // A fresh checkpoint with the whole points kept (dropping a line cut short), then
-    // appends, one chunk of whole points at a time.
-    let kept: Vec<Row> = done.values().flatten().cloned().collect();
-    let mut content = tag.clone().into_bytes();
-    content.extend(write_rows(&kept));
-    write_atomic(&dir, CHECKPOINT, &content)?;
-    let checkpoint_path = dir.join(CHECKPOINT);
-    let mut checkpoint = fs::OpenOptions::new()
+    ck.file.take().expect("still open").commit()?;
+    let ck_path = dir.join(checkpoint::CHECKPOINT);
+    let mut appender = fs::OpenOptions::new()
         .append(true)
-        .open(&checkpoint_path)
-        .with_context(|| format!("cannot open {}", checkpoint_path.display()))?;
+        .open(&ck_path)
+        .with_context(|| format!("cannot open {}", ck_path.display()))?;
 
-    let mut progress = Progress::new(selected.len(), done.len());
+    let todo: Vec<usize> = shard.points(plan.len()).filter(|&p| !done[p]).collect();
+    let selected = shard.len(plan.len());
+    let mut progress = Progress::new(selected, selected - todo.len());
+    if !todo.is_empty() {
+        ck.runs.push(ck.offset);
+    }
     let chunk = (todo.len() / 50).clamp(64, 4096);
     for points in todo.chunks(chunk) {
-        let rows = evaluate_points(study, &plan, points);
-        checkpoint
-            .write_all(&write_rows(&rows))
-            .and_then(|()| checkpoint.flush())
-            .with_context(|| format!("cannot write {}", checkpoint_path.display()))?;
-        let mut rows = rows.into_iter().peekable();
-        for &p in points {
-            let mut of_point = Vec::with_capacity(study.cases.len());
-            while let Some(r) = rows.next_if(|r| r.point == p) {
-                of_point.push(r);
+        let evaluated: Vec<(Vec<Row>, Vec<u8>)> = points
+            .par_iter()
+            .map(|&p| {
+                let rows = evaluate_point(study, &plan, p);
+                let mut lines = Vec::new();
+                checkpoint::protect(&write_rows(&rows), &mut lines);
+                (rows, lines)
+            })
+            .collect();
+        let mut bytes = Vec::with_capacity(evaluated.iter().map(|e| e.1.len()).sum());
+        for (rows, lines) in &evaluated {
+            bytes.extend_from_slice(lines);
+            for r in rows {
+                collector.push(r);
             }
-            done.insert(p, of_point);
         }
+        appender
+            .write_all(&bytes)
+            .and_then(|()| appender.flush())
+            .with_context(|| format!("cannot write {}", ck_path.display()))?;
+        ck.offset += bytes.len() as u64;
         progress.advance(points.len());
     }
     progress.finish();
-    drop(checkpoint);
+    drop(appender);
 
-    let rows: Vec<Row> = done.into_values().flatten().collect();
-    let written = match shard {
-        None => write_outputs(&loaded, &plan, &rows, &dir, 0.0, start)?,
-        Some(s) => write_shard(&loaded, &plan, &rows, &dir, s, start)?,
+    let results_sha256 = assemble(&loaded, &dir, &ck)?;
+    let collected = collector.finish()?;
+    let files = if shard.is_all() {
+        write_report(&loaded, &plan, &collected, &dir)?
+    } else {
+        outdir::write_atomic(&dir, "study.toml", loaded.text.as_bytes())?;
+        vec!["results.csv".to_string(), "study.toml".to_string()]
     };
-    fs::remove_file(&checkpoint_path)
-        .with_context(|| format!("cannot remove {}", checkpoint_path.display()))?;
-    summary(study, &rows, &dir, written, start);
+    finish(
+        &loaded,
+        &plan,
+        &collected,
+        &dir,
+        shard,
+        &results_sha256,
+        files,
+        previous,
+        start.elapsed().as_secs_f64(),
+    )?;
+    fs::remove_file(&ck_path).with_context(|| format!("cannot remove {}", ck_path.display()))?;
+    summary(study, &collected, &dir, start);
     Ok(ExitCode::SUCCESS)
 }
 
-fn summary(study: &Study, rows: &[Row], dir: &Path, files: usize, start: Instant) {
-    let failed = rows.iter().filter(|r| r.error.is_some()).count();
-    let converged = rows.iter().filter(|r| r.converged()).count();
-    say!(
-        "ridelab: {}: {} evaluations in {:.2} s ({} converged, {} not converged, {} failed); \
-         {} files in {}",
-        study.name,
-        rows.len(),
-        start.elapsed().as_secs_f64(),
-        converged,
-        rows.len() - converged - failed,
-        failed,
-        files,
-        dir.display()
-    );
-    if converged < rows.len() {
-        say!(
-            "warning: {} evaluations did not converge or failed: see the `converged` and \
-             `error` columns of results.csv",
-            rows.len() - converged
-        );
-    }
-}
-
-fn manifest(
+/// Takes the whole points of the checkpoint in `dir` (or, without one, of a finished run of
+/// the same study file and shard, so that a requeued job that had finished does no work)
+/// into the new checkpoint and the collector.
+fn resume(
     loaded: &Loaded,
     plan: &Plan,
-    rows: &[Row],
-    shard: Option<(usize, usize)>,
-    seconds: f64,
-    files: &[String],
-    results: &[u8],
-) -> Vec<u8> {
-    let failed = rows.iter().filter(|r| r.error.is_some()).count();
-    let converged = rows.iter().filter(|r| r.converged()).count();
-    let m = json!({
-        "ridelab_version": env!("CARGO_PKG_VERSION"),
-        "study": loaded.study.name,
-        "study_file": loaded.file,
-        "results_sha256": sha256_hex(results),
-        "study_sha256": loaded.sha256,
-        "seed": loaded.study.seed,
-        "points": plan.len(),
-        "cases": loaded.study.cases.iter().map(|c| c.name()).collect::<Vec<_>>(),
-        "evaluations": rows.len(),
-        "converged": converged,
-        "not_converged": rows.len() - converged - failed,
-        "failed": failed,
-        "shard": shard.map_or(Value::Null, |(i, n)| json!({"index": i, "count": n})),
-        "time_seconds": (seconds * 1e3).round() / 1e3,
-        "files": files,
-    });
-    let mut s = serde_json::to_string_pretty(&m).unwrap_or_default();
-    s.push('\n');
-    s.into_bytes()
-}
-
-fn write_shard(
-    loaded: &Loaded,
-    plan: &Plan,
-    rows: &[Row],
+    shard: Shard,
     dir: &Path,
-    shard: (usize, usize),
-    start: Instant,
-) -> Result<usize> {
-    let files = vec!["results.csv".to_string(), "study.toml".to_string()];
-    let table = write_table(&loaded.study, rows);
-    write_atomic(dir, "results.csv", &table)?;
-    write_atomic(dir, "study.toml", loaded.text.as_bytes())?;
-    let seconds = start.elapsed().as_secs_f64();
-    write_atomic(
-        dir,
-        "manifest.json",
-        &manifest(loaded, plan, rows, Some(shard), seconds, &files, &table),
-    )?;
-    Ok(files.len() + 1)
-}
-
-/// Writes everything a complete run writes; returns the number of files. The manifest's
-/// time is `earlier` seconds (of the shards, for a merge) plus the time since `start`.
-fn write_outputs(
-    loaded: &Loaded,
-    plan: &Plan,
-    rows: &[Row],
-    dir: &Path,
-    earlier: f64,
-    start: Instant,
-) -> Result<usize> {
+    done: &mut [bool],
+    collector: &mut Collector,
+    ck: &mut CheckpointWriter,
+) -> Result<()> {
     let study = &loaded.study;
-    let built = figures::build(study, rows)?;
-    let svgs = figures::svgs(&built, SVG_SIZE.0, SVG_SIZE.1)?;
-    let pngs: Vec<Vec<u8>> = built
+    let selected = shard.len(plan.len());
+    let path = dir.join(checkpoint::CHECKPOINT);
+    let file = path.display().to_string();
+    let (reader, protected, source) = match fs::File::open(&path) {
+        Ok(f) => {
+            let mut reader = BufReader::with_capacity(1 << 20, f);
+            let mut first = Vec::new();
+            reader
+                .read_until(b'\n', &mut first)
+                .with_context(|| format!("cannot read {file}"))?;
+            if first.is_empty() {
+                say!("ridelab: resuming: the checkpoint is empty (the run was stopped before its first point); starting from the first point");
+                return Ok(());
+            }
+            checkpoint::check_tag(&file, &first, &loaded.sha256, shard)
+                .map_err(|e| anyhow!("{e}; run without --resume to start over"))?;
+            (reader, true, "from the checkpoint")
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let finished = outdir::read_manifest(dir)?
+                .is_some_and(|m| m.study_sha256 == loaded.sha256 && m.shard() == shard);
+            let table = dir.join("results.csv");
+            let opened = finished.then(|| fs::File::open(&table).ok()).flatten();
+            let Some(f) = opened else {
+                say!(
+                    "ridelab: resuming: no checkpoint in {}; starting from the first point",
+                    dir.display()
+                );
+                return Ok(());
+            };
+            let mut reader = BufReader::with_capacity(1 << 20, f);
+            let mut first = Vec::new();
+            reader.read_until(b'\n', &mut first)?;
+            if first != write_table(study, &[]) {
+                bail!(
+                    "{}: the columns are not those of this study; run without --resume",
+                    table.display()
+                );
+            }
+            (reader, false, "from the finished run's results.csv")
+        }
+        Err(e) => return Err(e).with_context(|| format!("cannot read {file}")),
+    };
+    let mut protected_lines = Vec::new();
+    let lines_in = checkpoint::Lines {
+        file: &file,
+        protected,
+        reader,
+    };
+    let scan = checkpoint::scan(study, plan, shard, lines_in, done, |rows, lines| {
+        for r in rows {
+            collector.push(r);
+        }
+        let lines = if protected {
+            lines
+        } else {
+            protected_lines.clear();
+            checkpoint::protect(lines, &mut protected_lines);
+            &protected_lines
+        };
+        ck.push(rows[0].point, lines)
+            .map_err(|e| ridelab_study::StudyError::Results {
+                file: file.clone(),
+                message: e.to_string(),
+            })
+    })?;
+    say!("{}", resume_message(scan.points, selected, &scan, source));
+    Ok(())
+}
+
+/// Writes results.csv from the checkpoint's sorted runs, in point order; returns its
+/// SHA-256.
+fn assemble(loaded: &Loaded, dir: &Path, ck: &CheckpointWriter) -> Result<String> {
+    let path = dir.join(checkpoint::CHECKPOINT);
+    let file = path.display().to_string();
+    let mut sources: Vec<Box<dyn BufRead>> = Vec::new();
+    let mut ends: Vec<u64> = ck.runs[1.min(ck.runs.len())..].to_vec();
+    ends.push(ck.offset);
+    for (&from, &to) in ck.runs.iter().zip(&ends) {
+        let mut f = fs::File::open(&path).with_context(|| format!("cannot read {file}"))?;
+        f.seek(SeekFrom::Start(ck.tag_len + from))?;
+        sources.push(Box::new(BufReader::with_capacity(
+            1 << 20,
+            f.take(to - from),
+        )));
+    }
+    let mut out = AtomicFile::create(dir, "results.csv")?;
+    let header = write_table(&loaded.study, &[]);
+    let mut hashing = Hashing {
+        inner: out.writer(),
+        hash: Sha256::new(),
+    };
+    hashing.write_all(&header)?;
+    checkpoint::merge_sorted(sources, true, &file, &mut hashing)?;
+    let sha = hex(&hashing.hash.finalize());
+    out.commit()?;
+    Ok(sha)
+}
+
+/// Writes the figures, Pareto tables, index.html and study.toml; returns the files written.
+fn write_report(
+    loaded: &Loaded,
+    plan: &Plan,
+    collected: &Collected,
+    dir: &Path,
+) -> Result<Vec<String>> {
+    let study = &loaded.study;
+    let report: Vec<ridelab_report::Figure> =
+        collected.figures.iter().map(figures::figure).collect();
+    let svgs = figures::svgs(&report, SVG_SIZE.0, SVG_SIZE.1)?;
+    let pngs: Vec<Vec<u8>> = report
         .par_iter()
-        .map(|b| render_png(&b.figure, PNG_SIZE.0, PNG_SIZE.1))
+        .map(|f| render_png(f, PNG_SIZE.0, PNG_SIZE.1))
         .collect::<Result<_, _>>()?;
     let prov = Provenance {
-        version: env!("CARGO_PKG_VERSION"),
+        version: VERSION,
         sha256: &loaded.sha256,
         points: plan.len(),
     };
-    let html = render_html(&figures::page(study, rows, &built, &svgs, &prov));
-
+    let html = render_html(&figures::page(study, collected, &svgs, &prov));
     let mut files = vec!["results.csv".to_string()];
-    let table = write_table(study, rows);
-    write_atomic(dir, "results.csv", &table)?;
-    for ((b, svg), png) in built.iter().zip(&svgs).zip(&pngs) {
-        if let Some(front) = &b.front {
-            let name = format!("pareto-{}.csv", b.spec.name);
-            write_atomic(dir, &name, &write_table(study, front))?;
+    for ((data, svg), png) in collected.figures.iter().zip(&svgs).zip(&pngs) {
+        if let Some(front) = &data.front {
+            let name = format!("pareto-{}.csv", data.spec.name);
+            outdir::write_atomic(dir, &name, &write_table(study, front))?;
             files.push(name);
         }
-        let svg_name = format!("{}.svg", b.spec.name);
-        write_atomic(dir, &svg_name, svg.as_bytes())?;
-        let png_name = format!("{}.png", b.spec.name);
-        write_atomic(dir, &png_name, png)?;
+        let svg_name = format!("{}.svg", data.spec.name);
+        outdir::write_atomic(dir, &svg_name, svg.as_bytes())?;
+        let png_name = format!("{}.png", data.spec.name);
+        outdir::write_atomic(dir, &png_name, png)?;
         files.push(svg_name);
         files.push(png_name);
     }
-    write_atomic(dir, "index.html", html.as_bytes())?;
-    write_atomic(dir, "study.toml", loaded.text.as_bytes())?;
+    outdir::write_atomic(dir, "index.html", html.as_bytes())?;
+    outdir::write_atomic(dir, "study.toml", loaded.text.as_bytes())?;
     files.push("index.html".into());
     files.push("study.toml".into());
-    let seconds = earlier + start.elapsed().as_secs_f64();
-    write_atomic(
-        dir,
-        "manifest.json",
-        &manifest(loaded, plan, rows, None, seconds, &files, &table),
-    )?;
-    Ok(files.len() + 1)
+    Ok(files)
+}
+
+/// Writes the manifest and the timing, and removes the files of an earlier run of the same
+/// study that this one no longer writes.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    loaded: &Loaded,
+    plan: &Plan,
+    collected: &Collected,
+    dir: &Path,
+    shard: Shard,
+    results_sha256: &str,
+    files: Vec<String>,
+    previous: Option<Manifest>,
+    seconds: f64,
+) -> Result<()> {
+    let manifest = Manifest::new(
+        &loaded.study,
+        &loaded.file,
+        &loaded.sha256,
+        plan.len(),
+        collected.total(),
+        shard,
+        results_sha256,
+        files,
+    );
+    outdir::write_atomic(dir, MANIFEST, &manifest.to_json())?;
+    let timing = format!(
+        "{{\n  \"time_seconds\": {:.3},\n  \"threads\": {}\n}}\n",
+        seconds,
+        rayon::current_num_threads()
+    );
+    outdir::write_atomic(dir, TIMING, timing.as_bytes())?;
+    if let Some(old) = previous {
+        let stale: Vec<String> = old
+            .files
+            .into_iter()
+            .filter(|f| !manifest.files.contains(f))
+            .collect();
+        outdir::remove_files(dir, &stale)?;
+    }
+    Ok(())
+}
+
+fn summary(study: &Study, collected: &Collected, dir: &Path, start: Instant) {
+    let t = collected.total();
+    say!(
+        "ridelab: {}: {} evaluations in {:.2} s ({} converged, {} not converged, {} failed); \
+         outputs in {}",
+        study.name,
+        t.evaluations,
+        start.elapsed().as_secs_f64(),
+        t.converged,
+        t.not_converged(),
+        t.failed,
+        dir.display()
+    );
+    if t.converged < t.evaluations {
+        say!(
+            "warning: {} evaluations did not converge or failed: see the `converged` and \
+             `error` columns of results.csv",
+            t.evaluations - t.converged
+        );
+    }
 }
 
 /// The parts of a shard directory merge needs.
 struct ShardDir {
     dir: PathBuf,
-    index: usize,
-    count: usize,
+    shard: Shard,
     seconds: f64,
-    results_sha256: String,
+    manifest: Manifest,
     loaded: Loaded,
 }
 
 fn read_shard_dir(dir: &Path) -> Result<ShardDir> {
-    let mpath = dir.join("manifest.json");
+    let mpath = dir.join(MANIFEST);
     let text = fs::read_to_string(&mpath).with_context(|| {
         format!(
             "{}: cannot read the manifest (is this a shard directory?)",
             mpath.display()
         )
     })?;
-    let m: Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", mpath.display()))?;
-    let shard = m.get("shard").filter(|s| !s.is_null()).with_context(|| {
-        format!(
+    let manifest = Manifest::from_json(&mpath.display().to_string(), &text)?;
+    if manifest.shard.is_none() {
+        bail!(
             "{}: not a shard (written by `ridelab run` without --shard)",
             dir.display()
-        )
-    })?;
-    let field = |v: &Value, k: &str| v.get(k).and_then(Value::as_u64).map(|x| x as usize);
-    let (Some(index), Some(count)) = (field(shard, "index"), field(shard, "count")) else {
-        bail!("{}: `shard` must have `index` and `count`", mpath.display());
-    };
-    let version = m
-        .get("ridelab_version")
-        .and_then(Value::as_str)
-        .unwrap_or("?");
-    if version != env!("CARGO_PKG_VERSION") {
-        bail!(
-            "{}: written by ridelab {version}, this is ridelab {}; rerun the shard with this \
-             version",
-            dir.display(),
-            env!("CARGO_PKG_VERSION")
         );
     }
-    let results_sha256 = m
-        .get("results_sha256")
-        .and_then(Value::as_str)
-        .unwrap_or_default()
-        .to_string();
-    let sha = m
-        .get("study_sha256")
-        .and_then(Value::as_str)
-        .unwrap_or_default()
-        .to_string();
+    if manifest.ridelab_version != VERSION {
+        bail!(
+            "{}: written by ridelab {}, this is ridelab {VERSION}; rerun the shard with this \
+             version",
+            dir.display(),
+            manifest.ridelab_version
+        );
+    }
     let mut loaded = load(&dir.join("study.toml"))?;
     let points = loaded.study.plan().len();
-    if !(1..=count).contains(&index) || count > points {
+    let shard = manifest.shard();
+    if !(1..=shard.count).contains(&shard.index) || shard.count > points {
         bail!(
-            "{}: shard {index}/{count} is not a shard of a study of {points} points",
+            "{}: shard {shard} is not a shard of a study of {points} points",
             mpath.display()
         );
     }
-    if let Some(file) = m.get("study_file").and_then(Value::as_str) {
-        // The merged manifest names the study file the shards were run from.
-        loaded.file = file.to_string();
-    }
-    if loaded.sha256 != sha {
+    // The merged manifest names the study file the shards were run from.
+    loaded.file = manifest.study_file.clone();
+    if loaded.sha256 != manifest.study_sha256 {
         bail!(
             "{}: study.toml does not match the manifest's study_sha256 (the directory was \
              modified)",
             dir.display()
         );
     }
-    let seconds = m.get("time_seconds").and_then(Value::as_f64).unwrap_or(0.0);
+    let seconds = fs::read_to_string(dir.join(TIMING))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.get("time_seconds").and_then(serde_json::Value::as_f64))
+        .unwrap_or(0.0);
     Ok(ShardDir {
         dir: dir.to_path_buf(),
-        index,
-        count,
+        shard,
         seconds,
-        results_sha256,
+        manifest,
         loaded,
     })
+}
+
+/// The SHA-256 of a file, read in blocks.
+fn file_sha256(path: &Path) -> Result<String> {
+    let mut f = fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut hash = Sha256::new();
+    let mut buf = vec![0; 1 << 20];
+    loop {
+        let n = f
+            .read(&mut buf)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        hash.update(&buf[..n]);
+    }
+    Ok(hex(&hash.finalize()))
+}
+
+/// A shard's results.csv opened after its header (checked against the study's).
+fn open_table(study: &Study, path: &Path) -> Result<BufReader<fs::File>> {
+    let f = fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut reader = BufReader::with_capacity(1 << 20, f);
+    let mut first = Vec::new();
+    reader.read_until(b'\n', &mut first)?;
+    if first != write_table(study, &[]) {
+        bail!(
+            "{}: line 1: the columns are not those of this study",
+            path.display()
+        );
+    }
+    Ok(reader)
 }
 
 pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
@@ -649,6 +720,17 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
         .iter()
         .map(|d| read_shard_dir(d))
         .collect::<Result<_>>()?;
+    if let Ok(out) = fs::canonicalize(&args.out) {
+        for s in &shards {
+            if fs::canonicalize(&s.dir).is_ok_and(|d| d == out) {
+                bail!(
+                    "--out {} is one of the shard directories; merge writes into a directory of \
+                     its own",
+                    args.out.display()
+                );
+            }
+        }
+    }
     let first = &shards[0];
     for s in &shards[1..] {
         if s.loaded.sha256 != first.loaded.sha256 {
@@ -661,33 +743,31 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
                 s.loaded.sha256
             );
         }
-        if s.count != first.count {
+        if s.shard.count != first.shard.count {
             bail!(
-                "{} is shard {}/{} but {} is shard {}/{}: different shard counts",
+                "{} is shard {} but {} is shard {}: different shard counts",
                 first.dir.display(),
-                first.index,
-                first.count,
+                first.shard,
                 s.dir.display(),
-                s.index,
-                s.count
+                s.shard
             );
         }
     }
-    let n = first.count;
-    let mut seen = vec![None; n + 1];
+    let n = first.shard.count;
+    let mut by_index: Vec<Option<&ShardDir>> = vec![None; n];
     for s in &shards {
-        if let Some(other) = &seen[s.index] {
+        if let Some(other) = by_index[s.shard.index - 1] {
             bail!(
-                "shard {}/{n} is given twice: {} and {}",
-                s.index,
+                "shard {} is given twice: {} and {}",
+                s.shard,
                 s.dir.display(),
-                other
+                other.dir.display()
             );
         }
-        seen[s.index] = Some(s.dir.display().to_string());
+        by_index[s.shard.index - 1] = Some(s);
     }
     let missing: Vec<String> = (1..=n)
-        .filter(|i| seen[*i].is_none())
+        .filter(|i| by_index[i - 1].is_none())
         .map(|i| format!("{i}/{n}"))
         .collect();
     if !missing.is_empty() {
@@ -700,55 +780,94 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
     let loaded = &first.loaded;
     let study = &loaded.study;
     let plan = study.plan();
-    let mut by_point: BTreeMap<usize, Vec<Row>> = BTreeMap::new();
+    let mut collector = Collector::new(study, &plan);
+    let mut done = vec![false; plan.len()];
     for s in &shards {
         let path = s.dir.join("results.csv");
-        let bytes = fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        if sha256_hex(&bytes) != s.results_sha256 {
+        if file_sha256(&path)? != s.manifest.results_sha256 {
             bail!(
                 "{}: does not match the manifest's results_sha256 (the file was modified); \
-                 rerun shard {}/{n}",
+                 rerun shard {}",
                 path.display(),
-                s.index
+                s.shard
             );
         }
-        let rows = read_rows(
+        let file = path.display().to_string();
+        let scan = checkpoint::scan(
             study,
             &plan,
-            &path.display().to_string(),
-            &bytes,
-            true,
-            false,
+            s.shard,
+            checkpoint::Lines {
+                file: &file,
+                protected: false,
+                reader: open_table(study, &path)?,
+            },
+            &mut done,
+            |rows, _| {
+                for r in rows {
+                    collector.push(r);
+                }
+                Ok(())
+            },
         )?;
-        for r in rows {
-            if r.point % n != s.index - 1 {
-                bail!(
-                    "{}: point {} does not belong to shard {}/{n}",
-                    path.display(),
-                    r.point,
-                    s.index
-                );
-            }
-            by_point.entry(r.point).or_default().push(r);
-        }
-    }
-    for p in 0..plan.len() {
-        let ok = by_point.get(&p).is_some_and(|rows| {
-            rows.len() == study.cases.len()
-                && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
-        });
-        if !ok {
+        if scan.dropped > 0 || scan.damaged > 0 {
             bail!(
-                "point {p} is missing or incomplete in shard {}/{n}; rerun that shard",
-                p % n + 1
+                "{file}: {} rows are not whole points of shard {}; rerun that shard",
+                scan.dropped + scan.damaged,
+                s.shard
             );
         }
     }
-    let rows: Vec<Row> = by_point.into_values().flatten().collect();
+    if let Some(p) = done.iter().position(|d| !d) {
+        bail!(
+            "point {p} is missing or incomplete in shard {}; rerun that shard",
+            Shard::of(p, n)
+        );
+    }
+
     fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
+    outdir::remove_leftovers(&args.out)?;
+    outdir::claim(
+        &args.out,
+        Identity {
+            study_sha256: &loaded.sha256,
+            shard: Shard::ALL,
+        },
+        args.force,
+    )?;
+    let previous = outdir::read_manifest(&args.out)?;
+    let sources = by_index
+        .iter()
+        .flatten()
+        .map(|s| -> Result<Box<dyn BufRead>> {
+            Ok(Box::new(open_table(study, &s.dir.join("results.csv"))?))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut out = AtomicFile::create(&args.out, "results.csv")?;
+    let mut hashing = Hashing {
+        inner: out.writer(),
+        hash: Sha256::new(),
+    };
+    hashing.write_all(&write_table(study, &[]))?;
+    checkpoint::merge_sorted(sources, false, "results.csv", &mut hashing)?;
+    let results_sha256 = hex(&hashing.hash.finalize());
+    out.commit()?;
+
+    let collected = collector.finish()?;
+    let files = write_report(loaded, &plan, &collected, &args.out)?;
     let earlier = shards.iter().map(|s| s.seconds).sum::<f64>();
-    let written = write_outputs(loaded, &plan, &rows, &args.out, earlier, start)?;
-    summary(study, &rows, &args.out, written, start);
+    finish(
+        loaded,
+        &plan,
+        &collected,
+        &args.out,
+        Shard::ALL,
+        &results_sha256,
+        files,
+        previous,
+        earlier + start.elapsed().as_secs_f64(),
+    )?;
+    summary(study, &collected, &args.out, start);
     Ok(ExitCode::SUCCESS)
 }

@@ -38,7 +38,7 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// Every file of a directory by name, except the manifest (whose time differs).
+/// Every file of a directory by name, except timing.json (the run's duration).
 fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     fs::read_dir(dir)
         .unwrap()
@@ -49,8 +49,13 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
                 fs::read(e.path()).unwrap(),
             )
         })
-        .filter(|(n, _)| n != "manifest.json")
+        .filter(|(n, _)| n != "timing.json")
         .collect()
+}
+
+/// A checkpoint line: the CRC-32 of a results.csv line, a space, the line.
+fn protected(line: &str) -> String {
+    format!("{:08x} {line}\n", crc32fast::hash(line.as_bytes()))
 }
 
 /// results.csv as header and rows of cells (no cell of ours needs quoting when no
@@ -213,7 +218,11 @@ fn the_paper_study_reproduces_the_reference_values() {
     assert_eq!(manifest["evaluations"], 144);
     assert_eq!(manifest["seed"], 0);
     assert_eq!(manifest["ridelab_version"], env!("CARGO_PKG_VERSION"));
-    assert!(manifest["time_seconds"].as_f64().unwrap() >= 0.0);
+    // No clock time in the manifest (a rerun leaves it unchanged); timing.json has it.
+    assert!(manifest.get("time_seconds").is_none());
+    let timing: serde_json::Value =
+        serde_json::from_slice(&fs::read(out.join("timing.json")).unwrap()).unwrap();
+    assert!(timing["time_seconds"].as_f64().unwrap() >= 0.0);
     let listed = manifest["files"].as_array().unwrap();
     for f in listed {
         let name = f.as_str().unwrap();
@@ -377,22 +386,23 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     let cut = tmp.path().join("cut");
     fs::create_dir(&cut).unwrap();
     let version = env!("CARGO_PKG_VERSION");
-    let mut partial = format!("# ridelab {version} checkpoint study_sha256={sha} shard=all\n");
+    let tag = format!("# ridelab {version} checkpoint v2 study_sha256={sha} shard=1/1\n");
+    let mut partial = tag.clone();
     for l in &lines[..15] {
-        partial.push_str(l);
-        partial.push('\n');
+        partial.push_str(&protected(l));
     }
-    partial.push_str(&lines[15][..lines[15].len() / 2]);
+    let last = protected(lines[15]);
+    partial.push_str(&last[..last.len() / 2]);
     fs::write(cut.join("results.csv.partial"), &partial).unwrap();
     let out = ok(&["run", s(&study), "--out", s(&cut), "--resume"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("7 of 30 points already evaluated"), "{err}");
+    assert!(err.contains("1 damaged or cut-short lines"), "{err}");
+    assert!(err.contains("1 rows of incomplete points"), "{err}");
     assert_eq!(files(&cut), files(&whole));
 
-    // The checkpointed rows are taken as they are, not evaluated again: a marked value in
-    // one of them survives into results.csv.
-    let marked = tmp.path().join("marked");
-    fs::create_dir(&marked).unwrap();
+    // The checkpointed rows are taken as they are, not evaluated again: a changed value in
+    // one of them, with its checksum, survives into results.csv ...
     let row = lines[2];
     let mut cells: Vec<&str> = row.split(',').collect();
     let col = text
@@ -404,9 +414,11 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
         .unwrap();
     cells[col] = "12345";
     let marked_row = cells.join(",");
+    let marked = tmp.path().join("marked");
+    fs::create_dir(&marked).unwrap();
     fs::write(
         marked.join("results.csv.partial"),
-        partial.replacen(row, &marked_row, 1),
+        partial.replacen(&protected(row), &protected(&marked_row), 1),
     )
     .unwrap();
     ok(&["run", s(&study), "--out", s(&marked), "--resume"]);
@@ -416,17 +428,55 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
         "the checkpointed row was recomputed"
     );
 
-    // A checkpoint of another study is refused, and nothing is overwritten.
-    let wrong = tmp.path().join("wrong");
-    fs::create_dir(&wrong).unwrap();
+    // ... but a row edited or damaged without its checksum is detected, said, and its
+    // point evaluated again.
+    let edited = tmp.path().join("edited");
+    fs::create_dir(&edited).unwrap();
     fs::write(
-        wrong.join("results.csv.partial"),
-        partial.replace(&sha, "00"),
+        edited.join("results.csv.partial"),
+        partial.replacen(row, &marked_row, 1),
     )
     .unwrap();
-    let err = fails(&["run", s(&study), "--out", s(&wrong), "--resume"]);
-    assert!(err.contains("another study"), "{err}");
-    assert!(!wrong.join("results.csv").exists());
+    let out = ok(&["run", s(&study), "--out", s(&edited), "--resume"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("6 of 30 points already evaluated"), "{err}");
+    assert!(err.contains("2 damaged or cut-short lines"), "{err}");
+    assert_eq!(files(&edited), files(&whole));
+
+    // A checkpoint of another study, another shard, or of no ridelab is refused, each
+    // saying what it is, and nothing is overwritten.
+    for (name, content, expected) in [
+        ("wrong", partial.replace(&sha, "00"), "another study"),
+        (
+            "other-shard",
+            partial.replace("shard=1/1", "shard=2/2"),
+            "shard 2/2",
+        ),
+        (
+            "tagless",
+            partial.replacen(&tag, "", 1),
+            "no checkpoint tag",
+        ),
+    ] {
+        let dir = tmp.path().join(name);
+        fs::create_dir(&dir).unwrap();
+        fs::write(dir.join("results.csv.partial"), &content).unwrap();
+        let err = fails(&["run", s(&study), "--out", s(&dir), "--resume"]);
+        assert!(err.contains(expected), "{name}: {err}");
+        assert!(!dir.join("results.csv").exists());
+        assert_eq!(
+            fs::read_to_string(dir.join("results.csv.partial")).unwrap(),
+            content
+        );
+    }
+    // An empty checkpoint (a run killed before its first row) says so and starts over.
+    let empty = tmp.path().join("empty");
+    fs::create_dir(&empty).unwrap();
+    fs::write(empty.join("results.csv.partial"), "").unwrap();
+    let out = ok(&["run", s(&study), "--out", s(&empty), "--resume"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the checkpoint is empty"), "{err}");
+    assert_eq!(files(&empty), files(&whole));
 }
 
 #[test]
@@ -609,10 +659,31 @@ fn resume_of_a_finished_run_evaluates_nothing() {
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("30 of 30 points already evaluated"), "{err}");
     assert_eq!(files(&out), before);
-    // A shard directory resumes only from its own shard.
+    // A shard directory resumes only from its own shard: another shard is refused.
     let shard = tmp.path().join("shard");
     ok(&["run", s(&study), "--shard", "1/2", "--out", s(&shard)]);
-    let again = ok(&[
+    let again = ridelab(
+        &[
+            "run",
+            s(&study),
+            "--shard",
+            "2/2",
+            "--out",
+            s(&shard),
+            "--resume",
+        ],
+        None,
+    );
+    assert_eq!(again.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        err.contains("another run") && err.contains("shard 1/2"),
+        "{err}"
+    );
+    assert!(err.contains("--force"), "{err}");
+    let before = files(&shard);
+    // With --force, shard 1's files give way to shard 2's.
+    let forced = ok(&[
         "run",
         s(&study),
         "--shard",
@@ -620,9 +691,13 @@ fn resume_of_a_finished_run_evaluates_nothing() {
         "--out",
         s(&shard),
         "--resume",
+        "--force",
     ]);
-    let err = String::from_utf8_lossy(&again.stderr);
-    assert!(err.contains("0 of 15 points already evaluated"), "{err}");
+    let err = String::from_utf8_lossy(&forced.stderr);
+    assert!(err.contains("starting from the first point"), "{err}");
+    assert_ne!(files(&shard), before);
+    let manifest = fs::read_to_string(shard.join("manifest.json")).unwrap();
+    assert!(manifest.contains("\"index\": 2"), "{manifest}");
 }
 
 #[test]
@@ -729,6 +804,7 @@ fn zipped_line_figures_are_one_curve_per_case() {
     let grid = tmp.path().join("grid.toml");
     let text = fs::read_to_string(&path).unwrap();
     fs::write(&grid, text.replace("\"zip\"", "\"grid\"")).unwrap();
+    let out = tmp.path().join("grid");
     ok(&["run", s(&grid), "--out", s(&out)]);
     let svg = fs::read_to_string(out.join("l.svg")).unwrap();
     assert!(

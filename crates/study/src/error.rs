@@ -39,6 +39,12 @@ pub enum StudyError {
     /// A results table (a shard's or a checkpoint's) that cannot be read back.
     #[error("{file}: {message}")]
     Results { file: String, message: String },
+    /// A figure whose data the model cannot compute (a hysteresis loop).
+    #[error("figure `{figure}`: {source}")]
+    Figure {
+        figure: String,
+        source: ridelab_model::ModelError,
+    },
 }
 
 /// Collects the context a spec error needs: the file's name and text.

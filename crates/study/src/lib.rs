@@ -7,19 +7,26 @@
 //! Only this crate knows TOML. Non-goals: file system access (the CLI reads and writes the
 //! files), progress display, rendering figures (ridelab-report).
 
+pub mod checkpoint;
+mod collect;
 mod error;
+mod manifest;
 pub mod pareto;
 mod results;
 mod spec;
 mod study;
 
+pub use collect::{
+    CaseCounts, Collected, Collector, Curve, CurveStyle, Drawn, FigureData, MAX_DRAWN,
+};
 pub use error::{Location, StudyError};
+pub use manifest::{Manifest, ShardTag, VERSION};
 pub use results::{
     column_label, evaluate_point, evaluate_points, format_number, header, is_metric, read_rows,
     record, write_rows, write_table, Row, METRICS,
 };
 pub use spec::parse;
 pub use study::{
-    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Study, Sweep,
+    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Shard, Study, Sweep,
     MAX_EVALUATIONS,
 };

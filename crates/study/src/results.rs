@@ -136,7 +136,9 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
                         None
                     }
                 }
-                Err(e) => Some(e.to_string()),
+                // One line per row, whatever the message: checkpoints and merges read
+                // results.csv line by line.
+                Err(e) => Some(e.to_string().replace(['\n', '\r'], " ")),
             };
             if error.is_some() && metrics[NAMED + 1].is_none() {
                 metrics[NAMED + 1] = Some(0.0);
@@ -144,7 +146,7 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
             Row {
                 point: i,
                 case,
-                swept: plan.point(i).to_vec(),
+                swept: plan.point(i),
                 metrics,
                 error,
             }
@@ -244,6 +246,19 @@ pub fn read_rows(
     has_header: bool,
     lenient: bool,
 ) -> Result<Vec<Row>, StudyError> {
+    read_rows_from_line(study, plan, file, bytes, has_header, lenient, 1)
+}
+
+/// [`read_rows`] of text that starts at line `first_line` of `file` (for messages).
+pub(crate) fn read_rows_from_line(
+    study: &Study,
+    plan: &Plan,
+    file: &str,
+    bytes: &[u8],
+    has_header: bool,
+    lenient: bool,
+    first_line: usize,
+) -> Result<Vec<Row>, StudyError> {
     let err = |line: usize, message: String| StudyError::Results {
         file: file.to_string(),
         message: format!("line {line}: {message}"),
@@ -264,7 +279,7 @@ pub fn read_rows(
     let keys = study.swept_keys();
     let mut rows = Vec::new();
     for (n, record) in reader.records().enumerate() {
-        let line = n + 1;
+        let line = n + first_line;
         let record = record.map_err(|e| err(line, e.to_string()))?;
         if has_header && n == 0 {
             let got: Vec<&str> = record.iter().collect();
@@ -305,7 +320,7 @@ pub fn read_rows(
         for j in 0..keys.len() {
             swept.push(num(1 + j)?);
         }
-        if swept.as_slice() != plan.point(point) {
+        if swept != plan.point(point) {
             return Err(err(
                 line,
                 format!("the swept values of point {point} differ from the plan"),

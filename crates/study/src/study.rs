@@ -5,9 +5,9 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use ridelab_model::{Control, ModelKind, Params, Settings};
 
-/// The most evaluations (points x cases) one study may plan.
-/// A run holds its rows in memory (about 1 kB each with the CSV text), so this bounds a
-/// run to a few gigabytes; larger sweeps are split into several studies.
+/// The most evaluations (points x cases) one study may plan. A run streams its rows to
+/// disk and keeps only what its figures draw, so this bounds the size of results.csv
+/// (about 2 GB at 400 bytes a row) rather than memory.
 pub const MAX_EVALUATIONS: usize = 5_000_000;
 
 /// One controller and model combination evaluated at every point.
@@ -190,13 +190,37 @@ pub struct Sweep {
     pub samples: usize,
 }
 
-/// The points a sweep expands to: `len()` rows of one value per axis.
+/// The points a sweep expands to: `len()` rows of one value per axis, computed on demand
+/// so that a plan of millions of points takes little memory (a grid or zipped sweep keeps
+/// its axes' values, a random sweep its seed, a Latin hypercube one stratum index per
+/// point and axis).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
-    width: usize,
     len: usize,
-    values: Vec<f64>,
+    source: Source,
 }
+
+#[derive(Debug, Clone, PartialEq)]
+enum Source {
+    /// No axes: the base point.
+    Base,
+    /// The mixed-radix digits of the point's index, the last axis fastest.
+    Grid(Vec<Vec<f64>>),
+    /// Value `i` of every axis.
+    Zip(Vec<Vec<f64>>),
+    /// One ChaCha8 stream: the fraction of point `i` on axis `j` is draw `i * width + j`.
+    Random { axes: Vec<AxisValues>, seed: u64 },
+    /// Per axis, a permutation of the strata (drawn first from the stream), then one
+    /// uniform position inside each stratum (drawn next, in point order).
+    Latin {
+        axes: Vec<AxisValues>,
+        seed: u64,
+        strata: Vec<Vec<u32>>,
+    },
+}
+
+/// ChaCha8 words per 64-bit draw.
+const WORDS_PER_DRAW: u128 = 2;
 
 impl Plan {
     /// The number of points (1 for a study without axes: the base point).
@@ -209,15 +233,50 @@ impl Plan {
     }
 
     /// The swept values of point `i`, in axis order.
-    pub fn point(&self, i: usize) -> &[f64] {
-        &self.values[i * self.width..(i + 1) * self.width]
+    pub fn point(&self, i: usize) -> Vec<f64> {
+        let mut out = Vec::new();
+        self.point_into(i, &mut out);
+        out
+    }
+
+    /// The swept values of point `i`, in axis order, into `out` (cleared first).
+    pub fn point_into(&self, i: usize, out: &mut Vec<f64>) {
+        out.clear();
+        match &self.source {
+            Source::Base => {}
+            Source::Grid(axes) => {
+                out.resize(axes.len(), 0.0);
+                let mut rest = i;
+                for (slot, values) in out.iter_mut().zip(axes).rev() {
+                    *slot = values[rest % values.len()];
+                    rest /= values.len();
+                }
+            }
+            Source::Zip(axes) => out.extend(axes.iter().map(|v| v[i])),
+            Source::Random { axes, seed } => {
+                let mut rng = ChaCha8Rng::seed_from_u64(*seed);
+                rng.set_word_pos(WORDS_PER_DRAW * (i as u128) * (axes.len() as u128));
+                out.extend(axes.iter().map(|a| a.at_fraction(unit(&mut rng))));
+            }
+            Source::Latin { axes, seed, strata } => {
+                let n = self.len as u128;
+                // Per axis: n - 1 draws of the shuffle, then n positions.
+                let per_axis = WORDS_PER_DRAW * (2 * n - 1);
+                let mut rng = ChaCha8Rng::seed_from_u64(*seed);
+                for (j, (a, s)) in axes.iter().zip(strata).enumerate() {
+                    rng.set_word_pos(per_axis * j as u128 + WORDS_PER_DRAW * (n - 1 + i as u128));
+                    let u = (f64::from(s[i]) + unit(&mut rng)) / self.len as f64;
+                    out.push(a.at_fraction(u.min(1.0)));
+                }
+            }
+        }
     }
 
     /// The parameters of point `i`: the base with the swept values set. The values were
     /// range-checked when the study was parsed, so setting them cannot fail.
     pub fn params(&self, base: &Params, axes: &[Axis], i: usize) -> Params {
         let mut p = *base;
-        for (axis, &v) in axes.iter().zip(self.point(i)) {
+        for (axis, v) in axes.iter().zip(self.point(i)) {
             // Every listed value and both bounds of a range were checked when the study
             // was parsed, and values between the bounds are clamped to them; a key's range
             // is an interval, so this cannot fail.
@@ -225,6 +284,78 @@ impl Plan {
             debug_assert!(set.is_ok(), "{}: {v}", axis.key);
         }
         p
+    }
+}
+
+/// Part `index` of `count` (1-based) of a plan: the points whose index is `index - 1`
+/// modulo `count`. Shards of one plan are disjoint and together hold every point once.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole plan as one shard.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    /// `I/N` with 1 <= I <= N <= `points`.
+    ///
+    /// # Errors
+    ///
+    /// A message naming the text and what was expected.
+    pub fn parse(s: &str, points: usize) -> Result<Shard, String> {
+        let parsed = s
+            .split_once('/')
+            .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)));
+        match parsed {
+            Some((index, count)) if count >= 1 && (1..=count).contains(&index) => {
+                if count > points {
+                    return Err(format!(
+                        "`--shard {s}`: N = {count} is more than the study's {points} points; \
+                         use at most {points} shards"
+                    ));
+                }
+                Ok(Shard { index, count })
+            }
+            _ => Err(format!(
+                "`--shard {s}`: expected I/N with 1 <= I <= N, e.g. --shard 3/8"
+            )),
+        }
+    }
+
+    /// Whether point `p` belongs to this shard.
+    pub fn contains(self, p: usize) -> bool {
+        p % self.count == self.index - 1
+    }
+
+    /// The shard that point `p` belongs to among `count` shards.
+    pub fn of(p: usize, count: usize) -> Shard {
+        Shard {
+            index: p % count + 1,
+            count,
+        }
+    }
+
+    /// The points of this shard of a plan of `len` points, in increasing order.
+    pub fn points(self, len: usize) -> impl Iterator<Item = usize> + Clone {
+        (self.index - 1..len).step_by(self.count)
+    }
+
+    /// The number of points of this shard of a plan of `len` points.
+    pub fn len(self, len: usize) -> usize {
+        (len + self.count - self.index) / self.count
+    }
+
+    /// Whether this is the whole plan.
+    pub fn is_all(self) -> bool {
+        self.count == 1
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
     }
 }
 
@@ -255,84 +386,52 @@ impl Sweep {
     }
 
     /// Expands the sweep. Sampled modes draw from one ChaCha8 stream seeded with `seed`,
-    /// sequentially, so the plan depends on the seed only.
+    /// so the plan depends on the seed only. A plan larger than [`MAX_EVALUATIONS`] (which
+    /// validation refuses) keeps its length but no values.
     pub fn plan(&self, seed: u64) -> Plan {
-        let width = self.axes.len();
-        if width == 0 {
+        let len = self.len().unwrap_or(usize::MAX);
+        if self.axes.is_empty() {
             return Plan {
-                width,
                 len: 1,
-                values: Vec::new(),
+                source: Source::Base,
             };
         }
-        let mut values = Vec::new();
-        let len = match self.mode {
-            Mode::Grid => {
-                let len = self
-                    .axes
-                    .iter()
-                    .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
-                    .unwrap_or(usize::MAX);
-                if len > MAX_EVALUATIONS {
-                    return Plan {
-                        width,
-                        len,
-                        values: Vec::new(),
-                    };
-                }
-                values.reserve(len * width);
-                for i in 0..len {
-                    let mut rest = i;
-                    let mut idx = vec![0; width];
-                    for (j, a) in self.axes.iter().enumerate().rev() {
-                        idx[j] = rest % a.values.len();
-                        rest /= a.values.len();
-                    }
-                    for (j, a) in self.axes.iter().enumerate() {
-                        values.push(a.values.value(idx[j]));
-                    }
-                }
-                len
-            }
-            Mode::Zip => {
-                let len = self.axes[0].values.len();
-                for i in 0..len {
-                    for a in &self.axes {
-                        values.push(a.values.value(i));
-                    }
-                }
-                len
-            }
-            Mode::Random => {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                for _ in 0..self.samples {
-                    for a in &self.axes {
-                        values.push(a.values.at_fraction(unit(&mut rng)));
-                    }
-                }
-                self.samples
-            }
+        let tables = || -> Vec<Vec<f64>> {
+            self.axes
+                .iter()
+                .map(|a| (0..a.values.len()).map(|i| a.values.value(i)).collect())
+                .collect()
+        };
+        let axes = || self.axes.iter().map(|a| a.values.clone()).collect();
+        let source = match self.mode {
+            _ if len > MAX_EVALUATIONS => Source::Base,
+            Mode::Grid => Source::Grid(tables()),
+            Mode::Zip => Source::Zip(tables()),
+            Mode::Random => Source::Random { axes: axes(), seed },
             Mode::LatinHypercube => {
-                let n = self.samples;
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                values.resize(n * width, 0.0);
-                for (j, a) in self.axes.iter().enumerate() {
-                    // A random permutation of the strata (Fisher-Yates), then a uniform
-                    // position inside each stratum.
-                    let mut strata: Vec<usize> = (0..n).collect();
-                    for i in (1..n).rev() {
-                        let k = (rng.next_u64() % (i as u64 + 1)) as usize;
-                        strata.swap(i, k);
-                    }
-                    for (i, &s) in strata.iter().enumerate() {
-                        let u = (s as f64 + unit(&mut rng)) / n as f64;
-                        values[i * width + j] = a.values.at_fraction(u.min(1.0));
-                    }
+                let per_axis = WORDS_PER_DRAW * (2 * len as u128 - 1);
+                let strata = (0..self.axes.len())
+                    .map(|j| {
+                        rng.set_word_pos(per_axis * j as u128);
+                        // A random permutation of the strata (Fisher-Yates); the positions
+                        // inside them are the next `len` draws, taken on demand.
+                        let mut strata: Vec<u32> = (0..len as u32).collect();
+                        for i in (1..len).rev() {
+                            let k = (rng.next_u64() % (i as u64 + 1)) as usize;
+                            strata.swap(i, k);
+                        }
+                        strata
+                    })
+                    .collect();
+                Source::Latin {
+                    axes: axes(),
+                    seed,
+                    strata,
                 }
-                n
             }
         };
-        Plan { width, len, values }
+        Plan { len, source }
     }
 }
 

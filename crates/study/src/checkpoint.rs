@@ -1,0 +1,307 @@
+//! The checkpoint of a run in progress (`results.csv.partial`): a tag line naming the
+//! ridelab version, the study file's SHA-256 and the shard, then one line per result row,
+//! each the row's results.csv line behind the CRC-32 of that line:
+//!
+//! ```text
+//! # ridelab 0.1.0 checkpoint v2 study_sha256=... shard=1/1
+//! 1c291ca3 0,5,passive,nonlinear,...
+//! ```
+//!
+//! A run appends the rows of whole points; a resume keeps the points whose every row is
+//! intact (a line cut short by a kill, a damaged or edited line fails its checksum, and the
+//! point it belongs to is evaluated again). The rows of a checkpoint are sorted by point
+//! within each run that appended them (a resumed run appends after the rows it kept).
+
+use std::io::BufRead;
+
+use crate::manifest::VERSION;
+use crate::results::read_rows_from_line;
+use crate::study::{Plan, Shard, Study};
+use crate::{Row, StudyError};
+
+/// The file name of the checkpoint in the output directory.
+pub const CHECKPOINT: &str = "results.csv.partial";
+
+/// The format of the checkpoint lines, in the tag.
+const FORMAT: &str = "v2";
+
+/// Hex digits and a space before each row's line.
+const PREFIX: usize = 9;
+
+/// The tag line of a checkpoint, with its newline.
+pub fn tag(study_sha256: &str, shard: Shard) -> String {
+    format!("# ridelab {VERSION} checkpoint {FORMAT} study_sha256={study_sha256} shard={shard}\n")
+}
+
+/// Appends the checkpoint lines of `rows_csv` (rows as [`crate::write_rows`] writes them,
+/// one line each) to `out`.
+pub fn protect(rows_csv: &[u8], out: &mut Vec<u8>) {
+    for line in rows_csv.split_inclusive(|&b| b == b'\n') {
+        let body = line.strip_suffix(b"\n").unwrap_or(line);
+        out.extend_from_slice(format!("{:08x} ", crc32fast::hash(body)).as_bytes());
+        out.extend_from_slice(line);
+    }
+}
+
+/// The results.csv line inside a checkpoint line (with its newline), if its checksum holds.
+pub fn verify(line: &[u8]) -> Option<&[u8]> {
+    let body = line.strip_suffix(b"\n")?;
+    if body.len() < PREFIX || body[PREFIX - 1] != b' ' {
+        return None;
+    }
+    let sum = std::str::from_utf8(&body[..PREFIX - 1]).ok()?;
+    let sum = u32::from_str_radix(sum, 16).ok()?;
+    (crc32fast::hash(&body[PREFIX..]) == sum).then_some(&line[PREFIX..])
+}
+
+/// The point index a results.csv line starts with.
+pub fn point_of(line: &[u8]) -> Option<usize> {
+    let end = line.iter().position(|&b| b == b',')?;
+    std::str::from_utf8(&line[..end]).ok()?.parse().ok()
+}
+
+/// Lines of rows to [`scan`]: a checkpoint's after its tag (`protected`, each line behind
+/// its checksum) or a results.csv's after its header.
+pub struct Lines<'a, R> {
+    /// The file's name, for messages.
+    pub file: &'a str,
+    pub protected: bool,
+    pub reader: R,
+}
+
+/// What a resume found in a checkpoint.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Scan {
+    /// Points kept: every row intact.
+    pub points: usize,
+    /// Lines whose checksum failed (damaged or edited), a line cut short included.
+    pub damaged: usize,
+    /// Intact rows of points that lost another row, or outside the shard: evaluated again.
+    pub dropped: usize,
+}
+
+fn refuse(file: &str, message: String) -> StudyError {
+    StudyError::Results {
+        file: file.to_string(),
+        message,
+    }
+}
+
+/// Checks a checkpoint's tag line against the study file and shard of this run.
+///
+/// # Errors
+///
+/// [`StudyError::Results`] saying what the file is: empty, not a checkpoint, or one of
+/// another version, study file or shard.
+pub fn check_tag(
+    file: &str,
+    first: &[u8],
+    study_sha256: &str,
+    shard: Shard,
+) -> Result<(), StudyError> {
+    if first.is_empty() {
+        return Err(refuse(
+            file,
+            "the checkpoint is empty (nothing to resume)".into(),
+        ));
+    }
+    let text = String::from_utf8_lossy(first);
+    let text = text.trim_end();
+    let Some(rest) = text.strip_prefix("# ridelab ") else {
+        return Err(refuse(
+            file,
+            "not a ridelab checkpoint (its first line has no checkpoint tag)".into(),
+        ));
+    };
+    let words: Vec<&str> = rest.split(' ').collect();
+    let field = |name: &str| {
+        words
+            .iter()
+            .find_map(|w| w.strip_prefix(name).and_then(|w| w.strip_prefix('=')))
+    };
+    if words.first() != Some(&VERSION) || words.get(2) != Some(&FORMAT) {
+        return Err(refuse(
+            file,
+            format!(
+                "a checkpoint of ridelab {} ({}); this ridelab {VERSION} cannot resume it",
+                words.first().unwrap_or(&"?"),
+                words.get(2).unwrap_or(&"an older format")
+            ),
+        ));
+    }
+    if field("study_sha256") != Some(study_sha256) {
+        return Err(refuse(
+            file,
+            format!(
+                "the checkpoint belongs to another study file (study_sha256 {}, this one {study_sha256})",
+                field("study_sha256").unwrap_or("?")
+            ),
+        ));
+    }
+    if field("shard") != Some(shard.to_string().as_str()) {
+        return Err(refuse(
+            file,
+            format!(
+                "the checkpoint belongs to shard {} of this study, not {shard}",
+                field("shard").unwrap_or("?")
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Reads the rows of a checkpoint after its tag line (with `protected`; otherwise of a
+/// results.csv after its header) and calls `keep` with the rows of each whole point of
+/// `shard` (every case, in study order, every line intact) and their lines as read, each
+/// point once. `done[p]` is set for every point kept.
+///
+/// # Errors
+///
+/// [`StudyError::Results`] naming the line for an intact line that is not a row of this
+/// study's plan (which a checksum cannot catch: the file was written for another plan),
+/// or an I/O error's message.
+pub fn scan<R: BufRead>(
+    study: &Study,
+    plan: &Plan,
+    shard: Shard,
+    lines_in: Lines<'_, R>,
+    done: &mut [bool],
+    mut keep: impl FnMut(&[Row], &[u8]) -> Result<(), StudyError>,
+) -> Result<Scan, StudyError> {
+    let Lines {
+        file,
+        protected,
+        mut reader,
+    } = lines_in;
+    let mut scan = Scan::default();
+    let mut line = Vec::new();
+    // The current point's consecutive intact rows: its checkpoint lines and their
+    // results.csv text.
+    let mut group: Option<(usize, usize)> = None; // (point, first line number)
+    let mut lines = Vec::new();
+    let mut csv = Vec::new();
+    let mut count = 0usize;
+    let mut number = 1; // the tag is line 1
+    let mut flush = |group: Option<(usize, usize)>,
+                     lines: &mut Vec<u8>,
+                     csv: &mut Vec<u8>,
+                     count: &mut usize,
+                     scan: &mut Scan|
+     -> Result<(), StudyError> {
+        let rows_in = std::mem::take(count);
+        let Some((point, first)) = group else {
+            return Ok(());
+        };
+        let rows = read_rows_from_line(study, plan, file, csv, false, false, first)?;
+        let whole = rows.len() == study.cases.len()
+            && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
+            && shard.contains(point)
+            && !done[point];
+        if whole {
+            done[point] = true;
+            scan.points += 1;
+            keep(&rows, lines)?;
+        } else {
+            scan.dropped += rows_in;
+        }
+        lines.clear();
+        csv.clear();
+        Ok(())
+    };
+    loop {
+        line.clear();
+        let n = reader
+            .read_until(b'\n', &mut line)
+            .map_err(|e| refuse(file, e.to_string()))?;
+        if n == 0 {
+            break;
+        }
+        number += 1;
+        let row = if protected {
+            verify(&line)
+        } else {
+            line.ends_with(b"\n").then_some(&line[..])
+        };
+        let Some(row) = row else {
+            scan.damaged += 1;
+            flush(group.take(), &mut lines, &mut csv, &mut count, &mut scan)?;
+            continue;
+        };
+        let Some(point) = point_of(row).filter(|&p| p < plan.len()) else {
+            return Err(refuse(
+                file,
+                format!("line {number}: not a row of this study's plan"),
+            ));
+        };
+        if group.is_some_and(|(p, _)| p != point) {
+            flush(group.take(), &mut lines, &mut csv, &mut count, &mut scan)?;
+        }
+        if group.is_none() {
+            group = Some((point, number));
+        }
+        lines.extend_from_slice(&line);
+        csv.extend_from_slice(row);
+        count += 1;
+    }
+    flush(group.take(), &mut lines, &mut csv, &mut count, &mut scan)?;
+    Ok(scan)
+}
+
+/// Writes the rows of several sorted sources as one table sorted by point: the k-way merge
+/// of the sorted runs of a checkpoint (with `protected`, each line's checksum is checked
+/// and removed) or of shards' results.csv files (their headers already consumed). Returns
+/// the number of rows written.
+///
+/// # Errors
+///
+/// [`StudyError::Results`] naming `file` for a damaged line or an I/O error.
+pub fn merge_sorted(
+    sources: Vec<Box<dyn BufRead + '_>>,
+    protected: bool,
+    file: &str,
+    out: &mut dyn std::io::Write,
+) -> Result<usize, StudyError> {
+    let io = |e: std::io::Error| refuse(file, e.to_string());
+    struct Head<'a> {
+        reader: Box<dyn BufRead + 'a>,
+        line: Vec<u8>,
+        point: usize,
+    }
+    let advance = |h: &mut Head| -> Result<bool, StudyError> {
+        h.line.clear();
+        if h.reader.read_until(b'\n', &mut h.line).map_err(io)? == 0 {
+            return Ok(false);
+        }
+        let row = if protected {
+            verify(&h.line)
+                .ok_or_else(|| refuse(file, "a line was damaged during the run".into()))?
+        } else {
+            &h.line[..]
+        };
+        h.point =
+            point_of(row).ok_or_else(|| refuse(file, "a line without a point index".into()))?;
+        Ok(true)
+    };
+    let mut heads = Vec::new();
+    for reader in sources {
+        let mut h = Head {
+            reader,
+            line: Vec::new(),
+            point: 0,
+        };
+        if advance(&mut h)? {
+            heads.push(h);
+        }
+    }
+    let mut rows = 0;
+    while let Some(i) = (0..heads.len()).min_by_key(|&i| heads[i].point) {
+        let h = &mut heads[i];
+        let skip = if protected { PREFIX } else { 0 };
+        out.write_all(&h.line[skip..]).map_err(io)?;
+        rows += 1;
+        if !advance(h)? {
+            heads.swap_remove(i);
+        }
+    }
+    Ok(rows)
+}

@@ -1,0 +1,684 @@
+//! What a study's figures and report draw, gathered from its result rows one at a time:
+//! which rows each figure shows, how curves are grouped, which designs are drawn when there
+//! are too many, the Pareto fronts and the rows on them, and the convergence counts.
+//!
+//! A [`Collector`] keeps only what it will draw (the curves' points, a bounded thinned
+//! cloud, the current Pareto front), so a study of millions of points is gathered in
+//! bounded memory. Its result does not depend on the order in which rows arrive: every
+//! choice is made by the rows' point index and case (fronts and clouds sorted by them,
+//! thinning by a hash of the point index), so a run, a resumed run and a merge of shards
+//! draw the same figures.
+
+use std::collections::BTreeMap;
+
+use ridelab_model::hysteresis::hysteresis_loop;
+
+use crate::pareto;
+use crate::results::{column_label, format_number, Row};
+use crate::study::{same_value, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Study};
+use crate::StudyError;
+
+/// Most designs drawn as individual markers in one figure; beyond this a deterministic
+/// pseudo-random subset of about this many is drawn (the Pareto front is always drawn
+/// whole). Parallel coordinates draw a quarter of it.
+pub const MAX_DRAWN: usize = 20_000;
+
+/// Rows gathered before the Pareto front is recomputed with them (at least; the batch
+/// grows with the front so that the work stays O(N log N) overall).
+const PARETO_BATCH: usize = 4096;
+
+/// Most passive designs marked on a Pareto figure.
+const MAX_MARKED: usize = 8;
+
+/// How a curve is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CurveStyle {
+    Line,
+    Markers,
+    LineMarkers,
+}
+
+/// One curve of a line figure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    pub name: String,
+    pub points: Vec<(f64, f64)>,
+    pub style: CurveStyle,
+}
+
+/// What one figure draws, with its axis labels.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Drawn {
+    Line {
+        x_label: String,
+        y_label: String,
+        series: Vec<Curve>,
+        log_x: bool,
+        log_y: bool,
+    },
+    Scatter {
+        x_label: String,
+        y_label: String,
+        colour_label: Option<String>,
+        /// (x, y, colour) of the designs drawn.
+        points: Vec<(f64, f64, Option<f64>)>,
+        /// The two-objective front line, by increasing x.
+        front: Vec<(f64, f64)>,
+        /// Marked designs (label, x, y).
+        marked: Vec<(String, f64, f64)>,
+        log_x: bool,
+        log_y: bool,
+    },
+    Parallel {
+        axes: Vec<String>,
+        lines: Vec<Vec<f64>>,
+        colour: Vec<f64>,
+        colour_label: String,
+    },
+}
+
+/// One figure ready to render: its spec, what it draws, the rows on its Pareto front (for
+/// a Pareto figure, by point and case) and a note for its caption.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureData {
+    pub spec: FigureSpec,
+    pub drawn: Drawn,
+    pub front: Option<Vec<Row>>,
+    pub note: String,
+}
+
+/// How the evaluations of one case ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CaseCounts {
+    pub case: Case,
+    pub evaluations: usize,
+    pub converged: usize,
+    pub failed: usize,
+}
+
+impl CaseCounts {
+    /// Evaluations that returned a result whose iteration did not converge.
+    pub fn not_converged(&self) -> usize {
+        self.evaluations - self.converged - self.failed
+    }
+}
+
+/// Everything gathered from a study's rows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Collected {
+    pub figures: Vec<FigureData>,
+    /// Per case of the study, in study order.
+    pub counts: Vec<CaseCounts>,
+}
+
+impl Collected {
+    /// The counts of all cases together.
+    pub fn total(&self) -> CaseCounts {
+        let mut t = CaseCounts {
+            case: Case::ALL[0],
+            evaluations: 0,
+            converged: 0,
+            failed: 0,
+        };
+        for c in &self.counts {
+            t.evaluations += c.evaluations;
+            t.converged += c.converged;
+            t.failed += c.failed;
+        }
+        t
+    }
+}
+
+/// The order of rows: by point, then by case in study order.
+type RowKey = (usize, usize);
+
+/// A line figure's curves: by case and the other swept values, the points (x, y, point).
+type Groups = BTreeMap<(usize, String), Vec<(f64, f64, usize)>>;
+
+enum Acc {
+    Line {
+        groups: Groups,
+    },
+    Pareto {
+        chosen: usize,
+        front: Vec<Row>,
+        pending: Vec<Row>,
+        /// Two objectives only: the thinned cloud (key, x, y).
+        cloud: Vec<(RowKey, f64, f64)>,
+        stride: u64,
+        /// The first distinct marked designs by key (key, x, y), at most [`MAX_MARKED`].
+        marked: Vec<(RowKey, f64, f64)>,
+    },
+    Parallel {
+        chosen: usize,
+        stride: u64,
+        drawn: Vec<(RowKey, Vec<f64>, f64)>,
+    },
+    Hysteresis,
+}
+
+/// Gathers rows into figure data and counts; see the module documentation.
+pub struct Collector<'a> {
+    study: &'a Study,
+    keys: Vec<&'static str>,
+    accs: Vec<Acc>,
+    counts: Vec<CaseCounts>,
+}
+
+/// A well-mixed hash of a point index (SplitMix64's finalizer), for thinning that neither
+/// depends on the order of rows nor aliases with the structure of a grid.
+fn mix(p: usize) -> u64 {
+    let mut z = (p as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Every `len / max`-th index, so that at most about `max` remain.
+fn thin(len: usize, max: usize) -> impl Iterator<Item = usize> {
+    let step = len.div_ceil(max.max(1)).max(1);
+    (0..len).step_by(step)
+}
+
+fn matches_filter(keys: &[&str], swept: &[f64], filter: &[(String, f64)]) -> bool {
+    filter.iter().all(|(k, v)| {
+        keys.iter()
+            .position(|key| key == k)
+            .is_some_and(|i| same_value(swept[i], *v))
+    })
+}
+
+/// The thinning stride for a figure over `cases` and `filter`: 1 when at most `max`
+/// evaluations can be shown, otherwise about the ratio (counted over the plan).
+fn stride(study: &Study, plan: &Plan, cases: &[Case], filter: &[(String, f64)], max: usize) -> u64 {
+    let n_cases = study.cases.iter().filter(|c| cases.contains(c)).count();
+    if plan.len().saturating_mul(n_cases) <= max {
+        return 1;
+    }
+    let keys = study.swept_keys();
+    let mut buf = Vec::new();
+    let points = (0..plan.len())
+        .filter(|&i| {
+            plan.point_into(i, &mut buf);
+            matches_filter(&keys, &buf, filter)
+        })
+        .count();
+    (points * n_cases).div_ceil(max).max(1) as u64
+}
+
+fn describe(keys: &[&str], swept: &[f64], skip: &[&str]) -> String {
+    keys.iter()
+        .zip(swept)
+        .filter(|(k, _)| !skip.contains(k))
+        .map(|(k, v)| {
+            format!(
+                "{} = {}",
+                k.rsplit('.').next().unwrap_or(k),
+                format_number(*v)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+impl<'a> Collector<'a> {
+    /// A collector for the figures of `study` over `plan`.
+    pub fn new(study: &'a Study, plan: &Plan) -> Self {
+        let accs = study
+            .figures
+            .iter()
+            .map(|spec| match &spec.kind {
+                FigureKind::Line { .. } => Acc::Line {
+                    groups: BTreeMap::new(),
+                },
+                FigureKind::Pareto {
+                    objectives,
+                    cases,
+                    filter,
+                    ..
+                } => Acc::Pareto {
+                    chosen: 0,
+                    front: Vec::new(),
+                    pending: Vec::new(),
+                    cloud: Vec::new(),
+                    stride: if objectives.len() == 2 {
+                        stride(study, plan, cases, filter, MAX_DRAWN)
+                    } else {
+                        1
+                    },
+                    marked: Vec::new(),
+                },
+                FigureKind::Parallel { cases, filter, .. } => Acc::Parallel {
+                    chosen: 0,
+                    stride: stride(study, plan, cases, filter, MAX_DRAWN / 4),
+                    drawn: Vec::new(),
+                },
+                FigureKind::Hysteresis { .. } => Acc::Hysteresis,
+            })
+            .collect();
+        let counts = study
+            .cases
+            .iter()
+            .map(|&case| CaseCounts {
+                case,
+                evaluations: 0,
+                converged: 0,
+                failed: 0,
+            })
+            .collect();
+        Self {
+            study,
+            keys: study.swept_keys(),
+            accs,
+            counts,
+        }
+    }
+
+    /// Takes one row into account.
+    pub fn push(&mut self, row: &Row) {
+        let Some(case_index) = self.study.cases.iter().position(|c| *c == row.case) else {
+            return;
+        };
+        let counts = &mut self.counts[case_index];
+        counts.evaluations += 1;
+        counts.converged += usize::from(row.converged());
+        counts.failed += usize::from(row.error.is_some());
+        if !row.converged() {
+            return;
+        }
+        let key = (row.point, case_index);
+        let keys = &self.keys;
+        let value = |name: &str| row.get(keys, name);
+        for (spec, acc) in self.study.figures.iter().zip(&mut self.accs) {
+            match (&spec.kind, acc) {
+                (
+                    FigureKind::Line {
+                        x,
+                        y,
+                        cases,
+                        filter,
+                        ..
+                    },
+                    Acc::Line { groups },
+                ) => {
+                    if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
+                        continue;
+                    }
+                    let (Some(xv), Some(yv)) = (value(x), value(y)) else {
+                        continue;
+                    };
+                    // Curves follow x along the other swept keys only on a grid: zipped
+                    // keys move together with x, sampled ones are all different.
+                    let rest = if self.study.sweep.mode == Mode::Grid {
+                        let mut skip: Vec<&str> = filter.iter().map(|(k, _)| k.as_str()).collect();
+                        skip.push(x.as_str());
+                        describe(keys, &row.swept, &skip)
+                    } else {
+                        String::new()
+                    };
+                    groups
+                        .entry((case_index, rest))
+                        .or_default()
+                        .push((xv, yv, row.point));
+                }
+                (
+                    FigureKind::Pareto {
+                        objectives,
+                        cases,
+                        mark,
+                        filter,
+                        ..
+                    },
+                    Acc::Pareto {
+                        chosen,
+                        front,
+                        pending,
+                        cloud,
+                        stride,
+                        marked,
+                    },
+                ) => {
+                    if !matches_filter(keys, &row.swept, filter) {
+                        continue;
+                    }
+                    let x = value(&objectives[0]).unwrap_or(f64::NAN);
+                    let y = value(&objectives[1]).unwrap_or(f64::NAN);
+                    if mark.contains(&row.case) {
+                        mark_design(marked, key, x, y);
+                    }
+                    if !cases.contains(&row.case) {
+                        continue;
+                    }
+                    *chosen += 1;
+                    if objectives.len() == 2 && mix(row.point) % *stride == 0 {
+                        cloud.push((key, x, y));
+                    }
+                    pending.push(row.clone());
+                    if pending.len() >= PARETO_BATCH.max(front.len()) {
+                        reduce_front(front, pending, keys, objectives, &self.study.cases);
+                    }
+                }
+                (
+                    FigureKind::Parallel {
+                        columns,
+                        colour,
+                        cases,
+                        filter,
+                    },
+                    Acc::Parallel {
+                        chosen,
+                        stride,
+                        drawn,
+                    },
+                ) => {
+                    if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
+                        continue;
+                    }
+                    *chosen += 1;
+                    if mix(row.point) % *stride == 0 {
+                        let line = columns
+                            .iter()
+                            .map(|c| value(c).unwrap_or(f64::NAN))
+                            .collect();
+                        let c = colour
+                            .as_ref()
+                            .map_or(f64::NAN, |c| value(c).unwrap_or(f64::NAN));
+                        drawn.push((key, line, c));
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// The figure data and counts.
+    ///
+    /// # Errors
+    ///
+    /// [`StudyError`] from the model for a hysteresis figure whose loop cannot be traced.
+    pub fn finish(self) -> Result<Collected, StudyError> {
+        let study = self.study;
+        let keys = &self.keys;
+        let mut figures = Vec::with_capacity(study.figures.len());
+        for (spec, acc) in study.figures.iter().zip(self.accs) {
+            let mut note = String::new();
+            let mut front_rows = None;
+            let drawn = match (&spec.kind, acc) {
+                (
+                    FigureKind::Line {
+                        x, y, log_x, log_y, ..
+                    },
+                    Acc::Line { groups },
+                ) => {
+                    let sampled = matches!(study.sweep.mode, Mode::LatinHypercube | Mode::Random);
+                    let series = groups
+                        .into_iter()
+                        .map(|((c, rest), mut points)| {
+                            points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+                            let name = if rest.is_empty() {
+                                study.cases[c].name()
+                            } else {
+                                format!("{}, {rest}", study.cases[c].name())
+                            };
+                            let style = if sampled {
+                                CurveStyle::Markers
+                            } else if points.len() <= 40 {
+                                CurveStyle::LineMarkers
+                            } else {
+                                CurveStyle::Line
+                            };
+                            Curve {
+                                name,
+                                points: points.into_iter().map(|(x, y, _)| (x, y)).collect(),
+                                style,
+                            }
+                        })
+                        .collect();
+                    Drawn::Line {
+                        x_label: column_label(x),
+                        y_label: column_label(y),
+                        series,
+                        log_x: *log_x,
+                        log_y: *log_y,
+                    }
+                }
+                (
+                    FigureKind::Pareto {
+                        objectives,
+                        cases,
+                        log_x,
+                        log_y,
+                        ..
+                    },
+                    Acc::Pareto {
+                        chosen,
+                        mut front,
+                        mut pending,
+                        mut cloud,
+                        stride,
+                        marked,
+                    },
+                ) => {
+                    reduce_front(&mut front, &mut pending, keys, objectives, &study.cases);
+                    let value = |r: &Row, k: usize| r.get(keys, &objectives[k]).unwrap_or(f64::NAN);
+                    // The line: the two-objective front of the front's members, by x.
+                    let members: Vec<[f64; 2]> =
+                        front.iter().map(|r| [value(r, 0), value(r, 1)]).collect();
+                    let mut line: Vec<(f64, f64)> = pareto::front(&members)
+                        .into_iter()
+                        .map(|i| (members[i][0], members[i][1]))
+                        .collect();
+                    line.sort_by(|a, b| a.0.total_cmp(&b.0).then(b.1.total_cmp(&a.1)));
+                    line.dedup();
+                    let three = objectives.len() == 3;
+                    let colour = |r: &Row| three.then(|| value(r, 2));
+                    let mut points: Vec<(f64, f64, Option<f64>)>;
+                    let thinned;
+                    if three {
+                        points = thin(front.len(), MAX_DRAWN)
+                            .map(|i| (value(&front[i], 0), value(&front[i], 1), colour(&front[i])))
+                            .collect();
+                        thinned = front.len() > MAX_DRAWN;
+                        if thinned {
+                            note = format!("{} of {} designs drawn; ", points.len(), front.len());
+                        }
+                    } else {
+                        cloud.sort_by_key(|c| c.0);
+                        points = cloud.iter().map(|&(_, x, y)| (x, y, None)).collect();
+                        thinned = stride > 1;
+                        if thinned {
+                            note = format!("{} of {} designs drawn; ", points.len(), chosen);
+                        }
+                    }
+                    if thinned {
+                        points.extend(front.iter().map(|r| (value(r, 0), value(r, 1), colour(r))));
+                    }
+                    note.push_str(&format!(
+                        "{} of {} designs ({}) on the front",
+                        front.len(),
+                        chosen,
+                        cases.iter().map(Case::name).collect::<Vec<_>>().join(", ")
+                    ));
+                    if three {
+                        note.push_str(&format!(
+                            "; the points are the three-objective front, coloured by {}, the \
+                             line its two-objective envelope",
+                            objectives[2]
+                        ));
+                    }
+                    let marked = marked
+                        .into_iter()
+                        .map(|((_, c), x, y)| (study.cases[c].name(), x, y))
+                        .collect();
+                    let drawn = Drawn::Scatter {
+                        x_label: column_label(&objectives[0]),
+                        y_label: column_label(&objectives[1]),
+                        colour_label: objectives.get(2).map(|o| column_label(o)),
+                        points,
+                        front: line,
+                        marked,
+                        log_x: *log_x,
+                        log_y: *log_y,
+                    };
+                    front_rows = Some(front);
+                    drawn
+                }
+                (
+                    FigureKind::Parallel {
+                        columns, colour, ..
+                    },
+                    Acc::Parallel {
+                        chosen, mut drawn, ..
+                    },
+                ) => {
+                    drawn.sort_by_key(|d| d.0);
+                    if drawn.len() < chosen {
+                        note = format!("{} of {} designs drawn", drawn.len(), chosen);
+                    }
+                    // Keys swept on a log scale get a log axis: log10 of the value.
+                    let log_axis: Vec<bool> = columns
+                        .iter()
+                        .map(|c| {
+                            study.sweep.axes.iter().any(|a| {
+                                a.key == c
+                                    && matches!(
+                                        a.values,
+                                        AxisValues::Range { log: true, .. }
+                                            | AxisValues::Bounds { log: true, .. }
+                                    )
+                            })
+                        })
+                        .collect();
+                    Drawn::Parallel {
+                        axes: columns
+                            .iter()
+                            .zip(&log_axis)
+                            .map(|(c, &log)| {
+                                if log {
+                                    format!("log₁₀ {}", column_label(c))
+                                } else {
+                                    column_label(c)
+                                }
+                            })
+                            .collect(),
+                        colour: if colour.is_some() {
+                            drawn.iter().map(|d| d.2).collect()
+                        } else {
+                            Vec::new()
+                        },
+                        lines: drawn
+                            .into_iter()
+                            .map(|(_, line, _)| {
+                                line.into_iter()
+                                    .zip(&log_axis)
+                                    .map(|(v, &log)| if log { v.log10() } else { v })
+                                    .collect()
+                            })
+                            .collect(),
+                        colour_label: colour.as_ref().map(|c| column_label(c)).unwrap_or_default(),
+                    }
+                }
+                (FigureKind::Hysteresis { amplitudes, params }, _) => {
+                    let mut series = Vec::new();
+                    for &q0 in amplitudes {
+                        let mut points: Vec<(f64, f64)> = hysteresis_loop(params, q0, 3, 2000)
+                            .map_err(|source| StudyError::Figure {
+                                figure: spec.name.clone(),
+                                source,
+                            })?
+                            .into_iter()
+                            .map(|p| (p.deflection, p.force / 1e3))
+                            .collect();
+                        // Close the steady loop: its last sample precedes the first.
+                        if let Some(&first) = points.first() {
+                            points.push(first);
+                        }
+                        series.push(Curve {
+                            name: format!("q0 = {} m", format_number(q0)),
+                            points,
+                            style: CurveStyle::Line,
+                        });
+                    }
+                    let h = &params.hysteresis;
+                    note = format!(
+                        "alpha = {}, gamma = {} 1/m^n, eta = {} 1/m^n, A = {}, n = {}, k = {} N/m",
+                        format_number(h.alpha),
+                        format_number(h.gamma),
+                        format_number(h.eta),
+                        format_number(h.amplitude),
+                        format_number(h.exponent),
+                        format_number(params.vehicle.stiffness)
+                    );
+                    Drawn::Line {
+                        x_label: "Suspension deflection q [m]".into(),
+                        y_label: "Spring force αkq + (1 − α)kz [kN]".into(),
+                        series,
+                        log_x: false,
+                        log_y: false,
+                    }
+                }
+                _ => unreachable!("each figure's accumulator is made from its kind"),
+            };
+            figures.push(FigureData {
+                spec: spec.clone(),
+                drawn,
+                front: front_rows,
+                note,
+            });
+        }
+        Ok(Collected {
+            figures,
+            counts: self.counts,
+        })
+    }
+}
+
+/// Keeps the first [`MAX_MARKED`] distinct designs by key, whatever the order they come in:
+/// a design already marked keeps its smallest key, and the largest key drops out.
+fn mark_design(marked: &mut Vec<(RowKey, f64, f64)>, key: RowKey, x: f64, y: f64) {
+    if let Some(m) = marked
+        .iter_mut()
+        .find(|(_, a, b)| same_value(*a, x) && same_value(*b, y))
+    {
+        if key < m.0 {
+            *m = (key, x, y);
+        }
+    } else {
+        marked.push((key, x, y));
+    }
+    marked.sort_by_key(|m| m.0);
+    marked.truncate(MAX_MARKED);
+}
+
+/// Replaces `front` by the non-dominated rows of `front` and `pending`, by key. Dominance
+/// is transitive, so the front of the union of fronts is the front of all rows seen; two
+/// objectives are the three-objective case with a constant third.
+fn reduce_front(
+    front: &mut Vec<Row>,
+    pending: &mut Vec<Row>,
+    keys: &[&str],
+    objectives: &[String],
+    cases: &[Case],
+) {
+    front.append(pending);
+    let value = |r: &Row, k: usize| {
+        objectives
+            .get(k)
+            .map_or(0.0, |o| r.get(keys, o).unwrap_or(f64::NAN))
+    };
+    let pts: Vec<[f64; 3]> = front
+        .iter()
+        .map(|r| [value(r, 0), value(r, 1), value(r, 2)])
+        .collect();
+    let keep = pareto::front(&pts);
+    let mut on = vec![false; front.len()];
+    for i in keep {
+        on[i] = true;
+    }
+    let mut i = 0;
+    front.retain(|_| {
+        i += 1;
+        on[i - 1]
+    });
+    front.sort_by_key(|r| (r.point, cases.iter().position(|c| *c == r.case)));
+}

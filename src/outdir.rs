@@ -1,0 +1,240 @@
+//! Output directories: files written through a temporary name and a rename (so that no
+//! output is ever half-written), the leftovers of a killed writer, and which run a
+//! directory belongs to (so that two studies' or two shards' outputs are never mixed).
+
+use std::fs;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use ridelab_study::{checkpoint, Manifest, Shard};
+
+/// The manifest's file name.
+pub const MANIFEST: &str = "manifest.json";
+/// The run's duration, kept out of the manifest so that outputs are a function of the
+/// study file alone.
+pub const TIMING: &str = "timing.json";
+
+/// Files a run writes whatever its figures.
+const RUN_FILES: [&str; 4] = ["results.csv", "index.html", "study.toml", MANIFEST];
+
+/// A file being written under a temporary name in its directory; [`AtomicFile::commit`]
+/// renames it into place, and dropping it uncommitted removes it.
+pub struct AtomicFile {
+    tmp: PathBuf,
+    target: PathBuf,
+    file: Option<BufWriter<fs::File>>,
+}
+
+impl AtomicFile {
+    pub fn create(dir: &Path, name: &str) -> Result<Self> {
+        let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+        let file =
+            fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        Ok(Self {
+            tmp,
+            target: dir.join(name),
+            file: Some(BufWriter::with_capacity(1 << 20, file)),
+        })
+    }
+
+    pub fn writer(&mut self) -> &mut BufWriter<fs::File> {
+        self.file.as_mut().expect("an uncommitted file is open")
+    }
+
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        let target = self.target.display().to_string();
+        self.writer()
+            .write_all(bytes)
+            .with_context(|| format!("cannot write {target}"))
+    }
+
+    /// Flushes, syncs and renames the file into place.
+    pub fn commit(mut self) -> Result<()> {
+        let file = self.file.take().expect("committed once");
+        let result = (|| -> std::io::Result<()> {
+            let file = file.into_inner().map_err(|e| e.into_error())?;
+            file.sync_all()?;
+            fs::rename(&self.tmp, &self.target)
+        })();
+        result.with_context(|| format!("cannot write {}", self.target.display()))
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.is_some() {
+            let _ = fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes `bytes` to `dir/name` through a temporary file and a rename.
+pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<()> {
+    let mut f = AtomicFile::create(dir, name)?;
+    f.write_all(bytes)?;
+    f.commit()
+}
+
+/// Whether `name` is a temporary file of [`AtomicFile`]: `.NAME.tmpPID`.
+fn is_leftover(name: &str) -> bool {
+    name.strip_prefix('.')
+        .and_then(|n| n.rsplit_once(".tmp"))
+        .is_some_and(|(stem, pid)| {
+            !stem.is_empty() && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+        })
+}
+
+/// Removes the temporary files a killed writer left in `dir`; returns how many.
+pub fn remove_leftovers(dir: &Path) -> Result<usize> {
+    let mut removed = 0;
+    let entries = fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))?;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        if name.to_str().is_some_and(is_leftover) {
+            fs::remove_file(entry.path())
+                .with_context(|| format!("cannot remove {}", entry.path().display()))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// The manifest in `dir`, if there is one that reads.
+pub fn read_manifest(dir: &Path) -> Result<Option<Manifest>> {
+    let path = dir.join(MANIFEST);
+    match fs::read_to_string(&path) {
+        Ok(text) => Ok(Manifest::from_json(&path.display().to_string(), &text).ok()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+    }
+}
+
+/// The tag line of the checkpoint in `dir`, if there is one.
+pub fn checkpoint_tag_line(dir: &Path) -> Result<Option<Vec<u8>>> {
+    let path = dir.join(checkpoint::CHECKPOINT);
+    match fs::File::open(&path) {
+        Ok(f) => {
+            let mut line = Vec::new();
+            BufReader::new(f)
+                .read_until(b'\n', &mut line)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            Ok(Some(line))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+    }
+}
+
+/// Who a run is: the study file's SHA-256 and the shard (the whole plan for a run without
+/// `--shard` and for a merge).
+#[derive(Debug, Clone, Copy)]
+pub struct Identity<'a> {
+    pub study_sha256: &'a str,
+    pub shard: Shard,
+}
+
+/// Makes sure `dir` holds nothing of another run before this one writes there. A
+/// directory of the same study file and shard is this run's own (a rerun or a resume).
+/// Anything else is refused, unless `force`, in which case the other run's files (those
+/// its manifest lists, its checkpoint and timing) are removed first.
+pub fn claim(dir: &Path, me: Identity, force: bool) -> Result<()> {
+    let how = "use another --out directory, or --force to replace them";
+    let mut foreign: Option<String> = None;
+    let manifest = read_manifest(dir)?;
+    if let Some(m) = &manifest {
+        if m.study_sha256 != me.study_sha256 || m.shard() != me.shard {
+            foreign = Some(format!(
+                "{} holds the outputs of another run (study `{}`, study_sha256 {}, {}); \
+                 refusing to mix them with this run's ({}); {how}",
+                dir.display(),
+                m.study,
+                m.study_sha256,
+                describe_shard(m.shard()),
+                describe_shard(me.shard)
+            ));
+        }
+    } else if dir.join(MANIFEST).exists() {
+        foreign = Some(format!(
+            "{}: {MANIFEST} is not a ridelab manifest; refusing to write beside it; {how}",
+            dir.display()
+        ));
+    }
+    if foreign.is_none() {
+        if let Some(line) = checkpoint_tag_line(dir)? {
+            let file = dir.join(checkpoint::CHECKPOINT).display().to_string();
+            if let Err(e) = checkpoint::check_tag(&file, &line, me.study_sha256, me.shard) {
+                // An empty checkpoint is a run killed before its first row: nothing to mix.
+                if !line.is_empty() {
+                    foreign = Some(format!("{e}; {how}"));
+                }
+            }
+        } else if manifest.is_none() {
+            let found: Vec<&str> = RUN_FILES
+                .into_iter()
+                .filter(|f| dir.join(f).exists())
+                .collect();
+            if !found.is_empty() {
+                foreign = Some(format!(
+                    "{} holds {} but no {MANIFEST}: not the directory of a finished ridelab \
+                     run; refusing to overwrite; {how}",
+                    dir.display(),
+                    found.join(", ")
+                ));
+            }
+        }
+    }
+    let Some(message) = foreign else {
+        return Ok(());
+    };
+    if !force {
+        bail!(message);
+    }
+    let mut old: Vec<String> = manifest.map(|m| m.files).unwrap_or_default();
+    old.extend(
+        [MANIFEST, TIMING, checkpoint::CHECKPOINT]
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    remove_files(dir, &old)
+}
+
+/// Removes `names` from `dir`, ignoring those that do not exist; a name that is not a
+/// plain file name (a manifest edited to list `../x`) is never followed.
+pub fn remove_files(dir: &Path, names: &[String]) -> Result<()> {
+    for name in names {
+        if Path::new(name).file_name().and_then(|n| n.to_str()) != Some(name.as_str()) {
+            continue;
+        }
+        let path = dir.join(name);
+        match fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(e).with_context(|| format!("cannot remove {}", path.display())),
+        }
+    }
+    Ok(())
+}
+
+fn describe_shard(s: Shard) -> String {
+    if s.is_all() {
+        "the whole plan".into()
+    } else {
+        format!("shard {s}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_leftover;
+
+    #[test]
+    fn leftovers_are_our_temporary_names_only() {
+        assert!(is_leftover(".index.html.tmp1234"));
+        assert!(is_leftover(".results.csv.partial.tmp7"));
+        assert!(!is_leftover("index.html"));
+        assert!(!is_leftover(".index.html.tmp"));
+        assert!(!is_leftover(".tmp12"));
+        assert!(!is_leftover(".notes.tmpx1"));
+    }
+}
