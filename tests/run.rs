@@ -812,3 +812,85 @@ fn zipped_line_figures_are_one_curve_per_case() {
         "a curve per other swept value"
     );
 }
+
+#[test]
+fn another_studys_directory_is_refused_unless_forced_and_then_replaced_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = small_study(tmp.path());
+    let dir = tmp.path().join("out");
+    ok(&["run", s(&a), "--out", s(&dir)]);
+    let before = files(&dir);
+    assert!(before.contains_key("pareto-two.csv"));
+    // Study B: the same sweep, no figures.
+    let b = tmp.path().join("b.toml");
+    let text = fs::read_to_string(&a).unwrap();
+    let cut = text.find("[[figure]]").unwrap();
+    fs::write(&b, text[..cut].replace("name = \"small\"", "name = \"b\"")).unwrap();
+    let err = fails(&["run", s(&b), "--out", s(&dir)]);
+    assert!(
+        err.contains("holds the outputs of another run (study `small`"),
+        "{err}"
+    );
+    assert!(err.contains("--force"), "{err}");
+    assert_eq!(files(&dir), before, "nothing written");
+    // Forced: nothing of A is left (its figures and Pareto tables are gone).
+    ok(&["run", s(&b), "--out", s(&dir), "--force"]);
+    let after = files(&dir);
+    let names: Vec<&str> = after.keys().map(String::as_str).collect();
+    assert_eq!(
+        names,
+        ["index.html", "manifest.json", "results.csv", "study.toml"]
+    );
+    // A directory with results but no manifest is no run's: refused as well.
+    let stray = tmp.path().join("stray");
+    fs::create_dir(&stray).unwrap();
+    fs::write(stray.join("results.csv"), "mine\n").unwrap();
+    let err = fails(&["run", s(&a), "--out", s(&stray)]);
+    assert!(err.contains("no manifest.json"), "{err}");
+    assert_eq!(
+        fs::read_to_string(stray.join("results.csv")).unwrap(),
+        "mine\n"
+    );
+}
+
+#[test]
+fn merge_never_writes_into_a_shard_and_leftovers_of_a_kill_are_removed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let dirs: Vec<PathBuf> = (1..=2)
+        .map(|i| {
+            let dir = tmp.path().join(format!("s{i}"));
+            ok(&[
+                "run",
+                s(&study),
+                "--shard",
+                &format!("{i}/2"),
+                "--out",
+                s(&dir),
+            ]);
+            dir
+        })
+        .collect();
+    let before = files(&dirs[0]);
+    let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", s(&dirs[0])]);
+    assert!(err.contains("is one of the shard directories"), "{err}");
+    assert_eq!(files(&dirs[0]), before);
+    // A merge into a finished shard's directory given by another path is refused too.
+    let other = tmp.path().join("elsewhere");
+    fs::create_dir(&other).unwrap();
+    let via = other.join("..").join("s2");
+    let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", s(&via)]);
+    assert!(err.contains("is one of the shard directories"), "{err}");
+
+    // Temporary files of a writer killed mid-rename are removed by the next run.
+    let out = tmp.path().join("whole");
+    fs::create_dir(&out).unwrap();
+    for name in [".index.html.tmp4242", ".results.csv.partial.tmp7"] {
+        fs::write(out.join(name), "half").unwrap();
+    }
+    fs::write(out.join(".keep.tmpx"), "not ours").unwrap();
+    ok(&["run", s(&study), "--out", s(&out)]);
+    assert!(!out.join(".index.html.tmp4242").exists());
+    assert!(!out.join(".results.csv.partial.tmp7").exists());
+    assert!(out.join(".keep.tmpx").exists());
+}

@@ -1,0 +1,321 @@
+//! The streaming pieces of a run: lazy plans of sampled sweeps against the eager
+//! expansion they replace, the Collector's independence of the order rows arrive in, its
+//! incremental Pareto fronts against the definition, and the checkpoint format.
+
+use proptest::prelude::*;
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+use ridelab_study::{
+    checkpoint, pareto, parse, write_rows, Case, Collector, Drawn, Row, Shard, METRICS,
+};
+
+/// The eager expansion of a sampled sweep as ridelab 0.1.0 computed it before plans were
+/// lazy: one ChaCha8 stream, sequentially (random: point by point, axis by axis; Latin
+/// hypercube: per axis a Fisher-Yates shuffle of the strata, then one position per point).
+fn eager(latin: bool, n: usize, bounds: &[(f64, f64, bool)], seed: u64) -> Vec<Vec<f64>> {
+    let unit = |rng: &mut ChaCha8Rng| (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+    let at = |(from, to, log): (f64, f64, bool), u: f64| {
+        let v = if log {
+            10f64.powf(from.log10() + u * (to.log10() - from.log10()))
+        } else {
+            from + u * (to - from)
+        };
+        v.clamp(from, to)
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = vec![vec![0.0; bounds.len()]; n];
+    if !latin {
+        for row in &mut out {
+            for (slot, &b) in row.iter_mut().zip(bounds) {
+                *slot = at(b, unit(&mut rng));
+            }
+        }
+        return out;
+    }
+    for (j, &b) in bounds.iter().enumerate() {
+        let mut strata: Vec<usize> = (0..n).collect();
+        for i in (1..n).rev() {
+            let k = (rng.next_u64() % (i as u64 + 1)) as usize;
+            strata.swap(i, k);
+        }
+        for (i, &s) in strata.iter().enumerate() {
+            let u = (s as f64 + unit(&mut rng)) / n as f64;
+            out[i][j] = at(b, u.min(1.0));
+        }
+    }
+    out
+}
+
+fn sampled_study(mode: &str, samples: usize, seed: u64) -> String {
+    format!(
+        r#"
+name = "s"
+seed = {seed}
+cases = ["passive linear"]
+[sweep]
+mode = "{mode}"
+samples = {samples}
+[[sweep.axis]]
+key = "road.velocity"
+from = 5.0
+to = 40.0
+[[sweep.axis]]
+key = "weights.rho3"
+from = 1e2
+to = 1e6
+scale = "log"
+[[sweep.axis]]
+key = "vehicle.damping"
+from = 500.0
+to = 3000.0
+"#
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn lazy_sampled_plans_equal_the_eager_expansion(
+        latin in any::<bool>(),
+        samples in 1usize..300,
+        seed in 0..i64::MAX as u64,
+    ) {
+        let mode = if latin { "latin-hypercube" } else { "random" };
+        let study = parse("s.toml", &sampled_study(mode, samples, seed)).unwrap();
+        let plan = study.plan();
+        let bounds = [(5.0, 40.0, false), (1e2, 1e6, true), (500.0, 3000.0, false)];
+        let expected = eager(latin, samples, &bounds, seed);
+        prop_assert_eq!(plan.len(), samples);
+        for (i, e) in expected.iter().enumerate() {
+            let got: Vec<u64> = plan.point(i).iter().map(|v| v.to_bits()).collect();
+            let want: Vec<u64> = e.iter().map(|v| v.to_bits()).collect();
+            prop_assert_eq!(got, want, "point {}", i);
+        }
+    }
+}
+
+const FIGURES: &str = r#"
+name = "c"
+cases = ["passive nonlinear", "active nonlinear"]
+[[sweep.axis]]
+key = "road.velocity"
+from = 5.0
+to = 40.0
+steps = 50
+[[sweep.axis]]
+key = "weights.rho3"
+from = 1e2
+to = 1e6
+steps = 121
+scale = "log"
+[[figure]]
+kind = "pareto"
+name = "two"
+objectives = ["rms_acceleration", "rms_tyre_deflection"]
+[[figure]]
+kind = "pareto"
+name = "three"
+objectives = ["rms_acceleration", "rms_tyre_deflection", "rms_stroke"]
+[[figure]]
+kind = "line"
+name = "line"
+x = "road.velocity"
+y = "rms_acceleration"
+where = { "weights.rho3" = 1e4 }
+[[figure]]
+kind = "parallel"
+name = "par"
+columns = ["road.velocity", "weights.rho3", "rms_acceleration"]
+colour = "J"
+"#;
+
+/// Rows without evaluating: metrics drawn from a seeded stream, on a coarse lattice so that
+/// ties and duplicates occur; about one in ten did not converge.
+fn fake_rows(study: &ridelab_study::Study, seed: u64) -> Vec<Row> {
+    let plan = study.plan();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rows = Vec::new();
+    for p in 0..plan.len() {
+        for &case in &study.cases {
+            let mut metrics = [None; METRICS.len()];
+            for slot in metrics.iter_mut().take(13) {
+                *slot = Some((rng.next_u64() % 50) as f64 / 10.0);
+            }
+            let converged = rng.next_u64() % 10 != 0;
+            metrics[13] = Some(5.0);
+            metrics[14] = Some(if converged { 1.0 } else { 0.0 });
+            metrics[15] = Some(1e-12);
+            rows.push(Row {
+                point: p,
+                case,
+                swept: plan.point(p),
+                metrics,
+                error: None,
+            });
+        }
+    }
+    rows
+}
+
+#[test]
+fn the_collector_does_not_depend_on_the_order_of_rows() {
+    let study = parse("c.toml", FIGURES).unwrap();
+    let plan = study.plan();
+    let rows = fake_rows(&study, 1);
+    assert!(
+        rows.len() > 10_000,
+        "enough rows to batch the Pareto fronts"
+    );
+    let collect = |order: &[usize]| {
+        let mut c = Collector::new(&study, &plan);
+        for &i in order {
+            c.push(&rows[i]);
+        }
+        c.finish().unwrap()
+    };
+    let forward: Vec<usize> = (0..rows.len()).collect();
+    let mut shuffled = forward.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for i in (1..shuffled.len()).rev() {
+        shuffled.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+    }
+    let reversed: Vec<usize> = forward.iter().rev().copied().collect();
+    let a = collect(&forward);
+    assert_eq!(a, collect(&shuffled));
+    assert_eq!(a, collect(&reversed));
+    // Counts.
+    let total = a.total();
+    assert_eq!(total.evaluations, rows.len());
+    assert_eq!(
+        total.converged,
+        rows.iter().filter(|r| r.converged()).count()
+    );
+}
+
+#[test]
+fn incremental_fronts_are_the_fronts_of_all_rows() {
+    let study = parse("c.toml", FIGURES).unwrap();
+    let plan = study.plan();
+    let rows = fake_rows(&study, 2);
+    let mut c = Collector::new(&study, &plan);
+    for r in &rows {
+        c.push(r);
+    }
+    let collected = c.finish().unwrap();
+    let active = Case::parse("active nonlinear").unwrap();
+    let chosen: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.case == active && r.converged())
+        .collect();
+    let keys = study.swept_keys();
+    for (fig, objectives) in [
+        (0, &["rms_acceleration", "rms_tyre_deflection"][..]),
+        (
+            1,
+            &["rms_acceleration", "rms_tyre_deflection", "rms_stroke"][..],
+        ),
+    ] {
+        let v = |r: &Row, k: usize| r.get(&keys, objectives[k]).unwrap();
+        let expected: Vec<usize> = if objectives.len() == 2 {
+            let pts: Vec<[f64; 2]> = chosen.iter().map(|r| [v(r, 0), v(r, 1)]).collect();
+            pareto::front_brute_force(&pts)
+        } else {
+            let pts: Vec<[f64; 3]> = chosen.iter().map(|r| [v(r, 0), v(r, 1), v(r, 2)]).collect();
+            pareto::front_brute_force(&pts)
+        };
+        let expected: Vec<(usize, Case)> = expected
+            .iter()
+            .map(|&i| (chosen[i].point, chosen[i].case))
+            .collect();
+        let got: Vec<(usize, Case)> = collected.figures[fig]
+            .front
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|r| (r.point, r.case))
+            .collect();
+        assert!(!got.is_empty());
+        assert_eq!(got, expected, "figure {fig}");
+    }
+    // The line figure shows the converged rows at rho3 = 1e4 (the log range lands on it).
+    let Drawn::Line { series, .. } = &collected.figures[2].drawn else {
+        panic!("a line figure")
+    };
+    let drawn: usize = series.iter().map(|s| s.points.len()).sum();
+    let expected = rows
+        .iter()
+        .filter(|r| r.converged() && ridelab_study::same_value(r.swept[1], 1e4))
+        .count();
+    assert_eq!(drawn, expected);
+    assert!(drawn > 0);
+}
+
+#[test]
+fn checkpoint_lines_carry_a_checksum_that_detects_any_change() {
+    let study = parse("c.toml", FIGURES).unwrap();
+    let rows = fake_rows(&study, 3);
+    let csv = write_rows(&rows[..4]);
+    let mut lines = Vec::new();
+    checkpoint::protect(&csv, &mut lines);
+    let all: Vec<&[u8]> = lines.split_inclusive(|&b| b == b'\n').collect();
+    assert_eq!(all.len(), 4);
+    let plain: Vec<&[u8]> = csv.split_inclusive(|&b| b == b'\n').collect();
+    for (line, row) in all.iter().zip(&plain) {
+        assert_eq!(checkpoint::verify(line), Some(*row));
+        // Any one byte changed fails the checksum.
+        for i in 0..line.len() - 1 {
+            let mut bad = line.to_vec();
+            bad[i] ^= 0x04;
+            assert_eq!(checkpoint::verify(&bad), None, "byte {i}");
+        }
+        // A line cut short fails too.
+        assert_eq!(checkpoint::verify(&line[..line.len() / 2]), None);
+    }
+}
+
+#[test]
+fn a_tag_names_what_it_belongs_to() {
+    let sha = "ab".repeat(32);
+    let tag = checkpoint::tag(&sha, Shard::ALL);
+    assert!(checkpoint::check_tag("c", tag.as_bytes(), &sha, Shard::ALL).is_ok());
+    let other = Shard { index: 2, count: 3 };
+    for (first, sha_run, shard, expected) in [
+        ("", sha.as_str(), Shard::ALL, "empty"),
+        ("0,1,2\n", sha.as_str(), Shard::ALL, "no checkpoint tag"),
+        (tag.as_str(), "cd", Shard::ALL, "another study file"),
+        (
+            tag.as_str(),
+            sha.as_str(),
+            other,
+            "shard 1/1 of this study, not 2/3",
+        ),
+    ] {
+        let err = checkpoint::check_tag("c", first.as_bytes(), sha_run, shard).unwrap_err();
+        assert!(err.to_string().contains(expected), "{err}");
+    }
+}
+
+#[test]
+fn shards_partition_a_plan() {
+    for len in [1, 2, 7, 100] {
+        for count in 1..=len.min(9) {
+            let mut seen = vec![0; len];
+            for index in 1..=count {
+                let s = Shard { index, count };
+                let points: Vec<usize> = s.points(len).collect();
+                assert_eq!(points.len(), s.len(len));
+                for p in points {
+                    assert!(s.contains(p));
+                    assert_eq!(Shard::of(p, count), s);
+                    seen[p] += 1;
+                }
+            }
+            assert!(seen.iter().all(|&n| n == 1), "{len} in {count}");
+        }
+    }
+    assert!(Shard::parse("3/8", 10).is_ok());
+    for bad in ["0/3", "4/3", "x", "1/11"] {
+        assert!(Shard::parse(bad, 10).is_err(), "{bad}");
+    }
+}
