@@ -311,7 +311,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     )?;
     let previous = outdir::read_manifest(&dir)?;
 
-    let mut collector = Collector::new(study, &plan);
+    let mut collector = if shard.is_all() {
+        Collector::new(study, &plan)
+    } else {
+        Collector::counts_only(study)
+    };
     let mut done = vec![false; plan.len()];
     let tag = checkpoint::tag(&loaded.sha256, shard);
     let mut file = AtomicFile::create(&dir, checkpoint::CHECKPOINT)?;

@@ -174,77 +174,139 @@ pub fn scan<R: BufRead>(
         mut reader,
     } = lines_in;
     let mut scan = Scan::default();
-    let mut line = Vec::new();
-    // The current point's consecutive intact rows: its checkpoint lines and their
-    // results.csv text.
-    let mut group: Option<(usize, usize)> = None; // (point, first line number)
-    let mut lines = Vec::new();
-    let mut csv = Vec::new();
-    let mut count = 0usize;
-    let mut number = 1; // the tag is line 1
-    let mut flush = |group: Option<(usize, usize)>,
-                     lines: &mut Vec<u8>,
-                     csv: &mut Vec<u8>,
-                     count: &mut usize,
-                     scan: &mut Scan|
-     -> Result<(), StudyError> {
-        let rows_in = std::mem::take(count);
-        let Some((point, first)) = group else {
-            return Ok(());
+    let mut batch = Batch::default();
+    // The point being read: its rows, its lines as read, and the number of lines.
+    let mut current: Option<(usize, Vec<Row>, Vec<u8>)> = None;
+    let mut finish =
+        |group: Option<(usize, Vec<Row>, Vec<u8>)>, scan: &mut Scan| -> Result<(), StudyError> {
+            let Some((point, rows, lines)) = group else {
+                return Ok(());
+            };
+            let whole = rows.len() == study.cases.len()
+                && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
+                && shard.contains(point)
+                && !done[point];
+            if whole {
+                done[point] = true;
+                scan.points += 1;
+                keep(&rows, &lines)
+            } else {
+                scan.dropped += rows.len();
+                Ok(())
+            }
         };
-        let rows = read_rows_from_line(study, plan, file, csv, false, false, first)?;
-        let whole = rows.len() == study.cases.len()
-            && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
-            && shard.contains(point)
-            && !done[point];
-        if whole {
-            done[point] = true;
-            scan.points += 1;
-            keep(&rows, lines)?;
-        } else {
-            scan.dropped += rows_in;
-        }
-        lines.clear();
-        csv.clear();
-        Ok(())
-    };
+    let mut line = Vec::new();
+    let mut number = 1; // the tag or header is line 1
     loop {
         line.clear();
         let n = reader
             .read_until(b'\n', &mut line)
             .map_err(|e| refuse(file, e.to_string()))?;
+        if n > 0 {
+            number += 1;
+            let row = if protected {
+                verify(&line)
+            } else {
+                line.ends_with(b"\n").then_some(&line[..])
+            };
+            match row {
+                Some(row) => {
+                    let point = point_of(row).filter(|&p| p < plan.len()).ok_or_else(|| {
+                        refuse(
+                            file,
+                            format!("line {number}: not a row of this study's plan"),
+                        )
+                    })?;
+                    batch.items.push(Item::Row {
+                        point,
+                        line: number,
+                        raw: line.len(),
+                        csv: row.len(),
+                    });
+                    batch.raw.extend_from_slice(&line);
+                    batch.csv.extend_from_slice(row);
+                }
+                None => {
+                    scan.damaged += 1;
+                    batch.items.push(Item::Break);
+                }
+            }
+        }
+        if n == 0 || batch.csv.len() >= BATCH_BYTES {
+            let mut rows = batch.parse(study, plan, file)?.into_iter();
+            let mut raw_at = 0;
+            for item in batch.items.drain(..) {
+                match item {
+                    Item::Break => finish(current.take(), &mut scan)?,
+                    Item::Row { point, raw, .. } => {
+                        if current.as_ref().is_some_and(|(p, _, _)| *p != point) {
+                            finish(current.take(), &mut scan)?;
+                        }
+                        let group = current.get_or_insert_with(|| (point, Vec::new(), Vec::new()));
+                        group.1.extend(rows.next());
+                        group.2.extend_from_slice(&batch.raw[raw_at..raw_at + raw]);
+                        raw_at += raw;
+                    }
+                }
+            }
+            batch.raw.clear();
+            batch.csv.clear();
+        }
         if n == 0 {
             break;
         }
-        number += 1;
-        let row = if protected {
-            verify(&line)
-        } else {
-            line.ends_with(b"\n").then_some(&line[..])
-        };
-        let Some(row) = row else {
-            scan.damaged += 1;
-            flush(group.take(), &mut lines, &mut csv, &mut count, &mut scan)?;
-            continue;
-        };
-        let Some(point) = point_of(row).filter(|&p| p < plan.len()) else {
-            return Err(refuse(
-                file,
-                format!("line {number}: not a row of this study's plan"),
-            ));
-        };
-        if group.is_some_and(|(p, _)| p != point) {
-            flush(group.take(), &mut lines, &mut csv, &mut count, &mut scan)?;
-        }
-        if group.is_none() {
-            group = Some((point, number));
-        }
-        lines.extend_from_slice(&line);
-        csv.extend_from_slice(row);
-        count += 1;
     }
-    flush(group.take(), &mut lines, &mut csv, &mut count, &mut scan)?;
+    finish(current.take(), &mut scan)?;
     Ok(scan)
+}
+
+/// Bytes of row text parsed at once by [`scan`].
+const BATCH_BYTES: usize = 1 << 20;
+
+/// A line read by [`scan`]: an intact row (its point, line number and the lengths of its
+/// line as read and of its results.csv text), or a damaged line that ends the point before.
+enum Item {
+    Row {
+        point: usize,
+        line: usize,
+        raw: usize,
+        csv: usize,
+    },
+    Break,
+}
+
+/// The lines [`scan`] has read but not yet parsed.
+#[derive(Default)]
+struct Batch {
+    items: Vec<Item>,
+    raw: Vec<u8>,
+    csv: Vec<u8>,
+}
+
+impl Batch {
+    /// The rows of the batch, parsed by one CSV reader; on an error, the rows are parsed one
+    /// by one so that the message names the right line.
+    fn parse(&self, study: &Study, plan: &Plan, file: &str) -> Result<Vec<Row>, StudyError> {
+        if let Ok(rows) = read_rows_from_line(study, plan, file, &self.csv, false, false, 1) {
+            return Ok(rows);
+        }
+        let mut at = 0;
+        for item in &self.items {
+            if let Item::Row { line, csv, .. } = *item {
+                read_rows_from_line(
+                    study,
+                    plan,
+                    file,
+                    &self.csv[at..at + csv],
+                    false,
+                    false,
+                    line,
+                )?;
+                at += csv;
+            }
+        }
+        Err(refuse(file, "rows that do not parse".into()))
+    }
 }
 
 /// Writes the rows of several sorted sources as one table sorted by point: the k-way merge

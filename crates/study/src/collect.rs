@@ -256,21 +256,29 @@ impl<'a> Collector<'a> {
                 FigureKind::Hysteresis { .. } => Acc::Hysteresis,
             })
             .collect();
-        let counts = study
-            .cases
-            .iter()
-            .map(|&case| CaseCounts {
-                case,
-                evaluations: 0,
-                converged: 0,
-                failed: 0,
-            })
-            .collect();
+        Self {
+            accs,
+            ..Self::counts_only(study)
+        }
+    }
+
+    /// A collector of the counts only, for a shard (whose figures the merge draws);
+    /// [`Collector::finish`] then has no figures.
+    pub fn counts_only(study: &'a Study) -> Self {
         Self {
             study,
             keys: study.swept_keys(),
-            accs,
-            counts,
+            accs: Vec::new(),
+            counts: study
+                .cases
+                .iter()
+                .map(|&case| CaseCounts {
+                    case,
+                    evaluations: 0,
+                    converged: 0,
+                    failed: 0,
+                })
+                .collect(),
         }
     }
 

@@ -319,3 +319,56 @@ fn shards_partition_a_plan() {
         assert!(Shard::parse(bad, 10).is_err(), "{bad}");
     }
 }
+
+#[test]
+fn scan_keeps_whole_points_and_names_the_line_of_a_row_of_another_plan() {
+    let study = parse("c.toml", FIGURES).unwrap();
+    let plan = study.plan();
+    let rows = fake_rows(&study, 4);
+    let csv = write_rows(&rows[..8]); // points 0..4, two cases each
+    let mut lines = Vec::new();
+    checkpoint::protect(&csv, &mut lines);
+    let text = String::from_utf8(lines).unwrap();
+    let all: Vec<&str> = text.split_inclusive('\n').collect();
+    let run = |body: String| {
+        let mut done = vec![false; plan.len()];
+        let mut kept = Vec::new();
+        let result = checkpoint::scan(
+            &study,
+            &plan,
+            Shard::ALL,
+            checkpoint::Lines {
+                file: "ck",
+                protected: true,
+                reader: body.as_bytes(),
+            },
+            &mut done,
+            |rows, _| {
+                kept.push(rows[0].point);
+                Ok(())
+            },
+        );
+        (result, kept)
+    };
+    // Point 1 loses its second row to damage: points 0, 2 and 3 are kept.
+    let mut damaged = all.clone();
+    damaged[3] = "00000000 garbage\n";
+    let (scan, kept) = run(damaged.concat());
+    let scan = scan.unwrap();
+    assert_eq!(kept, [0, 2, 3]);
+    assert_eq!((scan.points, scan.damaged, scan.dropped), (3, 1, 1));
+    // An intact line (its checksum recomputed) whose swept value is not the plan's is an
+    // error naming its line (the tag is line 1).
+    let bad_row = all[5][9..].replacen(",5,", ",6,", 1);
+    let mut forged = Vec::new();
+    checkpoint::protect(bad_row.as_bytes(), &mut forged);
+    let forged = String::from_utf8(forged).unwrap();
+    let mut edited = all.clone();
+    edited[5] = &forged;
+    let (scan, _) = run(edited.concat());
+    let err = scan.unwrap_err().to_string();
+    assert!(
+        err.contains("line 7") && err.contains("differ from the plan"),
+        "{err}"
+    );
+}
