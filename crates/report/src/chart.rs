@@ -163,6 +163,26 @@ pub(crate) fn legend_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesL
     corners[best].clone()
 }
 
+/// Line height of plotters' multi-line legend text, in font sizes.
+const LEGEND_LINE_HEIGHT: f64 = 1.25;
+
+/// How many legend entries fit the height of `chart`'s plotting area in the box
+/// [`draw_legend`] draws (at least one).
+pub(crate) fn legend_capacity<DB: DrawingBackend>(
+    chart: &ChartContext<'_, DB, Coord>,
+    theme: &Theme,
+) -> usize {
+    let (_, height) = chart.plotting_area().dim_in_pixel();
+    let usable = f64::from(height) - 4.0 * f64::from(theme.px(10.0));
+    let row = LEGEND_LINE_HEIGHT * theme.tick().font.get_size();
+    ((usable / row).floor() as usize).max(1)
+}
+
+/// The legend entry that stands for the series left out: "… and 12 more".
+pub(crate) fn more_entries(left_out: usize) -> String {
+    format!("… and {left_out} more")
+}
+
 /// Draws the series labels of `chart` in a framed box at `corner`.
 pub(crate) fn draw_legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut ChartContext<'a, DB, Coord>,

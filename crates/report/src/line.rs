@@ -4,7 +4,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::axis::{Axis, Scale};
-use crate::chart::{cartesian, draw_legend, drawing_error, legend_corner, no_data, titled};
+use crate::chart::{
+    cartesian, draw_legend, drawing_error, legend_capacity, legend_corner, more_entries, no_data,
+    titled,
+};
 use crate::glyph::Glyph;
 use crate::theme::{palette, Theme};
 use crate::{LinePlot, ReportError, Style};
@@ -48,6 +51,14 @@ pub(crate) fn draw<DB: DrawingBackend>(
     let radius = theme.px(3.5);
     let named = plot.series.iter().filter(|s| !s.name.is_empty()).count();
     let with_legend = plot.series.len() > 1 && named > 0;
+    // Entries beyond what the plot's height holds are summed up in one last entry.
+    let capacity = legend_capacity(&chart, theme);
+    let listed = if named > capacity {
+        capacity - 1
+    } else {
+        named
+    };
+    let mut labelled = 0;
 
     for (i, (series, runs)) in plot.series.iter().zip(&series_runs).enumerate() {
         let colour = palette(i);
@@ -69,7 +80,8 @@ pub(crate) fn draw<DB: DrawingBackend>(
                     .map_err(drawing_error)?;
             }
         }
-        if with_legend && !series.name.is_empty() {
+        if with_legend && !series.name.is_empty() && labelled < listed {
+            labelled += 1;
             let half = theme.px(10.0);
             chart
                 .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
@@ -94,6 +106,12 @@ pub(crate) fn draw<DB: DrawingBackend>(
             theme,
             ((x.lo + x.hi) / 2.0, (y.lo + y.hi) / 2.0),
         )?;
+    }
+    if with_legend && listed < named {
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(drawing_error)?
+            .label(more_entries(named - listed));
     }
     if with_legend {
         let corner = legend_corner(visible().map(|&(px, py)| (x.fraction(px), y.fraction(py))));

@@ -350,15 +350,44 @@ fn long_text_and_many_series_fit_the_smallest_image() {
             .collect(),
         ..Default::default()
     });
-    render_png(&figure, 200, 200).unwrap();
     let parallel = Figure::Parallel(ParallelPlot {
         title: long.clone(),
         axes: (0..12).map(|i| format!("{long} {i}")).collect(),
         lines: vec![(0..12).map(f64::from).collect()],
         colour: vec![1.0],
-        colour_label: long,
+        colour_label: long.clone(),
     });
-    render_png(&parallel, 200, 200).unwrap();
+    for f in [&figure, &parallel] {
+        let png = render_png(f, 200, 200).unwrap();
+        // A PNG of the size asked for: the IHDR chunk's width and height.
+        assert_eq!(&png[1..4], b"PNG");
+        assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 200);
+        assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 200);
+        // Every text anchor of the SVG lies inside the image, and the long label was
+        // shortened rather than drawn whole.
+        let svg = render_svg(f, 200, 200).unwrap();
+        for text in svg.split("<text ").skip(1) {
+            for coordinate in ["x=\"", "y=\""] {
+                let start = text.find(coordinate).unwrap() + coordinate.len();
+                let end = start + text[start..].find('"').unwrap();
+                let v: f64 = text[start..end].parse().unwrap();
+                assert!(
+                    (0.0..=200.0).contains(&v),
+                    "{coordinate}{v} outside: {text}"
+                );
+            }
+        }
+        assert!(!svg.contains(long.trim()), "a label drawn whole");
+    }
+    // The 25 series do not all fit a legend 200 px high: the last entry sums up the rest;
+    // at 900 x 1800 every series has its own entry.
+    let small = render_svg(&figure, 200, 200).unwrap();
+    assert!(
+        small.contains("… and ") && small.contains(" more"),
+        "no summary entry"
+    );
+    let large = render_svg(&figure, 900, 1800).unwrap();
+    assert!(large.contains("series 24") && !large.contains("… and "));
 }
 
 #[test]

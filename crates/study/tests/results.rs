@@ -66,12 +66,15 @@ fn rows_match_direct_evaluation() {
         assert_eq!(row.case, *case);
         let e = evaluate(&p, case.control, case.model, &study.settings).unwrap();
         assert!(row.converged() && row.error.is_none());
-        assert_eq!(row.metrics[1], Some(e.metrics.rms_acceleration()));
-        assert_eq!(row.metrics[9], Some(e.metrics.j));
-        assert_eq!(row.metrics[13], Some(e.report.iterations as f64));
+        let keys = study.swept_keys();
+        let get = |name: &str| row.get(&keys, name);
+        assert_eq!(get("road.velocity"), Some(20.0));
+        assert_eq!(get("rms_acceleration"), Some(e.metrics.rms_acceleration()));
+        assert_eq!(get("J"), Some(e.metrics.j));
+        assert_eq!(get("iterations"), Some(e.report.iterations as f64));
         let linear = case.model == ridelab_model::ModelKind::Linear;
         assert_eq!(
-            row.metrics[11].is_none(),
+            get("c_h").is_none(),
             linear,
             "c_h exists for the non-linear model only"
         );
