@@ -1,12 +1,12 @@
-//! The CAREX benchmark collection (`../shared/benchmarks/carex`): residuals against
-//! SciPy's and forward errors against closed-form solutions.
+//! The CAREX benchmark collection (`tests/data/carex`, with its provenance and licences):
+//! residuals against SciPy's and forward errors against closed-form solutions.
 
 use nalgebra::DMatrix;
 use ridelab_solver::{care_with, CareSettings, NoStabilizingCause, SolverError, Status};
 use serde_json::Value;
 
 fn carex_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks/carex")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/carex")
 }
 
 fn load(name: &str) -> Vec<Value> {
