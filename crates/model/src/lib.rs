@@ -3,7 +3,9 @@
 //! quadratic damper and the Bouc-Wen spring, the stochastic optimal controller, the
 //! stationary and transient covariance, frequency responses and the hysteresis loop.
 //!
-//! `../shared/spec/MODEL.md` is the specification; section numbers in the docs refer to it.
+//! The model is documented in the repository's `docs/model.md` (symbols, units, equations,
+//! the corrections to the printed paper, reference values); section numbers in the docs
+//! refer to it. Every parameter key is defined once, in [`PARAMETERS`].
 //! Non-goals: simulation (Monte Carlo lives in `ridelab-sim`), file formats, I/O.
 
 mod error;
@@ -19,5 +21,8 @@ pub use evaluate::{
     evaluate, metrics, moments, Evaluation, IterationReport, Metrics, Settings, Status,
 };
 pub use linearization::{Equivalent, Moments};
-pub use params::{Control, Hysteresis, ModelKind, Params, Road, Vehicle, Weights, KEYS};
+pub use params::{
+    parameter, Control, Hysteresis, ModelKind, Parameter, Params, Road, ValidRange, Vehicle,
+    Weights, KEYS, PARAMETERS,
+};
 pub use system::{System, STATES};

@@ -36,10 +36,14 @@ pub fn is_metric(name: &str) -> bool {
     METRICS.contains(&name)
 }
 
-/// A label with units for a column, for figure axes.
+/// A label with units for a column, for figure axes: a result's, or a parameter key's
+/// from the key table.
 pub fn column_label(name: &str) -> String {
+    if let Some(p) = ridelab_model::parameter(name) {
+        return p.axis_label();
+    }
     let label = match name {
-        "velocity" | "road.velocity" => "Speed V [m/s]",
+        "velocity" => "Speed V [m/s]",
         "rms_acceleration" => "RMS sprung-mass acceleration [m/s²]",
         "rms_stroke" => "RMS suspension stroke [m]",
         "rms_tyre_deflection" => "RMS tyre deflection [m]",
@@ -55,23 +59,6 @@ pub fn column_label(name: &str) -> String {
         "iterations" => "Iterations [–]",
         "converged" => "Converged [1 = yes]",
         "last_change" => "Last relative change [–]",
-        "vehicle.sprung_mass" => "Sprung mass M [kg]",
-        "vehicle.unsprung_mass" => "Unsprung mass m [kg]",
-        "vehicle.stiffness" => "Spring stiffness k [N/m]",
-        "vehicle.damping" => "Linear damping c [N s/m]",
-        "vehicle.quadratic_damping" => "Quadratic damping c1 [N s²/m²]",
-        "vehicle.tyre_stiffness" => "Tyre stiffness kt [N/m]",
-        "hysteresis.alpha" => "Elastic share α [–]",
-        "hysteresis.gamma" => "Bouc-Wen γ [1/mⁿ]",
-        "hysteresis.eta" => "Bouc-Wen η [1/mⁿ]",
-        "hysteresis.A" => "Bouc-Wen A [–]",
-        "hysteresis.n" => "Bouc-Wen n [–]",
-        "road.roughness" => "Road roughness a [1/m]",
-        "road.variance" => "Road variance σ² [m²]",
-        "weights.rho1" => "Weight ρ1 (ride) [–]",
-        "weights.rho2" => "Weight ρ2 (stroke) [–]",
-        "weights.rho3" => "Weight ρ3 (road holding) [–]",
-        "weights.rho4" => "Weight ρ4 (control) [–]",
         other => other,
     };
     label.to_string()

@@ -33,91 +33,135 @@ struct StudySpec {
 
 type Value = Option<Spanned<f64>>;
 
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The `[base.*]` tables: every value given, under its parameter key. The tables and their
+/// fields are the groups and names of the model's key table (`vehicle.sprung_mass` is
+/// `sprung_mass` in `[base.vehicle]`); anything else is an unknown field, reported where it
+/// stands, as for the other spec structs.
+#[derive(Debug, Default)]
 struct BaseSpec {
-    vehicle: Option<VehicleSpec>,
-    hysteresis: Option<HysteresisSpec>,
-    road: Option<RoadSpec>,
-    weights: Option<WeightsSpec>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct VehicleSpec {
-    sprung_mass: Value,
-    unsprung_mass: Value,
-    stiffness: Value,
-    damping: Value,
-    quadratic_damping: Value,
-    tyre_stiffness: Value,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct HysteresisSpec {
-    alpha: Value,
-    gamma: Value,
-    eta: Value,
-    #[serde(rename = "A")]
-    amplitude: Value,
-    n: Value,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RoadSpec {
-    roughness: Value,
-    variance: Value,
-    velocity: Value,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct WeightsSpec {
-    rho1: Value,
-    rho2: Value,
-    rho3: Value,
-    rho4: Value,
-}
-
-fn push<'a>(out: &mut Vec<(&'static str, &'a Spanned<f64>)>, key: &'static str, v: &'a Value) {
-    if let Some(v) = v {
-        out.push((key, v));
-    }
+    /// In key-table order, so that the first invalid value reported does not depend on
+    /// the order of the file.
+    values: Vec<(&'static str, Spanned<f64>)>,
 }
 
 impl BaseSpec {
     /// Every value given, under its parameter key.
     fn entries(&self) -> Vec<(&'static str, &Spanned<f64>)> {
-        let mut out = Vec::new();
-        if let Some(s) = &self.vehicle {
-            push(&mut out, "vehicle.sprung_mass", &s.sprung_mass);
-            push(&mut out, "vehicle.unsprung_mass", &s.unsprung_mass);
-            push(&mut out, "vehicle.stiffness", &s.stiffness);
-            push(&mut out, "vehicle.damping", &s.damping);
-            push(&mut out, "vehicle.quadratic_damping", &s.quadratic_damping);
-            push(&mut out, "vehicle.tyre_stiffness", &s.tyre_stiffness);
+        self.values.iter().map(|(k, v)| (*k, v)).collect()
+    }
+}
+
+/// The groups of the key table (`vehicle`, `hysteresis`, ...) in order.
+fn base_groups() -> Vec<&'static str> {
+    let mut groups: Vec<&str> = Vec::new();
+    for key in KEYS {
+        let (group, _) = key.split_once('.').unwrap_or((key, ""));
+        if !groups.contains(&group) {
+            groups.push(group);
         }
-        if let Some(s) = &self.hysteresis {
-            push(&mut out, "hysteresis.alpha", &s.alpha);
-            push(&mut out, "hysteresis.gamma", &s.gamma);
-            push(&mut out, "hysteresis.eta", &s.eta);
-            push(&mut out, "hysteresis.A", &s.amplitude);
-            push(&mut out, "hysteresis.n", &s.n);
+    }
+    groups
+}
+
+/// serde's wording of an unknown field, so that these read like every other spec error.
+fn unknown_field(field: &str, expected: &[&str]) -> String {
+    let names: Vec<String> = expected.iter().map(|n| format!("`{n}`")).collect();
+    match names.as_slice() {
+        [] => format!("unknown field `{field}`, there are no fields"),
+        [one] => format!("unknown field `{field}`, expected {one}"),
+        [a, b] => format!("unknown field `{field}`, expected {a} or {b}"),
+        _ => format!(
+            "unknown field `{field}`, expected one of {}",
+            names.join(", ")
+        ),
+    }
+}
+
+impl<'de> Deserialize<'de> for BaseSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::{DeserializeSeed, Error, MapAccess, Visitor};
+        use std::fmt;
+
+        /// A name that must be one of the first of `names`' pairs, read as the second;
+        /// checked as the key is read, so that an unknown one is reported where it stands.
+        struct Name<'a>(&'a [(&'static str, &'static str)]);
+        impl<'de> DeserializeSeed<'de> for Name<'_> {
+            type Value = &'static str;
+            fn deserialize<D: serde::Deserializer<'de>>(
+                self,
+                d: D,
+            ) -> Result<Self::Value, D::Error> {
+                let name = String::deserialize(d)?;
+                match self.0.iter().find(|(n, _)| *n == name) {
+                    Some((_, value)) => Ok(value),
+                    None => {
+                        let names: Vec<&str> = self.0.iter().map(|(n, _)| *n).collect();
+                        Err(D::Error::custom(unknown_field(&name, &names)))
+                    }
+                }
+            }
         }
-        if let Some(s) = &self.road {
-            push(&mut out, "road.roughness", &s.roughness);
-            push(&mut out, "road.variance", &s.variance);
-            push(&mut out, "road.velocity", &s.velocity);
+
+        /// The table of one group: its fields' values under their keys.
+        struct Group<'a> {
+            group: &'static str,
+            out: &'a mut Vec<(&'static str, Spanned<f64>)>,
         }
-        if let Some(s) = &self.weights {
-            push(&mut out, "weights.rho1", &s.rho1);
-            push(&mut out, "weights.rho2", &s.rho2);
-            push(&mut out, "weights.rho3", &s.rho3);
-            push(&mut out, "weights.rho4", &s.rho4);
+        impl<'de> DeserializeSeed<'de> for Group<'_> {
+            type Value = ();
+            fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+                d.deserialize_map(self)
+            }
         }
-        out
+        impl<'de> Visitor<'de> for Group<'_> {
+            type Value = ();
+            // The wording of the derived structs these tables were (`struct VehicleSpec`),
+            // so that the messages stay those of earlier versions.
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                let mut chars = self.group.chars();
+                let first = chars.next().map(|c| c.to_ascii_uppercase());
+                write!(
+                    f,
+                    "struct {}{}Spec",
+                    first.unwrap_or_default(),
+                    chars.as_str()
+                )
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+                // `vehicle.sprung_mass` is `sprung_mass` in `[base.vehicle]`.
+                let fields: Vec<(&'static str, &'static str)> = KEYS
+                    .iter()
+                    .filter_map(|&k| Some((k.strip_prefix(self.group)?.strip_prefix('.')?, k)))
+                    .collect();
+                while let Some(key) = map.next_key_seed(Name(&fields))? {
+                    let value: Spanned<f64> = map.next_value()?;
+                    self.out.push((key, value));
+                }
+                Ok(())
+            }
+        }
+
+        struct Groups;
+        impl<'de> Visitor<'de> for Groups {
+            type Value = BaseSpec;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("struct BaseSpec")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<BaseSpec, A::Error> {
+                let mut values = Vec::new();
+                let groups: Vec<_> = base_groups().into_iter().map(|g| (g, g)).collect();
+                while let Some(group) = map.next_key_seed(Name(&groups))? {
+                    map.next_value_seed(Group {
+                        group,
+                        out: &mut values,
+                    })?;
+                }
+                values.sort_by_key(|(key, _): &(&str, _)| KEYS.iter().position(|k| k == key));
+                Ok(BaseSpec { values })
+            }
+        }
+
+        deserializer.deserialize_map(Groups)
     }
 }
 
