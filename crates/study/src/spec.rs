@@ -178,8 +178,37 @@ struct SettingsSpec {
 struct SweepSpec {
     mode: Option<Spanned<String>>,
     samples: Option<Spanned<i64>>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "axis_list")]
     axis: Vec<AxisSpec>,
+}
+
+/// The `[[sweep.axis]]` tables. One table where a list belongs is almost always
+/// `[sweep.axis]` written with single brackets, which gets a message that says so.
+fn axis_list<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<AxisSpec>, D::Error> {
+    use serde::de::{Error, MapAccess, SeqAccess, Visitor};
+
+    struct Axes;
+    impl<'de> Visitor<'de> for Axes {
+        type Value = Vec<AxisSpec>;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a list of axes, each a `[[sweep.axis]]` table")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut axes = Vec::new();
+            while let Some(axis) = seq.next_element()? {
+                axes.push(axis);
+            }
+            Ok(axes)
+        }
+        fn visit_map<A: MapAccess<'de>>(self, _: A) -> Result<Self::Value, A::Error> {
+            Err(A::Error::custom(
+                "`sweep.axis` is one table here, but the axes are a list: write each axis \
+                 under a header of its own, `[[sweep.axis]]` (double brackets, not \
+                 `[sweep.axis]`)",
+            ))
+        }
+    }
+    d.deserialize_seq(Axes)
 }
 
 #[derive(Debug, Deserialize)]
@@ -334,11 +363,23 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
                      {MAX_EVALUATIONS} fit one run (split it into several studies)",
                     cases.len()
                 ),
-                _ => format!(
-                    "the study has more than {} evaluations; at most {MAX_EVALUATIONS} fit \
-                     one run (split it into several studies)",
-                    usize::MAX
-                ),
+                // Only a grid's product of axis lengths can pass what can be counted.
+                _ => {
+                    let counts: Vec<String> = sweep
+                        .axes
+                        .iter()
+                        .map(|a| format!("{} (`{}`)", a.values.len(), a.key))
+                        .collect();
+                    let product: f64 = sweep.axes.iter().map(|a| a.values.len() as f64).product();
+                    format!(
+                        "the axes give {} = {product:.1e} points x {} cases, more evaluations \
+                         than can be counted (over {:.1e}); at most {MAX_EVALUATIONS} fit one \
+                         run (split it into several studies)",
+                        counts.join(" x "),
+                        cases.len(),
+                        usize::MAX as f64
+                    )
+                }
             },
         ));
     }

@@ -433,6 +433,67 @@ fn huge_plans_are_refused_before_they_are_built() {
 }
 
 #[test]
+fn an_axis_in_single_brackets_is_told_to_use_double_brackets() {
+    let expected = "`sweep.axis` is one table here, but the axes are a list: write each axis \
+                    under a header of its own, `[[sweep.axis]]` (double brackets, not \
+                    `[sweep.axis]`)";
+    let err = parse(
+        "s.toml",
+        "name = \"x\"\n[sweep.axis]\nkey = \"road.velocity\"\nvalues = [1, 2]\n",
+    )
+    .unwrap_err();
+    // At the table's header.
+    assert_eq!(err.to_string(), format!("s.toml:2:1: {expected}"));
+    // The same table written inline.
+    let err = parse(
+        "s.toml",
+        "name = \"x\"\n[sweep]\naxis = { key = \"road.velocity\", values = [1] }\n",
+    )
+    .unwrap_err();
+    assert_eq!(err.to_string(), format!("s.toml:3:8: {expected}"));
+    // Double brackets parse.
+    let s = parse(
+        "s.toml",
+        "name = \"x\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1, 2]\n",
+    )
+    .unwrap();
+    assert_eq!(s.plan().len(), 2);
+}
+
+#[test]
+fn a_size_past_counting_names_each_axis_count_and_the_limit() {
+    // 5e6^4 = 6.25e26 grid points: past u64 (1.8e19), so there is no exact count to give.
+    let axis =
+        |k: &str| format!("[[sweep.axis]]\nkey = \"{k}\"\nfrom = 1\nto = 2\nsteps = 5000000\n");
+    let text = format!(
+        "name = \"x\"\n{}{}{}{}",
+        axis("road.velocity"),
+        axis("weights.rho2"),
+        axis("weights.rho3"),
+        axis("vehicle.damping")
+    );
+    let err = parse("s.toml", &text).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "s.toml:3:7: the axes give 5000000 (`road.velocity`) x 5000000 (`weights.rho2`) x \
+         5000000 (`weights.rho3`) x 5000000 (`vehicle.damping`) = 6.2e26 points x 4 cases, \
+         more evaluations than can be counted (over 1.8e19); at most 5000000 fit one run \
+         (split it into several studies)"
+    );
+    // A size that can be counted keeps its exact count.
+    let text = format!(
+        "name = \"x\"\n{}",
+        axis("road.velocity").replace("5000000", "2000000")
+    );
+    let err = parse("s.toml", &text).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "s.toml:3:7: the study has 2000000 points x 4 cases = 8000000 evaluations; at most \
+         5000000 fit one run (split it into several studies)"
+    );
+}
+
+#[test]
 fn control_characters_in_text_are_errors() {
     let (at, msg) = error_at("name = \"x\"\ntitle = \"a\\u0000b\"\n");
     assert_eq!(at.line, 2);
