@@ -25,7 +25,8 @@ pub struct EvalArgs {
     /// Take the base parameters (and solver settings) from a study file.
     #[arg(long, value_name = "FILE")]
     pub study: Option<PathBuf>,
-    /// Set a parameter, e.g. `--set vehicle.sprung_mass=1200` (repeatable).
+    /// Set a parameter, e.g. `--set vehicle.sprung_mass=1200` (repeatable). `ridelab keys`
+    /// lists every key with its unit, default and valid range.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Forward speed in m/s: short for `--set road.velocity=V`.

@@ -19,6 +19,7 @@ macro_rules! say {
 
 mod eval;
 mod figures;
+mod keys;
 mod run;
 
 use std::process::ExitCode;
@@ -51,6 +52,8 @@ enum Command {
     /// Merge the shard directories of a study run with `--shard I/N` into what the
     /// unsharded run writes.
     Merge(run::MergeArgs),
+    /// List every parameter key with its unit, default, valid range and meaning.
+    Keys(keys::KeysArgs),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +63,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Check(args) => run::check(&args),
         Command::Merge(args) => run::merge(&args),
+        Command::Keys(args) => keys::run(&args),
     };
     match result {
         Ok(code) => code,
