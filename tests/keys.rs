@@ -1,5 +1,6 @@
 //! End-to-end tests of `ridelab keys`: the JSON lists exactly the model's key table with the
-//! defaults of `Params::default()`, and the table shows every key.
+//! defaults of `Params::default()`, and the table shows every key. Also: the key table of
+//! docs/model.md section 1 is the code's, so the documentation cannot drift from it.
 
 use std::process::Command;
 
@@ -111,4 +112,41 @@ fn eval_help_points_at_keys() {
     let out = ridelab(&["eval", "--help"]);
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("ridelab keys"));
+}
+
+/// The rows between the `keys: begin` and `keys: end` markers of docs/model.md, as cells
+/// (`\|` is a `|` inside a cell, backticks are dropped).
+fn documented_keys() -> Vec<Vec<String>> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/model.md");
+    let text = std::fs::read_to_string(&path).expect("docs/model.md is in the repository");
+    let begin = text.find("<!-- keys: begin").expect("begin marker");
+    let end = text.find("<!-- keys: end").expect("end marker");
+    text[begin..end]
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            l.replace("\\|", "\u{0}")
+                .trim()
+                .trim_matches('|')
+                .split('|')
+                .map(|c| c.trim().replace('`', "").replace('\u{0}', "|"))
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn the_documented_key_table_is_the_codes() {
+    let rows = documented_keys();
+    let keys: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
+    assert_eq!(keys, KEYS, "docs/model.md section 1 lists other keys");
+    for (row, p) in rows.iter().zip(&PARAMETERS) {
+        // key | symbol | unit | default | valid range | meaning
+        assert_eq!(row.len(), 6, "{row:?}");
+        assert_eq!(row[2], p.unit, "{}: unit", p.key);
+        let default: f64 = row[3].parse().expect("a number");
+        assert_eq!(default, p.default, "{}: default", p.key);
+        assert_eq!(row[4], p.range.to_string(), "{}: range", p.key);
+        assert_eq!(row[5], p.description, "{}: meaning", p.key);
+    }
 }
