@@ -1,4 +1,4 @@
-//! Criterion benchmarks of one full design point (MODEL.md section 11's cases), iterated to
+//! Criterion benchmarks of one full design point (docs/model.md section 11's cases), iterated to
 //! the default tolerance of 1e-10.
 
 use criterion::{criterion_group, criterion_main, Criterion};

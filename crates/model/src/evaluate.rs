@@ -1,5 +1,5 @@
 //! One design point by the covariance method: equivalent linearization iterated with the
-//! optimal controller and the stationary covariance (MODEL.md sections 7-9).
+//! optimal controller and the stationary covariance (docs/model.md sections 7-9).
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
@@ -118,7 +118,7 @@ impl IterationReport {
     }
 }
 
-/// The performance measures of MODEL.md section 9.
+/// The performance measures of docs/model.md section 9.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Metrics {
     /// E[y1''^2], (m/s^2)^2: ride comfort.
@@ -203,13 +203,13 @@ pub fn evaluate(
     // z a function of q, and as q' is independent of q in a stationary Gaussian response,
     // k_h = n eta E[q' sgn(z) |z|^(n-1)] = 0 exactly. The equivalent z' = -c_h q' then
     // ties z = -c_h q: the combination z + c_h q is a mode at 0 that no noise excites
-    // (MODEL.md section 7's trap). It is solved on the five states without z, and c_h is
+    // (docs/model.md section 7's trap). It is solved on the five states without z, and c_h is
     // the root of its own equation given sigma_q (`algebraic_c_h`), the fixed point of the
     // c_h iteration, which is strongly expansive when eta sigma_q >> 1.
     let algebraic = p.hysteresis.alpha < 1.0 && p.hysteresis.gamma == 0.0;
 
     // Start from the statistics of the linear passive model, with E[q'z] = 0 and
-    // sigma_z = A sigma_q (MODEL.md section 8). With alpha = 1 the hysteretic state is
+    // sigma_z = A sigma_q (docs/model.md section 8). With alpha = 1 the hysteretic state is
     // decoupled and kept as a stable, noise-free mode.
     let decoupled = Equivalent {
         c_eq: 0.0,
@@ -802,7 +802,7 @@ fn relative_change(old: &Equivalent, new: &Equivalent) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// J1-J4 and J from the covariance (MODEL.md section 9).
+/// J1-J4 and J from the covariance (docs/model.md section 9).
 pub fn metrics(sys: &System, p: &Params, gain: &[f64; STATES], cov: &DMatrix<f64>) -> Metrics {
     let quad = |v: &[f64]| -> f64 {
         let mut s = 0.0;

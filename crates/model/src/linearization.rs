@@ -1,5 +1,5 @@
 //! Equivalent (statistical) linearization of the quadratic damper and the Bouc-Wen spring
-//! for a zero-mean Gaussian response (MODEL.md section 3).
+//! for a zero-mean Gaussian response (docs/model.md section 3).
 //!
 //! The coefficients are expectations of the derivatives of the non-linear terms over the
 //! joint Gaussian of `(q', z)` (Atalik & Utku 1976):

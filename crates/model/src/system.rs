@@ -1,4 +1,4 @@
-//! The equivalent-linear state space of the quarter car (MODEL.md section 5) and its
+//! The equivalent-linear state space of the quarter car (docs/model.md section 5) and its
 //! performance index built from the general formula (section 6).
 //!
 //! State `x = [y1, y1', y2, y2', z, h]`; `x' = F x + G u + D W` with white noise `W` of

@@ -1,4 +1,4 @@
-//! Checks of the covariance method that do not depend on MODEL.md's reference values: the
+//! Checks of the covariance method that do not depend on docs/model.md's reference values: the
 //! Riccati value, transfer functions of the 2-DOF system derived from its equations of
 //! motion, frequency-domain integrals and the transient. Convergence over the study ranges
 //! is in tests/convergence.rs.

@@ -1,4 +1,4 @@
-//! MODEL.md section 11: reference values from an independent implementation, V = 20 m/s,
+//! docs/model.md section 11: reference values from an independent implementation, V = 20 m/s,
 //! the paper's parameters and weights, tolerance 1e-10.
 
 use ridelab_model::{evaluate, Control, ModelKind, Params, Settings};

@@ -1,5 +1,5 @@
 //! Criterion benchmarks of the quarter car's shape: n = 6, m = 1, with a cross term and an
-//! uncontrollable road pole (the system of MODEL.md at V = 20 m/s). The plain names run the
+//! uncontrollable road pole (the system of docs/model.md at V = 20 m/s). The plain names run the
 //! default kernel (the fixed-size path at n = 6); `[dynamic]` runs the general path on the
 //! same data, for the comparison of the two, and `[direct]` the Kronecker kernel of `lyap`.
 

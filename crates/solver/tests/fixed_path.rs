@@ -8,7 +8,7 @@ use ridelab_solver::{
     care_lyap_with, care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings, Status,
 };
 
-/// The quarter car of MODEL.md sections 5 and 6 for the given parameters:
+/// The quarter car of docs/model.md sections 5 and 6 for the given parameters:
 /// `[F, G, A, B, N, D Q_w D']`.
 #[allow(clippy::too_many_arguments)]
 fn quarter_car(

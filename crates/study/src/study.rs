@@ -176,7 +176,7 @@ impl AxisValues {
 /// One swept parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
-    /// The parameter key (MODEL.md section 1), also the column name in results.csv.
+    /// The parameter key (docs/model.md section 1), also the column name in results.csv.
     pub key: &'static str,
     pub values: AxisValues,
 }
