@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use ridelab_report::{render_html, render_png};
 use ridelab_study::{
     checkpoint, evaluate_point, parse, write_rows, write_table, AxisValues, Collected, Collector,
-    Manifest, Plan, Row, Shard, Study, VERSION,
+    Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
 };
 use sha2::{Digest, Sha256};
 
@@ -747,39 +747,36 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
                 s.loaded.sha256
             );
         }
-        if s.shard.count != first.shard.count {
-            bail!(
-                "{} is shard {} but {} is shard {}: different shard counts",
-                first.dir.display(),
-                first.shard,
-                s.dir.display(),
-                s.shard
-            );
-        }
     }
+    let set: Vec<Shard> = shards.iter().map(|s| s.shard).collect();
     let n = first.shard.count;
-    let mut by_index: Vec<Option<&ShardDir>> = vec![None; n];
-    for s in &shards {
-        if let Some(other) = by_index[s.shard.index - 1] {
-            bail!(
-                "shard {} is given twice: {} and {}",
-                s.shard,
-                s.dir.display(),
-                other.dir.display()
-            );
-        }
-        by_index[s.shard.index - 1] = Some(s);
-    }
-    let missing: Vec<String> = (1..=n)
-        .filter(|i| by_index[i - 1].is_none())
-        .map(|i| format!("{i}/{n}"))
-        .collect();
-    if !missing.is_empty() {
-        bail!(
+    match Shard::check_set(&set) {
+        Ok(()) => {}
+        Err(ShardSetError::Counts(i, j)) => bail!(
+            "{} is shard {} but {} is shard {}: different shard counts",
+            shards[i].dir.display(),
+            shards[i].shard,
+            shards[j].dir.display(),
+            shards[j].shard
+        ),
+        Err(ShardSetError::Twice(i, j)) => bail!(
+            "shard {} is given twice: {} and {}",
+            shards[j].shard,
+            shards[j].dir.display(),
+            shards[i].dir.display()
+        ),
+        Err(ShardSetError::Missing(missing)) => bail!(
             "missing shards {} of the {n}; refusing to merge",
-            missing.join(", ")
-        );
+            missing
+                .iter()
+                .map(|i| format!("{i}/{n}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     }
+    // The shards in shard order, for the merge of their tables.
+    let mut by_index: Vec<&ShardDir> = shards.iter().collect();
+    by_index.sort_by_key(|s| s.shard.index);
 
     let loaded = &first.loaded;
     let study = &loaded.study;
@@ -843,7 +840,6 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
     let previous = outdir::read_manifest(&args.out)?;
     let sources = by_index
         .iter()
-        .flatten()
         .map(|s| -> Result<Box<dyn BufRead>> {
             Ok(Box::new(open_table(study, &s.dir.join("results.csv"))?))
         })

@@ -27,6 +27,6 @@ pub use results::{
 };
 pub use spec::parse;
 pub use study::{
-    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Shard, Study, Sweep,
-    MAX_EVALUATIONS,
+    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Shard, ShardSetError,
+    Study, Sweep, MAX_EVALUATIONS,
 };

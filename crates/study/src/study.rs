@@ -353,6 +353,48 @@ impl Shard {
     }
 }
 
+/// Why a list of shards does not make up a whole plan.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ShardSetError {
+    /// Shards `.0` and `.1` (indices into the list) have different shard counts.
+    Counts(usize, usize),
+    /// Shards `.0` and `.1` (indices into the list) are the same shard.
+    Twice(usize, usize),
+    /// These shard numbers (1-based) of the count are missing.
+    Missing(Vec<usize>),
+}
+
+impl Shard {
+    /// Checks that `shards` are every shard of one count exactly once, in any order.
+    ///
+    /// # Errors
+    ///
+    /// The first [`ShardSetError`] found, in the order: counts, duplicates, missing.
+    pub fn check_set(shards: &[Shard]) -> Result<(), ShardSetError> {
+        let Some(first) = shards.first() else {
+            return Err(ShardSetError::Missing(vec![1]));
+        };
+        if let Some(j) = shards.iter().position(|s| s.count != first.count) {
+            return Err(ShardSetError::Counts(0, j));
+        }
+        let mut seen: Vec<Option<usize>> = vec![None; first.count];
+        for (j, s) in shards.iter().enumerate() {
+            if let Some(i) = seen[s.index - 1] {
+                return Err(ShardSetError::Twice(i, j));
+            }
+            seen[s.index - 1] = Some(j);
+        }
+        let missing: Vec<usize> = (1..=first.count)
+            .filter(|i| seen[i - 1].is_none())
+            .collect();
+        if missing.is_empty() {
+            Ok(())
+        } else {
+            Err(ShardSetError::Missing(missing))
+        }
+    }
+}
+
 impl std::fmt::Display for Shard {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}/{}", self.index, self.count)

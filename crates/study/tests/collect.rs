@@ -6,7 +6,8 @@ use proptest::prelude::*;
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use ridelab_study::{
-    checkpoint, pareto, parse, write_rows, Case, Collector, Drawn, Row, Shard, METRICS,
+    checkpoint, pareto, parse, write_rows, Case, Collector, Drawn, Row, Shard, ShardSetError,
+    METRICS,
 };
 
 /// The eager expansion of a sampled sweep as ridelab 0.1.0 computed it before plans were
@@ -314,6 +315,20 @@ fn shards_partition_a_plan() {
             assert!(seen.iter().all(|&n| n == 1), "{len} in {count}");
         }
     }
+    let sh = |index, count| Shard { index, count };
+    assert_eq!(Shard::check_set(&[sh(2, 3), sh(3, 3), sh(1, 3)]), Ok(()));
+    assert_eq!(
+        Shard::check_set(&[sh(1, 3), sh(2, 2)]),
+        Err(ShardSetError::Counts(0, 1))
+    );
+    assert_eq!(
+        Shard::check_set(&[sh(1, 3), sh(2, 3), sh(1, 3)]),
+        Err(ShardSetError::Twice(0, 2))
+    );
+    assert_eq!(
+        Shard::check_set(&[sh(2, 4)]),
+        Err(ShardSetError::Missing(vec![1, 3, 4]))
+    );
     assert!(Shard::parse("3/8", 10).is_ok());
     for bad in ["0/3", "4/3", "x", "1/11"] {
         assert!(Shard::parse(bad, 10).is_err(), "{bad}");
