@@ -427,7 +427,10 @@ fn resume(
                 .read_until(b'\n', &mut first)
                 .with_context(|| format!("cannot read {file}"))?;
             if first.is_empty() {
-                say!("ridelab: resuming: the checkpoint is empty (the run was stopped before its first point); starting from the first point");
+                say!(
+                    "ridelab: resuming: the checkpoint is empty (the run was stopped before its \
+                     first point); starting from the first point"
+                );
                 return Ok(());
             }
             checkpoint::check_tag(&file, &first, &loaded.sha256, shard)
@@ -436,25 +439,25 @@ fn resume(
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             let finished = outdir::read_manifest(dir)?
-                .is_some_and(|m| m.study_sha256 == loaded.sha256 && m.shard() == shard);
+                .filter(|m| m.study_sha256 == loaded.sha256 && m.shard() == shard);
             let table = dir.join("results.csv");
-            let opened = finished.then(|| fs::File::open(&table).ok()).flatten();
-            let Some(f) = opened else {
+            let Some(manifest) = finished.filter(|_| table.exists()) else {
                 say!(
                     "ridelab: resuming: no checkpoint in {}; starting from the first point",
                     dir.display()
                 );
                 return Ok(());
             };
-            let mut reader = BufReader::with_capacity(1 << 20, f);
-            let mut first = Vec::new();
-            reader.read_until(b'\n', &mut first)?;
-            if first != write_table(study, &[]) {
-                bail!(
-                    "{}: the columns are not those of this study; run without --resume",
+            // A finished table is trusted only as its manifest recorded it.
+            if file_sha256(&table)? != manifest.results_sha256 {
+                say!(
+                    "ridelab: resuming: {} does not match its manifest's results_sha256 (it was \
+                     modified); starting from the first point",
                     table.display()
                 );
+                return Ok(());
             }
+            let reader = open_table(study, &table)?;
             (reader, false, "from the finished run's results.csv")
         }
         Err(e) => return Err(e).with_context(|| format!("cannot read {file}")),

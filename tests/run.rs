@@ -118,6 +118,24 @@ columns = ["weights.rho2", "weights.rho3", "rms_acceleration", "rms_stroke"]
 colour = "J"
 "#;
 
+/// Shards 1/2 and 2/2 of `study`, run into `dir/s1` and `dir/s2`.
+fn two_shards(dir: &Path, study: &Path) -> Vec<PathBuf> {
+    (1..=2)
+        .map(|i| {
+            let out = dir.join(format!("s{i}"));
+            ok(&[
+                "run",
+                s(study),
+                "--shard",
+                &format!("{i}/2"),
+                "--out",
+                s(&out),
+            ]);
+            out
+        })
+        .collect()
+}
+
 fn small_study(dir: &Path) -> PathBuf {
     let path = dir.join("small.toml");
     fs::write(&path, SMALL).unwrap();
@@ -659,6 +677,17 @@ fn resume_of_a_finished_run_evaluates_nothing() {
     let err = String::from_utf8_lossy(&again.stderr);
     assert!(err.contains("30 of 30 points already evaluated"), "{err}");
     assert_eq!(files(&out), before);
+    // An edited results.csv of a finished run is not trusted: everything is evaluated
+    // again and the outputs are those of the study.
+    let table = out.join("results.csv");
+    let text = fs::read_to_string(&table).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let edited = text.replacen(lines[3], &lines[3].replacen(',', ",0", 2), 1);
+    fs::write(&table, edited).unwrap();
+    let again = ok(&["run", s(&study), "--out", s(&out), "--resume"]);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("does not match its manifest"), "{err}");
+    assert_eq!(files(&out), before);
     // A shard directory resumes only from its own shard: another shard is refused.
     let shard = tmp.path().join("shard");
     ok(&["run", s(&study), "--shard", "1/2", "--out", s(&shard)]);
@@ -704,20 +733,7 @@ fn resume_of_a_finished_run_evaluates_nothing() {
 fn tampered_or_impossible_shards_are_refused_without_a_panic() {
     let tmp = tempfile::tempdir().unwrap();
     let study = small_study(tmp.path());
-    let dirs: Vec<PathBuf> = (1..=2)
-        .map(|i| {
-            let dir = tmp.path().join(format!("s{i}"));
-            ok(&[
-                "run",
-                s(&study),
-                "--shard",
-                &format!("{i}/2"),
-                "--out",
-                s(&dir),
-            ]);
-            dir
-        })
-        .collect();
+    let dirs = two_shards(tmp.path(), &study);
     let out = s(&tmp.path().join("m")).to_string();
     // An edited result.
     let results = dirs[0].join("results.csv");
@@ -857,20 +873,7 @@ fn another_studys_directory_is_refused_unless_forced_and_then_replaced_whole() {
 fn merge_never_writes_into_a_shard_and_leftovers_of_a_kill_are_removed() {
     let tmp = tempfile::tempdir().unwrap();
     let study = small_study(tmp.path());
-    let dirs: Vec<PathBuf> = (1..=2)
-        .map(|i| {
-            let dir = tmp.path().join(format!("s{i}"));
-            ok(&[
-                "run",
-                s(&study),
-                "--shard",
-                &format!("{i}/2"),
-                "--out",
-                s(&dir),
-            ]);
-            dir
-        })
-        .collect();
+    let dirs = two_shards(tmp.path(), &study);
     let before = files(&dirs[0]);
     let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", s(&dirs[0])]);
     assert!(err.contains("is one of the shard directories"), "{err}");
