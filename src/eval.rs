@@ -53,14 +53,18 @@ pub fn apply_assignment(params: &mut Params, assignment: &str) -> Result<()> {
         bail!("`--set {assignment}`: expected KEY=VALUE, e.g. vehicle.sprung_mass=1000");
     };
     let key = key.trim();
+    params.set(key, finite(key, value)?)?;
+    Ok(())
+}
+
+/// The finite number `value` of `key`.
+fn finite(key: &str, value: &str) -> Result<f64> {
     let value = value.trim();
-    let number: f64 = value
+    value
         .parse()
         .ok()
         .filter(|v: &f64| v.is_finite())
-        .with_context(|| format!("`{key}`: `{value}` is not a finite number"))?;
-    params.set(key, number)?;
-    Ok(())
+        .with_context(|| format!("`{key}`: `{value}` is not a finite number"))
 }
 
 pub fn run(args: &EvalArgs) -> Result<ExitCode> {
@@ -72,7 +76,7 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
         apply_assignment(&mut params, a)?;
     }
     if let Some(v) = &args.velocity {
-        apply_assignment(&mut params, &format!("road.velocity={v}"))?;
+        params.set("road.velocity", finite("road.velocity", v)?)?;
     }
     if let Some(t) = args.tolerance {
         settings.tolerance = t;
