@@ -23,6 +23,10 @@ use crate::StudyError;
 /// whole). Parallel coordinates draw a quarter of it.
 pub const MAX_DRAWN: usize = 20_000;
 
+/// Most points of the curves of one line figure; beyond this whole curves (on a grid) or
+/// designs (otherwise) are left out, about one in the ratio, by a hash of what names them.
+pub const MAX_LINE_POINTS: usize = 100_000;
+
 /// Rows gathered before the Pareto front is recomputed with them (at least; the batch
 /// grows with the front so that the work stays O(N log N) overall).
 const PARETO_BATCH: usize = 4096;
@@ -138,6 +142,8 @@ type Groups = BTreeMap<(usize, String), Vec<(f64, f64, usize)>>;
 enum Acc {
     Line {
         groups: Groups,
+        /// 1, or about one in `stride` curves (on a grid) or points (otherwise) is drawn.
+        stride: u64,
     },
     Pareto {
         chosen: usize,
@@ -228,8 +234,9 @@ impl<'a> Collector<'a> {
             .figures
             .iter()
             .map(|spec| match &spec.kind {
-                FigureKind::Line { .. } => Acc::Line {
+                FigureKind::Line { cases, filter, .. } => Acc::Line {
                     groups: BTreeMap::new(),
+                    stride: stride(study, plan, cases, filter, MAX_LINE_POINTS),
                 },
                 FigureKind::Pareto {
                     objectives,
@@ -307,9 +314,13 @@ impl<'a> Collector<'a> {
                         filter,
                         ..
                     },
-                    Acc::Line { groups },
+                    Acc::Line { groups, stride },
                 ) => {
                     if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
+                        continue;
+                    }
+                    let grid = self.study.sweep.mode == Mode::Grid;
+                    if !grid && mix(row.point) % *stride != 0 {
                         continue;
                     }
                     let (Some(xv), Some(yv)) = (value(x), value(y)) else {
@@ -317,13 +328,18 @@ impl<'a> Collector<'a> {
                     };
                     // Curves follow x along the other swept keys only on a grid: zipped
                     // keys move together with x, sampled ones are all different.
-                    let rest = if self.study.sweep.mode == Mode::Grid {
+                    let rest = if grid {
                         let mut skip: Vec<&str> = filter.iter().map(|(k, _)| k.as_str()).collect();
                         skip.push(x.as_str());
                         describe(keys, &row.swept, &skip)
                     } else {
                         String::new()
                     };
+                    // Whole curves are left out, chosen by a hash of what names them.
+                    let curve = u64::from(crc32fast::hash(rest.as_bytes())) ^ case_index as u64;
+                    if grid && mix(curve as usize) % *stride != 0 {
+                        continue;
+                    }
                     groups
                         .entry((case_index, rest))
                         .or_default()
@@ -416,8 +432,18 @@ impl<'a> Collector<'a> {
                     FigureKind::Line {
                         x, y, log_x, log_y, ..
                     },
-                    Acc::Line { groups },
+                    Acc::Line { groups, stride },
                 ) => {
+                    if stride > 1 {
+                        note = format!(
+                            "too many points to draw: about one in {stride} {} is drawn",
+                            if study.sweep.mode == Mode::Grid {
+                                "curve"
+                            } else {
+                                "design"
+                            }
+                        );
+                    }
                     let sampled = matches!(study.sweep.mode, Mode::LatinHypercube | Mode::Random);
                     let series = groups
                         .into_iter()

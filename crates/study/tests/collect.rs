@@ -387,3 +387,52 @@ fn scan_keeps_whole_points_and_names_the_line_of_a_row_of_another_plan() {
         "{err}"
     );
 }
+
+#[test]
+fn a_line_figure_of_too_many_points_draws_whole_curves_and_says_so() {
+    let text = r#"
+name = "many"
+cases = ["passive linear"]
+[[sweep.axis]]
+key = "road.velocity"
+from = 5.0
+to = 40.0
+steps = 200
+[[sweep.axis]]
+key = "vehicle.damping"
+from = 500.0
+to = 5000.0
+steps = 1000
+[[figure]]
+kind = "line"
+name = "l"
+x = "vehicle.damping"
+y = "rms_acceleration"
+"#;
+    let study = parse("m.toml", text).unwrap();
+    let plan = study.plan();
+    let rows = fake_rows(&study, 5);
+    let mut c = Collector::new(&study, &plan);
+    for r in &rows {
+        c.push(r);
+    }
+    let collected = c.finish().unwrap();
+    let fig = &collected.figures[0];
+    let Drawn::Line { series, .. } = &fig.drawn else {
+        panic!("a line figure")
+    };
+    let drawn: usize = series.iter().map(|s| s.points.len()).sum();
+    // 200 curves of 1000 points; about half of them fit 100 000 points.
+    assert!((30_000..=130_000).contains(&drawn), "{drawn} points drawn");
+    assert!(series.len() < 200 && !series.is_empty());
+    // Whole curves: each has every converged point of its speed.
+    for s in series {
+        let v: f64 = s.name.rsplit("= ").next().unwrap().parse().unwrap();
+        let expected = rows
+            .iter()
+            .filter(|r| r.converged() && r.swept[0] == v)
+            .count();
+        assert_eq!(s.points.len(), expected, "{}", s.name);
+    }
+    assert!(fig.note.contains("about one in 2 curve"), "{}", fig.note);
+}
