@@ -35,6 +35,7 @@ use nalgebra::{Complex, DMatrix};
 use crate::check;
 use crate::fixed::{self, ORDER};
 use crate::lyap::{RealSchur, Status};
+use crate::schur::sweep_limit;
 use crate::{Kernel, Lyap, LyapSettings, NoStabilizingCause, SolverError};
 
 /// Settings of [`care_with`]; the defaults suit problems of any size.
@@ -727,8 +728,14 @@ fn diagnose(p: &Reduced, b: &DMatrix<f64>, residual: f64) -> SolverError {
                     m[(r, n + c)] = Complex::new(b[(r, c)], 0.0);
                 }
             }
-            let smin = m
-                .singular_values()
+            // An SVD that does not converge within its limit cannot tell whether the mode
+            // is reachable: the mode is left undecided (the diagnosis may end NotFound).
+            let Some(svd) = m.try_svd(false, false, f64::EPSILON, sweep_limit(n + b.ncols()))
+            else {
+                continue;
+            };
+            let smin = svd
+                .singular_values
                 .iter()
                 .fold(f64::INFINITY, |acc, s| acc.min(*s));
             if smin <= 1e-8 * ab_norm {
@@ -780,10 +787,24 @@ fn check_psd(m: &DMatrix<f64>, tol: f64) -> Result<(), SolverError> {
     Ok(())
 }
 
+/// The smallest eigenvalue of the symmetric part of `m`, for an error message or the PSD
+/// test. Should nalgebra's (bounded) QL iteration not converge, Gershgorin's lower bound
+/// `min_i (m_ii - sum_j |m_ij|)` stands in: it is what the error then reports, and it
+/// refuses only matrices whose Cholesky test already failed.
 fn min_symmetric_eigenvalue(m: &DMatrix<f64>) -> f64 {
     let mut s = m.clone();
     check::symmetrize(&mut s);
-    s.symmetric_eigenvalues()
-        .iter()
-        .fold(f64::INFINITY, |acc, v| acc.min(*v))
+    let n = s.nrows();
+    match s.clone().try_symmetric_eigen(f64::EPSILON, sweep_limit(n)) {
+        Some(eigen) => eigen
+            .eigenvalues
+            .iter()
+            .fold(f64::INFINITY, |acc, v| acc.min(*v)),
+        None => (0..n)
+            .map(|i| {
+                let off: f64 = (0..n).filter(|&j| j != i).map(|j| s[(i, j)].abs()).sum();
+                s[(i, i)] - off
+            })
+            .fold(f64::INFINITY, f64::min),
+    }
 }

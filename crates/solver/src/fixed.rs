@@ -12,7 +12,7 @@
 use nalgebra::{Complex, DMatrix};
 
 use crate::care::{line_search_coefficients, NEWTON_STEP_FLOOR};
-use crate::schur::{STALLED_SWEEPS, SWEEPS_PER_EIGENVALUE};
+use crate::schur::{sweep_limit, STALLED_SWEEPS};
 use crate::CareSettings;
 
 /// A square matrix of order `N`, row-major.
@@ -331,7 +331,7 @@ fn real_schur<const N: usize>(a: &Mat<N>) -> Option<(Mat<N>, Mat<N>, usize)> {
     let mut hi = N - 1;
     let mut sweeps = 0;
     let mut since_deflation = 0;
-    let max_sweeps = SWEEPS_PER_EIGENVALUE * N.max(10);
+    let max_sweeps = sweep_limit(N);
     loop {
         let mut l = hi;
         while l > 0 {

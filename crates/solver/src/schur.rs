@@ -18,6 +18,15 @@ use nalgebra::DMatrix;
 /// Sweeps allowed per eigenvalue before the iteration gives up (LAPACK uses 30).
 pub(crate) const SWEEPS_PER_EIGENVALUE: usize = 40;
 
+/// The iteration limit of every iterative decomposition of an order-`n` matrix in this
+/// crate: the QR sweeps of the real Schur form here and in `fixed`, and the `max_niter` of
+/// nalgebra's SVD and symmetric eigen-decomposition in the diagnoses (whose own default,
+/// 0, iterates until convergence, which on extremely scaled matrices never comes: a PBH
+/// test on a closed loop with entries of 1e154 and 1e-78 spun for ever).
+pub(crate) const fn sweep_limit(n: usize) -> usize {
+    SWEEPS_PER_EIGENVALUE * if n > 10 { n } else { 10 }
+}
+
 /// Sweeps without a deflation after which the normwise deflation test is tried.
 pub(crate) const STALLED_SWEEPS: usize = 30;
 
@@ -43,7 +52,7 @@ pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>
     let mut hi = n - 1;
     let mut sweeps = 0;
     let mut since_deflation = 0;
-    let max_sweeps = SWEEPS_PER_EIGENVALUE * n.max(10);
+    let max_sweeps = sweep_limit(n);
     loop {
         // Find the start `l` of the unreduced block ending at `hi`.
         let mut l = hi;

@@ -5,9 +5,9 @@
 //! solution (an unreachable unstable mode, an unreachable mode at zero, an unobserved mode
 //! on the imaginary axis), an unstable or marginal `A` for `lyap`, a singular Lyapunov
 //! operator, invalid time grids and settings, overflow, a Schur iteration that does not
-//! converge, and data whose residual cannot be evaluated. Each test matches the `Err`
-//! variant and its fields;
-//! the last test checks that `Ok` results contain no NaN.
+//! converge, data whose residual cannot be evaluated, and a diagnosis of extremely scaled
+//! data that must return. Each test matches the `Err` variant and its fields;
+//! one test checks that `Ok` results contain no NaN.
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
@@ -690,6 +690,90 @@ fn no_stabilizing_solution_found_without_a_named_cause() {
                 cause: NoStabilizingCause::NotFound { .. }
             })
         ),
+        "{res:?}"
+    );
+}
+
+/// Runs `f` on its own thread and waits at most `seconds` for its result: a solve that
+/// does not return in time fails the test instead of hanging it.
+fn within<T: Send + 'static>(seconds: u64, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    match rx.recv_timeout(std::time::Duration::from_secs(seconds)) {
+        Ok(v) => v,
+        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => panic!("no result in {seconds} s"),
+        Err(e) => panic!("the solve panicked ({e})"),
+    }
+}
+
+#[test]
+fn the_diagnosis_of_extremely_scaled_data_returns() {
+    // The quarter car at V = 1e155 m/s (`ridelab eval --velocity 1e155`, issue 9): the road
+    // pole -aV = -1.5e154 beside a hysteretic one at -9.4e-78. No candidate stabilizes, and
+    // the PBH test of the diagnosis used to spin for ever in nalgebra's SVD of
+    // [A - lambda I, B], which iterated without a limit.
+    let f = m(
+        6,
+        6,
+        &[
+            0.0,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0, //
+            -7.2,
+            -1.398,
+            7.2,
+            1.398,
+            -28.8,
+            0.0, //
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+            0.0,
+            0.0, //
+            72.0,
+            13.98,
+            -3672.0,
+            -13.98,
+            288.0,
+            3600.0, //
+            0.0,
+            1.5,
+            0.0,
+            -1.5,
+            -9.408808e-78,
+            0.0, //
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            -1.4999999999999998e154,
+        ],
+    );
+    let g = m(6, 1, &[0.0, 1e-3, 0.0, -1e-2, 0.0, 0.0]);
+    let q = m(
+        6,
+        6,
+        &[
+            1.05184e3, 1.00656e1, -1.05184e3, -1.00656e1, 2.0736e2, 0.0, //
+            1.00656e1, 1.954404, -1.00656e1, -1.954404, 4.02624e1, 0.0, //
+            -1.05184e3, -1.00656e1, 1.105184e4, 1.00656e1, -2.0736e2, -1e4, //
+            -1.00656e1, -1.954404, 1.00656e1, 1.954404, -4.02624e1, 0.0, //
+            2.0736e2, 4.02624e1, -2.0736e2, -4.02624e1, 8.2944e2, 0.0, //
+            0.0, 0.0, -1e4, 0.0, 0.0, 1e4,
+        ],
+    );
+    let n = m(6, 1, &[-7.2e-3, -1.398e-3, 7.2e-3, 1.398e-3, -2.88e-2, 0.0]);
+    let r = m(1, 1, &[2e-6]);
+    let res = within(10, move || care(&f, &g, &q, &r, Some(&n)));
+    assert!(
+        matches!(res, Err(SolverError::NoStabilizingSolution { .. })),
         "{res:?}"
     );
 }
