@@ -272,12 +272,18 @@ pub fn evaluate(
         newton_max_iterations: 1,
         ..CareSettings::default()
     };
+    // Set by an inexact pass whose change met the tolerance: the next pass, at the same
+    // coefficients, is exact and decides. (Keyed on the change alone, a tolerance above
+    // INEXACT_ABOVE made every confirming pass inexact again, and the loop never ended.)
+    let mut confirm = false;
     loop {
         iteration += 1;
         if algebraic {
             eq.k_h = 0.0;
         }
-        let inexact = riccati.is_some() && history.last().is_some_and(|&c| c > INEXACT_ABOVE);
+        let inexact =
+            !confirm && riccati.is_some() && history.last().is_some_and(|&c| c > INEXACT_ABOVE);
+        confirm = false;
         let care_settings = if inexact {
             &inexact_settings
         } else {
@@ -334,8 +340,14 @@ pub fn evaluate(
             }
             history.push(change);
             if change <= settings.tolerance && inexact {
-                // A fixed point found with an inexact gain is confirmed by an exact pass.
-                None
+                // A fixed point found with an inexact gain is confirmed by an exact pass,
+                // if the limit leaves room for one.
+                if iteration >= settings.max_iterations {
+                    Some(Status::MaxIterations)
+                } else {
+                    confirm = true;
+                    None
+                }
             } else if change <= settings.tolerance {
                 unsettled = None;
                 Some(Status::Converged)
