@@ -24,7 +24,7 @@
 //! - T. T. Baber and Y. K. Wen, "Random vibration of hysteretic, degrading systems", J. Eng.
 //!   Mech. Div. 107, 1981.
 
-use std::f64::consts::{FRAC_2_PI, PI};
+use std::f64::consts::{FRAC_2_PI, LN_2, PI};
 use std::sync::OnceLock;
 
 use crate::params::{Hysteresis, Vehicle};
@@ -74,10 +74,47 @@ pub fn bouc_wen(h: &Hysteresis, m: &Moments) -> (f64, f64) {
         let k_h = s * (h.eta * rho * sx + h.gamma * sx);
         return (c_h, k_h);
     }
+    let ln_radial = 0.5 * n * LN_2 + ln_gamma(1.0 + 0.5 * n);
+    if ln_radial >= RADIAL_LN_LIMIT {
+        return bouc_wen_in_logarithms(h, sx, sz, rho, ln_radial);
+    }
     let e = standard_moments(n, rho);
     let szn1 = sz.powf(n - 1.0);
     let c_h = h.gamma * szn1 * sz * e.sgn_x_z + h.eta * szn1 * sz * e.abs_z - h.amplitude;
     let k_h = n * sx * szn1 * (h.gamma * e.abs_x_z + h.eta * e.x_sgn_z);
+    (c_h, k_h)
+}
+
+/// `ln E[r^n]` above which [`bouc_wen`] forms its products in logarithms: the radial
+/// moment `2^(n/2) Gamma(1 + n/2)` overflows near n = 300 (e^709), while `sigma_z^(n - 1)`
+/// of a response below a metre underflows, and their product would be `inf * 0 = NaN`
+/// (`hysteresis.n = 1000` gave `c_h = NaN`). Below it the direct products are exact enough
+/// and unchanged.
+const RADIAL_LN_LIMIT: f64 = 600.0;
+
+/// [`bouc_wen`] for a huge exponent: each term `coefficient * E[r^n] / (2 pi) * angular
+/// sum * sigma^power` as one exponential of a sum of logarithms, so that it is 0, finite or
+/// infinite but never NaN.
+fn bouc_wen_in_logarithms(
+    h: &Hysteresis,
+    sx: f64,
+    sz: f64,
+    rho: f64,
+    ln_radial: f64,
+) -> (f64, f64) {
+    let n = h.exponent;
+    let sums = angular_sums(n, rho);
+    let term = |coefficient: f64, sum: f64, ln_rest: f64| -> f64 {
+        if coefficient == 0.0 || sum == 0.0 {
+            return 0.0;
+        }
+        let ln = coefficient.ln() + sum.abs().ln() + ln_radial - (2.0 * PI).ln() + ln_rest;
+        sum.signum() * ln.exp()
+    };
+    let ln_c = n * sz.ln();
+    let ln_k = n.ln() + sx.ln() + (n - 1.0) * sz.ln();
+    let c_h = term(h.gamma, sums[0], ln_c) + term(h.eta, sums[1], ln_c) - h.amplitude;
+    let k_h = term(h.gamma, sums[2], ln_k) + term(h.eta, sums[3], ln_k);
     (c_h, k_h)
 }
 
@@ -133,13 +170,36 @@ pub struct StandardMoments {
     pub x_sgn_z: f64,
 }
 
-/// The four expectations for exponent `n >= 1`, by polar factorization.
+/// The four expectations for exponent `n >= 1`, by polar factorization. For n above
+/// about 300 the radial moment overflows, and a non-zero expectation is infinite.
 pub fn standard_moments(n: f64, rho: f64) -> StandardMoments {
+    let radial = 2f64.powf(0.5 * n) * gamma_fn(1.0 + 0.5 * n);
+    let acc = angular_sums(n, rho);
+    let f = radial / (2.0 * PI);
+    // An angular sum of exactly zero (rho = 0) stays zero when the radial factor overflows.
+    let scaled = |a: f64| {
+        if a == 0.0 && !f.is_finite() {
+            0.0
+        } else {
+            f * a
+        }
+    };
+    StandardMoments {
+        sgn_x_z: scaled(acc[0]),
+        abs_z: scaled(acc[1]),
+        abs_x_z: scaled(acc[2]),
+        x_sgn_z: scaled(acc[3]),
+    }
+}
+
+/// The angular integrals over `t` in `[0, 2 pi)` of `sgn(X) Z |Z|^(n-1)`, `|Z|^n`,
+/// `|X| |Z|^(n-1)` and `X sgn(Z) |Z|^(n-1)` on the unit circle (`X = cos t`,
+/// `Z = cos(t - phi)`); each is at most `2 pi` in magnitude.
+fn angular_sums(n: f64, rho: f64) -> [f64; 4] {
     let rho = rho.clamp(-1.0, 1.0);
     let s = (1.0 - rho * rho).max(0.0).sqrt();
     // X = cos t, Z = rho cos t + s sin t = cos(t - phi) with phi = atan2(s, rho).
     let phi = s.atan2(rho);
-    let radial = 2f64.powf(0.5 * n) * gamma_fn(1.0 + 0.5 * n);
     // Kinks: X = 0 at pi/2, 3pi/2; Z = 0 at phi +- pi/2.
     let mut cuts = vec![
         0.0,
@@ -176,13 +236,7 @@ pub fn standard_moments(n: f64, rho: f64) -> StandardMoments {
             acc[3] += jac * xv * zv.signum() * azn1;
         }
     }
-    let f = radial / (2.0 * PI);
-    StandardMoments {
-        sgn_x_z: f * acc[0],
-        abs_z: f * acc[1],
-        abs_x_z: f * acc[2],
-        x_sgn_z: f * acc[3],
-    }
+    acc
 }
 
 /// Nodes and weights of 48-point Gauss-Legendre quadrature on [-1, 1], computed once.
@@ -219,31 +273,52 @@ fn gauss_legendre() -> (&'static [f64], &'static [f64]) {
     (x, w)
 }
 
+/// The coefficients of the Lanczos approximation (g = 7, 9 terms).
+const LANCZOS_G: f64 = 7.0;
+const LANCZOS: [f64; 9] = [
+    0.999_999_999_999_809_9,
+    676.520_368_121_885_1,
+    -1_259.139_216_722_402_8,
+    771.323_428_777_653_1,
+    -176.615_029_162_140_6,
+    12.507_343_278_686_905,
+    -0.138_571_095_265_720_12,
+    9.984_369_578_019_572e-6,
+    1.505_632_735_149_311_6e-7,
+];
+
 /// The Gamma function for positive arguments (Lanczos, g = 7, 9 terms; relative error
-/// below 1e-15 on the range used here).
+/// below 1e-15 on the range used here); `inf` where it overflows (above x = 171.6).
 pub fn gamma_fn(x: f64) -> f64 {
-    const G: f64 = 7.0;
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
     if x < 0.5 {
         return PI / ((PI * x).sin() * gamma_fn(1.0 - x));
     }
+    if x > LANCZOS_DIRECT_MAX {
+        return ln_gamma(x).exp();
+    }
     let x = x - 1.0;
-    let mut a = C[0];
-    let t = x + G + 0.5;
-    for (i, c) in C.iter().enumerate().skip(1) {
+    let (t, a) = lanczos(x);
+    (2.0 * PI).sqrt() * t.powf(x + 0.5) * (-t).exp() * a
+}
+
+/// The largest argument at which [`gamma_fn`] evaluates the Lanczos form directly: above
+/// it `t^(x - 1/2)` overflows before `e^-t` brings it back (inf * 0 = NaN from x = 143).
+const LANCZOS_DIRECT_MAX: f64 = 140.0;
+
+/// `ln Gamma(x)` for `x >= 0.5`, finite where `Gamma(x)` overflows (above x = 171).
+pub fn ln_gamma(x: f64) -> f64 {
+    let (t, a) = lanczos(x - 1.0);
+    0.5 * (2.0 * PI).ln() + (x - 0.5) * t.ln() - t + a.ln()
+}
+
+/// `t = x + g + 1/2` and the Lanczos series at `x` (for `Gamma(x + 1)`).
+fn lanczos(x: f64) -> (f64, f64) {
+    let mut a = LANCZOS[0];
+    let t = x + LANCZOS_G + 0.5;
+    for (i, c) in LANCZOS.iter().enumerate().skip(1) {
         a += c / (x + i as f64);
     }
-    (2.0 * PI).sqrt() * t.powf(x + 0.5) * (-t).exp() * a
+    (t, a)
 }
 
 #[cfg(test)]
@@ -281,6 +356,10 @@ mod tests {
 
     #[test]
     fn gamma_function_known_values() {
+        // 170! = 7.257415615307998e306 (C99 tgamma), past the direct form's range.
+        assert!((gamma_fn(171.0) / 7.257_415_615_307_998e306 - 1.0).abs() < 1e-12);
+        assert_eq!(gamma_fn(172.0), f64::INFINITY);
+        assert_eq!(gamma_fn(1e6), f64::INFINITY);
         assert!((gamma_fn(1.0) - 1.0).abs() < 1e-14);
         assert!((gamma_fn(0.5) - PI.sqrt()).abs() < 1e-14);
         assert!((gamma_fn(5.0) - 24.0).abs() < 1e-12);
@@ -317,6 +396,85 @@ mod tests {
             let mn1 = 2f64.powf(0.5 * (n - 1.0)) * gamma_fn(0.5 * n) / PI.sqrt();
             assert!((e0.abs_x_z - m1 * mn1).abs() < 1e-9, "n {n}");
             assert!(e0.sgn_x_z.abs() < 1e-12 && e0.x_sgn_z.abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn ln_gamma_matches_the_gamma_function_and_a_known_value() {
+        for x in [0.5, 1.0, 1.5, 2.5, 7.3, 40.0, 170.5] {
+            let direct = gamma_fn(x).ln();
+            assert!(
+                (ln_gamma(x) - direct).abs() <= 1e-13 * direct.abs().max(1.0),
+                "x {x}"
+            );
+        }
+        // ln(1000!) = 5912.128178488163 (C99 lgamma; Gamma(1001) itself overflows).
+        assert!((ln_gamma(1001.0) - 5_912.128_178_488_163).abs() <= 1e-9);
+    }
+
+    #[test]
+    fn huge_exponents_give_no_nan() {
+        // hysteresis.n = 1000 gave c_h = NaN: E[r^n] overflowed while sigma_z^(n-1)
+        // underflowed. Now the products are 0 or inf as the numbers dictate.
+        let m = Moments {
+            sigma_rate: 0.05,
+            sigma_z: 6e-3,
+            cross: 1e-4,
+        };
+        for n in [300.0, 1000.0, 1e6] {
+            let h = Hysteresis {
+                alpha: 0.2,
+                gamma: 0.5,
+                eta: 0.5,
+                amplitude: 1.5,
+                exponent: n,
+            };
+            let (c_h, k_h) = bouc_wen(&h, &m);
+            assert!(!c_h.is_nan() && !k_h.is_nan(), "n {n}: {c_h} {k_h}");
+            let e = standard_moments(n, 0.3);
+            let all = [e.sgn_x_z, e.abs_z, e.abs_x_z, e.x_sgn_z];
+            assert!(all.iter().all(|v| !v.is_nan()), "n {n}: {e:?}");
+        }
+        // n = 1000 at sigma_z = 6 mm: the Bouc-Wen terms vanish, z' = A q'.
+        let h = Hysteresis {
+            alpha: 0.2,
+            gamma: 0.5,
+            eta: 0.5,
+            amplitude: 1.5,
+            exponent: 1000.0,
+        };
+        assert_eq!(bouc_wen(&h, &m), (-1.5, 0.0));
+    }
+
+    #[test]
+    fn products_in_logarithms_match_the_direct_ones() {
+        // Below the limit both forms are valid; they agree to rounding.
+        let m = Moments {
+            sigma_rate: 0.05,
+            sigma_z: 2.0,
+            cross: -0.03,
+        };
+        for n in [1.5, 3.0, 20.0, 200.0] {
+            let h = Hysteresis {
+                alpha: 0.2,
+                gamma: 0.7,
+                eta: 0.4,
+                amplitude: 1.5,
+                exponent: n,
+            };
+            let (c_h, k_h) = bouc_wen(&h, &m);
+            let rho = m.cross / (m.sigma_rate * m.sigma_z);
+            let ln_radial = 0.5 * n * LN_2 + ln_gamma(1.0 + 0.5 * n);
+            let (c_log, k_log) =
+                bouc_wen_in_logarithms(&h, m.sigma_rate, m.sigma_z, rho, ln_radial);
+            assert!(
+                (c_h - c_log).abs() <= 1e-12 * c_h.abs(),
+                "n {n}: {c_h} {c_log}"
+            );
+            assert!(
+                (k_h - k_log).abs() <= 1e-12 * k_h.abs(),
+                "n {n}: {k_h} {k_log}"
+            );
         }
     }
 
