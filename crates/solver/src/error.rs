@@ -23,8 +23,9 @@ impl fmt::Display for NoStabilizingCause {
         match *self {
             Self::Unstabilizable { re, im } => write!(
                 f,
-                "the mode at {re:e}{im:+e}i is not stabilizable: it has a non-negative real part \
-                 and B does not reach it"
+                "the mode at {re:e}{im:+e}i is not stabilizable: it has {} and B does not reach \
+                 it",
+                axis(re)
             ),
             Self::ImaginaryAxisEigenvalue { re, im } => write!(
                 f,
@@ -35,6 +36,16 @@ impl fmt::Display for NoStabilizingCause {
                 "the iteration found no stabilizing solution (relative residual {residual:e})"
             ),
         }
+    }
+}
+
+/// What is wrong with the real part `re` of an eigenvalue that is not (certifiably) stable:
+/// the computed part can be slightly negative for a mode at rounding level of the axis.
+fn axis(re: f64) -> &'static str {
+    if re >= 0.0 {
+        "a non-negative real part"
+    } else {
+        "a real part at rounding level of zero against the matrix's entries"
     }
 }
 
@@ -74,7 +85,7 @@ pub enum SolverError {
     #[error("no stabilizing solution: {cause}")]
     NoStabilizingSolution { cause: NoStabilizingCause },
     /// `lyap` needs a stable `A` (its solution is a stationary covariance).
-    #[error("A is not stable: eigenvalue {re:e}{im:+e}i has a non-negative real part")]
+    #[error("A is not stable: eigenvalue {re:e}{im:+e}i has {}", axis(*re))]
     NotStable { re: f64, im: f64 },
     /// The Lyapunov operator is singular: two eigenvalues of `A` sum to zero.
     #[error(

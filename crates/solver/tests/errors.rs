@@ -619,6 +619,17 @@ fn a_zero_eigenvalue_computed_slightly_negative_is_not_stable() {
             matches!(res, Err(SolverError::NotStable { re, .. }) if re.abs() < 1e-14),
             "angle {angle}: {res:?}"
         );
+        // The message does not claim a non-negative real part it does not print.
+        let Err(err @ SolverError::NotStable { re, .. }) = &res else {
+            unreachable!("matched above")
+        };
+        let message = err.to_string();
+        let claim = if *re >= 0.0 {
+            "a non-negative real part"
+        } else {
+            "a real part at rounding level of zero"
+        };
+        assert!(message.contains(claim), "angle {angle}: {message}");
     }
 }
 
