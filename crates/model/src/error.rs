@@ -10,7 +10,7 @@ pub enum ModelError {
     #[error("unknown parameter key `{key}` (expected one of: {})", crate::KEYS.join(", "))]
     UnknownKey { key: String },
     /// A parameter value out of its range.
-    #[error("invalid value {value} for `{key}`: expected {expected}")]
+    #[error("invalid value {} for `{key}`: expected {expected}", number(*value))]
     InvalidParameter {
         key: &'static str,
         value: f64,
@@ -42,7 +42,11 @@ pub enum ModelError {
         source: Box<SolverError>,
     },
     /// The equivalent coefficients left the finite numbers (the iteration diverged).
-    #[error("equivalent linearization diverged at iteration {iteration}: {what} = {value}")]
+    #[error(
+        "equivalent linearization diverged at iteration {iteration}: {what} = {value} (set by \
+         {})",
+        crate::evaluate::keys_of(what)
+    )]
     Diverged {
         iteration: usize,
         what: &'static str,
@@ -55,4 +59,40 @@ pub enum ModelError {
         value: f64,
         expected: &'static str,
     },
+    /// The parameters leave the scales double precision resolves: `quantity` (a
+    /// dimensionless group of them, an absolute scale, or a rate of the equivalent system)
+    /// is `ratio`, outside `[lo, hi]` (the ranges of [`crate::scale`]) for the reason `why`.
+    /// `key` is the parameter that moves it out the most, `set_by` every one it depends on.
+    /// When a pass's failed solve is explained so, `failed` is the error it replaces.
+    #[error(
+        "invalid value {} for `{key}`: {quantity} is {ratio:.3e}, expected within [{}, {}]: \
+         {why} (set by {set_by}){}",
+        number(*value),
+        number(*lo),
+        number(*hi),
+        failed.as_ref().map_or_else(String::new, |e| format!("; {e}"))
+    )]
+    OutOfScale {
+        key: &'static str,
+        value: f64,
+        quantity: &'static str,
+        ratio: f64,
+        lo: f64,
+        hi: f64,
+        why: &'static str,
+        set_by: String,
+        /// Boxed: this variant would otherwise make every `Result` of the crate large.
+        #[source]
+        failed: Option<Box<ModelError>>,
+    },
+}
+
+/// A parameter value as a user would write it: plain between 1e-4 and 1e6, else with an
+/// exponent (`1e155`, not 156 digits), in the shortest form that reads back exactly.
+pub(crate) fn number(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }

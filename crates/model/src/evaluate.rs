@@ -104,17 +104,25 @@ impl IterationReport {
             return None;
         }
         let what = self.unsettled.unwrap_or("the coefficients");
-        let keys = match what {
-            "c_eq" => "vehicle.quadratic_damping",
-            "c_h" => "hysteresis.eta, hysteresis.gamma, hysteresis.A, hysteresis.n",
-            "k_h" => "hysteresis.gamma, hysteresis.eta, hysteresis.n",
-            _ => "the hysteresis and damping parameters",
-        };
+        let keys = keys_of(what);
         Some(format!(
             "{what} (set by {keys}) still changed by {:e} relative in the last of {} passes",
             self.last_change(),
             self.iterations
         ))
+    }
+}
+
+/// The parameters that set an equivalent coefficient (`c_eq`, `c_h` or `k_h`).
+pub(crate) fn keys_of(coefficient: &str) -> &'static str {
+    match coefficient {
+        "c_eq" => "vehicle.quadratic_damping",
+        "c_h" => "hysteresis.eta, hysteresis.gamma, hysteresis.A, hysteresis.n",
+        "k_h" => "hysteresis.gamma, hysteresis.eta, hysteresis.n",
+        "the performance measures" | "the gain" | "the covariance" | "the Riccati solution" => {
+            "the vehicle, road and weight parameters"
+        }
+        _ => "the hysteresis and damping parameters",
     }
 }
 
@@ -181,9 +189,13 @@ impl Evaluation {
 ///
 /// # Errors
 ///
-/// Invalid parameters or settings; a Riccati or Lyapunov solve that fails (no stabilizing
-/// controller, an unstable equivalent system); coefficients that diverge. An iteration
-/// that merely reaches its limit is not an error: its report says `MaxIterations`.
+/// Invalid parameters or settings; parameters out of the scales the solvers resolve
+/// ([`crate::scale`]: `OutOfScale`, before any solve, or when a pass fails with equivalent
+/// coefficients out of scale); a Riccati or Lyapunov solve that fails (no stabilizing
+/// controller, an unstable equivalent system); coefficients that diverge; results that
+/// leave the floating-point range (`OutOfScale` for a performance index that overflows). An
+/// iteration that merely reaches its limit is not an error: its report says
+/// `MaxIterations`. Every number of an `Ok` is finite.
 pub fn evaluate(
     params: &Params,
     control: Control,
@@ -192,6 +204,7 @@ pub fn evaluate(
 ) -> Result<Evaluation, ModelError> {
     params.validate(control)?;
     settings.validate()?;
+    crate::scale::check_scales(params, control, model)?;
     let p = match model {
         ModelKind::Linear => params.linear(),
         ModelKind::Nonlinear => *params,
@@ -219,10 +232,13 @@ pub fn evaluate(
     let mut eq = decoupled;
     if !linear {
         let p0 = covariance(&System::dynamics(&p.linear(), &decoupled), &noise)
-            .map_err(|source| ModelError::Solver {
-                stage: "Lyapunov equation of the linear passive start",
-                iteration: 0,
-                source,
+            .map_err(|source| {
+                let e = ModelError::Solver {
+                    stage: "Lyapunov equation of the linear passive start",
+                    iteration: 0,
+                    source,
+                };
+                out_of_scale_or(e, &p.linear(), &decoupled, Control::Passive)
             })?
             .p;
         // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping
@@ -314,7 +330,7 @@ pub fn evaluate(
                 eq = plain;
                 continue;
             }
-            (Err(e), _) => return Err(e),
+            (Err(e), _) => return Err(out_of_scale_or(e, &p, &eq, control)),
         };
         let done = if linear {
             Some(Status::Converged)
@@ -383,6 +399,7 @@ pub fn evaluate(
                 k[state::Z] = 0.0;
             }
             let metrics = metrics(&sys, &p, &k, &cov);
+            check_outputs(&p, &metrics, &k, &cov, riccati.as_ref(), iteration)?;
             return Ok(Evaluation {
                 control,
                 model,
@@ -418,6 +435,88 @@ fn check_finite(eq: &Equivalent, iteration: usize) -> Result<(), ModelError> {
     Ok(())
 }
 
+/// The error of a pass that failed: when its coefficients (or, for active control, its
+/// weights) are out of the scales the solvers resolve, that is the reason
+/// ([`crate::scale::check_equivalent`]); otherwise the solver's error stands.
+fn out_of_scale_or(e: ModelError, p: &Params, eq: &Equivalent, control: Control) -> ModelError {
+    if !matches!(e, ModelError::Solver { .. } | ModelError::Unstable { .. }) {
+        return e;
+    }
+    match crate::scale::check_equivalent(p, eq, control) {
+        Err(mut reason) => {
+            if let ModelError::OutOfScale { failed, .. } = &mut reason {
+                *failed = Some(Box::new(e));
+            }
+            reason
+        }
+        Ok(()) => e,
+    }
+}
+
+/// The postcondition of an `Ok`: every output finite. The solvers return finite matrices,
+/// so what can overflow is the performance index (large weights times the measures), named
+/// by its largest term; anything else is reported as the divergence it is.
+fn check_outputs(
+    p: &Params,
+    m: &Metrics,
+    gain: &[f64; STATES],
+    cov: &DMatrix<f64>,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+) -> Result<(), ModelError> {
+    let w = &p.weights;
+    if [m.j1, m.j2, m.j3, m.j4].iter().all(|v| v.is_finite()) && !m.j.is_finite() {
+        let terms = [
+            ("weights.rho1", w.rho1, w.rho1 * m.j1),
+            ("weights.rho2", w.rho2, w.rho2 * m.j2),
+            ("weights.rho3", w.rho3, w.rho3 * m.j3),
+            ("weights.rho4", w.rho4, w.rho4 * m.j4),
+        ];
+        let (key, value, _) = terms
+            .into_iter()
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .expect("four terms");
+        return Err(ModelError::OutOfScale {
+            key,
+            value,
+            quantity: "the performance index J = rho1 J1 + rho2 J2 + rho3 J3 + rho4 J4",
+            ratio: m.j,
+            lo: 0.0,
+            hi: f64::MAX,
+            why: "a weight times its measure overflows the floating-point range",
+            failed: None,
+            set_by: format!(
+                "weights.rho1 = {}, weights.rho2 = {}, weights.rho3 = {}, weights.rho4 = {}; \
+                 J1 = {:e}, J2 = {:e}, J3 = {:e}, J4 = {:e}",
+                crate::error::number(w.rho1),
+                crate::error::number(w.rho2),
+                crate::error::number(w.rho3),
+                crate::error::number(w.rho4),
+                m.j1,
+                m.j2,
+                m.j3,
+                m.j4
+            ),
+        });
+    }
+    let diverged = |what: &'static str, values: &[f64]| match values.iter().find(|v| !v.is_finite())
+    {
+        Some(&value) => Err(ModelError::Diverged {
+            iteration,
+            what,
+            value,
+        }),
+        None => Ok(()),
+    };
+    diverged("the performance measures", &[m.j1, m.j2, m.j3, m.j4, m.j])?;
+    diverged("the gain", gain)?;
+    diverged("the covariance", cov.as_slice())?;
+    diverged(
+        "the Riccati solution",
+        riccati.map_or(&[], |s| s.as_slice()),
+    )
+}
+
 /// The error of a failed solve in a pass: [`ModelError::Unstable`], with what makes the
 /// equivalent-linear system unstable, when the solver found an unstable mode; otherwise
 /// [`ModelError::Solver`].
@@ -449,7 +548,8 @@ fn solver_error(
                 "k_h <= 0, so the hysteretic variable z grows without bound; Bouc-Wen with \
                  hysteresis.eta = {} above hysteresis.gamma = {} is not dissipative (expected \
                  eta <= gamma)",
-                h.eta, h.gamma
+                crate::error::number(h.eta),
+                crate::error::number(h.gamma)
             )
         } else {
             "k_h <= 0, so the hysteretic variable z grows without bound (set by \
@@ -464,9 +564,9 @@ fn solver_error(
              hysteresis.gamma = {} and hysteresis.A = {}",
             (1.0 - h.alpha) * p.vehicle.stiffness * eq.c_h,
             h.alpha * p.vehicle.stiffness,
-            h.eta,
-            h.gamma,
-            h.amplitude
+            crate::error::number(h.eta),
+            crate::error::number(h.gamma),
+            crate::error::number(h.amplitude)
         )
     } else {
         "a mode of the suspension with these equivalent coefficients is unstable".to_string()

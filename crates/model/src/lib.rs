@@ -12,6 +12,7 @@ pub mod hysteresis;
 pub mod linearization;
 mod params;
 pub mod response;
+pub mod scale;
 pub mod system;
 
 pub use error::ModelError;
@@ -20,4 +21,5 @@ pub use evaluate::{
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{Control, Hysteresis, ModelKind, Params, Road, Vehicle, Weights, KEYS};
+pub use scale::check_scales;
 pub use system::{System, STATES};

@@ -94,23 +94,46 @@ fn invalid_settings() {
 #[test]
 fn a_failed_solve_names_its_stage() {
     // A road-holding weight of 1e300: the Riccati equation's data overflow its residual.
+    // The weights are out of scale (control is cheap against them), which is the reason
+    // given; the failed solve it explains travels with it, naming its stage.
     let mut p = Params::default();
     p.set("weights.rho3", 1e300).unwrap();
     let res = run(&p, Control::Active, &Settings::default());
+    let Err(ModelError::OutOfScale {
+        key: "weights.rho3",
+        failed: Some(failed),
+        ..
+    }) = &res
+    else {
+        panic!("expected OutOfScale naming weights.rho3, got {res:?}");
+    };
     assert!(
-        matches!(res, Err(ModelError::Solver { stage, iteration: 1, .. }) if stage.contains("Riccati")),
-        "{res:?}"
+        matches!(&**failed, ModelError::Solver { stage, iteration: 1, .. } if stage.contains("Riccati")),
+        "{failed:?}"
+    );
+    let message = res.unwrap_err().to_string();
+    assert!(
+        message.contains("`weights.rho3`") && message.contains("Riccati"),
+        "{message}"
     );
 }
 
 #[test]
 fn coefficients_that_leave_the_numbers_are_divergence() {
-    // n = 1e6 is a valid exponent, but its Bouc-Wen moments overflow at the start.
+    // c1 = 1e308 on a road of 100 m RMS: c_eq = 2 sqrt(2/pi) c1 sigma_q' overflows at the
+    // start. The message names the parameter that sets c_eq.
     let mut p = Params::default();
-    p.set("hysteresis.n", 1e6).unwrap();
+    p.set("vehicle.quadratic_damping", 1e308).unwrap();
+    p.set("road.variance", 1e4).unwrap();
     let res = run(&p, Control::Passive, &Settings::default());
     assert!(
-        matches!(res, Err(ModelError::Diverged { iteration: 0, value, .. }) if !value.is_finite()),
+        matches!(res, Err(ModelError::Diverged { iteration: 0, what: "c_eq", value }) if !value.is_finite()),
         "{res:?}"
+    );
+    assert!(
+        res.unwrap_err()
+            .to_string()
+            .contains("vehicle.quadratic_damping"),
+        "names the parameter"
     );
 }
