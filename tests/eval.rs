@@ -168,3 +168,91 @@ fn non_convergence_prints_the_result_and_exits_3() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("tolerance"));
 }
+
+/// `ridelab` with `args`, killed (and the test failed) if it has not exited within
+/// `seconds`.
+fn ridelab_within(args: &[&str], seconds: u64) -> std::process::Output {
+    use std::time::{Duration, Instant};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ridelab"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("ridelab starts");
+    let deadline = Instant::now() + Duration::from_secs(seconds);
+    while child
+        .try_wait()
+        .expect("ridelab can be waited on")
+        .is_none()
+    {
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "`ridelab {}` did not exit within {seconds} s",
+                args.join(" ")
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().expect("ridelab's output")
+}
+
+#[test]
+fn extreme_scales_are_refused_in_time_naming_the_parameter() {
+    // `ridelab eval --velocity 1e155` never returned (issue 9).
+    let cases: [(&[&str], &str, &str); 4] = [
+        (&["eval", "--velocity", "1e155"], "road.velocity", "1e155"),
+        (
+            &[
+                "eval",
+                "--set",
+                "road.roughness=1e200",
+                "--control",
+                "passive",
+            ],
+            "road.roughness",
+            "1e200",
+        ),
+        (
+            &[
+                "eval",
+                "--set",
+                "vehicle.sprung_mass=1e308",
+                "--model",
+                "linear",
+            ],
+            "vehicle.sprung_mass",
+            "1e308",
+        ),
+        (
+            &["eval", "--set", "hysteresis.n=1000"],
+            "hysteresis.n",
+            "1000",
+        ),
+    ];
+    for (args, key, value) in cases {
+        let out = ridelab_within(args, 20);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        assert!(out.stdout.is_empty(), "{args:?}: nothing on stdout");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        for w in [&format!("`{key}`"), value, "expected within"] {
+            assert!(err.contains(w), "{args:?}: `{w}` not in {err}");
+        }
+    }
+}
+
+#[test]
+fn a_loose_tolerance_converges_in_time() {
+    // `ridelab eval --tolerance 1e-3` never returned: the confirming pass was inexact again.
+    let out = ridelab_within(&["eval", "--json", "--tolerance", "1e-3"], 20);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON result");
+    assert_eq!(v["converged"], true);
+}
