@@ -1,5 +1,5 @@
 //! End-to-end tests of `ridelab run`, `check` and `merge`: the shipped study against the
-//! reference values of MODEL.md, determinism across thread counts, shards and their merge,
+//! reference values of docs/model.md, determinism across thread counts, shards and their merge,
 //! resume after an interruption, Pareto tables against the definition, and bad input.
 
 use std::collections::BTreeMap;
@@ -154,7 +154,7 @@ fn the_paper_study_reproduces_the_reference_values() {
     );
     assert_eq!(rows.len(), 36 * 4);
     let col = |name: &str| header.iter().position(|h| h == name).unwrap();
-    // MODEL.md section 11: V = 20 m/s; stroke and tyre deflection in mm.
+    // docs/model.md section 11: V = 20 m/s; stroke and tyre deflection in mm.
     let reference = [
         (
             "passive",

@@ -14,6 +14,7 @@ pub mod hysteresis;
 pub mod linearization;
 mod params;
 pub mod response;
+pub mod scale;
 pub mod system;
 
 pub use error::ModelError;
@@ -25,4 +26,5 @@ pub use params::{
     parameter, Control, Hysteresis, ModelKind, Parameter, Params, Road, ValidRange, Vehicle,
     Weights, KEYS, PARAMETERS,
 };
+pub use scale::check_scales;
 pub use system::{System, STATES};

@@ -618,7 +618,7 @@ impl<'a> Collector<'a> {
                         let mut points: Vec<(f64, f64)> = hysteresis_loop(params, q0, 3, 2000)
                             .map_err(|source| StudyError::Figure {
                                 figure: spec.name.clone(),
-                                source,
+                                source: Box::new(source),
                             })?
                             .into_iter()
                             .map(|p| (p.deflection, p.force / 1e3))

@@ -43,7 +43,7 @@ pub enum StudyError {
     #[error("figure `{figure}`: {source}")]
     Figure {
         figure: String,
-        source: ridelab_model::ModelError,
+        source: Box<ridelab_model::ModelError>,
     },
 }
 
