@@ -126,69 +126,41 @@ pub fn checkpoint_tag_line(dir: &Path) -> Result<Option<Vec<u8>>> {
     }
 }
 
-/// Who a run is: the study file's SHA-256 and the shard (the whole plan for a run without
-/// `--shard` and for a merge).
+/// Who a run is: the study's name, its file's SHA-256 and the shard (the whole plan for a
+/// run without `--shard` and for a merge).
 #[derive(Debug, Clone, Copy)]
 pub struct Identity<'a> {
+    pub study: &'a str,
     pub study_sha256: &'a str,
     pub shard: Shard,
 }
 
+/// Whose outputs a directory holds, compared with this run.
+enum Holder {
+    /// Nothing, or this run's own (the same study file and shard): a rerun or a resume.
+    Own,
+    /// An earlier version of this study file (same name and shard, another SHA-256).
+    Earlier(String),
+    /// Another run, or files of no run.
+    Other(String),
+}
+
 /// Makes sure `dir` holds nothing of another run before this one writes there. A
-/// directory of the same study file and shard is this run's own (a rerun or a resume).
-/// Anything else is refused, unless `force`, in which case the other run's files (those
-/// its manifest lists, its checkpoint and timing) are removed first.
+/// directory of the same study file and shard is this run's own (a rerun or a resume). The
+/// outputs or checkpoint of an earlier version of the same study (same name and shard,
+/// edited since) are removed, and that is said. Anything else is refused, unless `force`,
+/// in which case the other run's files (those its manifest lists, its checkpoint and
+/// timing) are removed first.
 pub fn claim(dir: &Path, me: Identity, force: bool) -> Result<()> {
-    let how = "use another --out directory, or --force to replace them";
-    let mut foreign: Option<String> = None;
     let manifest = read_manifest(dir)?;
-    if let Some(m) = &manifest {
-        if m.study_sha256 != me.study_sha256 || m.shard() != me.shard {
-            foreign = Some(format!(
-                "{} holds the outputs of another run (study `{}`, study_sha256 {}, {}); \
-                 refusing to mix them with this run's ({}); {how}",
-                dir.display(),
-                m.study,
-                m.study_sha256,
-                describe_shard(m.shard()),
-                describe_shard(me.shard)
-            ));
+    let holder = holder(dir, me, manifest.as_ref())?;
+    match holder {
+        Holder::Own => return Ok(()),
+        Holder::Earlier(what) => say!("ridelab: {}: replacing {what}", dir.display()),
+        Holder::Other(message) if !force => {
+            bail!("{message}; use another --out directory, or --force to replace them")
         }
-    } else if dir.join(MANIFEST).exists() {
-        foreign = Some(format!(
-            "{}: {MANIFEST} is not a ridelab manifest; refusing to write beside it; {how}",
-            dir.display()
-        ));
-    }
-    if foreign.is_none() {
-        if let Some(line) = checkpoint_tag_line(dir)? {
-            let file = dir.join(checkpoint::CHECKPOINT).display().to_string();
-            if let Err(e) = checkpoint::check_tag(&file, &line, me.study_sha256, me.shard) {
-                // An empty checkpoint is a run killed before its first row: nothing to mix.
-                if !line.is_empty() {
-                    foreign = Some(format!("{e}; {how}"));
-                }
-            }
-        } else if manifest.is_none() {
-            let found: Vec<&str> = RUN_FILES
-                .into_iter()
-                .filter(|f| dir.join(f).exists())
-                .collect();
-            if !found.is_empty() {
-                foreign = Some(format!(
-                    "{} holds {} but no {MANIFEST}: not the directory of a finished ridelab \
-                     run; refusing to overwrite; {how}",
-                    dir.display(),
-                    found.join(", ")
-                ));
-            }
-        }
-    }
-    let Some(message) = foreign else {
-        return Ok(());
-    };
-    if !force {
-        bail!(message);
+        Holder::Other(_) => {}
     }
     let mut old: Vec<String> = manifest.map(|m| m.files).unwrap_or_default();
     old.extend(
@@ -197,6 +169,90 @@ pub fn claim(dir: &Path, me: Identity, force: bool) -> Result<()> {
             .map(|s| s.to_string()),
     );
     remove_files(dir, &old)
+}
+
+fn holder(dir: &Path, me: Identity, manifest: Option<&Manifest>) -> Result<Holder> {
+    let mine = |study: &str, sha: &str, shard: &str| {
+        if study != me.study || shard != me.shard.to_string() {
+            None
+        } else {
+            Some(sha == me.study_sha256)
+        }
+    };
+    let mut earlier = None;
+    if let Some(m) = manifest {
+        match mine(&m.study, &m.study_sha256, &m.shard().to_string()) {
+            Some(true) => {}
+            Some(false) => {
+                earlier = Some(format!(
+                    "the outputs of an earlier version of study `{}` (study_sha256 {})",
+                    m.study, m.study_sha256
+                ));
+            }
+            None => {
+                return Ok(Holder::Other(format!(
+                    "{} holds the outputs of another run (study `{}`, study_sha256 {}, {}); \
+                     refusing to mix them with this run's (study `{}`, {})",
+                    dir.display(),
+                    m.study,
+                    m.study_sha256,
+                    describe_shard(m.shard()),
+                    me.study,
+                    describe_shard(me.shard)
+                )))
+            }
+        }
+    } else if dir.join(MANIFEST).exists() {
+        return Ok(Holder::Other(format!(
+            "{}: {MANIFEST} is not a ridelab manifest; refusing to write beside it",
+            dir.display()
+        )));
+    }
+    match checkpoint_tag_line(dir)? {
+        // An empty checkpoint is a run killed before its first row: nothing to mix.
+        Some(line) if !line.is_empty() => {
+            let file = dir.join(checkpoint::CHECKPOINT).display().to_string();
+            let tag = checkpoint::parse_tag(&file, &line).map_err(anyhow::Error::from);
+            match tag.map(|t| (mine(&t.study, &t.study_sha256, &t.shard), t)) {
+                Ok((Some(true), _)) => {}
+                Ok((Some(false), t)) => {
+                    earlier.get_or_insert(format!(
+                        "the checkpoint of an earlier version of study `{}` (study_sha256 {})",
+                        t.study, t.study_sha256
+                    ));
+                }
+                Ok((None, t)) => {
+                    return Ok(Holder::Other(format!(
+                        "{file}: the checkpoint of another run (study `{}`, study_sha256 {}, \
+                         shard {}); refusing to mix it with this run's (study `{}`, {})",
+                        t.study,
+                        t.study_sha256,
+                        t.shard,
+                        me.study,
+                        describe_shard(me.shard)
+                    )))
+                }
+                Err(e) => return Ok(Holder::Other(e.to_string())),
+            }
+        }
+        Some(_) => {}
+        None if manifest.is_none() => {
+            let found: Vec<&str> = RUN_FILES
+                .into_iter()
+                .filter(|f| dir.join(f).exists())
+                .collect();
+            if !found.is_empty() {
+                return Ok(Holder::Other(format!(
+                    "{} holds {} but no {MANIFEST}: not the directory of a finished ridelab \
+                     run; refusing to overwrite",
+                    dir.display(),
+                    found.join(", ")
+                )));
+            }
+        }
+        None => {}
+    }
+    Ok(earlier.map_or(Holder::Own, Holder::Earlier))
 }
 
 /// Removes `names` from `dir`, ignoring those that do not exist; a name that is not a

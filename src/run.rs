@@ -301,9 +301,19 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         .unwrap_or_else(|| Path::new("reports").join(&study.name));
     fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     outdir::remove_leftovers(&dir)?;
+    if args.resume && !args.force {
+        // A checkpoint to resume must be this study file's and shard's, whatever else the
+        // directory holds.
+        if let Some(first) = outdir::checkpoint_tag_line(&dir)?.filter(|l| !l.is_empty()) {
+            let file = dir.join(checkpoint::CHECKPOINT).display().to_string();
+            checkpoint::check_tag(&file, &first, &loaded.sha256, shard)
+                .map_err(|e| anyhow!("{e}; run without --resume to start over"))?;
+        }
+    }
     outdir::claim(
         &dir,
         Identity {
+            study: &study.name,
             study_sha256: &loaded.sha256,
             shard,
         },
@@ -317,7 +327,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         Collector::counts_only(study)
     };
     let mut done = vec![false; plan.len()];
-    let tag = checkpoint::tag(&loaded.sha256, shard);
+    let tag = checkpoint::tag(&study.name, &loaded.sha256, shard);
     let mut file = AtomicFile::create(&dir, checkpoint::CHECKPOINT)?;
     file.write_all(tag.as_bytes())?;
     let mut ck = CheckpointWriter {
@@ -835,6 +845,7 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
     outdir::claim(
         &args.out,
         Identity {
+            study: &study.name,
             study_sha256: &loaded.sha256,
             shard: Shard::ALL,
         },

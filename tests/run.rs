@@ -404,7 +404,8 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     let cut = tmp.path().join("cut");
     fs::create_dir(&cut).unwrap();
     let version = env!("CARGO_PKG_VERSION");
-    let tag = format!("# ridelab {version} checkpoint v2 study_sha256={sha} shard=1/1\n");
+    let tag =
+        format!("# ridelab {version} checkpoint v2 study=small study_sha256={sha} shard=1/1\n");
     let mut partial = tag.clone();
     for l in &lines[..15] {
         partial.push_str(&protected(l));
@@ -827,6 +828,29 @@ fn zipped_line_figures_are_one_curve_per_case() {
         svg.contains("damping = 1500"),
         "a curve per other swept value"
     );
+}
+
+#[test]
+fn an_edited_study_replaces_its_own_earlier_outputs_whole() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let dir = tmp.path().join("out");
+    ok(&["run", s(&study), "--out", s(&dir)]);
+    // The same study, edited: one figure fewer and another title.
+    let text = fs::read_to_string(&study).unwrap();
+    let cut = text.rfind("[[figure]]").unwrap();
+    let edited = text[..cut].replacen("name = \"small\"", "name = \"small\"\ntitle = \"v2\"", 1);
+    fs::write(&study, &edited).unwrap();
+    let out = ok(&["run", s(&study), "--out", s(&dir)]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("replacing the outputs of an earlier version of study `small`"),
+        "{err}"
+    );
+    // Exactly what a fresh run of the edited study writes: nothing of the old one is left.
+    let fresh = tmp.path().join("fresh");
+    ok(&["run", s(&study), "--out", s(&fresh)]);
+    assert_eq!(files(&dir), files(&fresh));
 }
 
 #[test]

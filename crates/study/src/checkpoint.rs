@@ -28,9 +28,13 @@ const FORMAT: &str = "v2";
 /// Hex digits and a space before each row's line.
 const PREFIX: usize = 9;
 
-/// The tag line of a checkpoint, with its newline.
-pub fn tag(study_sha256: &str, shard: Shard) -> String {
-    format!("# ridelab {VERSION} checkpoint {FORMAT} study_sha256={study_sha256} shard={shard}\n")
+/// The tag line of a checkpoint of study `name` (file SHA-256 `study_sha256`), with its
+/// newline.
+pub fn tag(name: &str, study_sha256: &str, shard: Shard) -> String {
+    format!(
+        "# ridelab {VERSION} checkpoint {FORMAT} study={name} study_sha256={study_sha256} \
+         shard={shard}\n"
+    )
 }
 
 /// Appends the checkpoint lines of `rows_csv` (rows as [`crate::write_rows`] writes them,
@@ -87,18 +91,23 @@ fn refuse(file: &str, message: String) -> StudyError {
     }
 }
 
-/// Checks a checkpoint's tag line against the study file and shard of this run.
+/// What a checkpoint's tag says it belongs to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Tag {
+    /// The study's name.
+    pub study: String,
+    pub study_sha256: String,
+    /// The shard, as written (`I/N`).
+    pub shard: String,
+}
+
+/// Reads a checkpoint's tag line.
 ///
 /// # Errors
 ///
-/// [`StudyError::Results`] saying what the file is: empty, not a checkpoint, or one of
-/// another version, study file or shard.
-pub fn check_tag(
-    file: &str,
-    first: &[u8],
-    study_sha256: &str,
-    shard: Shard,
-) -> Result<(), StudyError> {
+/// [`StudyError::Results`] saying what the file is instead: empty, not a checkpoint, or
+/// one of another ridelab version or format.
+pub fn parse_tag(file: &str, first: &[u8]) -> Result<Tag, StudyError> {
     if first.is_empty() {
         return Err(refuse(
             file,
@@ -118,6 +127,8 @@ pub fn check_tag(
         words
             .iter()
             .find_map(|w| w.strip_prefix(name).and_then(|w| w.strip_prefix('=')))
+            .unwrap_or("?")
+            .to_string()
     };
     if words.first() != Some(&VERSION) || words.get(2) != Some(&FORMAT) {
         return Err(refuse(
@@ -129,21 +140,42 @@ pub fn check_tag(
             ),
         ));
     }
-    if field("study_sha256") != Some(study_sha256) {
+    Ok(Tag {
+        study: field("study"),
+        study_sha256: field("study_sha256"),
+        shard: field("shard"),
+    })
+}
+
+/// Checks a checkpoint's tag line against the study file and shard of this run.
+///
+/// # Errors
+///
+/// [`StudyError::Results`] saying what the file is: empty, not a checkpoint, or one of
+/// another version, study file or shard.
+pub fn check_tag(
+    file: &str,
+    first: &[u8],
+    study_sha256: &str,
+    shard: Shard,
+) -> Result<(), StudyError> {
+    let tag = parse_tag(file, first)?;
+    if tag.study_sha256 != study_sha256 {
         return Err(refuse(
             file,
             format!(
-                "the checkpoint belongs to another study file (study_sha256 {}, this one {study_sha256})",
-                field("study_sha256").unwrap_or("?")
+                "the checkpoint belongs to another study file (study `{}`, study_sha256 {}; \
+                 this one {study_sha256})",
+                tag.study, tag.study_sha256
             ),
         ));
     }
-    if field("shard") != Some(shard.to_string().as_str()) {
+    if tag.shard != shard.to_string() {
         return Err(refuse(
             file,
             format!(
                 "the checkpoint belongs to shard {} of this study, not {shard}",
-                field("shard").unwrap_or("?")
+                tag.shard
             ),
         ));
     }

@@ -278,7 +278,7 @@ fn checkpoint_lines_carry_a_checksum_that_detects_any_change() {
 #[test]
 fn a_tag_names_what_it_belongs_to() {
     let sha = "ab".repeat(32);
-    let tag = checkpoint::tag(&sha, Shard::ALL);
+    let tag = checkpoint::tag("c", &sha, Shard::ALL);
     assert!(checkpoint::check_tag("c", tag.as_bytes(), &sha, Shard::ALL).is_ok());
     let other = Shard { index: 2, count: 3 };
     for (first, sha_run, shard, expected) in [
