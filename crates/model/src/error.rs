@@ -52,6 +52,13 @@ pub enum ModelError {
         what: &'static str,
         value: f64,
     },
+    /// A frequency response asked for where the closed loop has an undamped mode: `j w I -
+    /// (F - G K)` is singular at `frequency` Hz.
+    #[error(
+        "the frequency response is singular at {frequency} Hz: the closed loop has an undamped \
+         mode there"
+    )]
+    SingularResponse { frequency: f64 },
     /// A setting out of its range.
     #[error("invalid setting {name} = {value}: expected {expected}")]
     InvalidSetting {

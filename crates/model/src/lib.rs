@@ -14,6 +14,7 @@ pub mod hysteresis;
 pub mod linearization;
 mod params;
 pub mod response;
+mod road;
 pub mod scale;
 pub mod system;
 

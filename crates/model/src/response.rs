@@ -87,7 +87,12 @@ pub struct PsdPoint {
 /// The one-sided PSDs `G(f) = 2 |H(j 2 pi f)|^2 Q_w` of the closed loop's outputs, whose
 /// integrals over `f` in `[0, inf)` are the variances J1, J2 and J3. (The white noise `W`
 /// of intensity `Q_w` has the two-sided PSD `Q_w / 2 pi` per rad/s.)
-pub fn psd(e: &Evaluation, frequencies_hz: &[f64]) -> Vec<PsdPoint> {
+///
+/// # Errors
+///
+/// [`ModelError::SingularResponse`] at a frequency where `j w I - (F - G K)` is singular
+/// (the closed loop has an undamped mode there, which a converged evaluation never has).
+pub fn psd(e: &Evaluation, frequencies_hz: &[f64]) -> Result<Vec<PsdPoint>, ModelError> {
     let closed = e.closed_loop();
     let m = e.params.vehicle.sprung_mass;
     let acc: Vec<f64> = (0..STATES)
@@ -114,17 +119,18 @@ pub fn psd(e: &Evaluation, frequencies_hz: &[f64]) -> Vec<PsdPoint> {
             let x = lhs
                 .lu()
                 .solve(&rhs)
-                .unwrap_or_else(|| DMatrix::zeros(STATES, 1));
+                .filter(|x| x.iter().all(|v| v.re.is_finite() && v.im.is_finite()))
+                .ok_or(ModelError::SingularResponse { frequency: f })?;
             let g = |c: &[f64]| -> f64 {
                 let h: Complex<f64> = (0..STATES).map(|i| x[(i, 0)] * c[i]).sum();
                 2.0 * h.norm_sqr() * e.system.q_w
             };
-            PsdPoint {
+            Ok(PsdPoint {
                 frequency: f,
                 acceleration: g(outputs[0]),
                 stroke: g(outputs[1]),
                 tyre_deflection: g(outputs[2]),
-            }
+            })
         })
         .collect()
 }

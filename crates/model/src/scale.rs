@@ -348,7 +348,7 @@ fn suspension(p: &Params, equivalent: bool, damper_alone: bool) -> Result<(), Mo
     )?;
     within(
         road_name,
-        p.road.roughness * p.road.velocity / frequency,
+        p.road.pole() / frequency,
         ROAD_RATIO,
         "the solvers cannot resolve the road filter's pole and the suspension's modes together \
          in double precision",

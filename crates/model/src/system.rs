@@ -70,7 +70,7 @@ impl System {
         f[(4, 1)] = -eq.c_h;
         f[(4, 3)] = eq.c_h;
         f[(4, 4)] = -eq.k_h;
-        f[(5, 5)] = -p.road.roughness * p.road.velocity;
+        f[(5, 5)] = -p.road.pole();
         f
     }
 
@@ -78,7 +78,7 @@ impl System {
     /// entry is the road state's `Q_w = 2 sigma^2 a V`).
     pub fn noise_of(p: &Params) -> DMatrix<f64> {
         let mut w = DMatrix::<f64>::zeros(STATES, STATES);
-        w[(state::H, state::H)] = 2.0 * p.road.variance * (p.road.roughness * p.road.velocity);
+        w[(state::H, state::H)] = p.road.intensity();
         w
     }
 
@@ -86,14 +86,13 @@ impl System {
     pub fn new(p: &Params, eq: &Equivalent) -> Self {
         let big_m = p.vehicle.sprung_mass;
         let small_m = p.vehicle.unsprung_mass;
-        let av = p.road.roughness * p.road.velocity;
         let f = Self::dynamics(p, eq);
         let mut g = DMatrix::<f64>::zeros(STATES, 1);
         g[(1, 0)] = 1.0 / big_m;
         g[(3, 0)] = -1.0 / small_m;
         let mut d = DMatrix::<f64>::zeros(STATES, 1);
         d[(5, 0)] = 1.0;
-        let q_w = 2.0 * p.road.variance * av;
+        let q_w = p.road.intensity();
 
         let f_row = f.row(1).transpose();
         let e_q = DVector::from_row_slice(&[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]);

@@ -144,7 +144,7 @@ fn psd_integrals_equal_the_covariance() {
         let integral = |pick: fn(&ridelab_model::response::PsdPoint) -> f64| {
             // G(f) df = G(w / 2pi) dw / 2pi; (1/2pi) int_R (G/2) dw = int_0^inf G(f) df.
             spectral_integral(|om| {
-                let pt = psd(&e, &[om.abs() / (2.0 * PI)])[0];
+                let pt = psd(&e, &[om.abs() / (2.0 * PI)]).unwrap()[0];
                 0.5 * pick(&pt)
             })
         };
@@ -177,4 +177,26 @@ fn transient_covariance_tends_to_the_stationary_one() {
     let rel = (&last.covariance - &e.covariance).norm() / e.covariance.norm();
     assert!(rel < 1e-9, "P(2000 s) vs stationary: {rel:e}");
     assert!((last.rms_acceleration - e.metrics.rms_acceleration()).abs() < 1e-9);
+}
+
+#[test]
+fn a_singular_frequency_response_is_an_error_not_zero() {
+    let mut e = evaluate(
+        &Params::default(),
+        Control::Passive,
+        ModelKind::Linear,
+        &Settings::default(),
+    )
+    .unwrap();
+    // A closed loop with a mode at 0 (the body's position row removed): j w I - F is
+    // singular at w = 0 and regular elsewhere.
+    for c in 0..e.system.f.ncols() {
+        e.system.f[(0, c)] = 0.0;
+    }
+    let err = psd(&e, &[0.0]).unwrap_err();
+    assert!(
+        matches!(err, ridelab_model::ModelError::SingularResponse { frequency } if frequency == 0.0),
+        "{err}"
+    );
+    assert!(psd(&e, &[1.0]).is_ok());
 }
