@@ -139,6 +139,16 @@ pub fn to_json(e: &Evaluation) -> Value {
     o.insert("iterations".into(), json!(e.report.iterations));
     o.insert("converged".into(), json!(e.report.converged()));
     o.insert("last_change".into(), json!(e.report.last_change()));
+    // The solves of the pass that decided: their worst status and largest residual.
+    let status = match e.report.solver.status {
+        ridelab_solver::Status::Converged => "converged",
+        ridelab_solver::Status::Inaccurate => "inaccurate",
+        _ => "max_iterations",
+    };
+    o.insert(
+        "solver".into(),
+        json!({ "status": status, "residual": e.report.solver.residual }),
+    );
     let cov: Vec<Vec<f64>> = (0..e.covariance.nrows())
         .map(|r| e.covariance.row(r).iter().copied().collect())
         .collect();

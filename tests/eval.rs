@@ -47,6 +47,10 @@ fn json_has_the_contract_keys_and_the_reference_values() {
     assert_eq!(v["model"], "nonlinear");
     assert_eq!(v["velocity"], 20.0);
     assert_eq!(v["converged"], true);
+    // The deciding pass's solves: converged, at rounding level.
+    assert_eq!(v["solver"]["status"], "converged");
+    let residual = v["solver"]["residual"].as_f64().expect("number");
+    assert!((0.0..1e-12).contains(&residual), "{residual}");
     // docs/model.md section 11, active non-linear.
     let acc = v["rms_acceleration"].as_f64().expect("number");
     assert!((acc - 0.14273).abs() < 5e-6, "{acc}");

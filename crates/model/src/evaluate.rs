@@ -7,6 +7,7 @@ use ridelab_solver::{
     SolverError,
 };
 
+use crate::anderson::Anderson;
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
 use crate::system::{state, System, STATES};
@@ -72,6 +73,35 @@ pub enum Status {
     Converged,
     /// The iteration limit was reached first: the result is not a fixed point.
     MaxIterations,
+    /// The coefficients settled, but a Riccati or Lyapunov solve of the pass that decided
+    /// was not accurate to its tolerance ([`IterationReport::solver`] says how far): the
+    /// result is flagged, not a trusted fixed point.
+    Inaccurate,
+}
+
+/// The solver's word on the pass that decided an evaluation: the worst status and the
+/// largest relative residual of its Riccati and Lyapunov solves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverReport {
+    pub status: ridelab_solver::Status,
+    pub residual: f64,
+}
+
+impl SolverReport {
+    /// The worse of two reports: a status other than `Converged` wins, then the larger
+    /// residual.
+    fn worst(self, other: SolverReport) -> SolverReport {
+        use ridelab_solver::Status::Converged;
+        let status = if self.status != Converged {
+            self.status
+        } else {
+            other.status
+        };
+        SolverReport {
+            status,
+            residual: self.residual.max(other.residual),
+        }
+    }
 }
 
 /// The iteration's record.
@@ -85,6 +115,8 @@ pub struct IterationReport {
     /// For an iteration that did not converge: the coefficient (`c_eq`, `c_h` or `k_h`)
     /// whose relative change was the largest in the last pass.
     pub unsettled: Option<&'static str>,
+    /// The solves of the pass that decided.
+    pub solver: SolverReport,
 }
 
 impl IterationReport {
@@ -102,6 +134,13 @@ impl IterationReport {
     pub fn reason(&self) -> Option<String> {
         if self.converged() {
             return None;
+        }
+        if self.status == Status::Inaccurate {
+            return Some(format!(
+                "the coefficients settled, but a Riccati or Lyapunov solve of the last pass \
+                 was {:?} (relative residual {:e})",
+                self.solver.status, self.solver.residual
+            ));
         }
         let what = self.unsettled.unwrap_or("the coefficients");
         let keys = keys_of(what);
@@ -185,6 +224,111 @@ impl Evaluation {
     }
 }
 
+/// Which form of the equivalent-linear system a design point iterates (docs/model.md
+/// sections 3, 5 and 8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Regime {
+    /// `alpha = 1` and `c1 = 0`: the linear model, one pass and no iteration.
+    Linear,
+    /// `alpha = 1`, `c1 > 0`: the hysteretic state is decoupled from the dynamics and kept
+    /// as a stable, noise-free mode (`c_h = 0`, `k_h = 1`); only `c_eq` iterates.
+    Decoupled,
+    /// `alpha < 1`, `gamma = 0`: the Bouc-Wen element has no hysteresis, `z = -c_h q`
+    /// algebraically; solved on the five states without z, with `k_h = 0`.
+    Algebraic,
+    /// `alpha < 1`, `gamma > 0`: all three coefficients iterate on six states.
+    Hysteretic,
+}
+
+/// The coefficients of the decoupled hysteretic state (`alpha = 1`).
+const DECOUPLED: Equivalent = Equivalent {
+    c_eq: 0.0,
+    c_h: 0.0,
+    k_h: 1.0,
+};
+
+impl Regime {
+    fn of(p: &Params) -> Self {
+        let h = &p.hysteresis;
+        if h.alpha == 1.0 && p.vehicle.quadratic_damping == 0.0 {
+            Self::Linear
+        } else if h.alpha == 1.0 {
+            Self::Decoupled
+        } else if h.gamma == 0.0 {
+            // With gamma = 0, z' = q' (A - eta |z|^n) makes z a function of q, and as q'
+            // is independent of q in a stationary Gaussian response,
+            // k_h = n eta E[q' sgn(z) |z|^(n-1)] = 0 exactly. The equivalent z' = -c_h q'
+            // then ties z = -c_h q: the combination z + c_h q is a mode at 0 that no noise
+            // excites (docs/model.md section 7's trap). c_h is the root of its own equation
+            // given sigma_q (`algebraic_c_h`), the fixed point of the c_h iteration, which
+            // is strongly expansive when eta sigma_q >> 1.
+            Self::Algebraic
+        } else {
+            Self::Hysteretic
+        }
+    }
+
+    /// The equivalent coefficients of the moments `m` (of a covariance whose stroke
+    /// variance is `stroke`), with the coefficients this regime fixes.
+    fn coefficients(self, p: &Params, m: &Moments, stroke: f64) -> Equivalent {
+        let mut eq = equivalent(&p.vehicle, &p.hysteresis, m);
+        self.pin(&mut eq, p, stroke);
+        eq
+    }
+
+    /// Sets the coefficients this regime fixes (after an accelerated step, too).
+    fn pin(self, eq: &mut Equivalent, p: &Params, stroke: f64) {
+        match self {
+            Self::Linear | Self::Decoupled => {
+                eq.c_h = DECOUPLED.c_h;
+                eq.k_h = DECOUPLED.k_h;
+            }
+            Self::Algebraic => {
+                eq.c_h = algebraic_c_h(&p.hysteresis, stroke.sqrt());
+                eq.k_h = 0.0;
+            }
+            Self::Hysteretic => {}
+        }
+    }
+}
+
+/// The coefficients the iteration starts from: those of the statistics of the linear
+/// passive model, with `E[q'z] = 0` and `sigma_z = A sigma_q` (docs/model.md section 8).
+fn start(p: &Params, regime: Regime, noise: &DMatrix<f64>) -> Result<Equivalent, ModelError> {
+    if regime == Regime::Linear {
+        return Ok(DECOUPLED);
+    }
+    let p0 = covariance(&System::dynamics(&p.linear(), &DECOUPLED), noise)
+        .map_err(|source| {
+            let e = ModelError::Solver {
+                stage: "Lyapunov equation of the linear passive start",
+                iteration: 0,
+                source,
+            };
+            out_of_scale_or(e, &p.linear(), &DECOUPLED, Control::Passive)
+        })?
+        .p;
+    // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping the
+    // guess there keeps a strongly hysteretic start (gamma sigma_z >> 1) from giving a
+    // destabilizing c_h. At the paper's values the cap is 1.5 m and inactive.
+    let h = &p.hysteresis;
+    let ultimate = if h.gamma + h.eta > 0.0 {
+        (h.amplitude / (h.gamma + h.eta)).powf(1.0 / h.exponent)
+    } else {
+        f64::INFINITY
+    };
+    let m0 = Moments {
+        sigma_rate: rate_variance(&p0).sqrt(),
+        sigma_z: (h.amplitude * stroke_variance(&p0).sqrt()).min(ultimate),
+        cross: 0.0,
+    };
+    let eq = regime.coefficients(p, &m0, stroke_variance(&p0));
+    // The start's coefficients can already leave the numbers (the Bouc-Wen moments of a
+    // huge exponent n overflow); say so here rather than as a solver's NaN input.
+    check_finite(&eq, 0)?;
+    Ok(eq)
+}
+
 /// Evaluates one design point.
 ///
 /// # Errors
@@ -209,65 +353,10 @@ pub fn evaluate(
         ModelKind::Linear => params.linear(),
         ModelKind::Nonlinear => *params,
     };
-    let linear = p.hysteresis.alpha == 1.0 && p.vehicle.quadratic_damping == 0.0;
+    let regime = Regime::of(&p);
     // D Q_w D', the same for the start and every pass.
     let noise = System::noise_of(&p);
-    // With gamma = 0 the Bouc-Wen element has no hysteresis: z' = q' (A - eta |z|^n) makes
-    // z a function of q, and as q' is independent of q in a stationary Gaussian response,
-    // k_h = n eta E[q' sgn(z) |z|^(n-1)] = 0 exactly. The equivalent z' = -c_h q' then
-    // ties z = -c_h q: the combination z + c_h q is a mode at 0 that no noise excites
-    // (docs/model.md section 7's trap). It is solved on the five states without z, and c_h is
-    // the root of its own equation given sigma_q (`algebraic_c_h`), the fixed point of the
-    // c_h iteration, which is strongly expansive when eta sigma_q >> 1.
-    let algebraic = p.hysteresis.alpha < 1.0 && p.hysteresis.gamma == 0.0;
-
-    // Start from the statistics of the linear passive model, with E[q'z] = 0 and
-    // sigma_z = A sigma_q (docs/model.md section 8). With alpha = 1 the hysteretic state is
-    // decoupled and kept as a stable, noise-free mode.
-    let decoupled = Equivalent {
-        c_eq: 0.0,
-        c_h: 0.0,
-        k_h: 1.0,
-    };
-    let mut eq = decoupled;
-    if !linear {
-        let p0 = covariance(&System::dynamics(&p.linear(), &decoupled), &noise)
-            .map_err(|source| {
-                let e = ModelError::Solver {
-                    stage: "Lyapunov equation of the linear passive start",
-                    iteration: 0,
-                    source,
-                };
-                out_of_scale_or(e, &p.linear(), &decoupled, Control::Passive)
-            })?
-            .p;
-        // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping
-        // the guess there keeps a strongly hysteretic start (gamma sigma_z >> 1) from
-        // giving a destabilizing c_h. At the paper's values the cap is 1.5 m and inactive.
-        let h = &p.hysteresis;
-        let ultimate = if h.gamma + h.eta > 0.0 {
-            (h.amplitude / (h.gamma + h.eta)).powf(1.0 / h.exponent)
-        } else {
-            f64::INFINITY
-        };
-        let m0 = Moments {
-            sigma_rate: rate_variance(&p0).sqrt(),
-            sigma_z: (h.amplitude * stroke_variance(&p0).sqrt()).min(ultimate),
-            cross: 0.0,
-        };
-        eq = equivalent(&p.vehicle, &p.hysteresis, &m0);
-        if p.hysteresis.alpha == 1.0 {
-            eq.c_h = decoupled.c_h;
-            eq.k_h = decoupled.k_h;
-        }
-        if algebraic {
-            eq.c_h = algebraic_c_h(&p.hysteresis, stroke_variance(&p0).sqrt());
-            eq.k_h = 0.0;
-        }
-        // The start's coefficients can already leave the numbers (the Bouc-Wen moments of
-        // a huge exponent n overflow); say so here rather than as a solver's NaN input.
-        check_finite(&eq, 0)?;
-    }
+    let mut eq = start(&p, regime, &noise)?;
 
     let care_settings = CareSettings::default();
     let mut history = Vec::new();
@@ -294,7 +383,7 @@ pub fn evaluate(
     let mut confirm = false;
     loop {
         iteration += 1;
-        if algebraic {
+        if regime == Regime::Algebraic {
             eq.k_h = 0.0;
         }
         let inexact =
@@ -305,7 +394,7 @@ pub fn evaluate(
         } else {
             &care_settings
         };
-        let solved = if algebraic {
+        let solved = if regime == Regime::Algebraic {
             solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
         } else {
             solve_pass(
@@ -323,6 +412,7 @@ pub fn evaluate(
             gain,
             riccati: s,
             cov,
+            solver,
         } = match (solved, fallback.take()) {
             (Ok(pass), _) => pass,
             (Err(_), Some(plain)) if iteration < settings.max_iterations => {
@@ -332,19 +422,10 @@ pub fn evaluate(
             }
             (Err(e), _) => return Err(out_of_scale_or(e, &p, &eq, control)),
         };
-        let done = if linear {
+        let done = if regime == Regime::Linear {
             Some(Status::Converged)
         } else {
-            let m = moments(&cov);
-            let mut next = equivalent(&p.vehicle, &p.hysteresis, &m);
-            if p.hysteresis.alpha == 1.0 {
-                next.c_h = decoupled.c_h;
-                next.k_h = decoupled.k_h;
-            }
-            if algebraic {
-                next.c_h = algebraic_c_h(&p.hysteresis, stroke_variance(&cov).sqrt());
-                next.k_h = 0.0;
-            }
+            let next = regime.coefficients(&p, &moments(&cov), stroke_variance(&cov));
             check_finite(&next, iteration)?;
             let change = relative_change(&eq, &next);
             unsettled = Some(most_changed(&eq, &next));
@@ -388,37 +469,78 @@ pub fn evaluate(
         };
         riccati = s;
         if let Some(status) = done {
-            let sys = sys.unwrap_or_else(|| System::new(&p, &eq));
-            let mut k = [0.0; STATES];
-            if let Some(gain) = gain {
-                k.copy_from_slice(gain.as_slice());
-            }
-            if p.hysteresis.alpha == 1.0 {
-                // z is decoupled from the dynamics and the cost: its gain is zero by
-                // structure, not by rounding.
-                k[state::Z] = 0.0;
-            }
-            let metrics = metrics(&sys, &p, &k, &cov);
-            check_outputs(&p, &metrics, &k, &cov, riccati.as_ref(), iteration)?;
-            return Ok(Evaluation {
-                control,
-                model,
-                params: p,
-                equivalent: eq,
-                system: sys,
-                gain: k,
+            let report = IterationReport {
+                status: decided(status, solver),
+                iterations: iteration,
+                history,
+                unsettled,
+                solver,
+            };
+            let pass = Pass {
+                sys,
+                gain,
                 riccati,
-                covariance: cov,
-                metrics,
-                report: IterationReport {
-                    status,
-                    iterations: iteration,
-                    history,
-                    unsettled,
-                },
-            });
+                cov,
+                solver,
+            };
+            return finish(&p, control, model, regime, eq, pass, report);
         }
     }
+}
+
+/// The status of an evaluation whose iteration ended with `status` at a pass whose solves
+/// report `solver`: a converged iteration is flagged `Inaccurate` when a solve was not
+/// accurate to its tolerance; anything else stands.
+fn decided(status: Status, solver: SolverReport) -> Status {
+    if status == Status::Converged && solver.status != ridelab_solver::Status::Converged {
+        Status::Inaccurate
+    } else {
+        status
+    }
+}
+
+/// The evaluation at the pass that decided: the system (assembled once, here, for a
+/// passive pass), the gain, the outputs and their checks.
+fn finish(
+    p: &Params,
+    control: Control,
+    model: ModelKind,
+    regime: Regime,
+    eq: Equivalent,
+    pass: Pass,
+    report: IterationReport,
+) -> Result<Evaluation, ModelError> {
+    let sys = pass.sys.unwrap_or_else(|| System::new(p, &eq));
+    let mut k = [0.0; STATES];
+    if let Some(gain) = &pass.gain {
+        k.copy_from_slice(gain.as_slice());
+    }
+    if matches!(regime, Regime::Linear | Regime::Decoupled) {
+        // z is decoupled from the dynamics and the cost: its gain is zero by structure,
+        // not by rounding.
+        k[state::Z] = 0.0;
+    }
+    let metrics = metrics(&sys, p, &k, &pass.cov);
+    check_outputs(
+        p,
+        &metrics,
+        &k,
+        &pass.cov,
+        pass.riccati.as_ref(),
+        report.iterations,
+    )?;
+    Ok(Evaluation {
+        control,
+        model,
+        params: *p,
+        equivalent: eq,
+        system: sys,
+        gain: k,
+        riccati: pass.riccati,
+        covariance: pass.cov,
+        metrics,
+        report,
+    })
 }
 
 /// `Diverged` naming the first equivalent coefficient that is not a finite number.
@@ -595,6 +717,24 @@ struct Pass {
     gain: Option<DMatrix<f64>>,
     riccati: Option<DMatrix<f64>>,
     cov: DMatrix<f64>,
+    /// The pass's Riccati and Lyapunov solves.
+    solver: SolverReport,
+}
+
+impl SolverReport {
+    fn of_lyap(l: &ridelab_solver::Lyap) -> Self {
+        Self {
+            status: l.report.status,
+            residual: l.report.residual,
+        }
+    }
+
+    fn of_care(c: &ridelab_solver::Care) -> Self {
+        Self {
+            status: c.report.status,
+            residual: c.report.residual,
+        }
+    }
 }
 
 /// The stationary covariance of a passive pass: the direct (Kronecker) kernel, which skips
@@ -616,14 +756,14 @@ fn solve_pass(
 ) -> Result<Pass, ModelError> {
     match control {
         Control::Passive => {
-            let cov = covariance(&System::dynamics(p, eq), noise)
-                .map_err(|source| solver_error("Lyapunov equation", iteration, p, eq, source))?
-                .p;
+            let lyap = covariance(&System::dynamics(p, eq), noise)
+                .map_err(|source| solver_error("Lyapunov equation", iteration, p, eq, source))?;
             Ok(Pass {
                 sys: None,
                 gain: None,
                 riccati: None,
-                cov,
+                solver: SolverReport::of_lyap(&lyap),
+                cov: lyap.p,
             })
         }
         Control::Active => {
@@ -651,6 +791,7 @@ fn solve_pass(
             })?;
             Ok(Pass {
                 sys: Some(sys),
+                solver: SolverReport::of_care(&sol).worst(SolverReport::of_lyap(&cov)),
                 gain: Some(sol.k),
                 riccati: Some(sol.x),
                 cov: cov.p,
@@ -685,16 +826,15 @@ fn solve_pass_algebraic(
     let f5 = &l * &sys.f * &t;
     let g5 = &l * &sys.g;
     let w5 = &l * sys.noise() * l.transpose();
-    let (gain, s, cov5) = match control {
+    let (gain, s, cov5, solver) = match control {
         Control::Passive => {
-            let cov5 = covariance(&f5, &w5)
-                .map_err(|source| ModelError::Solver {
-                    stage: "Lyapunov equation (gamma = 0: z = -c_h q eliminated)",
-                    iteration,
-                    source,
-                })?
-                .p;
-            (None, None, cov5)
+            let lyap = covariance(&f5, &w5).map_err(|source| ModelError::Solver {
+                stage: "Lyapunov equation (gamma = 0: z = -c_h q eliminated)",
+                iteration,
+                source,
+            })?;
+            let solver = SolverReport::of_lyap(&lyap);
+            (None, None, lyap.p, solver)
         }
         Control::Active => {
             let a5 = t.transpose() * &sys.a * &t;
@@ -717,7 +857,8 @@ fn solve_pass_algebraic(
                 source,
             })?;
             let s6 = l.transpose() * &sol.x * &l;
-            (Some(&sol.k * &l), Some(s6), cov.p)
+            let solver = SolverReport::of_care(&sol).worst(SolverReport::of_lyap(&cov));
+            (Some(&sol.k * &l), Some(s6), cov.p, solver)
         }
     };
     let mut cov = &t * cov5 * t.transpose();
@@ -727,134 +868,8 @@ fn solve_pass_algebraic(
         gain,
         riccati: s,
         cov,
+        solver,
     })
-}
-
-/// Anderson acceleration (type II, depth [`Anderson::DEPTH`]) of the fixed point
-/// `x = g(x)` in the three coefficients, each scaled by its starting magnitude: the next
-/// point is `x + w f - (dX + w dF) c` with `f = g(x) - x` and `c` the least-squares
-/// coefficients of `f` in the differences `dF` of the last residuals. The iteration's
-/// linear rate (about 0.04 per pass at the paper's values) becomes superlinear; the
-/// fixed point and the stopping test (`|g(x) - x|` relative) are unchanged.
-///
-/// ## Reference
-///
-/// - D. G. Anderson, "Iterative procedures for nonlinear integral equations", J. ACM
-///   12(4), 1965.
-/// - H. F. Walker and P. Ni, "Anderson acceleration for fixed-point iterations", SIAM J.
-///   Numer. Anal. 49(4), 2011.
-struct Anderson {
-    scale: [f64; 3],
-    x: Vec<[f64; 3]>,
-    f: Vec<[f64; 3]>,
-}
-
-impl Anderson {
-    /// Residual differences kept (the problem has three unknowns).
-    const DEPTH: usize = 3;
-
-    fn new(start: &Equivalent) -> Self {
-        let scale = [start.c_eq, start.c_h, start.k_h].map(|v| v.abs().max(1e-300));
-        Self {
-            scale,
-            x: Vec::with_capacity(Self::DEPTH + 1),
-            f: Vec::with_capacity(Self::DEPTH + 1),
-        }
-    }
-
-    fn reset(&mut self) {
-        self.x.clear();
-        self.f.clear();
-    }
-
-    /// The accelerated next point, or `None` while there is no history (or the history
-    /// is degenerate): then the plain relaxed step is the next point.
-    fn next(&mut self, x: &Equivalent, g: &Equivalent, w: f64) -> Option<Equivalent> {
-        let xv = [x.c_eq, x.c_h, x.k_h];
-        let gv = [g.c_eq, g.c_h, g.k_h];
-        let xs: [f64; 3] = std::array::from_fn(|i| xv[i] / self.scale[i]);
-        let fs: [f64; 3] = std::array::from_fn(|i| (gv[i] - xv[i]) / self.scale[i]);
-        if self.x.len() > Self::DEPTH {
-            self.x.remove(0);
-            self.f.remove(0);
-        }
-        self.x.push(xs);
-        self.f.push(fs);
-        let m = self.x.len() - 1;
-        if m == 0 {
-            return None;
-        }
-        // Fixed-size arrays (m <= DEPTH): nothing is allocated per pass.
-        let differences = |v: &[[f64; 3]]| -> [[f64; 3]; Self::DEPTH] {
-            std::array::from_fn(|j| {
-                std::array::from_fn(|i| if j < m { v[j + 1][i] - v[j][i] } else { 0.0 })
-            })
-        };
-        let df = differences(&self.f);
-        let dx = differences(&self.x);
-        // min |f - dF c| by modified Gram-Schmidt on the columns of dF, newest first; a
-        // column (nearly) in the span of the newer ones is dropped.
-        let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-        let mut q = [[0.0_f64; 3]; Self::DEPTH];
-        let mut r = [[0.0_f64; 3]; 3];
-        let mut kept = [0usize; Self::DEPTH];
-        let mut kk = 0;
-        for j in (0..m).rev() {
-            let mut v = df[j];
-            let norm0 = dot(&v, &v).sqrt();
-            let mut coeffs = [0.0; 3];
-            for (k, qk) in q[..kk].iter().enumerate() {
-                let h = dot(qk, &v);
-                coeffs[k] = h;
-                for i in 0..3 {
-                    v[i] -= h * qk[i];
-                }
-            }
-            let norm = dot(&v, &v).sqrt();
-            if norm0 == 0.0 || norm <= 1e-8 * norm0 {
-                continue;
-            }
-            let col = kk;
-            for (k, c) in coeffs.iter().enumerate().take(col) {
-                r[k][col] = *c;
-            }
-            r[col][col] = norm;
-            q[col] = v.map(|x| x / norm);
-            kept[col] = j;
-            kk += 1;
-        }
-        if kk == 0 {
-            return None;
-        }
-        let mut c_kept = [0.0; 3];
-        for row in (0..kk).rev() {
-            let mut v = dot(&q[row], &fs);
-            for col in (row + 1)..kk {
-                v -= r[row][col] * c_kept[col];
-            }
-            c_kept[row] = v / r[row][row];
-        }
-        let mut c = [0.0; Self::DEPTH];
-        for (k, &j) in kept[..kk].iter().enumerate() {
-            c[j] = c_kept[k];
-        }
-        let mut next = [0.0; 3];
-        for i in 0..3 {
-            let mut v = xs[i] + w * fs[i];
-            for j in 0..m {
-                v -= (dx[j][i] + w * df[j][i]) * c[j];
-            }
-            next[i] = v * self.scale[i];
-        }
-        if !next.iter().all(|v| v.is_finite()) {
-            return None;
-        }
-        Some(Equivalent {
-            c_eq: next[0],
-            c_h: next[1],
-            k_h: next[2],
-        })
-    }
 }
 
 /// sigma_q'^2 = P22 - 2 P24 + P44.
@@ -963,5 +978,33 @@ impl Evaluation {
             ("c_h", hysteretic.then_some(self.equivalent.c_h)),
             ("k_h", hysteretic.then_some(self.equivalent.k_h)),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{decided, SolverReport, Status};
+    use ridelab_solver::Status as Solver;
+
+    #[test]
+    fn an_inaccurate_solve_flags_a_converged_iteration_and_the_worst_report_wins() {
+        let good = SolverReport {
+            status: Solver::Converged,
+            residual: 1e-16,
+        };
+        let bad = SolverReport {
+            status: Solver::Inaccurate,
+            residual: 1e-6,
+        };
+        assert_eq!(decided(Status::Converged, good), Status::Converged);
+        assert_eq!(decided(Status::Converged, bad), Status::Inaccurate);
+        assert_eq!(decided(Status::MaxIterations, bad), Status::MaxIterations);
+        assert_eq!(good.worst(bad), bad);
+        assert_eq!(bad.worst(good), bad);
+        let larger = SolverReport {
+            status: Solver::Converged,
+            residual: 1e-12,
+        };
+        assert_eq!(good.worst(larger).residual, 1e-12);
     }
 }

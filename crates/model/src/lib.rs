@@ -8,6 +8,7 @@
 //! refer to it. Every parameter key is defined once, in [`PARAMETERS`].
 //! Non-goals: simulation (Monte Carlo lives in `ridelab-sim`), file formats, I/O.
 
+mod anderson;
 mod error;
 mod evaluate;
 pub mod hysteresis;

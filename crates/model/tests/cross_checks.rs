@@ -200,3 +200,24 @@ fn a_singular_frequency_response_is_an_error_not_zero() {
     );
     assert!(psd(&e, &[1.0]).is_ok());
 }
+
+#[test]
+fn the_report_carries_the_deciding_solves_residual() {
+    for control in [Control::Passive, Control::Active] {
+        for model in [ModelKind::Linear, ModelKind::Nonlinear] {
+            let e = evaluate(&Params::default(), control, model, &Settings::default()).unwrap();
+            assert_eq!(e.report.status, ridelab_model::Status::Converged);
+            assert_eq!(e.report.solver.status, ridelab_solver::Status::Converged);
+            // The covariance's own residual, recomputed: the report's is at least it (an
+            // active pass reports the worse of its Riccati and Lyapunov residuals).
+            let w = ridelab_model::System::noise_of(&e.params);
+            let own = ridelab_solver::lyap_relative_residual(&e.closed_loop(), &e.covariance, &w);
+            assert!(own <= 1e-13, "{control:?} {model:?}: {own:e}");
+            assert!(
+                e.report.solver.residual >= 0.5 * own && e.report.solver.residual <= 1e-12,
+                "{control:?} {model:?}: reported {:e}, recomputed {own:e}",
+                e.report.solver.residual
+            );
+        }
+    }
+}
