@@ -280,6 +280,11 @@ fn solve(
             (a.clone(), qr)
         }
     };
+    // The reduction can overflow (R tiny against B or N): refused here rather than carried
+    // into the sign function and the diagnosis as NaN.
+    check::no_overflow("the reduced state matrix A - B R^-1 N'", &ar)?;
+    check::no_overflow("the reduced input weight B R^-1 B'", &g)?;
+    check::no_overflow("the reduced state weight Q - N R^-1 N'", &qr)?;
     if settings.require_psd_q {
         check_psd(&qr, settings.psd_tolerance * check::norm1(q).max(1.0))?;
     }
@@ -305,7 +310,7 @@ fn solve(
     let closed = a - b * &k;
     let schur = RealSchur::new(&closed)?;
     let residual = reduced.relative_residual(&x);
-    if schur.eigenvalues.iter().any(|l| l.re >= 0.0) {
+    if schur.eigenvalues.iter().any(|l| !(l.re < 0.0)) {
         return Err(diagnose(&reduced, b, residual));
     }
     let status = if residual <= settings.residual_tolerance {
@@ -429,10 +434,13 @@ impl Reduced {
             + 2.0 * check::norm1(&self.a) * nx
             + check::norm1(&self.g) * nx * nx;
         let res = check::norm1(&self.residual(x));
-        if scale == 0.0 {
-            res
+        let relative = if scale == 0.0 { res } else { res / scale };
+        // Extremely scaled data (a control weight of 1e-180) can make both norms overflow:
+        // an infinitely poor residual, not a NaN.
+        if relative.is_nan() {
+            f64::INFINITY
         } else {
-            res / scale
+            relative
         }
     }
 
@@ -728,12 +736,21 @@ fn diagnose(p: &Reduced, b: &DMatrix<f64>, residual: f64) -> SolverError {
                     m[(r, n + c)] = Complex::new(b[(r, c)], 0.0);
                 }
             }
-            // An SVD that does not converge within its limit cannot tell whether the mode
-            // is reachable: the mode is left undecided (the diagnosis may end NotFound).
-            let Some(svd) = m.try_svd(false, false, f64::EPSILON, sweep_limit(n + b.ncols()))
+            // An SVD that does not converge within its limit (or of a matrix whose entries
+            // left the numbers) cannot tell whether the mode is reachable: the mode is left
+            // undecided, and the diagnosis may end NotFound. The unordered SVD: sorting
+            // panics on a NaN singular value.
+            if !m.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+                continue;
+            }
+            let Some(svd) =
+                m.try_svd_unordered(false, false, f64::EPSILON, sweep_limit(n + b.ncols()))
             else {
                 continue;
             };
+            if !svd.singular_values.iter().all(|s| s.is_finite()) {
+                continue;
+            }
             let smin = svd
                 .singular_values
                 .iter()

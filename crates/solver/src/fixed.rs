@@ -153,17 +153,7 @@ impl<const N: usize> Schur<N> {
         while i < N {
             if i + 1 < N && t[i + 1][i] != 0.0 {
                 let (p, q, r, s) = (t[i][i], t[i][i + 1], t[i + 1][i], t[i + 1][i + 1]);
-                let mean = 0.5 * (p + s);
-                let disc = 0.25 * (p - s) * (p - s) + q * r;
-                if disc >= 0.0 {
-                    let d = disc.sqrt();
-                    eigenvalues[i] = Complex::new(mean + d, 0.0);
-                    eigenvalues[i + 1] = Complex::new(mean - d, 0.0);
-                } else {
-                    let d = (-disc).sqrt();
-                    eigenvalues[i] = Complex::new(mean, d);
-                    eigenvalues[i + 1] = Complex::new(mean, -d);
-                }
+                [eigenvalues[i], eigenvalues[i + 1]] = crate::schur::block_eigenvalues(p, q, r, s);
                 blocks[nblocks] = (i, 2);
                 i += 2;
             } else {

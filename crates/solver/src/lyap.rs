@@ -155,7 +155,7 @@ pub fn lyap_with_kernel(
     }
     let schur = RealSchur::new(a)?;
     if settings.require_stable {
-        if let Some(l) = schur.eigenvalues.iter().find(|l| l.re >= 0.0) {
+        if let Some(l) = schur.eigenvalues.iter().find(|l| !(l.re < 0.0)) {
             return Err(SolverError::NotStable { re: l.re, im: l.im });
         }
     }
@@ -310,23 +310,17 @@ impl RealSchur {
         let n = a.nrows();
         let (u, t, sweeps) =
             crate::schur::real_schur(a).ok_or(SolverError::SchurNotConverged { n })?;
+        // nalgebra's Hessenberg reduction squares entries: above about 1e154 its reflectors
+        // overflow, and the form would carry NaN into eigenvalues and solutions.
+        check::no_overflow("the real Schur form", &t)?;
+        check::no_overflow("the real Schur form", &u)?;
         let mut blocks = Vec::with_capacity(n);
         let mut eigenvalues = Vec::with_capacity(n);
         let mut i = 0;
         while i < n {
             if i + 1 < n && t[(i + 1, i)] != 0.0 {
                 let (p, q, r, s) = (t[(i, i)], t[(i, i + 1)], t[(i + 1, i)], t[(i + 1, i + 1)]);
-                let mean = 0.5 * (p + s);
-                let disc = 0.25 * (p - s) * (p - s) + q * r;
-                if disc >= 0.0 {
-                    let d = disc.sqrt();
-                    eigenvalues.push(Complex::new(mean + d, 0.0));
-                    eigenvalues.push(Complex::new(mean - d, 0.0));
-                } else {
-                    let d = (-disc).sqrt();
-                    eigenvalues.push(Complex::new(mean, d));
-                    eigenvalues.push(Complex::new(mean, -d));
-                }
+                eigenvalues.extend(crate::schur::block_eigenvalues(p, q, r, s));
                 blocks.push((i, 2));
                 i += 2;
             } else {

@@ -13,7 +13,7 @@
 //! - E. Anderson et al., LAPACK `dlahqr` (deflation test of Ahues & Tisseur, exceptional
 //!   shifts every ten sweeps).
 
-use nalgebra::DMatrix;
+use nalgebra::{Complex, DMatrix};
 
 /// Sweeps allowed per eigenvalue before the iteration gives up (LAPACK uses 30).
 pub(crate) const SWEEPS_PER_EIGENVALUE: usize = 40;
@@ -29,6 +29,29 @@ pub(crate) const fn sweep_limit(n: usize) -> usize {
 
 /// Sweeps without a deflation after which the normwise deflation test is tried.
 pub(crate) const STALLED_SWEEPS: usize = 30;
+
+/// The eigenvalues of a 2x2 diagonal block `[[p, q], [r, s]]` of a real Schur form: a real
+/// pair (the larger first) or a complex-conjugate pair (positive imaginary part first). A
+/// block whose discriminant overflows (entries above about 1e154) is scaled by its largest
+/// entry first; any other block's eigenvalues are computed exactly as without scaling.
+pub(crate) fn block_eigenvalues(p: f64, q: f64, r: f64, s: f64) -> [Complex<f64>; 2] {
+    let pair = |mean: f64, disc: f64, scale: f64| {
+        if disc >= 0.0 {
+            let d = disc.sqrt() * scale;
+            [Complex::new(mean + d, 0.0), Complex::new(mean - d, 0.0)]
+        } else {
+            let d = (-disc).sqrt() * scale;
+            [Complex::new(mean, d), Complex::new(mean, -d)]
+        }
+    };
+    let disc = 0.25 * (p - s) * (p - s) + q * r;
+    if disc.is_finite() {
+        return pair(0.5 * (p + s), disc, 1.0);
+    }
+    let c = p.abs().max(q.abs()).max(r.abs()).max(s.abs());
+    let (p, q, r, s) = (p / c, q / c, r / c, s / c);
+    pair(0.5 * (p + s) * c, 0.25 * (p - s) * (p - s) + q * r, c)
+}
 
 /// `(U, T, sweeps)`, or `None` if the iteration did not converge.
 pub(crate) fn real_schur(a: &DMatrix<f64>) -> Option<(DMatrix<f64>, DMatrix<f64>, usize)> {
