@@ -310,7 +310,11 @@ fn solve(
     let closed = a - b * &k;
     let schur = RealSchur::new(&closed)?;
     let residual = reduced.relative_residual(&x);
-    if schur.eigenvalues.iter().any(|l| !(l.re < 0.0)) {
+    if schur
+        .eigenvalues
+        .iter()
+        .any(|l| l.re >= 0.0 || l.re.is_nan())
+    {
         return Err(diagnose(&reduced, b, residual));
     }
     let status = if residual <= settings.residual_tolerance {

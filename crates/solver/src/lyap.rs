@@ -155,7 +155,11 @@ pub fn lyap_with_kernel(
     }
     let schur = RealSchur::new(a)?;
     if settings.require_stable {
-        if let Some(l) = schur.eigenvalues.iter().find(|l| !(l.re < 0.0)) {
+        if let Some(l) = schur
+            .eigenvalues
+            .iter()
+            .find(|l| l.re >= 0.0 || l.re.is_nan())
+        {
             return Err(SolverError::NotStable { re: l.re, im: l.im });
         }
     }
