@@ -464,6 +464,14 @@ fn check_outputs(
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
 ) -> Result<(), ModelError> {
+    // The common case in one sum: NaN and infinity propagate into it (a sum of large finite
+    // numbers that overflows only sends it to the checks below, which then pass).
+    let sum = |values: &[f64]| values.iter().fold(0.0, |a, &v| a + v);
+    let total = sum(&[m.j1, m.j2, m.j3, m.j4, m.j]) + sum(gain) + sum(cov.as_slice());
+    let total = total + riccati.map_or(0.0, |s| sum(s.as_slice()));
+    if total.is_finite() {
+        return Ok(());
+    }
     let w = &p.weights;
     if [m.j1, m.j2, m.j3, m.j4].iter().all(|v| v.is_finite()) && !m.j.is_finite() {
         let terms = [

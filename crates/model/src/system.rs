@@ -100,16 +100,29 @@ impl System {
         let e_t = DVector::from_row_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]);
         let w = &p.weights;
         // rho1 f'f + rho2 e_q'e_q + rho3 e_t'e_t, entry by entry (the same operations as the
-        // matrix expression, without its temporaries). A weight of zero contributes zero, also
-        // where the product it multiplies has overflowed (0 * inf would be NaN).
-        let weighted =
-            |product: f64, weight: f64| if weight == 0.0 { 0.0 } else { product * weight };
-        let a = DMatrix::from_fn(STATES, STATES, |i, j| {
-            weighted(f_row[i] * f_row[j], w.rho1)
-                + weighted(e_q[i] * e_q[j], w.rho2)
-                + weighted(e_t[i] * e_t[j], w.rho3)
-        });
-        let n = DMatrix::from_fn(STATES, 1, |i, _| weighted(f_row[i], w.rho1 / big_m));
+        // matrix expression, without its temporaries). With a weight of zero its term is left
+        // out, also where the product it would multiply has overflowed (0 * inf is NaN); the
+        // common case keeps the branch-free form.
+        let a = if w.rho1 == 0.0 || w.rho2 == 0.0 || w.rho3 == 0.0 {
+            let weighted = |product: f64, weight: f64| {
+                if weight == 0.0 {
+                    0.0
+                } else {
+                    product * weight
+                }
+            };
+            DMatrix::from_fn(STATES, STATES, |i, j| {
+                weighted(f_row[i] * f_row[j], w.rho1)
+                    + weighted(e_q[i] * e_q[j], w.rho2)
+                    + weighted(e_t[i] * e_t[j], w.rho3)
+            })
+        } else {
+            DMatrix::from_fn(STATES, STATES, |i, j| {
+                f_row[i] * f_row[j] * w.rho1 + e_q[i] * e_q[j] * w.rho2 + e_t[i] * e_t[j] * w.rho3
+            })
+        };
+        // F is finite (the solvers refuse it otherwise before N is read): N needs no guard.
+        let n = DMatrix::from_fn(STATES, 1, |i, _| f_row[i] * (w.rho1 / big_m));
         let b = DMatrix::from_element(1, 1, w.rho1 / (big_m * big_m) + w.rho4);
         Self {
             f,
