@@ -108,7 +108,7 @@ pub(crate) fn positive_setting(name: &'static str, value: f64) -> Result<(), Sol
 
 /// Fails unless every entry is finite.
 pub(crate) fn no_overflow(what: &'static str, m: &DMatrix<f64>) -> Result<(), SolverError> {
-    if m.iter().all(|v| v.is_finite()) {
+    if m.as_slice().iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
         Err(SolverError::Overflow { what })

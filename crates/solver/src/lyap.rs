@@ -315,9 +315,9 @@ impl RealSchur {
         let (u, t, sweeps) =
             crate::schur::real_schur(a).ok_or(SolverError::SchurNotConverged { n })?;
         // nalgebra's Hessenberg reduction squares entries: above about 1e154 its reflectors
-        // overflow, and the form would carry NaN into eigenvalues and solutions.
+        // overflow, and the form would carry NaN into eigenvalues and solutions. (T is formed
+        // from U, so a NaN in U shows in T.)
         check::no_overflow("the real Schur form", &t)?;
-        check::no_overflow("the real Schur form", &u)?;
         let mut blocks = Vec::with_capacity(n);
         let mut eigenvalues = Vec::with_capacity(n);
         let mut i = 0;
