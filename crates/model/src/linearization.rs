@@ -136,7 +136,7 @@ pub fn algebraic_c_h(h: &Hysteresis, sigma_q: f64) -> f64 {
     // Bisection on [0, A] safeguarding Newton.
     let (mut lo, mut hi) = (0.0, h.amplitude);
     let mut c = h.amplitude / (1.0 + k * h.amplitude.powf(n - 1.0));
-    for _ in 0..100 {
+    for _ in 0..ROOT_MAX_ITERATIONS {
         let gc = g(c);
         if gc > 0.0 {
             hi = c;
@@ -156,6 +156,11 @@ pub fn algebraic_c_h(h: &Hysteresis, sigma_q: f64) -> f64 {
     }
     -c
 }
+
+/// Iteration limit of the Newton searches here ([`algebraic_c_h`]'s root, safeguarded by
+/// bisection, and the Gauss-Legendre nodes from their Chebyshev-like guesses): both need a
+/// handful of steps; the limit only bounds them.
+const ROOT_MAX_ITERATIONS: usize = 100;
 
 /// Expectations over a standard bivariate normal `(X, Z)` with correlation `rho`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -250,7 +255,7 @@ fn gauss_legendre() -> (&'static [f64], &'static [f64]) {
             // Newton's method on P_n from the Chebyshev-like initial guess.
             let mut z = (PI * (i as f64 + 0.75) / (ORDER as f64 + 0.5)).cos();
             let mut dp = 1.0;
-            for _ in 0..100 {
+            for _ in 0..ROOT_MAX_ITERATIONS {
                 let (mut p0, mut p1) = (1.0, z);
                 for k in 2..=ORDER {
                     let kf = k as f64;

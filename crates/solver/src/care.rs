@@ -677,6 +677,10 @@ fn refine(
     Ok((x, steps))
 }
 
+/// Newton steps on the quartic of [`line_search_coefficients`]: it converges in a handful
+/// from `t = 1`, and the candidates 1, 2 and 1/2 stand in if it has not.
+const LINE_SEARCH_NEWTON_STEPS: usize = 30;
+
 /// The step `t` in `[0, 2]` minimizing `||(1 - t) R - t^2 V||_F` (Benner & Byers 1998).
 fn line_search(res: &DMatrix<f64>, v: &DMatrix<f64>) -> f64 {
     line_search_coefficients(res.norm_squared(), res.dot(v), v.norm_squared())
@@ -690,7 +694,7 @@ pub(crate) fn line_search_coefficients(alpha: f64, beta: f64, gamma: f64) -> f64
     };
     let ddf = |t: f64| 2.0 * alpha - 2.0 * beta * (2.0 - 6.0 * t) + 12.0 * gamma * t * t;
     let mut t = 1.0_f64;
-    for _ in 0..30 {
+    for _ in 0..LINE_SEARCH_NEWTON_STEPS {
         let h = ddf(t);
         if h.is_nan() || h <= 0.0 {
             break;
