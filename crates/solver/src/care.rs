@@ -280,6 +280,11 @@ fn solve(
             (a.clone(), qr)
         }
     };
+    // The reduction can overflow (R tiny against B or N): refused here rather than carried
+    // into the sign function and the diagnosis as NaN.
+    check::no_overflow("the reduced state matrix A - B R^-1 N'", &ar)?;
+    check::no_overflow("the reduced input weight B R^-1 B'", &g)?;
+    check::no_overflow("the reduced state weight Q - N R^-1 N'", &qr)?;
     if settings.require_psd_q {
         check_psd(&qr, settings.psd_tolerance * check::norm1(q).max(1.0))?;
     }
@@ -305,7 +310,11 @@ fn solve(
     let closed = a - b * &k;
     let schur = RealSchur::new(&closed)?;
     let residual = reduced.relative_residual(&x);
-    if schur.eigenvalues.iter().any(|l| l.re >= 0.0) {
+    if schur
+        .eigenvalues
+        .iter()
+        .any(|l| l.re >= 0.0 || l.re.is_nan())
+    {
         return Err(diagnose(&reduced, b, residual));
     }
     let status = if residual <= settings.residual_tolerance {
@@ -429,10 +438,13 @@ impl Reduced {
             + 2.0 * check::norm1(&self.a) * nx
             + check::norm1(&self.g) * nx * nx;
         let res = check::norm1(&self.residual(x));
-        if scale == 0.0 {
-            res
+        let relative = if scale == 0.0 { res } else { res / scale };
+        // Extremely scaled data (a control weight of 1e-180) can make both norms overflow:
+        // an infinitely poor residual, not a NaN.
+        if relative.is_nan() {
+            f64::INFINITY
         } else {
-            res / scale
+            relative
         }
     }
 
@@ -665,6 +677,10 @@ fn refine(
     Ok((x, steps))
 }
 
+/// Newton steps on the quartic of [`line_search_coefficients`]: it converges in a handful
+/// from `t = 1`, and the candidates 1, 2 and 1/2 stand in if it has not.
+const LINE_SEARCH_NEWTON_STEPS: usize = 30;
+
 /// The step `t` in `[0, 2]` minimizing `||(1 - t) R - t^2 V||_F` (Benner & Byers 1998).
 fn line_search(res: &DMatrix<f64>, v: &DMatrix<f64>) -> f64 {
     line_search_coefficients(res.norm_squared(), res.dot(v), v.norm_squared())
@@ -678,7 +694,7 @@ pub(crate) fn line_search_coefficients(alpha: f64, beta: f64, gamma: f64) -> f64
     };
     let ddf = |t: f64| 2.0 * alpha - 2.0 * beta * (2.0 - 6.0 * t) + 12.0 * gamma * t * t;
     let mut t = 1.0_f64;
-    for _ in 0..30 {
+    for _ in 0..LINE_SEARCH_NEWTON_STEPS {
         let h = ddf(t);
         if h.is_nan() || h <= 0.0 {
             break;
@@ -728,12 +744,21 @@ fn diagnose(p: &Reduced, b: &DMatrix<f64>, residual: f64) -> SolverError {
                     m[(r, n + c)] = Complex::new(b[(r, c)], 0.0);
                 }
             }
-            // An SVD that does not converge within its limit cannot tell whether the mode
-            // is reachable: the mode is left undecided (the diagnosis may end NotFound).
-            let Some(svd) = m.try_svd(false, false, f64::EPSILON, sweep_limit(n + b.ncols()))
+            // An SVD that does not converge within its limit (or of a matrix whose entries
+            // left the numbers) cannot tell whether the mode is reachable: the mode is left
+            // undecided, and the diagnosis may end NotFound. The unordered SVD: sorting
+            // panics on a NaN singular value.
+            if !m.iter().all(|v| v.re.is_finite() && v.im.is_finite()) {
+                continue;
+            }
+            let Some(svd) =
+                m.try_svd_unordered(false, false, f64::EPSILON, sweep_limit(n + b.ncols()))
             else {
                 continue;
             };
+            if !svd.singular_values.iter().all(|s| s.is_finite()) {
+                continue;
+            }
             let smin = svd
                 .singular_values
                 .iter()
