@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use ridelab_model::{Control, Params, Settings, KEYS};
+use ridelab_model::{Control, ModelError, Params, Settings, KEYS};
 use serde::Deserialize;
 use toml::Spanned;
 
@@ -415,6 +415,41 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
                 return Err(src.error(
                     offset,
                     format!("point {i} is invalid for the {} case: {e}", case.name()),
+                ));
+            }
+        }
+    }
+    // The scales the solvers resolve (ridelab_model::check_scales) also depend on the
+    // combination of values: a point out of them would only fail when run.
+    for i in 0..plan.len() {
+        let p = plan.params(&base, &sweep.axes, i);
+        for case in &cases {
+            if let Err(e) = ridelab_model::check_scales(&p, case.control, case.model) {
+                let key = match &e {
+                    ModelError::OutOfScale { key, .. } => Some(*key),
+                    _ => None,
+                };
+                let axis = key.and_then(|key| {
+                    spec.sweep
+                        .iter()
+                        .flat_map(|s| &s.axis)
+                        .find(|a| a.key.get_ref() == key)
+                        .map(|a| a.key.span().start)
+                });
+                let base_value = key.and_then(|key| {
+                    spec.base
+                        .entries()
+                        .into_iter()
+                        .find(|(k, _)| *k == key)
+                        .map(|(_, v)| v.span().start)
+                });
+                let offset = axis.or(base_value).unwrap_or(0);
+                return Err(src.error(
+                    offset,
+                    format!(
+                        "point {i} is out of the scales the solvers resolve for the {} case: {e}",
+                        case.name()
+                    ),
                 ));
             }
         }

@@ -557,3 +557,26 @@ mod never_panics {
         }
     }
 }
+
+#[test]
+fn a_planned_point_out_of_the_solvers_scales_is_refused_at_its_axis_or_base_value() {
+    let (loc, msg) = error_at(
+        "name = \"x\"\ncases = [\"passive linear\"]\n[[sweep.axis]]\nkey = \"road.velocity\"\n\
+         values = [10.0, 1e155]\n",
+    );
+    assert_eq!((loc.line, loc.column), (4, 7));
+    assert!(
+        msg.contains("point 1 is out of the scales the solvers resolve for the passive linear")
+            && msg.contains("road.velocity"),
+        "{msg}"
+    );
+    // A base value that puts every point out of scale is pointed at.
+    let (loc, msg) = error_at(
+        "name = \"x\"\ncases = [\"active nonlinear\"]\n[base.vehicle]\nsprung_mass = 1e308\n",
+    );
+    assert_eq!((loc.line, loc.column), (4, 15));
+    assert!(msg.contains("vehicle.sprung_mass"), "{msg}");
+    // The exponent only matters to the non-linear model.
+    let text = "name = \"x\"\ncases = [\"passive linear\"]\n[base.hysteresis]\nn = 1000\n";
+    assert!(parse("s.toml", text).is_ok());
+}
