@@ -124,16 +124,13 @@ fn the_study_ranges_converge_but_for_nearly_non_hysteretic_loops() {
 /// loop, and its coefficients reproduce themselves to the tolerance.
 #[test]
 fn the_result_is_an_exact_fixed_point() {
+    use rand_chacha::rand_core::{Rng, SeedableRng};
     use ridelab_model::linearization::equivalent;
     use ridelab_model::moments;
     use ridelab_solver::{care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings};
-    let mut state = 0x5eed_u64;
-    let mut uniform = |lo: f64, hi: f64| {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
-    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+    let mut uniform =
+        |lo: f64, hi: f64| lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
     for _ in 0..40 {
         let mut p = Params::default();
         p.road.velocity = uniform(2.0, 60.0);
