@@ -243,6 +243,23 @@ struct FigureSpecRaw {
     log_y: Option<Spanned<bool>>,
 }
 
+/// Where the study file sets `key`: its sweep axis, else its base value.
+fn setter(spec: &StudySpec, key: &str) -> Option<usize> {
+    let axis = spec
+        .sweep
+        .iter()
+        .flat_map(|s| &s.axis)
+        .find(|a| a.key.get_ref() == key)
+        .map(|a| a.key.span().start);
+    axis.or_else(|| {
+        spec.base
+            .entries()
+            .into_iter()
+            .find(|(k, _)| *k == key)
+            .map(|(_, v)| v.span().start)
+    })
+}
+
 /// Parses and validates a study file. `file` names it in error messages.
 ///
 /// # Errors
@@ -392,24 +409,9 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
             if let Err(e) = p.validate(case.control) {
                 // Point at what sets the offending weight: its axis, its base value, or
                 // the cases.
-                let culprit = |key: &str| {
-                    let axis = spec
-                        .sweep
-                        .iter()
-                        .flat_map(|s| &s.axis)
-                        .find(|a| a.key.get_ref() == key)
-                        .map(|a| a.key.span().start);
-                    axis.or_else(|| {
-                        spec.base
-                            .entries()
-                            .into_iter()
-                            .find(|(k, _)| *k == key)
-                            .map(|(_, v)| v.span().start)
-                    })
-                };
                 let offset = ["weights.rho4", "weights.rho1", "vehicle.sprung_mass"]
                     .iter()
-                    .find_map(|k| culprit(k))
+                    .find_map(|k| setter(&spec, k))
                     .or_else(|| spec.cases.as_ref().map(|c| c.span().start))
                     .unwrap_or(0);
                 return Err(src.error(
@@ -425,25 +427,11 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
         let p = plan.params(&base, &sweep.axes, i);
         for case in &cases {
             if let Err(e) = ridelab_model::check_scales(&p, case.control, case.model) {
-                let key = match &e {
-                    ModelError::OutOfScale { key, .. } => Some(*key),
+                let offset = match &e {
+                    ModelError::OutOfScale { key, .. } => setter(&spec, key),
                     _ => None,
-                };
-                let axis = key.and_then(|key| {
-                    spec.sweep
-                        .iter()
-                        .flat_map(|s| &s.axis)
-                        .find(|a| a.key.get_ref() == key)
-                        .map(|a| a.key.span().start)
-                });
-                let base_value = key.and_then(|key| {
-                    spec.base
-                        .entries()
-                        .into_iter()
-                        .find(|(k, _)| *k == key)
-                        .map(|(_, v)| v.span().start)
-                });
-                let offset = axis.or(base_value).unwrap_or(0);
+                }
+                .unwrap_or(0);
                 return Err(src.error(
                     offset,
                     format!(
