@@ -126,7 +126,7 @@ fn the_study_ranges_converge_but_for_nearly_non_hysteretic_loops() {
 fn the_result_is_an_exact_fixed_point() {
     use ridelab_model::linearization::equivalent;
     use ridelab_model::moments;
-    use ridelab_solver::{care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings};
+    use ridelab_solver::{care, lyap, CareSettings, Kernel, LyapSettings};
     let mut state = 0x5eed_u64;
     let mut uniform = |lo: f64, hi: f64| {
         state = state
@@ -152,15 +152,16 @@ fn the_result_is_an_exact_fixed_point() {
         let tag = format!("{p:?}");
         assert!(e.report.converged(), "{tag}: {:?}", e.report);
         let s = &e.system;
-        let sol = care_with_kernel(
+        let sol = care(
             &s.f,
             &s.g,
             &s.a,
             &s.b,
             Some(&s.n),
-            &CareSettings::default(),
-            None,
-            Kernel::Dynamic,
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..CareSettings::default()
+            },
         )
         .expect("solvable");
         let k_scale = sol.k.amax();
@@ -173,11 +174,13 @@ fn the_result_is_an_exact_fixed_point() {
         }
         let x = e.riccati.as_ref().expect("active");
         assert!((x - &sol.x).amax() <= 1e-9 * sol.x.amax(), "{tag}: S");
-        let cov = lyap_with_kernel(
+        let cov = lyap(
             &e.closed_loop(),
             &s.noise(),
-            &LyapSettings::default(),
-            Kernel::Dynamic,
+            &LyapSettings {
+                kernel: Kernel::Dynamic,
+                ..LyapSettings::default()
+            },
         )
         .expect("stable")
         .p;

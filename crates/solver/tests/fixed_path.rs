@@ -4,9 +4,7 @@
 
 use nalgebra::DMatrix;
 use proptest::prelude::*;
-use ridelab_solver::{
-    care_lyap_with, care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings, Status,
-};
+use ridelab_solver::{care, care_lyap, lyap, CareSettings, Kernel, LyapSettings, Status};
 
 /// The quarter car of docs/model.md sections 5 and 6 for the given parameters:
 /// `[F, G, A, B, N, D Q_w D']`.
@@ -156,8 +154,8 @@ proptest! {
     fn fixed_and_dynamic_care_agree(p in car()) {
         let [f, g, a, b, n, _] = matrices(&p);
         let s = CareSettings::default();
-        let fast = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Auto);
-        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic);
+        let fast = care(&f, &g, &a, &b, Some(&n), &s);
+        let slow = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..s.clone() });
         match (fast, slow) {
             (Ok(fast), Ok(slow)) => {
                 prop_assert_eq!(fast.report.status, slow.report.status);
@@ -172,7 +170,7 @@ proptest! {
                 prop_assert!(dx <= tol && dk <= tol, "X {:e}, K {:e} (tolerance {:e})", dx, dk, tol);
                 // Warm start from a nearby X, as the equivalent-linearization loop does.
                 let nearby = &slow.x * (1.0 + 1e-4);
-                let fast = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, Some(&nearby), Kernel::Auto)
+                let fast = care(&f, &g, &a, &b, Some(&n), &CareSettings { warm_start: Some(nearby.clone()), ..s.clone() })
                     .expect("warm start solves");
                 prop_assert!(fast.report.residual <= 1e-13, "{:?}", fast.report);
                 let dx = elementwise(&fast.x, &slow.x);
@@ -188,12 +186,12 @@ proptest! {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = LyapSettings::default();
         // The passive system and the optimal closed loop.
-        let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &CareSettings::default(), None, Kernel::Dynamic)
+        let sol = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..CareSettings::default() })
             .expect("solvable");
         for sys in [f.clone(), &f - &g * &sol.k] {
-            let slow = lyap_with_kernel(&sys, &w, &s, Kernel::Dynamic);
+            let slow = lyap(&sys, &w, &LyapSettings { kernel: Kernel::Dynamic, ..s.clone() });
             for kernel in [Kernel::Auto, Kernel::Direct] {
-                let fast = lyap_with_kernel(&sys, &w, &s, kernel);
+                let fast = lyap(&sys, &w, &LyapSettings { kernel, ..s.clone() });
                 match (fast, slow.clone()) {
                     (Ok(fast), Ok(slow)) => {
                         prop_assert_eq!(fast.report.status, Status::Converged);
@@ -218,12 +216,12 @@ proptest! {
     fn shared_schur_matches_separate_solves(p in car()) {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = CareSettings::default();
-        let (sol, cov) = care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &s, None).expect("solvable");
-        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
+        let (sol, cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &s).expect("solvable");
+        let slow = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..s.clone() })
             .expect("solvable");
         // The covariance of the same gain by a separate, general solve.
         let closed = &f - &g * &sol.k;
-        let slow_cov = lyap_with_kernel(&closed, &w, &LyapSettings::default(), Kernel::Dynamic)
+        let slow_cov = lyap(&closed, &w, &LyapSettings { kernel: Kernel::Dynamic, ..LyapSettings::default() })
             .expect("stable");
         let tol = tolerance(&closed, &slow.closed_loop_eigenvalues);
         let dx = elementwise(&sol.x, &slow.x);
@@ -284,17 +282,42 @@ fn residuals_are_as_small_as_the_general_paths_over_many_cars() {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = CareSettings::default();
         let ls = LyapSettings::default();
-        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
-            .expect("solvable");
-        let fast =
-            care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Auto).expect("solvable");
+        let slow = care(
+            &f,
+            &g,
+            &a,
+            &b,
+            Some(&n),
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..s.clone()
+            },
+        )
+        .expect("solvable");
+        let fast = care(&f, &g, &a, &b, Some(&n), &s).expect("solvable");
         care_ratios.push(fast.report.residual / slow.report.residual.max(1e-30));
-        let fast_lyap = lyap_with_kernel(&f, &w, &ls, Kernel::Auto).expect("stable");
-        let slow_lyap = lyap_with_kernel(&f, &w, &ls, Kernel::Dynamic).expect("stable");
+        let fast_lyap = lyap(&f, &w, &ls).expect("stable");
+        let slow_lyap = lyap(
+            &f,
+            &w,
+            &LyapSettings {
+                kernel: Kernel::Dynamic,
+                ..ls.clone()
+            },
+        )
+        .expect("stable");
         lyap_ratios.push(fast_lyap.report.residual / slow_lyap.report.residual.max(1e-30));
-        let (sol, cov) = care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &s, None).expect("solvable");
+        let (sol, cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &s).expect("solvable");
         let closed = &f - &g * &sol.k;
-        let separate = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
+        let separate = lyap(
+            &closed,
+            &w,
+            &LyapSettings {
+                kernel: Kernel::Dynamic,
+                ..ls.clone()
+            },
+        )
+        .expect("stable");
         shared_ratios.push(cov.report.residual / separate.report.residual.max(1e-30));
     }
     for (what, mut ratios) in [
@@ -350,12 +373,30 @@ fn regression_ill_conditioned_closed_loops() {
     ] {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = CareSettings::default();
-        let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
-            .expect("solvable");
+        let sol = care(
+            &f,
+            &g,
+            &a,
+            &b,
+            Some(&n),
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..s.clone()
+            },
+        )
+        .expect("solvable");
         let closed = &f - &g * &sol.k;
         let ls = LyapSettings::default();
-        let fast = lyap_with_kernel(&closed, &w, &ls, Kernel::Auto).expect("stable");
-        let slow = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
+        let fast = lyap(&closed, &w, &ls).expect("stable");
+        let slow = lyap(
+            &closed,
+            &w,
+            &LyapSettings {
+                kernel: Kernel::Dynamic,
+                ..ls.clone()
+            },
+        )
+        .expect("stable");
         assert_eq!(fast.report.status, Status::Converged);
         assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
         // Within twice the general path's residual, or at rounding level (100 eps) when
@@ -390,8 +431,18 @@ fn errors_are_the_general_paths() {
     let indefinite = &a - DMatrix::<f64>::identity(6, 6) * 10.0;
     let minus_r = -&b;
     for (q, r) in [(&indefinite, &b), (&a, &minus_r)] {
-        let fast = care_with_kernel(&f, &g, q, r, Some(&n), &s, None, Kernel::Auto);
-        let slow = care_with_kernel(&f, &g, q, r, Some(&n), &s, None, Kernel::Dynamic);
+        let fast = care(&f, &g, q, r, Some(&n), &s);
+        let slow = care(
+            &f,
+            &g,
+            q,
+            r,
+            Some(&n),
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..s.clone()
+            },
+        );
         assert!(fast.is_err(), "{fast:?}");
         assert_eq!(fast, slow);
     }

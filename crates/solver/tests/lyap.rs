@@ -8,9 +8,7 @@
 //! nothing else, and its refusals against the Schur path's.
 
 use nalgebra::DMatrix;
-use ridelab_solver::{
-    discretize, lyap, lyap_transient, lyap_with_kernel, Kernel, LyapSettings, SolverError, Status,
-};
+use ridelab_solver::{discretize, lyap, lyap_transient, Kernel, LyapSettings, SolverError, Status};
 
 /// SplitMix64: a small deterministic generator, so that the tests need no extra crate.
 struct Rng(u64);
@@ -108,7 +106,8 @@ fn lyap_matches_kronecker_oracle() {
             } else {
                 symmetric(&mut rng, n)
             };
-            let sol = lyap(&a, &w).unwrap_or_else(|e| panic!("n={n} kind={kind}: {e}"));
+            let sol = lyap(&a, &w, &LyapSettings::default())
+                .unwrap_or_else(|e| panic!("n={n} kind={kind}: {e}"));
             let want = kron_oracle(&a, &w);
             let err = rel(&sol.p, &want);
             worst = worst.max(err);
@@ -153,6 +152,7 @@ fn lyap_closed_forms() {
     let l = lyap(
         &DMatrix::from_element(1, 1, -4.0),
         &DMatrix::from_element(1, 1, 2.0),
+        &LyapSettings::default(),
     )
     .expect("scalar");
     assert!((l.p[(0, 0)] - 0.25).abs() <= 1e-16);
@@ -160,7 +160,7 @@ fn lyap_closed_forms() {
     let d = [-1.0, -0.5, -3.0, -1e-3];
     let a = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&d));
     let w = DMatrix::from_fn(4, 4, |i, j| 1.0 + (i + j) as f64);
-    let l = lyap(&a, &w).expect("diagonal");
+    let l = lyap(&a, &w, &LyapSettings::default()).expect("diagonal");
     let want = DMatrix::from_fn(4, 4, |i, j| -w[(i, j)] / (d[i] + d[j]));
     assert!(rel(&l.p, &want) <= 1e-14, "P = {}", l.p);
     // Damped oscillator x'' + 2 z w x' + w^2 x = white noise of intensity s:
@@ -168,7 +168,7 @@ fn lyap_closed_forms() {
     let (z, om, s) = (0.05, 3.0, 2.0);
     let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -om * om, -2.0 * z * om]);
     let w = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, s]);
-    let l = lyap(&a, &w).expect("oscillator");
+    let l = lyap(&a, &w, &LyapSettings::default()).expect("oscillator");
     let want = DMatrix::from_row_slice(
         2,
         2,
@@ -275,7 +275,7 @@ fn transient_approaches_stationary() {
             let a = stable(&mut rng, n, kind);
             let w = symmetric_psd(&mut rng, n);
             let p0 = symmetric_psd(&mut rng, n);
-            let st = lyap(&a, &w).expect("stationary");
+            let st = lyap(&a, &w, &LyapSettings::default()).expect("stationary");
             let slowest = st
                 .eigenvalues
                 .iter()
@@ -371,8 +371,15 @@ fn direct_kernel_matches_kronecker_oracle() {
                     ),
                 };
                 let tag = format!("n={n} kind={kind} isolated={isolated}");
-                let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Direct)
-                    .unwrap_or_else(|e| panic!("{tag}: {e}"));
+                let sol = lyap(
+                    &a,
+                    &w,
+                    &LyapSettings {
+                        kernel: Kernel::Direct,
+                        ..settings.clone()
+                    },
+                )
+                .unwrap_or_else(|e| panic!("{tag}: {e}"));
                 // Solved by the kernel itself, not by the Schur path it falls back on.
                 assert!(sol.eigenvalues.is_empty(), "{tag}: fell back");
                 let want = kron_oracle(&a, &w);
@@ -444,8 +451,15 @@ fn direct_kernel_refuses_what_the_schur_path_refuses() {
         ),
     ];
     for (what, a, w) in cases {
-        let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct);
-        let schur = lyap_with_kernel(&a, &w, &settings, Kernel::Auto);
+        let direct = lyap(
+            &a,
+            &w,
+            &LyapSettings {
+                kernel: Kernel::Direct,
+                ..settings.clone()
+            },
+        );
+        let schur = lyap(&a, &w, &settings);
         assert!(
             matches!(direct, Err(SolverError::NotStable { .. })),
             "{what}: {direct:?}"
@@ -461,15 +475,28 @@ fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
     // A mode at -1e-11 against ||A|| ~ 3: ||Q|| ||A|| ~ 1e11, above the kernel's limit.
     let a = rotated_diagonal(&mut rng, &[-1e-11, -1.0, -3.0]);
     let w = symmetric_psd(&mut rng, 3);
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    let direct = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Direct,
+            ..settings.clone()
+        },
+    )
+    .expect("stable");
     assert_eq!(direct.eigenvalues.len(), 3, "the Schur path solved it");
-    assert_eq!(
-        Ok(direct),
-        lyap_with_kernel(&a, &w, &settings, Kernel::Auto)
-    );
+    assert_eq!(Ok(direct), lyap(&a, &w, &settings));
     // A mode at -1e-7 (||Q|| ||A|| ~ 1e7) is the kernel's, with a step of refinement.
     let a = rotated_diagonal(&mut rng, &[-1e-7, -1.0, -3.0]);
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    let direct = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Direct,
+            ..settings.clone()
+        },
+    )
+    .expect("stable");
     assert!(direct.eigenvalues.is_empty(), "the kernel solved it");
     let err = rel(&direct.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-8, "relative difference {err:e}");
@@ -488,8 +515,24 @@ fn direct_kernel_review_cases() {
         -82.2436, -15.9556, -78.2523,
     ]);
     let w = DMatrix::from_fn(3, 3, |r, c| if r == 2 && c == 2 { 1.0 } else { 0.0 });
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
-    let schur = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
+    let direct = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Direct,
+            ..settings.clone()
+        },
+    )
+    .expect("stable");
+    let schur = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Dynamic,
+            ..settings.clone()
+        },
+    )
+    .expect("stable");
     let d = rel(&direct.p, &schur.p);
     assert!(d <= 1e-8, "direct and Schur differ by {d:e} relative");
 
@@ -506,15 +549,31 @@ fn direct_kernel_review_cases() {
         residual_tolerance: 3e-17,
         ..LyapSettings::default()
     };
-    let direct = lyap_with_kernel(&a, &w, &strict, Kernel::Direct).expect("stable");
-    let auto = lyap_with_kernel(&a, &w, &strict, Kernel::Auto).expect("stable");
+    let direct = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Direct,
+            ..strict.clone()
+        },
+    )
+    .expect("stable");
+    let auto = lyap(&a, &w, &strict).expect("stable");
     assert_eq!(direct.report.status, auto.report.status);
 
     // Norms that underflow and overflow: never a NaN residual.
     let a = DMatrix::from_element(1, 1, -2.0186e-294);
     let w = DMatrix::from_element(1, 1, 1.0);
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
-    let auto = lyap_with_kernel(&a, &w, &settings, Kernel::Auto).expect("stable");
+    let direct = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Direct,
+            ..settings.clone()
+        },
+    )
+    .expect("stable");
+    let auto = lyap(&a, &w, &settings).expect("stable");
     assert!(direct.report.residual <= 1e-15, "{:?}", direct.report);
     assert_eq!(direct.report.status, Status::Converged);
     assert_eq!((direct.p, direct.report), (auto.p, auto.report));
@@ -533,7 +592,15 @@ fn schur_path_with_an_underflowing_subdiagonal() {
         a0[(1, 0)] = 0.0;
         let want = kron_oracle(&a0, &w);
         for kernel in [Kernel::Dynamic, Kernel::Auto, Kernel::Direct] {
-            let sol = lyap_with_kernel(&a, &w, &settings, kernel).expect("stable");
+            let sol = lyap(
+                &a,
+                &w,
+                &LyapSettings {
+                    kernel,
+                    ..settings.clone()
+                },
+            )
+            .expect("stable");
             assert_eq!(sol.report.status, Status::Converged, "{tiny:e} {kernel:?}");
             let err = rel(&sol.p, &want);
             assert!(err <= 1e-14, "{tiny:e} {kernel:?}: relative error {err:e}");
@@ -548,7 +615,15 @@ fn schur_path_with_an_underflowing_subdiagonal() {
         -1e-210, 0.1, 0.9, -2.5,
     ]);
     let w = DMatrix::<f64>::identity(4, 4);
-    let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
+    let sol = lyap(
+        &a,
+        &w,
+        &LyapSettings {
+            kernel: Kernel::Dynamic,
+            ..settings.clone()
+        },
+    )
+    .expect("stable");
     let err = rel(&sol.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-13, "order 4: relative error {err:e}");
 }
@@ -561,7 +636,15 @@ fn residuals_at_extreme_scales() {
     let a = DMatrix::from_row_slice(2, 2, &[-1e200, 1.0, -1.0, -1e200]);
     let w = DMatrix::<f64>::identity(2, 2);
     for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
-        let sol = lyap_with_kernel(&a, &w, &settings, kernel).expect("stable");
+        let sol = lyap(
+            &a,
+            &w,
+            &LyapSettings {
+                kernel,
+                ..settings.clone()
+            },
+        )
+        .expect("stable");
         assert_eq!(
             sol.report.status,
             Status::Converged,

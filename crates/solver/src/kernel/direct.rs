@@ -22,7 +22,7 @@
 //!   within about 1e-10 relative of the imaginary axis, or a nearly singular operator) the
 //!   kernel gives up.
 //!
-//! Like the other fixed-size kernels this is a fast path only: it returns `None` whenever it
+//! It is a fast path only: it returns `None` whenever it
 //! cannot certify its answer (a pivot below rounding, no certificate, an ill-conditioned
 //! operator, a residual above the tolerance, a number that is not finite), and the caller
 //! then runs the Schur path, which decides and diagnoses. The kernel computes no
@@ -31,7 +31,19 @@
 //! Cost at n = 6 with one isolated state (the quarter car): an LU of order 15, about 1100
 //! multiply-adds, and no QR sweeps; 1.3 us against 2.7 us for the Schur path.
 
-use crate::fixed::Mat;
+use nalgebra::SMatrix;
+
+use super::bartels_stewart::relative_residual;
+use super::positive_definite_shifted;
+
+/// A square matrix of order `N`, row-major: the kernel's own storage, whose sub-blocks and
+/// Kronecker systems have orders that are functions of `N` (const generics).
+pub(crate) type Mat<const N: usize> = [[f64; N]; N];
+
+/// `m` as an nalgebra matrix, for the kernels shared with the Schur path.
+fn matrix<const N: usize>(m: &Mat<N>) -> SMatrix<f64, N, N> {
+    SMatrix::from_fn(|r, c| m[r][c])
+}
 
 /// The largest order the kernel takes.
 pub(crate) const MAX_ORDER: usize = 6;
@@ -48,8 +60,8 @@ const CONDITION_LIMIT: f64 = 1e10;
 const REFINE_ABOVE: f64 = 1e6;
 
 /// `A P + P A' + W = 0` for a stable `A` of order `N <= MAX_ORDER` and a symmetric `W`
-/// (only its upper triangle is read), with its relative residual (as
-/// `fixed::lyap_relative_residual`). `None` when the kernel cannot certify the answer.
+/// (only its upper triangle is read), with its relative residual (that of the Schur
+/// path). `None` when the kernel cannot certify the answer.
 pub(crate) fn lyap<const N: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
@@ -95,7 +107,7 @@ pub(crate) fn lyap<const N: usize>(
         _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p),
     };
     solved?;
-    let residual = crate::fixed::lyap_relative_residual(a, &p, &symmetric_from_upper(w));
+    let residual = relative_residual(&matrix(a), &matrix(&p), &matrix(&symmetric_from_upper(w)));
     if residual <= residual_tolerance && p.iter().flatten().all(|v| v.is_finite()) {
         Some((p, residual))
     } else {
@@ -114,7 +126,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
 ) -> Option<()> {
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
-    let largest = amax(&a_rr);
+    let largest = super::amax(&matrix(&a_rr));
     // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
     for &k in iso {
         let mut s = a_rr;
@@ -175,13 +187,6 @@ fn index(m: usize, i: usize, j: usize) -> usize {
     i * m - i * (i + 1) / 2 + j
 }
 
-/// The largest absolute entry.
-fn amax<const M: usize>(m: &Mat<M>) -> f64 {
-    m.iter()
-        .flatten()
-        .fold(0.0, |acc, v| if v.abs() > acc { v.abs() } else { acc })
-}
-
 /// `A P + P A' + W = 0` of order `M` (upper triangle of `W`) for an `A` certified stable
 /// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
@@ -228,10 +233,7 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     } else {
         identity_residual_norm(a, &q)
     };
-    if e_norm.is_nan()
-        || e_norm > 0.5
-        || !crate::fixed::positive_definite_shifted(&q, -0.25 / norm_a)
-    {
+    if e_norm.is_nan() || e_norm > 0.5 || !positive_definite_shifted(&matrix(&q), -0.25 / norm_a) {
         return None;
     }
     if refine {
