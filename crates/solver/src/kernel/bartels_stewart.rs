@@ -11,7 +11,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{ArrayStorage, Complex, DefaultAllocator, Dim, SMatrix};
 
 use super::schur::Schur;
-use super::{by_rows, frobenius, gauss_solve, mul, mul_nt, mul_tn, symmetrize, Square};
+use super::{frobenius, gauss_solve, mul, mul_nt, mul_tn, symmetrize, Square};
 
 /// A pivot of a block system at most this many rounding units of `max |T_ij|` counts as
 /// zero: the Lyapunov operator is singular (two eigenvalues sum to zero).
@@ -59,7 +59,9 @@ where
                 // U' gave the block [[-1.5e-14, -2.1e-7], [-2.1e-7, -3]]): the elimination
                 // of its 4x4 system need not meet a small pivot, so the eigenvalue sums
                 // themselves are tested too.
-                if p * q > 1 && self.pair_sum((i0, p), (j0, q)) <= tiny {
+                if (self.real_pair(bi) || self.real_pair(bj))
+                    && self.pair_sum((i0, p), (j0, q)) <= tiny
+                {
                     return Err(self.singular_pair((i0, p), (j0, q)));
                 }
                 let solved = match p * q {
@@ -107,6 +109,12 @@ where
             .min_by(|a, b| (a.0 + a.1).norm().total_cmp(&(b.0 + b.1).norm()))
             .unwrap_or((self.eigenvalues[i0], self.eigenvalues[j0]));
         SingularPair(li, lj)
+    }
+
+    /// Whether diagonal block `b` is a 2x2 block with real eigenvalues.
+    fn real_pair(&self, b: usize) -> bool {
+        let (start, size) = self.blocks[b];
+        size == 2 && self.eigenvalues[start].im == 0.0
     }
 
     /// `min |lambda_a + lambda_b|` over the eigenvalues of the two blocks.
@@ -168,7 +176,7 @@ where
     let ap = mul(a, p);
     let d = a.shape_generic().0;
     let res = Square::<D>::from_fn_generic(d, d, |r, c| ap[(r, c)] + ap[(c, r)] + w[(r, c)]);
-    let norm = |m: &Square<D>| frobenius(by_rows(m));
+    let norm = |m: &Square<D>| frobenius(m);
     let scale = 2.0 * norm(a) * norm(p) + norm(w);
     if scale == 0.0 {
         0.0

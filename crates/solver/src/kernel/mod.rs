@@ -109,15 +109,28 @@ where
     DMatrix::from_fn(m.nrows(), m.ncols(), |r, c| m[(r, c)])
 }
 
-/// The entries row by row: the order of every sum over all entries in the kernels.
-pub(crate) fn by_rows<R: Dim, C: Dim>(
-    m: &OMatrix<f64, R, C>,
-) -> impl Iterator<Item = f64> + Clone + '_
+/// `sum f(m_ij)` over the entries row by row (the order of every sum over all entries in
+/// the kernels), from `-0.0` as `Iterator::sum` does.
+fn sum_by_rows<D: Dim>(m: &Square<D>, f: impl Fn(f64) -> f64) -> f64
 where
-    DefaultAllocator: Allocator<R, C>,
+    DefaultAllocator: Allocator<D, D>,
 {
-    (0..m.nrows()).flat_map(move |r| (0..m.ncols()).map(move |c| m[(r, c)]))
+    let (n, data) = (m.nrows(), m.as_slice());
+    let mut s = -0.0;
+    for r in 0..n {
+        for column in data.chunks_exact(n) {
+            s += f(column[r]);
+        }
+    }
+    s
 }
+
+/// Orders up to this have the non-zero rows of a column listed on the stack by [`mul`].
+const SPARSE_ROWS: usize = 64;
+
+// The products below keep the order of every sum of the textbook loops (each entry summed
+// over `k` ascending from zero), with loops arranged for column-major storage: the inner
+// loop runs down a column.
 
 /// `a b`; zero entries of `a` are skipped (a noise intensity often has one non-zero entry),
 /// which changes nothing but possibly the sign of a zero.
@@ -127,14 +140,48 @@ where
 {
     let (d, n) = (a.shape_generic().0, a.nrows());
     let mut c = Square::<D>::zeros_generic(d, d);
-    for i in 0..n {
+    let (ad, bd, cd) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
+    if ad.iter().all(|&x| x != 0.0) {
+        // Dense: down the columns, without a branch.
         for k in 0..n {
-            let aik = a[(i, k)];
-            if aik == 0.0 {
-                continue;
+            let acol = &ad[k * n..(k + 1) * n];
+            for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
+                let bkj = bd[j * n + k];
+                for (ci, ai) in ccol.iter_mut().zip(acol) {
+                    *ci += ai * bkj;
+                }
             }
-            for j in 0..n {
-                c[(i, j)] += aik * b[(k, j)];
+        }
+    } else if n <= SPARSE_ROWS {
+        // With zeros: each column of a by its non-zero rows.
+        for k in 0..n {
+            let acol = &ad[k * n..(k + 1) * n];
+            let mut rows = [0usize; SPARSE_ROWS];
+            let mut nonzero = 0;
+            for (i, &x) in acol.iter().enumerate() {
+                if x != 0.0 {
+                    rows[nonzero] = i;
+                    nonzero += 1;
+                }
+            }
+            for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
+                let bkj = bd[j * n + k];
+                for &i in &rows[..nonzero] {
+                    ccol[i] += acol[i] * bkj;
+                }
+            }
+        }
+    } else {
+        // With zeros: each non-zero a_ik adds its multiple of row k of b to row i of c.
+        for i in 0..n {
+            for k in 0..n {
+                let aik = ad[k * n + i];
+                if aik == 0.0 {
+                    continue;
+                }
+                for j in 0..n {
+                    cd[j * n + i] += aik * bd[j * n + k];
+                }
             }
         }
     }
@@ -148,14 +195,15 @@ where
 {
     let (d, n) = (a.shape_generic().0, a.nrows());
     let mut c = Square::<D>::zeros_generic(d, d);
+    let (ad, bd, cd) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
     for k in 0..n {
-        if (0..n).all(|j| b[(k, j)] == 0.0) {
+        if (0..n).all(|j| bd[j * n + k] == 0.0) {
             continue;
         }
-        for i in 0..n {
-            let aki = a[(k, i)];
-            for j in 0..n {
-                c[(i, j)] += aki * b[(k, j)];
+        for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
+            let bkj = bd[j * n + k];
+            for (i, ci) in ccol.iter_mut().enumerate() {
+                *ci += ad[i * n + k] * bkj;
             }
         }
     }
@@ -169,13 +217,14 @@ where
 {
     let (d, n) = (a.shape_generic().0, a.nrows());
     let mut c = Square::<D>::zeros_generic(d, d);
-    for i in 0..n {
-        for j in 0..n {
-            let mut s = 0.0;
-            for k in 0..n {
-                s += a[(i, k)] * b[(j, k)];
+    let (ad, bd, cd) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
+    for k in 0..n {
+        let acol = &ad[k * n..(k + 1) * n];
+        for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
+            let bjk = bd[k * n + j];
+            for (ci, ai) in ccol.iter_mut().zip(acol) {
+                *ci += ai * bjk;
             }
-            c[(i, j)] = s;
         }
     }
     c
@@ -212,7 +261,7 @@ pub(crate) fn norm_fro<D: Dim>(m: &Square<D>) -> f64
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    by_rows(m).map(|v| v * v).sum::<f64>().sqrt()
+    sum_by_rows(m, |v| v * v).sqrt()
 }
 
 /// The largest absolute entry.
@@ -220,7 +269,7 @@ pub(crate) fn amax<D: Dim>(m: &Square<D>) -> f64
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    by_rows(m).fold(0.0, |acc, v| acc.max(v.abs()))
+    m.as_slice().iter().fold(0.0, |acc, v| acc.max(v.abs()))
 }
 
 /// `sum_ij a_ij b_ij`, row by row.
@@ -228,7 +277,14 @@ pub(crate) fn dot<D: Dim>(a: &Square<D>, b: &Square<D>) -> f64
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    by_rows(a).zip(by_rows(b)).map(|(x, y)| x * y).sum()
+    let (n, bd) = (b.nrows(), b.as_slice());
+    let (ad, mut s) = (a.as_slice(), -0.0);
+    for r in 0..n {
+        for c in 0..n {
+            s += ad[c * n + r] * bd[c * n + r];
+        }
+    }
+    s
 }
 
 /// Whether every entry is finite.
@@ -236,29 +292,28 @@ pub(crate) fn all_finite<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>) -> bool
 where
     DefaultAllocator: Allocator<R, C>,
 {
-    m.iter().all(|v| v.is_finite())
+    m.as_slice().iter().all(|v| v.is_finite())
 }
 
 /// Sums of squares in this range are formed directly by [`frobenius`]; outside it they are
 /// rescaled by the largest magnitude (the squares would overflow or underflow).
 const SAFE_SQUARES: std::ops::Range<f64> = 1e-280..1e280;
 
-/// The Frobenius norm of `values` without overflow or underflow in the squares: the plain
-/// sum when it is safely inside the range, otherwise scaled by the largest magnitude.
-pub(crate) fn frobenius<I: Iterator<Item = f64> + Clone>(values: I) -> f64 {
-    let plain: f64 = values.clone().map(|v| v * v).sum();
-    if plain == 0.0 && values.clone().all(|v| v == 0.0) || SAFE_SQUARES.contains(&plain) {
+/// The Frobenius norm without overflow or underflow in the squares: the plain sum when it
+/// is safely inside the range, otherwise scaled by the largest magnitude.
+pub(crate) fn frobenius<D: Dim>(m: &Square<D>) -> f64
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let plain = sum_by_rows(m, |v| v * v);
+    if plain == 0.0 && m.as_slice().iter().all(|&v| v == 0.0) || SAFE_SQUARES.contains(&plain) {
         return plain.sqrt();
     }
-    let largest = values.clone().fold(0.0_f64, |m, v| m.max(v.abs()));
+    let largest = m.as_slice().iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     if largest == 0.0 || !largest.is_finite() {
         return largest;
     }
-    largest
-        * values
-            .map(|v| (v / largest) * (v / largest))
-            .sum::<f64>()
-            .sqrt()
+    largest * sum_by_rows(m, |v| (v / largest) * (v / largest)).sqrt()
 }
 
 /// Whether `m + shift I` (symmetric) has a Cholesky factorization, i.e. `m` has no

@@ -119,12 +119,16 @@ where
 
     /// Whether every eigenvalue has a real part below `bound`.
     pub(crate) fn all_below(&self, bound: f64) -> bool {
-        self.eigenvalues.iter().all(|l| l.re < bound)
+        self.eigenvalues.as_slice().iter().all(|l| l.re < bound)
     }
 
     /// The first eigenvalue whose real part is at least `bound`.
     pub(crate) fn first_at_or_above(&self, bound: f64) -> Option<Complex<f64>> {
-        self.eigenvalues.iter().find(|l| l.re >= bound).copied()
+        self.eigenvalues
+            .as_slice()
+            .iter()
+            .find(|l| l.re >= bound)
+            .copied()
     }
 
     /// The Schur form of `A'`: with the reversal permutation `J`,
@@ -314,7 +318,7 @@ where
         for i in (k + 2)..=hi {
             v[i] = h[(i, k)] / v0;
         }
-        let vtv: f64 = v.iter().map(|x| x * x).sum();
+        let vtv: f64 = v.as_slice().iter().map(|x| x * x).sum();
         let beta = 2.0 / vtv;
         // Left: rows k+1..=hi, columns k+1.. (column k is set below).
         for c in (k + 1)..n {
@@ -375,6 +379,7 @@ where
 
 /// A Householder reflector `I - beta v v'` with `v[0] = 1` mapping `w` to a multiple of
 /// `e1`; `None` when `w` already is one.
+#[inline(always)]
 fn householder<const K: usize>(w: [f64; K]) -> Option<([f64; K], f64)> {
     let tail: f64 = w[1..].iter().map(|x| x * x).sum();
     if tail == 0.0 {
@@ -397,6 +402,7 @@ fn householder<const K: usize>(w: [f64; K]) -> Option<([f64; K], f64)> {
 /// Applies `P = I - beta v v'` to rows `k..k+K` of `h` (columns `c0..`), to its columns
 /// `k..k+K` (rows `..=r1`), and to the columns `k..k+K` of `u` in its rows `urows` (the
 /// others are zero there: the isolated part of the permuted matrix is never rotated).
+#[inline(always)]
 fn reflect<D: Dim, const K: usize>(
     h: &mut Square<D>,
     u: &mut Square<D>,
@@ -409,30 +415,50 @@ fn reflect<D: Dim, const K: usize>(
     DefaultAllocator: Allocator<D, D>,
 {
     let n = h.nrows();
+    let data = h.as_mut_slice();
+    // Column-major storage: rows k..k+K of a column are contiguous, and so is each of the
+    // columns k..k+K; slices of known length let the compiler drop the bounds checks.
     for c in c0..n {
+        let seg: &mut [f64; K] = (&mut data[c * n + k..c * n + k + K])
+            .try_into()
+            .expect("K rows");
         let mut s = 0.0;
         for i in 0..K {
-            s += v[i] * h[(k + i, c)];
+            s += v[i] * seg[i];
         }
         s *= beta;
         for i in 0..K {
-            h[(k + i, c)] -= s * v[i];
+            seg[i] -= s * v[i];
         }
     }
-    let columns = |m: &mut Square<D>, rows: std::ops::RangeInclusive<usize>| {
-        for r in rows {
-            let mut s = 0.0;
-            for i in 0..K {
-                s += v[i] * m[(r, k + i)];
-            }
-            s *= beta;
-            for i in 0..K {
-                m[(r, k + i)] -= s * v[i];
-            }
+    reflect_columns(data, n, k, (v, beta), 0, r1 + 1);
+    reflect_columns(u.as_mut_slice(), n, k, (v, beta), urows.0, urows.1 + 1);
+}
+
+/// `M <- M P` on the columns `k..k+K` of a column-major order-`n` matrix `data`, in its
+/// rows `r0..r1`.
+#[inline(always)]
+fn reflect_columns<const K: usize>(
+    data: &mut [f64],
+    n: usize,
+    k: usize,
+    (v, beta): ([f64; K], f64),
+    r0: usize,
+    r1: usize,
+) {
+    let mut columns = data[k * n..(k + K) * n].chunks_exact_mut(n);
+    let cols: [&mut [f64]; K] =
+        std::array::from_fn(|_| &mut columns.next().expect("K columns")[r0..r1]);
+    for r in 0..r1 - r0 {
+        let mut s = 0.0;
+        for i in 0..K {
+            s += v[i] * cols[i][r];
         }
-    };
-    columns(h, 0..=r1);
-    columns(u, urows.0..=urows.1);
+        s *= beta;
+        for i in 0..K {
+            cols[i][r] -= s * v[i];
+        }
+    }
 }
 
 /// One implicit double-shift sweep over the unreduced block `l..=hi` (size >= 3), with

@@ -94,8 +94,8 @@ where
         // The update, and the column sums of |next - Z| and |next| for the 1-norms.
         diff_sums.fill(0.0);
         next_sums.fill(0.0);
-        for r in 0..n2 {
-            for col in 0..n2 {
+        for col in 0..n2 {
+            for r in 0..n2 {
                 let old = z[(r, col)];
                 let next = cz * old + ci * inv[(r, col)];
                 diff_sums[col] += (next - old).abs();
@@ -103,11 +103,11 @@ where
                 z[(r, col)] = next;
             }
         }
-        let next_norm = next_sums.iter().fold(0.0_f64, |a, &b| a.max(b));
+        let next_norm = next_sums.as_slice().iter().fold(0.0_f64, |a, &b| a.max(b));
         if !next_norm.is_finite() || !all_finite(&z) {
             return None;
         }
-        let change = diff_sums.iter().fold(0.0_f64, |a, &b| a.max(b)) / next_norm;
+        let change = diff_sums.as_slice().iter().fold(0.0_f64, |a, &b| a.max(b)) / next_norm;
         scaling = change > SCALING_ABOVE;
         if change <= settings.tolerance {
             converged = true;
@@ -146,7 +146,7 @@ where
         for i in (k + 1)..n2 {
             v[i] = lhs[(i, k)];
         }
-        let vtv: f64 = v.iter().map(|x| x * x).sum();
+        let vtv: f64 = v.as_slice().iter().map(|x| x * x).sum();
         let beta = 2.0 / vtv;
         lhs[(k, k)] = alpha;
         for i in (k + 1)..n2 {
@@ -195,6 +195,7 @@ where
     let size = a.nrows();
     let mut pivots = OVector::<usize, M>::from_element_generic(m, U1, 0);
     let mut pivot_row = OVector::<f64, M>::zeros_generic(m, U1);
+    let mut factors = OVector::<f64, M>::zeros_generic(m, U1);
     // log |det| = log of the product of the pivots, taken in pieces that stay in range.
     let mut log_det = 0.0;
     let mut product = 1.0_f64;
@@ -223,19 +224,33 @@ where
         a[(k, k)] = 1.0;
         for c in 0..size {
             a[(k, c)] *= inv;
-        }
-        for c in 0..size {
             pivot_row[c] = a[(k, c)];
         }
+        // Every other row i loses f_i times the pivot row (f_i its entry in column k, which
+        // becomes -f_i / pivot); each entry changes once, so the columns can be swept one
+        // after the other down the column-major storage.
         for i in 0..size {
-            if i == k {
-                continue;
-            }
-            let f = a[(i, k)];
-            if f != 0.0 {
+            factors[i] = if i == k { 0.0 } else { a[(i, k)] };
+            if factors[i] != 0.0 {
                 a[(i, k)] = 0.0;
-                for c in 0..size {
-                    a[(i, c)] -= f * pivot_row[c];
+            }
+        }
+        // With every other factor non-zero (the common case) the sweep has no branch; the
+        // pivot row, swept with factor 0, is written back.
+        let dense = (0..size).all(|i| i == k || factors[i] != 0.0);
+        let data = a.as_mut_slice();
+        for (c, column) in data.chunks_exact_mut(size).enumerate() {
+            let pc = pivot_row[c];
+            if dense {
+                for (v, &f) in column.iter_mut().zip(factors.as_slice()) {
+                    *v -= f * pc;
+                }
+                column[k] = pc;
+            } else {
+                for (v, &f) in column.iter_mut().zip(factors.as_slice()) {
+                    if f != 0.0 {
+                        *v -= f * pc;
+                    }
                 }
             }
         }
