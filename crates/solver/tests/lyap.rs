@@ -10,27 +10,9 @@
 use nalgebra::DMatrix;
 use ridelab_solver::{discretize, lyap, lyap_transient, Kernel, LyapSettings, SolverError, Status};
 
-/// SplitMix64: a small deterministic generator, so that the tests need no extra crate.
-struct Rng(u64);
+mod common;
 
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [-1, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-
-    fn matrix(&mut self, rows: usize, cols: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(rows, cols, |_, _| self.uniform())
-    }
-}
+use common::TestRng as Rng;
 
 fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).norm() / b.norm().max(f64::MIN_POSITIVE)
@@ -96,7 +78,7 @@ fn kron_oracle(a: &DMatrix<f64>, w: &DMatrix<f64>) -> DMatrix<f64> {
 
 #[test]
 fn lyap_matches_kronecker_oracle() {
-    let mut rng = Rng(0x5EED_0001);
+    let mut rng = Rng::new(0x5EED_0001);
     let mut worst = 0.0_f64;
     for n in 1..=12 {
         for kind in 0..6 {
@@ -203,7 +185,7 @@ fn rk4(
 
 #[test]
 fn transient_agrees_with_rk4() {
-    let mut rng = Rng(0x5EED_0002);
+    let mut rng = Rng::new(0x5EED_0002);
     for n in [1, 2, 3, 5, 8] {
         for kind in 0..3 {
             let a = stable(&mut rng, n, kind);
@@ -240,7 +222,7 @@ fn transient_also_integrates_unstable_a() {
 
 #[test]
 fn discretize_matches_rk4() {
-    let mut rng = Rng(0x5EED_0003);
+    let mut rng = Rng::new(0x5EED_0003);
     for n in [1, 3, 6] {
         let a = stable(&mut rng, n, n);
         let w = symmetric_psd(&mut rng, n);
@@ -269,7 +251,7 @@ fn discretize_matches_rk4() {
 
 #[test]
 fn transient_approaches_stationary() {
-    let mut rng = Rng(0x5EED_0004);
+    let mut rng = Rng::new(0x5EED_0004);
     for n in [1, 2, 4, 6, 9, 12] {
         for kind in 0..3 {
             let a = stable(&mut rng, n, kind);
@@ -304,7 +286,7 @@ fn transient_approaches_stationary() {
 
 #[test]
 fn nonuniform_grid_matches_uniform_grid() {
-    let mut rng = Rng(0x5EED_0005);
+    let mut rng = Rng::new(0x5EED_0005);
     for n in [1, 3, 7] {
         let a = stable(&mut rng, n, n);
         let w = symmetric_psd(&mut rng, n);
@@ -349,7 +331,7 @@ fn with_isolated_state(rng: &mut Rng, n: usize, kind: usize) -> DMatrix<f64> {
 
 #[test]
 fn direct_kernel_matches_kronecker_oracle() {
-    let mut rng = Rng(0x5EED_0002);
+    let mut rng = Rng::new(0x5EED_0002);
     let settings = LyapSettings::default();
     let mut worst = 0.0_f64;
     for n in 1..=6 {
@@ -411,7 +393,7 @@ fn rotated_diagonal(rng: &mut Rng, d: &[f64]) -> DMatrix<f64> {
 
 #[test]
 fn direct_kernel_refuses_what_the_schur_path_refuses() {
-    let mut rng = Rng(0x5EED_0003);
+    let mut rng = Rng::new(0x5EED_0003);
     let settings = LyapSettings::default();
     let id3 = DMatrix::<f64>::identity(3, 3);
     let cases: Vec<(&str, DMatrix<f64>, DMatrix<f64>)> = vec![
@@ -470,7 +452,7 @@ fn direct_kernel_refuses_what_the_schur_path_refuses() {
 
 #[test]
 fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
-    let mut rng = Rng(0x5EED_0004);
+    let mut rng = Rng::new(0x5EED_0004);
     let settings = LyapSettings::default();
     // A mode at -1e-11 against ||A|| ~ 3: ||Q|| ||A|| ~ 1e11, above the kernel's limit.
     let a = rotated_diagonal(&mut rng, &[-1e-11, -1.0, -3.0]);
@@ -656,6 +638,41 @@ fn residuals_at_extreme_scales() {
             (sol.p[(0, 0)] - 5e-201).abs() <= 1e-15 * 5e-201,
             "{kernel:?}: {}",
             sol.p
+        );
+    }
+}
+
+/// Regression: `U diag(0, -1, -3) U'` whose Schur form keeps the eigenvalues 0 and -3 in one
+/// 2x2 block (its subdiagonal entry, 2e-7, passes the deflation test): the zero came out as
+/// -2.2e-16 and the 4x4 elimination of the block met no small pivot, so `lyap` returned a
+/// covariance of 1e15 instead of refusing. The eigenvalue sums of such blocks are tested.
+#[test]
+fn a_zero_eigenvalue_in_a_real_2x2_block_is_not_stable() {
+    let a = DMatrix::from_row_slice(
+        3,
+        3,
+        &[
+            -0.4032148721108406,
+            0.6209847689783234,
+            -0.7964818749282387,
+            0.6209847689783234,
+            -1.828867974808729,
+            0.81459122162196,
+            -0.7964818749282387,
+            0.8145912216219602,
+            -1.7679171530804307,
+        ],
+    );
+    let w = DMatrix::identity(3, 3);
+    for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
+        let settings = LyapSettings {
+            kernel,
+            ..LyapSettings::default()
+        };
+        let res = lyap(&a, &w, &settings);
+        assert!(
+            matches!(res, Err(SolverError::NotStable { re, .. }) if re.abs() < 1e-14),
+            "{kernel:?}: {res:?}"
         );
     }
 }

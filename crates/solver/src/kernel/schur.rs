@@ -506,3 +506,6 @@ fn francis_sweep<D: Dim>(
         h[(hi, hi - 2)] = 0.0;
     }
 }
+
+#[cfg(test)]
+mod tests;
