@@ -411,10 +411,10 @@ fn regression_ill_conditioned_closed_loops() {
     }
 }
 
-/// Input the fixed-size path does not take (an indefinite `Q - N R^-1 N'`, a negative `R`)
-/// gets the general path's errors.
+/// Input that has no solution (an indefinite `Q - N R^-1 N'`, a negative `R`) gets the
+/// same error from both instantiations.
 #[test]
-fn errors_are_the_general_paths() {
+fn errors_are_the_same_on_both_instantiations() {
     let p = Car {
         bm: 1000.0,
         m: 100.0,
