@@ -33,7 +33,7 @@
 //!   continuous-time algebraic Riccati equations", IEEE TAC 43(1), 1998.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim, DimAdd, DimSum, OMatrix};
+use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim, DimAdd, OMatrix};
 
 use crate::check;
 use crate::kernel::newton::{self, Reduced};
@@ -267,14 +267,7 @@ fn solve<D, M>(
 where
     D: Dim + DimAdd<D>,
     M: Dim,
-    DefaultAllocator: Allocator<D, D>
-        + Allocator<D>
-        + Allocator<D, M>
-        + Allocator<M, D>
-        + Allocator<M, M>
-        + Allocator<DimSum<D, D>, DimSum<D, D>>
-        + Allocator<DimSum<D, D>, D>
-        + Allocator<DimSum<D, D>>,
+    DefaultAllocator: riccati::Allocators<D, M>,
 {
     let (d, m) = (D::from_usize(a.nrows()), M::from_usize(b.ncols()));
     let nf = match n {

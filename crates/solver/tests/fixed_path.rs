@@ -13,6 +13,14 @@ mod common;
 use common::TestRng;
 use ridelab_solver::{care, care_lyap, lyap, CareSettings, Kernel, LyapSettings, Status};
 
+/// `settings` on another kernel.
+fn with_kernel(settings: &LyapSettings, kernel: Kernel) -> LyapSettings {
+    LyapSettings {
+        kernel,
+        ..settings.clone()
+    }
+}
+
 /// The quarter car of docs/model.md sections 5 and 6 for the given parameters:
 /// `[F, G, A, B, N, D Q_w D']`.
 #[allow(clippy::too_many_arguments)]
@@ -199,9 +207,9 @@ proptest! {
         let sol = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..CareSettings::default() })
             .expect("solvable");
         for sys in [f.clone(), &f - &g * &sol.k] {
-            let slow = lyap(&sys, &w, &LyapSettings { kernel: Kernel::Dynamic, ..s.clone() });
+            let slow = lyap(&sys, &w, &with_kernel(&s, Kernel::Dynamic));
             for kernel in [Kernel::Auto, Kernel::Direct] {
-                let fast = lyap(&sys, &w, &LyapSettings { kernel, ..s.clone() });
+                let fast = lyap(&sys, &w, &with_kernel(&s, kernel));
                 match (fast, slow.clone()) {
                     (Ok(fast), Ok(slow)) => {
                         if kernel == Kernel::Auto {
@@ -234,7 +242,7 @@ proptest! {
             .expect("solvable");
         // The covariance of the same gain by a separate, general solve.
         let closed = &f - &g * &sol.k;
-        let slow_cov = lyap(&closed, &w, &LyapSettings { kernel: Kernel::Dynamic, ..LyapSettings::default() })
+        let slow_cov = lyap(&closed, &w, &with_kernel(&LyapSettings::default(), Kernel::Dynamic))
             .expect("stable");
         let tol = tolerance(&closed, &slow.closed_loop_eigenvalues);
         let dx = elementwise(&sol.x, &slow.x);
@@ -389,15 +397,7 @@ fn regression_ill_conditioned_closed_loops() {
         let closed = &f - &g * &sol.k;
         let ls = LyapSettings::default();
         let fast = lyap(&closed, &w, &ls).expect("stable");
-        let slow = lyap(
-            &closed,
-            &w,
-            &LyapSettings {
-                kernel: Kernel::Dynamic,
-                ..ls.clone()
-            },
-        )
-        .expect("stable");
+        let slow = lyap(&closed, &w, &with_kernel(&ls, Kernel::Dynamic)).expect("stable");
         assert_eq!(fast.report.status, Status::Converged);
         assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
         // Within twice the general path's residual, or at rounding level (100 eps) when

@@ -14,6 +14,14 @@ mod common;
 
 use common::TestRng as Rng;
 
+/// `settings` on another kernel.
+fn with_kernel(settings: &LyapSettings, kernel: Kernel) -> LyapSettings {
+    LyapSettings {
+        kernel,
+        ..settings.clone()
+    }
+}
+
 fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).norm() / b.norm().max(f64::MIN_POSITIVE)
 }
@@ -353,15 +361,8 @@ fn direct_kernel_matches_kronecker_oracle() {
                     ),
                 };
                 let tag = format!("n={n} kind={kind} isolated={isolated}");
-                let sol = lyap(
-                    &a,
-                    &w,
-                    &LyapSettings {
-                        kernel: Kernel::Direct,
-                        ..settings.clone()
-                    },
-                )
-                .unwrap_or_else(|e| panic!("{tag}: {e}"));
+                let sol = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct))
+                    .unwrap_or_else(|e| panic!("{tag}: {e}"));
                 // Solved by the kernel itself, not by the Schur path it falls back on.
                 assert!(sol.eigenvalues.is_empty(), "{tag}: fell back");
                 let want = kron_oracle(&a, &w);
@@ -433,14 +434,7 @@ fn direct_kernel_refuses_what_the_schur_path_refuses() {
         ),
     ];
     for (what, a, w) in cases {
-        let direct = lyap(
-            &a,
-            &w,
-            &LyapSettings {
-                kernel: Kernel::Direct,
-                ..settings.clone()
-            },
-        );
+        let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct));
         let schur = lyap(&a, &w, &settings);
         assert!(
             matches!(direct, Err(SolverError::NotStable { .. })),
@@ -457,28 +451,12 @@ fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
     // A mode at -1e-11 against ||A|| ~ 3: ||Q|| ||A|| ~ 1e11, above the kernel's limit.
     let a = rotated_diagonal(&mut rng, &[-1e-11, -1.0, -3.0]);
     let w = symmetric_psd(&mut rng, 3);
-    let direct = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Direct,
-            ..settings.clone()
-        },
-    )
-    .expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
     assert_eq!(direct.eigenvalues.len(), 3, "the Schur path solved it");
     assert_eq!(Ok(direct), lyap(&a, &w, &settings));
     // A mode at -1e-7 (||Q|| ||A|| ~ 1e7) is the kernel's, with a step of refinement.
     let a = rotated_diagonal(&mut rng, &[-1e-7, -1.0, -3.0]);
-    let direct = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Direct,
-            ..settings.clone()
-        },
-    )
-    .expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
     assert!(direct.eigenvalues.is_empty(), "the kernel solved it");
     let err = rel(&direct.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-8, "relative difference {err:e}");
@@ -497,24 +475,8 @@ fn direct_kernel_review_cases() {
         -82.2436, -15.9556, -78.2523,
     ]);
     let w = DMatrix::from_fn(3, 3, |r, c| if r == 2 && c == 2 { 1.0 } else { 0.0 });
-    let direct = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Direct,
-            ..settings.clone()
-        },
-    )
-    .expect("stable");
-    let schur = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Dynamic,
-            ..settings.clone()
-        },
-    )
-    .expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
+    let schur = lyap(&a, &w, &with_kernel(&settings, Kernel::Dynamic)).expect("stable");
     let d = rel(&direct.p, &schur.p);
     assert!(d <= 1e-8, "direct and Schur differ by {d:e} relative");
 
@@ -531,30 +493,14 @@ fn direct_kernel_review_cases() {
         residual_tolerance: 3e-17,
         ..LyapSettings::default()
     };
-    let direct = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Direct,
-            ..strict.clone()
-        },
-    )
-    .expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&strict, Kernel::Direct)).expect("stable");
     let auto = lyap(&a, &w, &strict).expect("stable");
     assert_eq!(direct.report.status, auto.report.status);
 
     // Norms that underflow and overflow: never a NaN residual.
     let a = DMatrix::from_element(1, 1, -2.0186e-294);
     let w = DMatrix::from_element(1, 1, 1.0);
-    let direct = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Direct,
-            ..settings.clone()
-        },
-    )
-    .expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
     let auto = lyap(&a, &w, &settings).expect("stable");
     assert!(direct.report.residual <= 1e-15, "{:?}", direct.report);
     assert_eq!(direct.report.status, Status::Converged);
@@ -574,15 +520,7 @@ fn schur_path_with_an_underflowing_subdiagonal() {
         a0[(1, 0)] = 0.0;
         let want = kron_oracle(&a0, &w);
         for kernel in [Kernel::Dynamic, Kernel::Auto, Kernel::Direct] {
-            let sol = lyap(
-                &a,
-                &w,
-                &LyapSettings {
-                    kernel,
-                    ..settings.clone()
-                },
-            )
-            .expect("stable");
+            let sol = lyap(&a, &w, &with_kernel(&settings, kernel)).expect("stable");
             assert_eq!(sol.report.status, Status::Converged, "{tiny:e} {kernel:?}");
             let err = rel(&sol.p, &want);
             assert!(err <= 1e-14, "{tiny:e} {kernel:?}: relative error {err:e}");
@@ -597,15 +535,7 @@ fn schur_path_with_an_underflowing_subdiagonal() {
         -1e-210, 0.1, 0.9, -2.5,
     ]);
     let w = DMatrix::<f64>::identity(4, 4);
-    let sol = lyap(
-        &a,
-        &w,
-        &LyapSettings {
-            kernel: Kernel::Dynamic,
-            ..settings.clone()
-        },
-    )
-    .expect("stable");
+    let sol = lyap(&a, &w, &with_kernel(&settings, Kernel::Dynamic)).expect("stable");
     let err = rel(&sol.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-13, "order 4: relative error {err:e}");
 }
@@ -618,15 +548,7 @@ fn residuals_at_extreme_scales() {
     let a = DMatrix::from_row_slice(2, 2, &[-1e200, 1.0, -1.0, -1e200]);
     let w = DMatrix::<f64>::identity(2, 2);
     for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
-        let sol = lyap(
-            &a,
-            &w,
-            &LyapSettings {
-                kernel,
-                ..settings.clone()
-            },
-        )
-        .expect("stable");
+        let sol = lyap(&a, &w, &with_kernel(&settings, kernel)).expect("stable");
         assert_eq!(
             sol.report.status,
             Status::Converged,

@@ -142,16 +142,7 @@ where
     let mut c = Square::<D>::zeros_generic(d, d);
     let (ad, bd, cd) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
     if ad.iter().all(|&x| x != 0.0) {
-        // Dense: down the columns, without a branch.
-        for k in 0..n {
-            let acol = &ad[k * n..(k + 1) * n];
-            for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
-                let bkj = bd[j * n + k];
-                for (ci, ai) in ccol.iter_mut().zip(acol) {
-                    *ci += ai * bkj;
-                }
-            }
-        }
+        dense_product(n, ad, cd, |k, j| bd[j * n + k]);
     } else if n <= SPARSE_ROWS {
         // With zeros: each column of a by its non-zero rows.
         for k in 0..n {
@@ -217,17 +208,23 @@ where
 {
     let (d, n) = (a.shape_generic().0, a.nrows());
     let mut c = Square::<D>::zeros_generic(d, d);
-    let (ad, bd, cd) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
+    let (ad, bd) = (a.as_slice(), b.as_slice());
+    dense_product(n, ad, c.as_mut_slice(), |k, j| bd[k * n + j]);
+    c
+}
+
+/// `c += a B` for column-major order-`n` matrices, down the columns and without a branch,
+/// with `B_kj = b(k, j)`.
+fn dense_product(n: usize, ad: &[f64], cd: &mut [f64], b: impl Fn(usize, usize) -> f64) {
     for k in 0..n {
         let acol = &ad[k * n..(k + 1) * n];
         for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
-            let bjk = bd[k * n + j];
+            let bkj = b(k, j);
             for (ci, ai) in ccol.iter_mut().zip(acol) {
-                *ci += ai * bjk;
+                *ci += ai * bkj;
             }
         }
     }
-    c
 }
 
 /// `(m + m') / 2`, in place.

@@ -60,6 +60,28 @@ where
     })
 }
 
+/// `Allocators<D, M>`: the storage a Riccati solve of `D` states and `M` inputs allocates
+/// (its matrices, the Hamiltonian of order `2 D` and the vectors of both orders), named
+/// once for the bounds of every function generic over the two.
+macro_rules! allocators {
+    ($($bound:path),+ $(,)?) => {
+        pub(crate) trait Allocators<D: Dim + DimAdd<D>, M: Dim>: $($bound +)+ {}
+
+        impl<D: Dim + DimAdd<D>, M: Dim, A: $($bound +)+> Allocators<D, M> for A {}
+    };
+}
+
+allocators!(
+    Allocator<D, D>,
+    Allocator<D>,
+    Allocator<D, M>,
+    Allocator<M, D>,
+    Allocator<M, M>,
+    Allocator<DimSum<D, D>, DimSum<D, D>>,
+    Allocator<DimSum<D, D>, D>,
+    Allocator<DimSum<D, D>>,
+);
+
 /// What the solve stops at.
 pub(crate) struct Settings {
     pub(crate) sign: sign::Settings,
@@ -116,14 +138,7 @@ pub(crate) fn solve<D, M>(
 where
     D: Dim + DimAdd<D>,
     M: Dim,
-    DefaultAllocator: Allocator<D, D>
-        + Allocator<D>
-        + Allocator<D, M>
-        + Allocator<M, D>
-        + Allocator<M, M>
-        + Allocator<DimSum<D, D>, DimSum<D, D>>
-        + Allocator<DimSum<D, D>, D>
-        + Allocator<DimSum<D, D>>,
+    DefaultAllocator: Allocators<D, M>,
 {
     let warm = warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true));
     let (chosen, scaled) = match warm {
@@ -179,14 +194,7 @@ fn solve_cold<D, M>(p: &Reduced<D, M>, settings: &Settings) -> Result<(Candidate
 where
     D: Dim + DimAdd<D>,
     M: Dim,
-    DefaultAllocator: Allocator<D, D>
-        + Allocator<D>
-        + Allocator<D, M>
-        + Allocator<M, D>
-        + Allocator<M, M>
-        + Allocator<DimSum<D, D>, DimSum<D, D>>
-        + Allocator<DimSum<D, D>, D>
-        + Allocator<DimSum<D, D>>,
+    DefaultAllocator: Allocators<D, M>,
 {
     let candidate = |x: Square<D>, sign_iterations: usize, sign_limited: bool| {
         newton::refine(p, x, &settings.newton, false).map(|refined| Candidate {
