@@ -7,8 +7,8 @@ use ridelab_report::{
     render_svg, Figure, LinePlot, Page, ParallelPlot, ScatterPlot, Section, Series, Style, Table,
 };
 use ridelab_study::{
-    format_number, Case, CaseCounts, Collected, CurveStyle, Drawn, FigureData, FigureKind, Row,
-    Study,
+    format_number, thin, Case, CaseCounts, Collected, CurveStyle, Drawn, FigureData, FigureKind,
+    Row, Study,
 };
 
 /// The report crate's figure of one figure's data.
@@ -76,12 +76,6 @@ pub fn figure(data: &FigureData) -> Figure {
         }
         .into(),
     }
-}
-
-/// Every `len / max`-th index, so that at most about `max` remain.
-fn thin(len: usize, max: usize) -> impl Iterator<Item = usize> {
-    let step = len.div_ceil(max.max(1)).max(1);
-    (0..len).step_by(step)
 }
 
 /// Provenance shown at the top of the report (deterministic: no clock time).

@@ -181,7 +181,7 @@ fn mix(p: usize) -> u64 {
 }
 
 /// Every `len / max`-th index, so that at most about `max` remain.
-fn thin(len: usize, max: usize) -> impl Iterator<Item = usize> {
+pub fn thin(len: usize, max: usize) -> impl Iterator<Item = usize> {
     let step = len.div_ceil(max.max(1)).max(1);
     (0..len).step_by(step)
 }

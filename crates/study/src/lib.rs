@@ -17,7 +17,7 @@ mod spec;
 mod study;
 
 pub use collect::{
-    CaseCounts, Collected, Collector, Curve, CurveStyle, Drawn, FigureData, MAX_DRAWN,
+    thin, CaseCounts, Collected, Collector, Curve, CurveStyle, Drawn, FigureData, MAX_DRAWN,
 };
 pub use error::{Location, StudyError};
 pub use manifest::{Manifest, ShardTag, VERSION};
