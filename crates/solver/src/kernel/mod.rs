@@ -125,15 +125,12 @@ where
     s
 }
 
-/// Orders up to this have the non-zero rows of a column listed on the stack by [`mul`].
-const SPARSE_ROWS: usize = 64;
-
 // The products below keep the order of every sum of the textbook loops (each entry summed
 // over `k` ascending from zero), with loops arranged for column-major storage: the inner
 // loop runs down a column.
 
-/// `a b`; zero entries of `a` are skipped (a noise intensity often has one non-zero entry),
-/// which changes nothing but possibly the sign of a zero.
+/// `a b`; zero entries of `a` add nothing (a noise intensity often has one non-zero entry,
+/// and a zero times an infinite entry of `b` is no NaN), and columns of zeros are skipped.
 pub(crate) fn mul<D: Dim>(a: &Square<D>, b: &Square<D>) -> Square<D>
 where
     DefaultAllocator: Allocator<D, D>,
@@ -141,40 +138,26 @@ where
     let (d, n) = (a.shape_generic().0, a.nrows());
     let mut c = Square::<D>::zeros_generic(d, d);
     let (ad, bd, cd) = (a.as_slice(), b.as_slice(), c.as_mut_slice());
-    if ad.iter().all(|&x| x != 0.0) {
+    if 2 * ad.iter().filter(|&&x| x == 0.0).count() <= ad.len() {
         dense_product(n, ad, cd, |k, j| bd[j * n + k]);
-    } else if n <= SPARSE_ROWS {
-        // With zeros: each column of a by its non-zero rows.
-        for k in 0..n {
-            let acol = &ad[k * n..(k + 1) * n];
-            let mut rows = [0usize; SPARSE_ROWS];
-            let mut nonzero = 0;
-            for (i, &x) in acol.iter().enumerate() {
-                if x != 0.0 {
-                    rows[nonzero] = i;
-                    nonzero += 1;
-                }
-            }
-            for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
-                let bkj = bd[j * n + k];
-                for &i in &rows[..nonzero] {
-                    ccol[i] += acol[i] * bkj;
-                }
-            }
-        }
     } else {
-        // With zeros: each non-zero a_ik adds its multiple of row k of b to row i of c.
-        for i in 0..n {
-            for k in 0..n {
+        // Mostly zeros (a system matrix, a noise intensity): row by row of `a`, only its
+        // non-zero entries, each adding its multiple of a row of `b` (the same sums), on
+        // the transposes, whose columns are those rows.
+        let bt = b.transpose();
+        let mut ct = Square::<D>::zeros_generic(d, d);
+        let (btd, ctd) = (bt.as_slice(), ct.as_mut_slice());
+        for (i, c_row) in ctd.chunks_exact_mut(n).enumerate() {
+            for (k, b_row) in btd.chunks_exact(n).enumerate() {
                 let aik = ad[k * n + i];
-                if aik == 0.0 {
-                    continue;
-                }
-                for j in 0..n {
-                    cd[j * n + i] += aik * bd[j * n + k];
+                if aik != 0.0 {
+                    for (cij, bkj) in c_row.iter_mut().zip(b_row) {
+                        *cij += aik * bkj;
+                    }
                 }
             }
         }
+        return ct.transpose();
     }
     c
 }
@@ -213,15 +196,20 @@ where
     c
 }
 
-/// `c += a B` for column-major order-`n` matrices, down the columns and without a branch,
-/// with `B_kj = b(k, j)`.
+/// `c += a B` for column-major order-`n` matrices, down the columns, with `B_kj = b(k, j)`.
+/// A zero `a_ik` adds an exact `+0.0` (selected, not multiplied), which leaves every sum
+/// as skipping the term would: a sum that starts at `+0.0` is never `-0.0`. So the loop
+/// has no branch, and all-zero columns of `a` are skipped whole.
 fn dense_product(n: usize, ad: &[f64], cd: &mut [f64], b: impl Fn(usize, usize) -> f64) {
     for k in 0..n {
         let acol = &ad[k * n..(k + 1) * n];
+        if acol.iter().all(|&x| x == 0.0) {
+            continue;
+        }
         for (j, ccol) in cd.chunks_exact_mut(n).enumerate() {
             let bkj = b(k, j);
-            for (ci, ai) in ccol.iter_mut().zip(acol) {
-                *ci += ai * bkj;
+            for (ci, &ai) in ccol.iter_mut().zip(acol) {
+                *ci += if ai != 0.0 { ai * bkj } else { 0.0 };
             }
         }
     }
@@ -292,6 +280,15 @@ where
     m.as_slice().iter().all(|v| v.is_finite())
 }
 
+/// Whether `m` is exactly symmetric.
+fn is_symmetric<D: Dim>(m: &Square<D>) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let (n, data) = (m.nrows(), m.as_slice());
+    (0..n).all(|c| (0..c).all(|r| data[c * n + r] == data[r * n + c]))
+}
+
 /// Sums of squares in this range are formed directly by [`frobenius`]; outside it they are
 /// rescaled by the largest magnitude (the squares would overflow or underflow).
 const SAFE_SQUARES: std::ops::Range<f64> = 1e-280..1e280;
@@ -302,7 +299,12 @@ pub(crate) fn frobenius<D: Dim>(m: &Square<D>) -> f64
 where
     DefaultAllocator: Allocator<D, D>,
 {
-    let plain = sum_by_rows(m, |v| v * v);
+    let plain = if is_symmetric(m) {
+        // Row by row is then column by column: the same sum, down the storage.
+        m.as_slice().iter().map(|v| v * v).sum::<f64>()
+    } else {
+        sum_by_rows(m, |v| v * v)
+    };
     if plain == 0.0 && m.as_slice().iter().all(|&v| v == 0.0) || SAFE_SQUARES.contains(&plain) {
         return plain.sqrt();
     }

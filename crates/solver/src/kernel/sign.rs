@@ -235,23 +235,14 @@ where
                 a[(i, k)] = 0.0;
             }
         }
-        // With every other factor non-zero (the common case) the sweep has no branch; the
-        // pivot row, swept with factor 0, is written back.
-        let dense = (0..size).all(|i| i == k || factors[i] != 0.0);
+        // A zero factor (the pivot row's own, and rows already zero in column k) subtracts
+        // an exact +0.0, selected rather than multiplied: `v - 0.0 == v` for every `v`, -0.0
+        // included, so the sweep needs no branch and changes what skipping would.
         let data = a.as_mut_slice();
         for (c, column) in data.chunks_exact_mut(size).enumerate() {
             let pc = pivot_row[c];
-            if dense {
-                for (v, &f) in column.iter_mut().zip(factors.as_slice()) {
-                    *v -= f * pc;
-                }
-                column[k] = pc;
-            } else {
-                for (v, &f) in column.iter_mut().zip(factors.as_slice()) {
-                    if f != 0.0 {
-                        *v -= f * pc;
-                    }
-                }
+            for (v, &f) in column.iter_mut().zip(factors.as_slice()) {
+                *v -= if f != 0.0 { f * pc } else { 0.0 };
             }
         }
     }
