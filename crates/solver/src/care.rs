@@ -323,6 +323,7 @@ where
                 symmetry_tolerance: settings.symmetry_tolerance,
                 residual_tolerance: settings.residual_tolerance,
                 kernel: settings.kernel,
+                ..LyapSettings::default()
             };
             Some(lyap::on_schur(
                 &sol.schur,

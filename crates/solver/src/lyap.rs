@@ -74,6 +74,10 @@ pub struct LyapSettings {
     pub residual_tolerance: f64,
     /// Which kernel solves (default [`Kernel::Auto`]).
     pub kernel: Kernel,
+    /// The condition estimate `||Q||_F ||A||_F` of the Lyapunov operator above which
+    /// [`Kernel::Direct`] leaves the solve to the Schur path (default 1e10: an eigenvalue
+    /// within about 1e-10 relative of the imaginary axis).
+    pub direct_condition_limit: f64,
 }
 
 impl Default for LyapSettings {
@@ -83,6 +87,7 @@ impl Default for LyapSettings {
             symmetry_tolerance: DEFAULT_SYMMETRY_TOLERANCE,
             residual_tolerance: DEFAULT_RESIDUAL_TOLERANCE,
             kernel: Kernel::Auto,
+            direct_condition_limit: direct::CONDITION_LIMIT,
         }
     }
 }
@@ -102,13 +107,14 @@ pub fn lyap(
 ) -> Result<Lyap, SolverError> {
     check::positive_setting("symmetry_tolerance", settings.symmetry_tolerance)?;
     check::positive_setting("residual_tolerance", settings.residual_tolerance)?;
+    check::positive_setting("direct_condition_limit", settings.direct_condition_limit)?;
     let n = check::square("A", a)?;
     check::shape("W", w, n, n)?;
     check::finite("A", a)?;
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
     if settings.kernel == Kernel::Direct && settings.require_stable && n <= direct::MAX_ORDER {
-        if let Some(sol) = lyap_direct(a, w, settings.residual_tolerance) {
+        if let Some(sol) = lyap_direct(a, w, settings) {
             return Ok(sol);
         }
     }
@@ -189,7 +195,8 @@ where
 
 /// [`Kernel::Direct`]: `A` padded to order `direct::MAX_ORDER` with decoupled stable
 /// states (which the kernel eliminates first and which have no covariance with the rest).
-fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> Option<Lyap> {
+fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, settings: &LyapSettings) -> Option<Lyap> {
+    let residual_tolerance = settings.residual_tolerance;
     const N: usize = direct::MAX_ORDER;
     let n = a.nrows();
     let mut af = [[0.0; N]; N];
@@ -205,7 +212,12 @@ fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> O
             af[r][r] = -1.0;
         }
     }
-    let (p, padded_residual) = direct::lyap(&af, &wf, residual_tolerance)?;
+    let (p, padded_residual) = direct::lyap(
+        &af,
+        &wf,
+        residual_tolerance,
+        settings.direct_condition_limit,
+    )?;
     let pd = DMatrix::from_fn(n, n, |r, c| p[r][c]);
     // The padding changes the residual's normalization, not the equation: the kernel's
     // check was on the padded one, so the order-n residual is checked again.

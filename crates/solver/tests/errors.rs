@@ -816,6 +816,17 @@ fn settings_out_of_range_are_invalid_settings() {
                 ..
             })
         ));
+        let s = LyapSettings {
+            direct_condition_limit: bad,
+            ..LyapSettings::default()
+        };
+        assert!(matches!(
+            lyap(&a, &one, &s),
+            Err(SolverError::InvalidSetting {
+                name: "direct_condition_limit",
+                ..
+            })
+        ));
         let s = CareSettings {
             psd_tolerance: bad,
             ..CareSettings::default()

@@ -460,6 +460,14 @@ fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
     assert!(direct.eigenvalues.is_empty(), "the kernel solved it");
     let err = rel(&direct.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-8, "relative difference {err:e}");
+    // Below a stricter limit of the settings it is the Schur path's again.
+    let strict = LyapSettings {
+        direct_condition_limit: 1e5,
+        ..with_kernel(&settings, Kernel::Direct)
+    };
+    let schur = lyap(&a, &w, &strict).expect("stable");
+    assert_eq!(schur.eigenvalues.len(), 3, "the Schur path solved it");
+    assert_eq!(Ok(schur), lyap(&a, &w, &settings));
 }
 
 /// Cases found by review: an accepted ill-conditioned operator (estimate 6e9) whose plain

@@ -18,9 +18,9 @@
 //! - **Conditioning.** `||Q||` bounds the inverse of the Lyapunov operator from below, so
 //!   `||Q||_F ||A_RR||_F` estimates its condition. Above `REFINE_ABOVE` (1e6, where the
 //!   LU's forward error would pass 1e-10) the solve takes one step of iterative refinement
-//!   with residuals summed in double-double; above `CONDITION_LIMIT` (1e10: an eigenvalue
-//!   within about 1e-10 relative of the imaginary axis, or a nearly singular operator) the
-//!   kernel gives up.
+//!   with residuals summed in double-double; above the condition limit (a setting, by
+//!   default `CONDITION_LIMIT` = 1e10: an eigenvalue within about 1e-10 relative of the
+//!   imaginary axis, or a nearly singular operator) the kernel gives up.
 //!
 //! It is a fast path only: it returns `None` whenever it
 //! cannot certify its answer (a pivot below rounding, no certificate, an ill-conditioned
@@ -45,14 +45,17 @@ fn matrix<const N: usize>(m: &Mat<N>) -> SMatrix<f64, N, N> {
     SMatrix::from_fn(|r, c| m[r][c])
 }
 
-/// The largest order the kernel takes.
+/// The largest order the kernel takes: its Kronecker system has `n (n + 1) / 2` unknowns
+/// (21 here) and costs `O(n^6)`, so it pays only for small orders. The sub-blocks it
+/// solves are instantiated at every order up to this one (`rest_block::<N, M, U>` below).
 pub(crate) const MAX_ORDER: usize = 6;
 
-/// `||Q||_F ||A_RR||_F` above which the operator is too ill-conditioned for the kernel.
-/// For a normal `A_RR` it is about `||A|| / (2 |Re lambda|)` of its slowest eigenvalue.
+/// The default `||Q||_F ||A_RR||_F` above which the operator is too ill-conditioned for
+/// the kernel (`LyapSettings::direct_condition_limit`). For a normal `A_RR` it is about
+/// `||A|| / (2 |Re lambda|)` of its slowest eigenvalue.
 /// 1e10 is as far as the model's convergence sweep (9072 points, `tests/convergence.rs`)
 /// was checked to converge as often on the refined kernel as on the Schur path.
-const CONDITION_LIMIT: f64 = 1e10;
+pub(crate) const CONDITION_LIMIT: f64 = 1e10;
 
 /// `||Q||_F ||A_RR||_F` above which the solve takes a step of iterative refinement: the
 /// LU's forward error, about that number times rounding, would otherwise exceed 1e-10,
@@ -66,6 +69,7 @@ pub(crate) fn lyap<const N: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
     residual_tolerance: f64,
+    condition_limit: f64,
 ) -> Option<(Mat<N>, f64)> {
     if N > MAX_ORDER || N == 0 {
         return None;
@@ -99,12 +103,12 @@ pub(crate) fn lyap<const N: usize>(
     }
     let solved = match m {
         0 => Some(()),
-        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p),
-        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p),
-        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p),
-        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p),
-        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p),
-        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p),
+        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
     };
     solved?;
     let residual = relative_residual(&matrix(a), &matrix(&p), &matrix(&symmetric_from_upper(w)));
@@ -123,6 +127,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
     rest: &[usize],
     iso: &[usize],
     p: &mut Mat<N>,
+    condition_limit: f64,
 ) -> Option<()> {
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
@@ -158,7 +163,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
         }
     }
     // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest)?;
+    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
     for (r, &i) in rest.iter().enumerate() {
         for (c, &j) in rest.iter().enumerate() {
             p[i][j] = p_rr[r][c];
@@ -191,7 +196,12 @@ fn index(m: usize, i: usize, j: usize) -> usize {
 /// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
 /// operator is too ill-conditioned; `scale` bounds the operator's entries.
-fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -> Option<Mat<M>> {
+fn reduced<const M: usize, const U: usize>(
+    a: &Mat<M>,
+    w: &Mat<M>,
+    scale: f64,
+    condition_limit: f64,
+) -> Option<Mat<M>> {
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
     let mut k = [[0.0; U]; U];
     let mut rhs_p = [0.0; U];
@@ -217,7 +227,7 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     let norm_a = norm(a);
     let (mut p, q) = (unpack(&xy, 0), unpack(&xy, 1));
     let condition = norm(&q) * norm_a;
-    if condition.is_nan() || condition > CONDITION_LIMIT {
+    if condition.is_nan() || condition > condition_limit {
         return None;
     }
     // Lyapunov's theorem for the computed Q: with E = A Q + Q A' + I, A Q + Q A' = -(I - E)
