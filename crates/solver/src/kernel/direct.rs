@@ -111,7 +111,8 @@ pub(crate) fn lyap<const N: usize>(
         _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
     };
     solved?;
-    let residual = relative_residual(&matrix(a), &matrix(&p), &matrix(&symmetric_from_upper(w)));
+    let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
+    let residual = relative_residual(&matrix(a), &matrix(&p), &w_sym);
     if residual <= residual_tolerance && p.iter().flatten().all(|v| v.is_finite()) {
         Some((p, residual))
     } else {
@@ -179,10 +180,6 @@ fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
     } else {
         w[j][i]
     }
-}
-
-fn symmetric_from_upper<const N: usize>(w: &Mat<N>) -> Mat<N> {
-    std::array::from_fn(|i| std::array::from_fn(|j| upper(w, i, j)))
 }
 
 /// Index of the unknown `P_ij` (`i <= j`) of an order-`m` symmetric matrix, row by row of
