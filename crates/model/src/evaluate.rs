@@ -3,8 +3,7 @@
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
-    care_lyap_with, lyap_with_kernel, CareSettings, Kernel, LyapSettings, NoStabilizingCause,
-    SolverError,
+    care_lyap, lyap, CareSettings, Kernel, LyapSettings, NoStabilizingCause, SolverError,
 };
 
 use crate::anderson::Anderson;
@@ -748,7 +747,11 @@ impl SolverReport {
 /// The stationary covariance of a passive pass: the direct (Kronecker) kernel, which skips
 /// the Schur form; the solver's Schur path decides whenever it cannot certify its answer.
 fn covariance(f: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<ridelab_solver::Lyap, SolverError> {
-    lyap_with_kernel(f, w, &LyapSettings::default(), Kernel::Direct)
+    let settings = LyapSettings {
+        kernel: Kernel::Direct,
+        ..LyapSettings::default()
+    };
+    lyap(f, w, &settings)
 }
 
 /// One pass: the equivalent-linear system for `eq`, its gain (active: the Riccati solution,
@@ -778,15 +781,17 @@ fn solve_pass(
             let sys = System::new(p, eq);
             // The Riccati solution and the covariance of its closed loop, on one Schur form
             // of the closed loop.
-            let (sol, cov) = care_lyap_with(
+            let (sol, cov) = care_lyap(
                 &sys.f,
                 &sys.g,
                 &sys.a,
                 &sys.b,
                 Some(&sys.n),
                 noise,
-                care_settings,
-                riccati,
+                &CareSettings {
+                    warm_start: riccati.cloned(),
+                    ..care_settings.clone()
+                },
             )
             .map_err(|source| {
                 solver_error(
@@ -848,15 +853,17 @@ fn solve_pass_algebraic(
             let a5 = t.transpose() * &sys.a * &t;
             let n5 = t.transpose() * &sys.n;
             let start = riccati.map(|s| t.transpose() * s * &t);
-            let (sol, cov) = care_lyap_with(
+            let (sol, cov) = care_lyap(
                 &f5,
                 &g5,
                 &a5,
                 &sys.b,
                 Some(&n5),
                 &w5,
-                care_settings,
-                start.as_ref(),
+                &CareSettings {
+                    warm_start: start,
+                    ..care_settings.clone()
+                },
             )
             .map_err(|source| ModelError::Solver {
                 stage: "Riccati equation and closed-loop covariance (gamma = 0: z = -c_h q \

@@ -127,7 +127,7 @@ fn the_result_is_an_exact_fixed_point() {
     use rand_chacha::rand_core::{Rng, SeedableRng};
     use ridelab_model::linearization::equivalent;
     use ridelab_model::moments;
-    use ridelab_solver::{care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings};
+    use ridelab_solver::{care, lyap, CareSettings, Kernel, LyapSettings};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
     let mut uniform =
         |lo: f64, hi: f64| lo + (hi - lo) * ((rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64);
@@ -149,15 +149,16 @@ fn the_result_is_an_exact_fixed_point() {
         let tag = format!("{p:?}");
         assert!(e.report.converged(), "{tag}: {:?}", e.report);
         let s = &e.system;
-        let sol = care_with_kernel(
+        let sol = care(
             &s.f,
             &s.g,
             &s.a,
             &s.b,
             Some(&s.n),
-            &CareSettings::default(),
-            None,
-            Kernel::Dynamic,
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..CareSettings::default()
+            },
         )
         .expect("solvable");
         let k_scale = sol.k.amax();
@@ -170,11 +171,13 @@ fn the_result_is_an_exact_fixed_point() {
         }
         let x = e.riccati.as_ref().expect("active");
         assert!((x - &sol.x).amax() <= 1e-9 * sol.x.amax(), "{tag}: S");
-        let cov = lyap_with_kernel(
+        let cov = lyap(
             &e.closed_loop(),
             &s.noise(),
-            &LyapSettings::default(),
-            Kernel::Dynamic,
+            &LyapSettings {
+                kernel: Kernel::Dynamic,
+                ..LyapSettings::default()
+            },
         )
         .expect("stable")
         .p;

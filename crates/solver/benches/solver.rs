@@ -1,14 +1,12 @@
 //! Criterion benchmarks of the quarter car's shape: n = 6, m = 1, with a cross term and an
 //! uncontrollable road pole (the system of docs/model.md at V = 20 m/s). The plain names run the
-//! default kernel (the fixed-size path at n = 6); `[dynamic]` runs the general path on the
-//! same data, for the comparison of the two, and `[direct]` the Kronecker kernel of `lyap`.
+//! default kernel (the fixed-size instantiation at n = 6); `[dynamic]` runs the same kernels
+//! at dynamic size on the same data, for the comparison of the two, and `[direct]` the
+//! Kronecker kernel of `lyap`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
-use ridelab_solver::{
-    care, care_lyap_with, care_with, care_with_kernel, lyap, lyap_with_kernel, CareSettings,
-    Kernel, LyapSettings,
-};
+use ridelab_solver::{care, care_lyap, lyap, CareSettings, Kernel, LyapSettings};
 
 /// F, G, A, B, N and D Q_w D' of the paper's active non-linear point at V = 20 m/s.
 fn quarter_car() -> [DMatrix<f64>; 6] {
@@ -38,51 +36,57 @@ fn quarter_car() -> [DMatrix<f64>; 6] {
 
 fn benches(c: &mut Criterion) {
     let [f, g, a, b, n, w] = quarter_car();
-    let sol = care(&f, &g, &a, &b, Some(&n)).expect("solvable");
+    let cold = CareSettings::default();
+    let sol = care(&f, &g, &a, &b, Some(&n), &cold).expect("solvable");
     let closed = &f - &g * &sol.k;
     c.bench_function("care n=6 m=1 cross term (cold)", |bench| {
-        bench.iter(|| care(&f, &g, &a, &b, Some(&n)).expect("solvable"))
+        bench.iter(|| care(&f, &g, &a, &b, Some(&n), &cold).expect("solvable"))
     });
     // The equivalent-linearization loop warm-starts from the previous iterate's solution.
-    let settings = CareSettings::default();
     let mut nearby = sol.x.clone();
     nearby *= 1.0 + 1e-4;
+    let warm = CareSettings {
+        warm_start: Some(nearby),
+        ..CareSettings::default()
+    };
     c.bench_function("care n=6 m=1 cross term (warm start)", |bench| {
-        bench.iter(|| {
-            care_with(&f, &g, &a, &b, Some(&n), &settings, Some(&nearby)).expect("solvable")
-        })
-    });
-    c.bench_function("lyap n=6 closed loop", |bench| {
-        bench.iter(|| lyap(&closed, &w).expect("stable"))
-    });
-    c.bench_function("care+lyap n=6 shared Schur (warm start)", |bench| {
-        bench.iter(|| {
-            care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &settings, Some(&nearby))
-                .expect("solvable")
-        })
-    });
-    let dynamic = Kernel::Dynamic;
-    c.bench_function("care n=6 m=1 cross term (cold) [dynamic]", |bench| {
-        bench.iter(|| {
-            care_with_kernel(&f, &g, &a, &b, Some(&n), &settings, None, dynamic).expect("solvable")
-        })
-    });
-    c.bench_function("care n=6 m=1 cross term (warm start) [dynamic]", |bench| {
-        bench.iter(|| {
-            care_with_kernel(&f, &g, &a, &b, Some(&n), &settings, Some(&nearby), dynamic)
-                .expect("solvable")
-        })
+        bench.iter(|| care(&f, &g, &a, &b, Some(&n), &warm).expect("solvable"))
     });
     let lyap_settings = LyapSettings::default();
+    c.bench_function("lyap n=6 closed loop", |bench| {
+        bench.iter(|| lyap(&closed, &w, &lyap_settings).expect("stable"))
+    });
+    c.bench_function("care+lyap n=6 shared Schur (warm start)", |bench| {
+        bench.iter(|| care_lyap(&f, &g, &a, &b, Some(&n), &w, &warm).expect("solvable"))
+    });
+    let dynamic = |s: &CareSettings| CareSettings {
+        kernel: Kernel::Dynamic,
+        ..s.clone()
+    };
+    let (cold_dynamic, warm_dynamic) = (dynamic(&cold), dynamic(&warm));
+    c.bench_function("care n=6 m=1 cross term (cold) [dynamic]", |bench| {
+        bench.iter(|| care(&f, &g, &a, &b, Some(&n), &cold_dynamic).expect("solvable"))
+    });
+    c.bench_function("care n=6 m=1 cross term (warm start) [dynamic]", |bench| {
+        bench.iter(|| care(&f, &g, &a, &b, Some(&n), &warm_dynamic).expect("solvable"))
+    });
+    let lyap_dynamic = LyapSettings {
+        kernel: Kernel::Dynamic,
+        ..LyapSettings::default()
+    };
     c.bench_function("lyap n=6 closed loop [dynamic]", |bench| {
-        bench.iter(|| lyap_with_kernel(&closed, &w, &lyap_settings, dynamic).expect("stable"))
+        bench.iter(|| lyap(&closed, &w, &lyap_dynamic).expect("stable"))
     });
     // The passive quarter car (F itself is stable): the Schur path and the direct kernel.
     c.bench_function("lyap n=6 passive", |bench| {
-        bench.iter(|| lyap(&f, &w).expect("stable"))
+        bench.iter(|| lyap(&f, &w, &lyap_settings).expect("stable"))
     });
+    let direct = LyapSettings {
+        kernel: Kernel::Direct,
+        ..LyapSettings::default()
+    };
     c.bench_function("lyap n=6 passive [direct]", |bench| {
-        bench.iter(|| lyap_with_kernel(&f, &w, &lyap_settings, Kernel::Direct).expect("stable"))
+        bench.iter(|| lyap(&f, &w, &direct).expect("stable"))
     });
 }
 

@@ -75,25 +75,6 @@ pub(crate) fn symmetric(name: &'static str, m: &DMatrix<f64>, tol: f64) -> Resul
     Ok(())
 }
 
-/// `(m + m') / 2`, in place.
-pub(crate) fn symmetrize(m: &mut DMatrix<f64>) {
-    let n = m.nrows();
-    for c in 0..n {
-        for r in 0..c {
-            let v = 0.5 * (m[(r, c)] + m[(c, r)]);
-            m[(r, c)] = v;
-            m[(c, r)] = v;
-        }
-    }
-}
-
-/// The 1-norm (largest absolute column sum).
-pub(crate) fn norm1(m: &DMatrix<f64>) -> f64 {
-    (0..m.ncols())
-        .map(|c| m.column(c).iter().map(|v| v.abs()).sum::<f64>())
-        .fold(0.0, f64::max)
-}
-
 /// Fails unless the setting is finite and > 0.
 pub(crate) fn positive_setting(name: &'static str, value: f64) -> Result<(), SolverError> {
     if !(value.is_finite() && value > 0.0) {
@@ -113,22 +94,4 @@ pub(crate) fn no_overflow(what: &'static str, m: &DMatrix<f64>) -> Result<(), So
     } else {
         Err(SolverError::Overflow { what })
     }
-}
-
-/// The Frobenius norm of `values` without overflow or underflow in the squares: the plain
-/// sum when it is safely inside the range, otherwise scaled by the largest magnitude.
-pub(crate) fn frobenius<I: Iterator<Item = f64> + Clone>(values: I) -> f64 {
-    let plain: f64 = values.clone().map(|v| v * v).sum();
-    if plain == 0.0 && values.clone().all(|v| v == 0.0) || (1e-280..1e280).contains(&plain) {
-        return plain.sqrt();
-    }
-    let largest = values.clone().fold(0.0_f64, |m, v| m.max(v.abs()));
-    if largest == 0.0 || !largest.is_finite() {
-        return largest;
-    }
-    largest
-        * values
-            .map(|v| (v / largest) * (v / largest))
-            .sum::<f64>()
-            .sqrt()
 }

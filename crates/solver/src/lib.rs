@@ -1,11 +1,13 @@
 //! Pure-Rust solvers for the matrix equations of stochastic optimal control, on nalgebra:
-//! the continuous-time algebraic Riccati equation with a cross term ([`care`]), the
-//! Lyapunov equation ([`lyap`]) and its transient form ([`lyap_transient`]).
+//! the continuous-time algebraic Riccati equation with a cross term ([`care`], and
+//! [`care_lyap`] with the covariance of its closed loop), the Lyapunov equation
+//! ([`lyap`]) and its transient form ([`lyap_transient`], [`discretize`]).
 //!
-//! The crate knows nothing of vehicles; it takes and returns `nalgebra::DMatrix<f64>`. At
-//! order 6 with one input (the quarter car's shape) the same algorithms run on stack
-//! arrays without allocation, falling back to the general path whenever they cannot
-//! finish cleanly; [`Kernel::Dynamic`] forces the general path.
+//! The crate knows nothing of vehicles; it takes and returns `nalgebra::DMatrix<f64>`.
+//! Each kernel is written once over the dimension and instantiated at the sizes that need
+//! speed (stack storage, no allocation) and at dynamic size, with the same numbers; the
+//! choice of kernel and a warm start are fields of the settings ([`Kernel`],
+//! [`CareSettings::warm_start`]).
 //! Every solve validates its input, returns `Err` for a problem that has no solution and a
 //! report (status, residual, iterations) for one that has; it never panics on user input
 //! and never returns a NaN inside an `Ok`. Non-goals: discrete-time equations, generalized
@@ -16,16 +18,17 @@
 
 mod care;
 mod check;
-mod direct;
 mod error;
-mod fixed;
+mod kernel;
 mod lyap;
-mod schur;
+mod report;
 
-pub use care::{care, care_lyap_with, care_with, care_with_kernel, Care, CareReport, CareSettings};
+pub use care::{care, care_lyap, Care, CareReport, CareSettings};
 pub use error::{NoStabilizingCause, SolverError};
+pub use kernel::Kernel;
 pub use lyap::{
-    discretize, lyap, lyap_transient, lyap_with, lyap_with_kernel,
-    relative_residual as lyap_relative_residual, Kernel, Lyap, LyapReport, LyapSettings, Status,
+    discretize, lyap, lyap_transient, relative_residual as lyap_relative_residual, Lyap,
+    LyapReport, LyapSettings,
 };
 pub use nalgebra::{Complex, DMatrix};
+pub use report::Status;

@@ -13,46 +13,28 @@
 //! - C. F. Van Loan, "Computing integrals involving the matrix exponential", IEEE TAC
 //!   23(3), 1978 (the exact discretization used by the transient solution).
 
-use nalgebra::{Complex, DMatrix};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim};
 
 use crate::check;
-use crate::direct;
-use crate::fixed;
-use crate::SolverError;
+use crate::kernel::bartels_stewart::SingularPair;
+use crate::kernel::schur::Schur;
+use crate::kernel::{self, direct, dispatch, load, store, Kernel, Square};
+use crate::{SolverError, Status};
 
-/// How a solve ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum Status {
-    /// The solution satisfies the equation to the requested accuracy.
-    Converged,
-    /// A solution was found, but its residual is above the accuracy the settings ask for.
-    Inaccurate,
-    /// An iteration stopped at its limit before converging.
-    MaxIterations,
-}
+/// The default of [`LyapSettings::symmetry_tolerance`] (and of the transient solver's
+/// symmetry test).
+const DEFAULT_SYMMETRY_TOLERANCE: f64 = 1e-10;
 
-/// Which implementation a solve runs on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[non_exhaustive]
-pub enum Kernel {
-    /// The fixed-size path (stack arrays, no allocation) when the order is that of the
-    /// quarter car (n = 6), the general one otherwise or whenever the fixed-size path
-    /// cannot finish cleanly (default).
-    #[default]
-    Auto,
-    /// Always the general, dynamic-size path (`DMatrix`).
-    Dynamic,
-    /// For orders up to 6, a direct solve of the symmetric Kronecker form without a Schur
-    /// form, its stability certified by Lyapunov's theorem; states driven by nothing else
-    /// (a row of `A` zero off the diagonal) are eliminated first. No eigenvalues are
-    /// computed ([`Lyap::eigenvalues`] is empty). Whenever it cannot certify its answer,
-    /// `Auto` decides, so what it refuses is refused with `Auto`'s error; it solves some
-    /// extremely scaled stable problems (entries near the limits of the numbers) that the
-    /// Schur path refuses. Only [`lyap`] and its variants take it; for the Riccati solvers
-    /// it means `Auto`.
-    Direct,
-}
+/// The default of [`LyapSettings::residual_tolerance`].
+const DEFAULT_RESIDUAL_TOLERANCE: f64 = 1e-10;
+
+/// Two steps of the transient grid within this relative distance share one
+/// discretization.
+const STEP_REUSE_TOLERANCE: f64 = 1e-12;
+
+/// The discretization's substep is halved at most this many times.
+const MAX_DOUBLINGS: i32 = 1000;
 
 /// What a Lyapunov solve did and how good its answer is.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,7 +58,7 @@ pub struct Lyap {
     pub report: LyapReport,
 }
 
-/// Settings of [`lyap_with`].
+/// Settings of [`lyap`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct LyapSettings {
     /// Refuse an `A` with an eigenvalue whose real part is >= 0 as `NotStable`, also when
@@ -84,90 +66,106 @@ pub struct LyapSettings {
     /// marginal eigenvalue), (default true). With
     /// `false`, any `A` whose operator is non-singular is accepted.
     pub require_stable: bool,
-    /// Relative asymmetry of `W` that is accepted (default 1e-10).
+    /// Relative asymmetry of `W` that is accepted (default
+    /// [`DEFAULT_SYMMETRY_TOLERANCE`]).
     pub symmetry_tolerance: f64,
-    /// Relative residual above which the status is `Inaccurate` (default 1e-10).
+    /// Relative residual above which the status is `Inaccurate` (default
+    /// [`DEFAULT_RESIDUAL_TOLERANCE`]).
     pub residual_tolerance: f64,
+    /// Which kernel solves (default [`Kernel::Auto`]).
+    pub kernel: Kernel,
+    /// The condition estimate `||Q||_F ||A||_F` of the Lyapunov operator above which
+    /// [`Kernel::Direct`] leaves the solve to the Schur path (default 1e10: an eigenvalue
+    /// within about 1e-10 relative of the imaginary axis).
+    pub direct_condition_limit: f64,
 }
 
 impl Default for LyapSettings {
     fn default() -> Self {
         Self {
             require_stable: true,
-            symmetry_tolerance: 1e-10,
-            residual_tolerance: 1e-10,
+            symmetry_tolerance: DEFAULT_SYMMETRY_TOLERANCE,
+            residual_tolerance: DEFAULT_RESIDUAL_TOLERANCE,
+            kernel: Kernel::Auto,
+            direct_condition_limit: direct::CONDITION_LIMIT,
         }
     }
 }
 
-/// Solves `A P + P A' + W = 0` for a stable `A` and symmetric `W`.
+/// Solves `A P + P A' + W = 0` for a stable `A` (or, with `require_stable = false`, any
+/// `A` whose operator is regular) and a symmetric `W`, on the kernel `settings.kernel`.
 ///
 /// # Errors
 ///
 /// Dimension mismatch, non-finite or non-symmetric `W`, `A` not stable, a singular
-/// operator (eigenvalues with `lambda_i + lambda_j = 0`), or a Schur decomposition that
-/// did not converge.
-pub fn lyap(a: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<Lyap, SolverError> {
-    lyap_with(a, w, &LyapSettings::default())
-}
-
-/// [`lyap`] with explicit settings.
-///
-/// # Errors
-///
-/// As [`lyap`]; with `require_stable = false` an unstable `A` is accepted.
-pub fn lyap_with(
+/// operator (eigenvalues with `lambda_i + lambda_j = 0`), a Schur decomposition that
+/// did not converge, or a solution that overflows.
+pub fn lyap(
     a: &DMatrix<f64>,
     w: &DMatrix<f64>,
     settings: &LyapSettings,
-) -> Result<Lyap, SolverError> {
-    lyap_with_kernel(a, w, settings, Kernel::Auto)
-}
-
-/// [`lyap_with`] on a chosen [`Kernel`]: `Kernel::Dynamic` always takes the general path,
-/// which the fixed-size path is checked and benchmarked against.
-///
-/// # Errors
-///
-/// As [`lyap_with`].
-pub fn lyap_with_kernel(
-    a: &DMatrix<f64>,
-    w: &DMatrix<f64>,
-    settings: &LyapSettings,
-    kernel: Kernel,
 ) -> Result<Lyap, SolverError> {
     check::positive_setting("symmetry_tolerance", settings.symmetry_tolerance)?;
     check::positive_setting("residual_tolerance", settings.residual_tolerance)?;
+    check::positive_setting("direct_condition_limit", settings.direct_condition_limit)?;
     let n = check::square("A", a)?;
     check::shape("W", w, n, n)?;
     check::finite("A", a)?;
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
-    if kernel == Kernel::Direct && settings.require_stable && n <= direct::MAX_ORDER {
-        if let Some(sol) = lyap_direct(a, w, settings.residual_tolerance) {
+    if settings.kernel == Kernel::Direct && settings.require_stable && n <= direct::MAX_ORDER {
+        if let Some(sol) = lyap_direct(a, w, settings) {
             return Ok(sol);
         }
     }
-    if kernel != Kernel::Dynamic && n == fixed::ORDER {
-        if let Some(sol) = lyap_fixed::<{ fixed::ORDER }>(a, w, settings) {
-            return Ok(sol);
-        }
+    dispatch!(settings.kernel, n, |D| lyap_schur::<D>(a, w, settings))
+}
+
+/// The Schur path of [`lyap`] at the instantiation `D`.
+fn lyap_schur<D: Dim>(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    settings: &LyapSettings,
+) -> Result<Lyap, SolverError>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let af = load::<D, D>(a);
+    let schur = Schur::new(&af).ok_or(SolverError::SchurNotConverged { n: a.nrows() })?;
+    on_schur(&schur, &af, &load::<D, D>(w), settings)
+}
+
+/// `A P + P A' + W = 0` on a Schur form of `A` (`af`), with its report: the decisions of
+/// [`lyap`] after the decomposition (stability, a singular operator, overflow, the
+/// residual and its status).
+pub(crate) fn on_schur<D: Dim>(
+    schur: &Schur<D>,
+    af: &Square<D>,
+    wf: &Square<D>,
+    settings: &LyapSettings,
+) -> Result<Lyap, SolverError>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    // The Hessenberg reduction squares entries: above about 1e154 its reflectors overflow,
+    // and the form would carry NaN into eigenvalues and solutions. (T is formed from U, so
+    // a NaN in U shows in T.)
+    if !kernel::all_finite(&schur.t) {
+        return Err(SolverError::Overflow {
+            what: "the real Schur form",
+        });
     }
-    let schur = RealSchur::new(a)?;
     if settings.require_stable {
-        if let Some(l) = schur
-            .eigenvalues
-            .iter()
-            .find(|l| l.re >= 0.0 || l.re.is_nan())
-        {
+        if let Some(l) = schur.first_at_or_above(0.0) {
             return Err(SolverError::NotStable { re: l.re, im: l.im });
         }
     }
-    let p = match schur.solve_lyapunov(w) {
+    let pf = match schur.solve_lyapunov(wf) {
+        Ok(p) => p,
         // Every computed real part is negative, yet a pair sums to zero within rounding:
         // a marginal eigenvalue whose real part came out slightly negative. For a stable
         // `A` that is the diagnosis, not a singular operator.
-        Err(SolverError::SingularLyapunov { .. }) if settings.require_stable => {
+        Err(_) if settings.require_stable => {
             let l = schur
                 .eigenvalues
                 .iter()
@@ -176,24 +174,27 @@ pub fn lyap_with_kernel(
                 .unwrap_or_default();
             return Err(SolverError::NotStable { re: l.re, im: l.im });
         }
-        other => other?,
+        Err(SingularPair(li, lj)) => {
+            return Err(SolverError::SingularLyapunov {
+                re_i: li.re,
+                im_i: li.im,
+                re_j: lj.re,
+                im_j: lj.im,
+            })
+        }
     };
+    let p = store(&pf);
     check::no_overflow("the Lyapunov solution P", &p)?;
     // Extremely scaled data can make the residual's norms overflow; report that as an
     // infinitely poor (Inaccurate) residual rather than a NaN.
-    let residual = Some(relative_residual(a, &p, w))
+    let residual = Some(kernel::bartels_stewart::relative_residual(af, &pf, wf))
         .filter(|r| !r.is_nan())
         .unwrap_or(f64::INFINITY);
-    let status = if residual <= settings.residual_tolerance {
-        Status::Converged
-    } else {
-        Status::Inaccurate
-    };
     Ok(Lyap {
         p,
-        eigenvalues: schur.eigenvalues,
+        eigenvalues: schur.eigenvalues.iter().copied().collect(),
         report: LyapReport {
-            status,
+            status: Status::of(residual, settings.residual_tolerance, false),
             residual,
             iterations: schur.sweeps,
         },
@@ -202,7 +203,8 @@ pub fn lyap_with_kernel(
 
 /// [`Kernel::Direct`]: `A` padded to order `direct::MAX_ORDER` with decoupled stable
 /// states (which the kernel eliminates first and which have no covariance with the rest).
-fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> Option<Lyap> {
+fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, settings: &LyapSettings) -> Option<Lyap> {
+    let residual_tolerance = settings.residual_tolerance;
     const N: usize = direct::MAX_ORDER;
     let n = a.nrows();
     let mut af = [[0.0; N]; N];
@@ -218,7 +220,12 @@ fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> O
             af[r][r] = -1.0;
         }
     }
-    let (p, padded_residual) = direct::lyap(&af, &wf, residual_tolerance)?;
+    let (p, padded_residual) = direct::lyap(
+        &af,
+        &wf,
+        residual_tolerance,
+        settings.direct_condition_limit,
+    )?;
     let pd = DMatrix::from_fn(n, n, |r, c| p[r][c]);
     // The padding changes the residual's normalization, not the equation: the kernel's
     // check was on the padded one, so the order-n residual is checked again.
@@ -242,206 +249,9 @@ fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, residual_tolerance: f64) -> O
     })
 }
 
-/// The fixed-size path of [`lyap_with`]; `None` leaves the decision (an unstable `A`, a
-/// singular operator, overflow) to the general path.
-fn lyap_fixed<const N: usize>(
-    a: &DMatrix<f64>,
-    w: &DMatrix<f64>,
-    settings: &LyapSettings,
-) -> Option<Lyap> {
-    let af = fixed::load::<N>(a);
-    let schur = fixed::Schur::new(&af)?;
-    if settings.require_stable && !schur.all_below(0.0) {
-        return None;
-    }
-    solve_on_schur(&schur, &af, w, settings.residual_tolerance)
-}
-
-/// `A P + P A' + W = 0` on a fixed-size Schur form of `A` (`af`), with its report; `None`
-/// for a singular operator or a residual that is not finite.
-pub(crate) fn solve_on_schur<const N: usize>(
-    schur: &fixed::Schur<N>,
-    af: &fixed::Mat<N>,
-    w: &DMatrix<f64>,
-    residual_tolerance: f64,
-) -> Option<Lyap> {
-    let wf = fixed::load::<N>(w);
-    let p = schur.solve_lyapunov(&wf)?;
-    let residual = fixed::lyap_relative_residual(af, &p, &wf);
-    if !residual.is_finite() {
-        return None;
-    }
-    Some(Lyap {
-        p: fixed::store(&p),
-        eigenvalues: schur.eigenvalues.to_vec(),
-        report: LyapReport {
-            status: if residual <= residual_tolerance {
-                Status::Converged
-            } else {
-                Status::Inaccurate
-            },
-            residual,
-            iterations: schur.sweeps,
-        },
-    })
-}
-
 /// `||A P + P A' + W||_F / (2 ||A||_F ||P||_F + ||W||_F)`.
 pub fn relative_residual(a: &DMatrix<f64>, p: &DMatrix<f64>, w: &DMatrix<f64>) -> f64 {
-    let ap = a * p;
-    let res = &ap + ap.transpose() + w;
-    let norm = |m: &DMatrix<f64>| check::frobenius(m.iter().copied());
-    let scale = 2.0 * norm(a) * norm(p) + norm(w);
-    if scale == 0.0 {
-        0.0
-    } else {
-        norm(&res) / scale
-    }
-}
-
-/// A real Schur decomposition `A = U T U'` with its eigenvalues and diagonal blocks.
-pub(crate) struct RealSchur {
-    pub(crate) u: DMatrix<f64>,
-    pub(crate) t: DMatrix<f64>,
-    /// Start index and size (1 or 2) of each diagonal block of `T`.
-    blocks: Vec<(usize, usize)>,
-    pub(crate) eigenvalues: Vec<Complex<f64>>,
-    sweeps: usize,
-}
-
-impl RealSchur {
-    pub(crate) fn new(a: &DMatrix<f64>) -> Result<Self, SolverError> {
-        let n = a.nrows();
-        let (u, t, sweeps) =
-            crate::schur::real_schur(a).ok_or(SolverError::SchurNotConverged { n })?;
-        // nalgebra's Hessenberg reduction squares entries: above about 1e154 its reflectors
-        // overflow, and the form would carry NaN into eigenvalues and solutions. (T is formed
-        // from U, so a NaN in U shows in T.)
-        check::no_overflow("the real Schur form", &t)?;
-        let mut blocks = Vec::with_capacity(n);
-        let mut eigenvalues = Vec::with_capacity(n);
-        let mut i = 0;
-        while i < n {
-            if i + 1 < n && t[(i + 1, i)] != 0.0 {
-                let (p, q, r, s) = (t[(i, i)], t[(i, i + 1)], t[(i + 1, i)], t[(i + 1, i + 1)]);
-                eigenvalues.extend(crate::schur::block_eigenvalues(p, q, r, s));
-                blocks.push((i, 2));
-                i += 2;
-            } else {
-                eigenvalues.push(Complex::new(t[(i, i)], 0.0));
-                blocks.push((i, 1));
-                i += 1;
-            }
-        }
-        Ok(Self {
-            u,
-            t,
-            blocks,
-            eigenvalues,
-            sweeps,
-        })
-    }
-
-    /// Solves `A P + P A' + W = 0` by back substitution on `T Y + Y T' = -U' W U`.
-    pub(crate) fn solve_lyapunov(&self, w: &DMatrix<f64>) -> Result<DMatrix<f64>, SolverError> {
-        let n = self.t.nrows();
-        let c = self.u.transpose() * w * &self.u;
-        let t = &self.t;
-        let mut y = DMatrix::<f64>::zeros(n, n);
-        let scale = t.amax().max(f64::MIN_POSITIVE);
-        for (bj, &(j0, q)) in self.blocks.iter().enumerate().rev() {
-            for &(i0, p) in self.blocks.iter().take(bj + 1).rev() {
-                let mut rhs = [0.0_f64; 4];
-                for b in 0..q {
-                    for a in 0..p {
-                        let (ra, cb) = (i0 + a, j0 + b);
-                        let mut s = -c[(ra, cb)];
-                        for k in (i0 + p)..n {
-                            s -= t[(ra, k)] * y[(k, cb)];
-                        }
-                        for l in (j0 + q)..n {
-                            s -= y[(ra, l)] * t[(cb, l)];
-                        }
-                        rhs[a + p * b] = s;
-                    }
-                }
-                let mut m = [[0.0_f64; 4]; 4];
-                for b in 0..q {
-                    for a in 0..p {
-                        let row = a + p * b;
-                        for cc in 0..p {
-                            m[row][cc + p * b] += t[(i0 + a, i0 + cc)];
-                        }
-                        for d in 0..q {
-                            m[row][a + p * d] += t[(j0 + b, j0 + d)];
-                        }
-                    }
-                }
-                let sol = solve_small(&mut m, &mut rhs, p * q, scale).ok_or_else(|| {
-                    // Name the pair of the two blocks' eigenvalues that (nearly) sums to
-                    // zero, not merely the first eigenvalue of each block.
-                    let (li, lj) = (i0..i0 + p)
-                        .flat_map(|x| (j0..j0 + q).map(move |y| (x, y)))
-                        .map(|(x, y)| (self.eigenvalues[x], self.eigenvalues[y]))
-                        .min_by(|a, b| (a.0 + a.1).norm().total_cmp(&(b.0 + b.1).norm()))
-                        .unwrap_or((self.eigenvalues[i0], self.eigenvalues[j0]));
-                    SolverError::SingularLyapunov {
-                        re_i: li.re,
-                        im_i: li.im,
-                        re_j: lj.re,
-                        im_j: lj.im,
-                    }
-                })?;
-                for b in 0..q {
-                    for a in 0..p {
-                        let v = sol[a + p * b];
-                        y[(i0 + a, j0 + b)] = v;
-                        y[(j0 + b, i0 + a)] = v;
-                    }
-                }
-            }
-        }
-        let mut p = &self.u * y * self.u.transpose();
-        check::symmetrize(&mut p);
-        Ok(p)
-    }
-}
-
-/// Gaussian elimination with partial pivoting on a system of order `k <= 4`; `None` when a
-/// pivot is negligible against `scale` (a singular operator).
-pub(crate) fn solve_small(
-    m: &mut [[f64; 4]; 4],
-    rhs: &mut [f64; 4],
-    k: usize,
-    scale: f64,
-) -> Option<[f64; 4]> {
-    let tiny = scale * f64::EPSILON * 8.0;
-    for col in 0..k {
-        let piv = (col..k).max_by(|&x, &y| m[x][col].abs().total_cmp(&m[y][col].abs()))?;
-        if m[piv][col].abs() <= tiny {
-            return None;
-        }
-        m.swap(col, piv);
-        rhs.swap(col, piv);
-        for row in (col + 1)..k {
-            let f = m[row][col] / m[col][col];
-            if f != 0.0 {
-                for cc in col..k {
-                    m[row][cc] -= f * m[col][cc];
-                }
-                rhs[row] -= f * rhs[col];
-            }
-        }
-    }
-    let mut x = [0.0_f64; 4];
-    for row in (0..k).rev() {
-        let mut s = rhs[row];
-        for cc in (row + 1)..k {
-            s -= m[row][cc] * x[cc];
-        }
-        x[row] = s / m[row][row];
-    }
-    Some(x)
+    kernel::bartels_stewart::relative_residual(a, p, w)
 }
 
 /// The exact discretization of `x' = A x + w` over one step `h` (Van Loan 1978):
@@ -484,9 +294,9 @@ pub fn discretize(
 /// [`discretize`] on validated input.
 fn van_loan(a: &DMatrix<f64>, w: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = a.nrows();
-    let norm = check::norm1(a) * h.abs();
+    let norm = kernel::norm1(a) * h.abs();
     let doublings = if norm > 1.0 {
-        (norm.log2().ceil() as i32).min(1000)
+        (norm.log2().ceil() as i32).min(MAX_DOUBLINGS)
     } else {
         0
     };
@@ -498,10 +308,10 @@ fn van_loan(a: &DMatrix<f64>, w: &DMatrix<f64>, h: f64) -> (DMatrix<f64>, DMatri
     let e = c.exp();
     let mut phi = e.view((n, n), (n, n)).transpose();
     let mut wd = &phi * e.view((0, n), (n, n));
-    check::symmetrize(&mut wd);
+    kernel::symmetrize(&mut wd);
     for _ in 0..doublings {
         wd = &phi * &wd * phi.transpose() + &wd;
-        check::symmetrize(&mut wd);
+        kernel::symmetrize(&mut wd);
         phi = &phi * &phi;
     }
     (phi, wd)
@@ -527,7 +337,7 @@ pub fn lyap_transient(
     check::finite("A", a)?;
     check::finite("W", w)?;
     check::finite("P0", p0)?;
-    let tol = LyapSettings::default().symmetry_tolerance;
+    let tol = DEFAULT_SYMMETRY_TOLERANCE;
     check::symmetric("W", w, tol)?;
     check::symmetric("P0", p0, tol)?;
     let mut out = Vec::with_capacity(times.len());
@@ -544,14 +354,15 @@ pub fn lyap_transient(
         }
         let h = t - t_prev;
         if h > 0.0 {
-            let reuse = matches!(&cached, Some((hc, _, _)) if (hc - h).abs() <= 1e-12 * h);
+            let reuse =
+                matches!(&cached, Some((hc, _, _)) if (hc - h).abs() <= STEP_REUSE_TOLERANCE * h);
             if !reuse {
                 let (phi, wd) = van_loan(a, w, h);
                 cached = Some((h, phi, wd));
             }
             let (_, phi, wd) = cached.as_ref().expect("set just above");
             p = phi * &p * phi.transpose() + wd;
-            check::symmetrize(&mut p);
+            kernel::symmetrize(&mut p);
             check::no_overflow("the transient covariance P(t)", &p)?;
         }
         out.push(p.clone());

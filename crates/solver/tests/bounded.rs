@@ -1,7 +1,7 @@
 //! Every solve returns, whatever the scale of its finite input: random matrices whose
 //! entries are zero or of magnitude 1e-300 to 1e300 (either sign), of the quarter car's
-//! order 6 with one input (the fixed-size paths) and of orders 1 to 4, go through `care`,
-//! `care_lyap_with`, `lyap` on each kernel and `lyap_transient`. Each solve runs on its own
+//! order 6 with one input (the fixed-size instantiations) and of orders 1 to 4, go through
+//! `care` and `care_lyap` on both instantiations, `lyap` on each kernel and `lyap_transient`. Each solve runs on its own
 //! thread and must return within 10 s, without a panic, with an `Ok` free of NaN and
 //! infinity (solution, gain, eigenvalues; the residual is infinite only when its norms
 //! overflowed, and the status then says `Inaccurate`).
@@ -12,8 +12,7 @@ use std::time::Duration;
 use nalgebra::DMatrix;
 use proptest::prelude::*;
 use ridelab_solver::{
-    care, care_lyap_with, lyap_transient, lyap_with_kernel, CareSettings, Kernel, LyapSettings,
-    Status,
+    care, care_lyap, lyap, lyap_transient, CareSettings, Kernel, LyapSettings, Status,
 };
 
 /// Runs `f` on its own thread; `Err` if it does not return within 10 s or panics.
@@ -93,8 +92,11 @@ proptest! {
         let r = DMatrix::from_element(1, 1, r);
         let tag = format!("A = {a}, B = {b}, Q = {q}, r = {r}, N = {n}, W = {w}");
 
-        let (a1, b1, q1, r1, n1) = (a.clone(), b.clone(), q.clone(), r.clone(), n.clone());
-        let res = bounded("care", move || care(&a1, &b1, &q1, &r1, Some(&n1)))
+        for kernel in [Kernel::Auto, Kernel::Dynamic] {
+        let settings = CareSettings { kernel, ..CareSettings::default() };
+        let (a1, b1, q1, r1, n1, s1) =
+            (a.clone(), b.clone(), q.clone(), r.clone(), n.clone(), settings.clone());
+        let res = bounded("care", move || care(&a1, &b1, &q1, &r1, Some(&n1), &s1))
             .map_err(TestCaseError::fail)?;
         if let Ok(sol) = &res {
             prop_assert!(finite(sol.x.iter().chain(sol.k.iter())), "care: {tag}");
@@ -107,21 +109,22 @@ proptest! {
 
         let (a1, b1, q1, r1, n1, w1) =
             (a.clone(), b.clone(), q.clone(), r.clone(), n.clone(), w.clone());
-        let res = bounded("care_lyap_with", move || {
-            care_lyap_with(&a1, &b1, &q1, &r1, Some(&n1), &w1, &CareSettings::default(), None)
+        let res = bounded("care_lyap", move || {
+            care_lyap(&a1, &b1, &q1, &r1, Some(&n1), &w1, &settings)
         })
         .map_err(TestCaseError::fail)?;
         if let Ok((sol, cov)) = &res {
-            prop_assert!(finite(sol.x.iter().chain(sol.k.iter())), "care_lyap_with: {tag}");
+            prop_assert!(finite(sol.x.iter().chain(sol.k.iter())), "care_lyap: {tag}");
             prop_assert!(honest(sol.report.residual, sol.report.status), "{tag}");
-            prop_assert!(finite(cov.p.iter()), "care_lyap_with: {tag}");
+            prop_assert!(finite(cov.p.iter()), "care_lyap: {tag}");
             prop_assert!(honest(cov.report.residual, cov.report.status), "{tag}");
+        }
         }
 
         for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
             let (a1, w1) = (a.clone(), w.clone());
             let res = bounded("lyap", move || {
-                lyap_with_kernel(&a1, &w1, &LyapSettings::default(), kernel)
+                lyap(&a1, &w1, &LyapSettings { kernel, ..LyapSettings::default() })
             })
             .map_err(TestCaseError::fail)?;
             if let Ok(sol) = &res {
@@ -149,19 +152,29 @@ proptest! {
 // Cases the property test found, each kept by name.
 
 #[test]
-fn an_overflowing_hessenberg_reduction_is_an_error_not_nan_eigenvalues() {
-    // A = [[0, 1], [2e242, 0]], B = 0: nalgebra's Hessenberg reflector squares 2e242, and
-    // care returned Ok with NaN closed-loop eigenvalues (NaN >= 0 is false: "stable").
-    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 1.999_143_872_529_865_7e242, 0.0]);
+fn a_matrix_whose_squares_overflow_has_finite_eigenvalues() {
+    // A = [[0, 1], [c, 0]] with c = 2e242, B = 0: nalgebra's Hessenberg reflector squared
+    // c, and care returned Ok with NaN closed-loop eigenvalues (NaN >= 0 is false:
+    // "stable"). The solver's own Schur form does not square entries: the eigenvalues are
+    // +-sqrt(c), and the unstable one is not stabilizable (B = 0).
+    let c = 1.999_143_872_529_865_7e242_f64;
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, c, 0.0]);
     let res = care(
         &a,
         &DMatrix::zeros(2, 1),
         &DMatrix::zeros(2, 2),
         &DMatrix::identity(1, 1),
         None,
+        &CareSettings::default(),
     );
+    let root = c.sqrt();
     assert!(
-        matches!(res, Err(ridelab_solver::SolverError::Overflow { .. })),
+        matches!(
+            res,
+            Err(ridelab_solver::SolverError::NoStabilizingSolution {
+                cause: ridelab_solver::NoStabilizingCause::Unstabilizable { re, im }
+            }) if (re - root).abs() <= 1e-14 * root && im == 0.0
+        ),
         "{res:?}"
     );
 }
@@ -177,6 +190,7 @@ fn a_residual_whose_norms_overflow_is_infinite_not_nan() {
         &one(c * c),
         &one(9.745_809_299_874_738e-180),
         Some(&one(0.0)),
+        &CareSettings::default(),
     );
     let sol = res.expect("a stabilizing solution");
     assert_eq!(sol.report.residual, f64::INFINITY);
@@ -193,7 +207,7 @@ fn eigenvalues_of_a_block_whose_discriminant_overflows_are_finite() {
     let mut q = DMatrix::zeros(2, 2);
     q[(0, 0)] = 5.818_793_403_246_345e28_f64.powi(2);
     let r = DMatrix::from_element(1, 1, 1.235_420_095_498_985_5e148);
-    let sol = care(&a, &b, &q, &r, None).expect("a stabilizing solution");
+    let sol = care(&a, &b, &q, &r, None, &CareSettings::default()).expect("a stabilizing solution");
     assert!(
         sol.closed_loop_eigenvalues
             .iter()

@@ -2,7 +2,7 @@
 //! residuals against SciPy's and forward errors against closed-form solutions.
 
 use nalgebra::DMatrix;
-use ridelab_solver::{care_with, CareSettings, NoStabilizingCause, SolverError, Status};
+use ridelab_solver::{care, CareSettings, NoStabilizingCause, SolverError, Status};
 use serde_json::Value;
 
 fn carex_dir() -> std::path::PathBuf {
@@ -66,8 +66,8 @@ fn carex_residuals_match_or_beat_scipy() {
         );
         let scipy = case["scipy_rel_residual"].as_f64().expect("scipy residual");
         let bound = (10.0 * scipy).max(1e-14);
-        let sol = care_with(&a, &b, &q, &r, None, &settings(), None)
-            .unwrap_or_else(|e| panic!("CAREX {id}: {e}"));
+        let sol =
+            care(&a, &b, &q, &r, None, &settings()).unwrap_or_else(|e| panic!("CAREX {id}: {e}"));
         report.push_str(&format!(
             "{id}: n={n} residual {:.3e} (bound {bound:.1e}, scipy {scipy:.1e}), sign {} newton {}\n",
             sol.report.residual, sol.report.sign_iterations, sol.report.newton_iterations
@@ -103,7 +103,7 @@ fn carex_forward_errors_against_exact_solutions() {
             matrix(&case["R"]),
             matrix(&case["X_exact"]),
         );
-        let result = care_with(&a, &b, &q, &r, None, &settings(), None);
+        let result = care(&a, &b, &q, &r, None, &settings());
         if id == "2.5" {
             // No stabilizing solution exists: the exact X leaves the closed loop
             // A - B R^-1 B' X = [[0, -1], [1, 0]] with eigenvalues +-i. The error must say
@@ -114,7 +114,7 @@ fn carex_forward_errors_against_exact_solutions() {
                 .iter()
                 .all(|l| l.re.abs() < 1e-12 && (l.im.abs() - 1.0).abs() < 1e-12));
             assert!(matches!(
-                ridelab_solver::care(&a, &b, &q, &r, None),
+                ridelab_solver::care(&a, &b, &q, &r, None, &CareSettings::default()),
                 Err(SolverError::QNotPositiveSemidefinite { .. })
             ));
             assert!(

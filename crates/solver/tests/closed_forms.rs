@@ -8,7 +8,7 @@
 //! a Lyapunov certificate computed with Kronecker products) and gain.
 
 use nalgebra::DMatrix;
-use ridelab_solver::{care, lyap, Care, Status};
+use ridelab_solver::{care, lyap, Care, CareSettings, LyapSettings, Status};
 
 fn m(rows: usize, cols: usize, data: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(rows, cols, data)
@@ -95,6 +95,7 @@ fn scalar_care_without_cross_term() {
             &m(1, 1, &[q]),
             &m(1, 1, &[r]),
             None,
+            &CareSettings::default(),
         )
         .unwrap_or_else(|e| panic!("a={a} b={b} q={q} r={r}: {e}"));
         let tag = format!("X for a={a} b={b} q={q} r={r}");
@@ -127,6 +128,7 @@ fn scalar_care_with_cross_term() {
             &m(1, 1, &[q]),
             &m(1, 1, &[r]),
             Some(&nm),
+            &CareSettings::default(),
         )
         .unwrap_or_else(|e| panic!("a={a} b={b} q={q} r={r} n={n}: {e}"));
         let tag = format!("X for a={a} b={b} q={q} r={r} n={n}");
@@ -149,7 +151,7 @@ fn double_integrator() {
     let r = m(1, 1, &[1.0]);
     let s3 = 3.0_f64.sqrt();
     let want = m(2, 2, &[s3, 1.0, 1.0, s3]);
-    let sol = care(&a, &b, &q, &r, None).expect("double integrator");
+    let sol = care(&a, &b, &q, &r, None, &CareSettings::default()).expect("double integrator");
     assert!(rel(&sol.x, &want) <= 1e-14, "X = {}", sol.x);
     assert!(rel(&sol.k, &m(1, 2, &[1.0, s3])) <= 1e-14, "K = {}", sol.k);
     // Closed loop s^2 + sqrt3 s + 1: eigenvalues (-sqrt3 +- i) / 2.
@@ -172,7 +174,8 @@ fn uncontrollable_stable_mode_decoupled() {
         let b = m(3, 1, &[0.0, 1.0, 0.0]);
         let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[1.0, 1.0, qs]));
         let r = m(1, 1, &[1.0]);
-        let sol = care(&a, &b, &q, &r, None).unwrap_or_else(|e| panic!("s={s}: {e}"));
+        let sol = care(&a, &b, &q, &r, None, &CareSettings::default())
+            .unwrap_or_else(|e| panic!("s={s}: {e}"));
         let x = &sol.x;
         let x11 = x.view((0, 0), (2, 2)).into_owned();
         assert!(
@@ -183,7 +186,7 @@ fn uncontrollable_stable_mode_decoupled() {
         assert!(x[(0, 2)].abs() <= 1e-13 * scale && x[(1, 2)].abs() <= 1e-13 * scale);
         // The (2,2) block solves A2' X22 + X22 A2 + Q22 = 0: lyap with A = A2'.
         let want = qs / (2.0 * s);
-        let l = lyap(&m(1, 1, &[-s]), &m(1, 1, &[qs])).expect("lyap");
+        let l = lyap(&m(1, 1, &[-s]), &m(1, 1, &[qs]), &LyapSettings::default()).expect("lyap");
         assert_close("lyap", l.p[(0, 0)], want, 1e-15);
         assert!(
             (x[(2, 2)] - want).abs() <= 1e-12 * scale.max(want),
@@ -247,11 +250,13 @@ fn uncontrollable_stable_block_coupled_one_way() {
         .expect("Sylvester solvable");
     let x12 = DMatrix::from_column_slice(2, 2, v.as_slice());
     let w22 = a12.transpose() * &x12 + x12.transpose() * &a12 - x12.transpose() * &g1 * &x12 + &q22;
-    let x22 = lyap(&a22.transpose(), &w22).expect("lyap").p;
+    let x22 = lyap(&a22.transpose(), &w22, &LyapSettings::default())
+        .expect("lyap")
+        .p;
 
     // Q is positive definite (so the problem is in the solver's domain).
     assert!(q.symmetric_eigenvalues().min() > 0.0);
-    let sol = care(&a, &b, &q, &r, None).expect("coupled block");
+    let sol = care(&a, &b, &q, &r, None, &CareSettings::default()).expect("coupled block");
     let x = &sol.x;
     assert!(
         rel(&x.view((0, 0), (2, 2)).into_owned(), &x11) <= 1e-13,
@@ -360,7 +365,8 @@ fn quarter_car_with_cross_term_and_road_pole() {
     for av in [0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0] {
         let sys = quarter_car(av);
         let [a, b, q, r, n] = &sys;
-        let sol = care(a, b, q, r, Some(n)).unwrap_or_else(|e| panic!("aV = {av}: {e}"));
+        let sol = care(a, b, q, r, Some(n), &CareSettings::default())
+            .unwrap_or_else(|e| panic!("aV = {av}: {e}"));
         check_quarter_car(av, &sol, &sys);
         assert_eq!(sol.report.status, Status::Converged);
     }
@@ -374,7 +380,7 @@ fn quarter_car_open_loop_is_stable() {
         let [a, ..] = quarter_car(av);
         let mut w = DMatrix::zeros(6, 6);
         w[(5, 5)] = 1.0;
-        let l = lyap(&a, &w).unwrap_or_else(|e| panic!("aV = {av}: {e}"));
+        let l = lyap(&a, &w, &LyapSettings::default()).unwrap_or_else(|e| panic!("aV = {av}: {e}"));
         assert!(l.eigenvalues.iter().all(|l| l.re < 0.0));
         // The road velocity's variance is 1 / (2 aV).
         assert_close("var zr'", l.p[(5, 5)], 1.0 / (2.0 * av), 1e-10);

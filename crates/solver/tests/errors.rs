@@ -11,8 +11,8 @@
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
-    care, care_with, discretize, lyap, lyap_transient, lyap_with, Care, CareSettings, LyapSettings,
-    NoStabilizingCause, SolverError,
+    care, discretize, lyap, lyap_transient, Care, CareSettings, LyapSettings, NoStabilizingCause,
+    SolverError,
 };
 
 fn m(rows: usize, cols: usize, data: &[f64]) -> DMatrix<f64> {
@@ -50,7 +50,17 @@ fn dimension_mismatch() {
     }
     // care: A not square, A empty, B with the wrong row count, B with no column, Q, R and N
     // of the wrong shape, a warm start of the wrong shape.
-    dim(care(&DMatrix::zeros(2, 3), &b, &q, &r, None), "A");
+    dim(
+        care(
+            &DMatrix::zeros(2, 3),
+            &b,
+            &q,
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
+        "A",
+    );
     dim(
         care(
             &DMatrix::zeros(0, 0),
@@ -58,37 +68,137 @@ fn dimension_mismatch() {
             &DMatrix::zeros(0, 0),
             &r,
             None,
+            &CareSettings::default(),
         ),
         "A",
     );
-    dim(care(&a, &DMatrix::zeros(3, 1), &q, &r, None), "B");
     dim(
-        care(&a, &DMatrix::zeros(2, 0), &q, &DMatrix::zeros(0, 0), None),
+        care(
+            &a,
+            &DMatrix::zeros(3, 1),
+            &q,
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
         "B",
     );
-    dim(care(&a, &b, &DMatrix::identity(3, 3), &r, None), "Q");
-    dim(care(&a, &b, &DMatrix::zeros(2, 1), &r, None), "Q");
-    dim(care(&a, &b, &q, &DMatrix::identity(2, 2), None), "R");
-    dim(care(&a, &b, &q, &DMatrix::zeros(1, 2), None), "R");
-    dim(care(&a, &b, &q, &r, Some(&DMatrix::zeros(1, 2))), "N");
-    dim(care(&a, &b, &q, &r, Some(&DMatrix::zeros(2, 2))), "N");
     dim(
-        care_with(
+        care(
+            &a,
+            &DMatrix::zeros(2, 0),
+            &q,
+            &DMatrix::zeros(0, 0),
+            None,
+            &CareSettings::default(),
+        ),
+        "B",
+    );
+    dim(
+        care(
+            &a,
+            &b,
+            &DMatrix::identity(3, 3),
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
+        "Q",
+    );
+    dim(
+        care(
+            &a,
+            &b,
+            &DMatrix::zeros(2, 1),
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
+        "Q",
+    );
+    dim(
+        care(
+            &a,
+            &b,
+            &q,
+            &DMatrix::identity(2, 2),
+            None,
+            &CareSettings::default(),
+        ),
+        "R",
+    );
+    dim(
+        care(
+            &a,
+            &b,
+            &q,
+            &DMatrix::zeros(1, 2),
+            None,
+            &CareSettings::default(),
+        ),
+        "R",
+    );
+    dim(
+        care(
+            &a,
+            &b,
+            &q,
+            &r,
+            Some(&DMatrix::zeros(1, 2)),
+            &CareSettings::default(),
+        ),
+        "N",
+    );
+    dim(
+        care(
+            &a,
+            &b,
+            &q,
+            &r,
+            Some(&DMatrix::zeros(2, 2)),
+            &CareSettings::default(),
+        ),
+        "N",
+    );
+    dim(
+        care(
             &a,
             &b,
             &q,
             &r,
             Some(&n),
-            &CareSettings::default(),
-            Some(&DMatrix::zeros(3, 3)),
+            &CareSettings {
+                warm_start: Some(DMatrix::zeros(3, 3).clone()),
+                ..CareSettings::default()
+            },
         ),
         "initial X",
     );
     // lyap: A not square or empty, W of the wrong shape.
-    dim(lyap(&DMatrix::zeros(2, 3), &q), "A");
-    dim(lyap(&DMatrix::zeros(0, 0), &DMatrix::zeros(0, 0)), "A");
-    dim(lyap(&stable(), &DMatrix::identity(3, 3)), "W");
-    dim(lyap(&stable(), &DMatrix::zeros(2, 1)), "W");
+    dim(
+        lyap(&DMatrix::zeros(2, 3), &q, &LyapSettings::default()),
+        "A",
+    );
+    dim(
+        lyap(
+            &DMatrix::zeros(0, 0),
+            &DMatrix::zeros(0, 0),
+            &LyapSettings::default(),
+        ),
+        "A",
+    );
+    dim(
+        lyap(
+            &stable(),
+            &DMatrix::identity(3, 3),
+            &LyapSettings::default(),
+        ),
+        "W",
+    );
+    dim(
+        lyap(&stable(), &DMatrix::zeros(2, 1), &LyapSettings::default()),
+        "W",
+    );
     // lyap_transient: A, W, P0.
     let t = [0.0, 1.0];
     dim(lyap_transient(&DMatrix::zeros(1, 2), &q, &q, &t), "A");
@@ -101,7 +211,15 @@ fn dimension_mismatch() {
         "P0",
     );
     // The message names the shapes.
-    let e = care(&a, &DMatrix::zeros(3, 1), &q, &r, None).expect_err("B has 3 rows");
+    let e = care(
+        &a,
+        &DMatrix::zeros(3, 1),
+        &q,
+        &r,
+        None,
+        &CareSettings::default(),
+    )
+    .expect_err("B has 3 rows");
     let text = e.to_string();
     assert!(
         text.contains('B') && text.contains("3x1"),
@@ -131,27 +249,86 @@ fn non_finite_inputs() {
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let mut ab = a.clone();
         ab[(0, 1)] = bad;
-        check(care(&ab, &b, &q, &r, Some(&n)), "A", bad);
+        check(
+            care(&ab, &b, &q, &r, Some(&n), &CareSettings::default()),
+            "A",
+            bad,
+        );
         let mut bb = b.clone();
         bb[(1, 0)] = bad;
-        check(care(&a, &bb, &q, &r, Some(&n)), "B", bad);
-        check(care(&a, &b, &with(&q, 0, 1, bad), &r, Some(&n)), "Q", bad);
-        check(care(&a, &b, &with(&q, 1, 1, bad), &r, Some(&n)), "Q", bad);
-        check(care(&a, &b, &q, &m(1, 1, &[bad]), Some(&n)), "R", bad);
+        check(
+            care(&a, &bb, &q, &r, Some(&n), &CareSettings::default()),
+            "B",
+            bad,
+        );
+        check(
+            care(
+                &a,
+                &b,
+                &with(&q, 0, 1, bad),
+                &r,
+                Some(&n),
+                &CareSettings::default(),
+            ),
+            "Q",
+            bad,
+        );
+        check(
+            care(
+                &a,
+                &b,
+                &with(&q, 1, 1, bad),
+                &r,
+                Some(&n),
+                &CareSettings::default(),
+            ),
+            "Q",
+            bad,
+        );
+        check(
+            care(
+                &a,
+                &b,
+                &q,
+                &m(1, 1, &[bad]),
+                Some(&n),
+                &CareSettings::default(),
+            ),
+            "R",
+            bad,
+        );
         let mut nb = n.clone();
         nb[(1, 0)] = bad;
-        check(care(&a, &b, &q, &r, Some(&nb)), "N", bad);
+        check(
+            care(&a, &b, &q, &r, Some(&nb), &CareSettings::default()),
+            "N",
+            bad,
+        );
         let x0 = with(&DMatrix::identity(2, 2), 0, 0, bad);
         check(
-            care_with(&a, &b, &q, &r, None, &settings, Some(&x0)),
+            care(
+                &a,
+                &b,
+                &q,
+                &r,
+                None,
+                &CareSettings {
+                    warm_start: Some(x0.clone()),
+                    ..settings.clone()
+                },
+            ),
             "initial X",
             bad,
         );
 
         let mut sb = stable();
         sb[(1, 0)] = bad;
-        check(lyap(&sb, &q), "A", bad);
-        check(lyap(&stable(), &with(&q, 1, 0, bad)), "W", bad);
+        check(lyap(&sb, &q, &LyapSettings::default()), "A", bad);
+        check(
+            lyap(&stable(), &with(&q, 1, 0, bad), &LyapSettings::default()),
+            "W",
+            bad,
+        );
 
         let t = [0.5];
         check(lyap_transient(&sb, &q, &q, &t), "A", bad);
@@ -179,11 +356,21 @@ fn not_symmetric() {
         );
     }
     let q = m(2, 2, &[1.0, 0.5, 0.0, 1.0]);
-    check(care(&a, &b, &q, &r, None), "Q");
+    check(care(&a, &b, &q, &r, None, &CareSettings::default()), "Q");
     let b2 = m(2, 2, &[0.0, 1.0, 1.0, 0.0]);
     let r2 = m(2, 2, &[2.0, 0.3, 0.2, 2.0]);
-    check(care(&a, &b2, &DMatrix::identity(2, 2), &r2, None), "R");
-    check(lyap(&stable(), &q), "W");
+    check(
+        care(
+            &a,
+            &b2,
+            &DMatrix::identity(2, 2),
+            &r2,
+            None,
+            &CareSettings::default(),
+        ),
+        "R",
+    );
+    check(lyap(&stable(), &q, &LyapSettings::default()), "W");
     check(
         lyap_transient(&stable(), &q, &DMatrix::zeros(2, 2), &[1.0]),
         "W",
@@ -194,20 +381,27 @@ fn not_symmetric() {
     );
     // An asymmetry within the tolerance is accepted.
     let nearly = m(2, 2, &[1.0, 0.5, 0.5 + 1e-13, 1.0]);
-    assert!(care(&a, &b, &nearly, &r, None).is_ok());
-    assert!(lyap(&stable(), &nearly).is_ok());
+    assert!(care(&a, &b, &nearly, &r, None, &CareSettings::default()).is_ok());
+    assert!(lyap(&stable(), &nearly, &LyapSettings::default()).is_ok());
 }
 
 #[test]
 fn r_not_positive_definite() {
     let [a, b, q, _, _] = good();
-    let res = care(&a, &b, &q, &m(1, 1, &[-1.0]), None);
+    let res = care(
+        &a,
+        &b,
+        &q,
+        &m(1, 1, &[-1.0]),
+        None,
+        &CareSettings::default(),
+    );
     assert!(
         matches!(res, Err(SolverError::RNotPositiveDefinite { min_eigenvalue }) if min_eigenvalue == -1.0),
         "{res:?}"
     );
     assert!(matches!(
-        care(&a, &b, &q, &m(1, 1, &[0.0]), None),
+        care(&a, &b, &q, &m(1, 1, &[0.0]), None, &CareSettings::default()),
         Err(SolverError::RNotPositiveDefinite { min_eigenvalue }) if min_eigenvalue == 0.0
     ));
     // A singular 2x2 R (rank one) and an indefinite one.
@@ -216,7 +410,7 @@ fn r_not_positive_definite() {
         (m(2, 2, &[1.0, 1.0, 1.0, 1.0]), 0.0),
         (m(2, 2, &[1.0, 2.0, 2.0, 1.0]), -1.0),
     ] {
-        let res = care(&a, &b2, &q, &r2, None);
+        let res = care(&a, &b2, &q, &r2, None, &CareSettings::default());
         assert!(
             matches!(res, Err(SolverError::RNotPositiveDefinite { min_eigenvalue })
                 if (min_eigenvalue - min).abs() <= 1e-14),
@@ -230,7 +424,7 @@ fn q_not_positive_semidefinite() {
     let [a, b, _, r, _] = good();
     // Q itself indefinite.
     let q = m(2, 2, &[1.0, 0.0, 0.0, -1.0]);
-    let res = care(&a, &b, &q, &r, None);
+    let res = care(&a, &b, &q, &r, None, &CareSettings::default());
     assert!(
         matches!(res, Err(SolverError::QNotPositiveSemidefinite { min_eigenvalue, tolerance })
             if (min_eigenvalue + 1.0).abs() <= 1e-14 && tolerance > 0.0 && tolerance < 1e-6),
@@ -238,7 +432,14 @@ fn q_not_positive_semidefinite() {
     );
     // Q = I is PSD, but Q - N R^-1 N' = diag(1 - 4, 1) is not.
     let n = m(2, 1, &[2.0, 0.0]);
-    let res = care(&a, &b, &DMatrix::identity(2, 2), &r, Some(&n));
+    let res = care(
+        &a,
+        &b,
+        &DMatrix::identity(2, 2),
+        &r,
+        Some(&n),
+        &CareSettings::default(),
+    );
     assert!(
         matches!(res, Err(SolverError::QNotPositiveSemidefinite { min_eigenvalue, .. })
             if (min_eigenvalue + 3.0).abs() <= 1e-14),
@@ -246,7 +447,15 @@ fn q_not_positive_semidefinite() {
     );
     // At the boundary (Q - N R^-1 N' singular PSD) it is accepted.
     let n = m(2, 1, &[1.0, 0.0]);
-    assert!(care(&a, &b, &DMatrix::identity(2, 2), &r, Some(&n)).is_ok());
+    assert!(care(
+        &a,
+        &b,
+        &DMatrix::identity(2, 2),
+        &r,
+        Some(&n),
+        &CareSettings::default()
+    )
+    .is_ok());
     // With require_psd_q = false the indefinite Q = diag(1, -1/2) is admitted; for the
     // double integrator it has the stabilizing solution X = [[s, 1], [1, s]], s = sqrt(3/2)
     // (from -x12^2 + 1 = 0, x11 = x12 x22 and 2 x12 - x22^2 - 1/2 = 0).
@@ -255,7 +464,7 @@ fn q_not_positive_semidefinite() {
         ..CareSettings::default()
     };
     let q = m(2, 2, &[1.0, 0.0, 0.0, -0.5]);
-    let sol = care_with(&a, &b, &q, &r, None, &settings, None).expect("indefinite Q admitted");
+    let sol = care(&a, &b, &q, &r, None, &settings).expect("indefinite Q admitted");
     let s = 1.5_f64.sqrt();
     assert!(
         (&sol.x - m(2, 2, &[s, 1.0, 1.0, s])).norm() <= 1e-14,
@@ -291,27 +500,57 @@ fn unstabilizable() {
     // An unstable mode at 1 that B does not reach.
     let a = m(2, 2, &[1.0, 0.0, 0.0, -1.0]);
     let b = m(2, 1, &[0.0, 1.0]);
-    assert_unstabilizable(care(&a, &b, &i2, &r, None), 1.0, 0.0);
+    assert_unstabilizable(
+        care(&a, &b, &i2, &r, None, &CareSettings::default()),
+        1.0,
+        0.0,
+    );
     // The same after an orthogonal change of coordinates.
     let u = rotation(0.7);
     assert_unstabilizable(
-        care(&(&u * &a * u.transpose()), &(&u * &b), &i2, &r, None),
+        care(
+            &(&u * &a * u.transpose()),
+            &(&u * &b),
+            &i2,
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
         1.0,
         0.0,
     );
     // A mode exactly at 0 that B does not reach (Q sees it).
     let a0 = m(2, 2, &[0.0, 0.0, 0.0, -1.0]);
-    assert_unstabilizable(care(&a0, &b, &i2, &r, None), 0.0, 0.0);
+    assert_unstabilizable(
+        care(&a0, &b, &i2, &r, None, &CareSettings::default()),
+        0.0,
+        0.0,
+    );
     // With a cross term (the reduced A - B R^-1 N' keeps the unreached mode).
     let n = m(2, 1, &[0.0, 0.5]);
-    assert_unstabilizable(care(&a0, &b, &i2, &r, Some(&n)), 0.0, 0.0);
+    assert_unstabilizable(
+        care(&a0, &b, &i2, &r, Some(&n), &CareSettings::default()),
+        0.0,
+        0.0,
+    );
     // An unreached unstable complex pair (1 +- 2i) next to a controllable mode.
     let mut a3 = DMatrix::zeros(3, 3);
     a3.view_mut((0, 0), (2, 2))
         .copy_from(&m(2, 2, &[1.0, 2.0, -2.0, 1.0]));
     a3[(2, 2)] = 0.5;
     let b3 = m(3, 1, &[0.0, 0.0, 1.0]);
-    assert_unstabilizable(care(&a3, &b3, &DMatrix::identity(3, 3), &r, None), 1.0, 2.0);
+    assert_unstabilizable(
+        care(
+            &a3,
+            &b3,
+            &DMatrix::identity(3, 3),
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
+        1.0,
+        2.0,
+    );
     // B = 0 with an unstable A.
     let res = care(
         &m(1, 1, &[0.3]),
@@ -319,6 +558,7 @@ fn unstabilizable() {
         &m(1, 1, &[1.0]),
         &r,
         None,
+        &CareSettings::default(),
     );
     assert_unstabilizable(res, 0.3, 0.0);
 }
@@ -330,7 +570,17 @@ fn imaginary_axis_eigenvalue() {
     // are not seen by Q, so the Hamiltonian has eigenvalues +-i (twice).
     let a = m(2, 2, &[0.0, 1.0, -1.0, 0.0]);
     let b = m(2, 1, &[0.0, 1.0]);
-    assert_axis(care(&a, &b, &DMatrix::zeros(2, 2), &r, None), 1.0);
+    assert_axis(
+        care(
+            &a,
+            &b,
+            &DMatrix::zeros(2, 2),
+            &r,
+            None,
+            &CareSettings::default(),
+        ),
+        1.0,
+    );
     // A controllable integrator (mode at 0) that Q does not see.
     assert_axis(
         care(
@@ -339,6 +589,7 @@ fn imaginary_axis_eigenvalue() {
             &m(1, 1, &[0.0]),
             &r,
             None,
+            &CareSettings::default(),
         ),
         0.0,
     );
@@ -349,14 +600,14 @@ fn imaginary_axis_eigenvalue() {
     let b3 = m(3, 1, &[0.0, 1.0, 1.0]);
     let mut q3 = DMatrix::zeros(3, 3);
     q3[(2, 2)] = 1.0;
-    assert_axis(care(&a3, &b3, &q3, &r, None), 1.0);
+    assert_axis(care(&a3, &b3, &q3, &r, None, &CareSettings::default()), 1.0);
 }
 
 #[test]
 fn not_stable() {
     let w = DMatrix::identity(2, 2);
     let check = |a: &DMatrix<f64>, re_want: f64, im_want: f64| {
-        let res = lyap(a, &w);
+        let res = lyap(a, &w, &LyapSettings::default());
         assert!(
             matches!(res, Err(SolverError::NotStable { re, im })
                 if (re - re_want).abs() <= 1e-12 && (im.abs() - im_want).abs() <= 1e-12),
@@ -369,7 +620,7 @@ fn not_stable() {
     check(&m(2, 2, &[0.0, 1.0, 0.0, -1.0]), 0.0, 0.0);
     check(&m(2, 2, &[0.0, 1.0, -1.0, 0.0]), 0.0, 1.0);
     check(&m(2, 2, &[0.1, 3.0, -3.0, 0.1]), 0.1, 3.0);
-    let res = lyap(&m(1, 1, &[0.0]), &m(1, 1, &[1.0]));
+    let res = lyap(&m(1, 1, &[0.0]), &m(1, 1, &[1.0]), &LyapSettings::default());
     assert!(
         matches!(res, Err(SolverError::NotStable { re, im }) if re == 0.0 && im == 0.0),
         "{res:?}"
@@ -386,7 +637,7 @@ fn singular_lyapunov() {
     // With A triangular, the two eigenvalues named (1x1 blocks of the Schur form) sum to
     // zero.
     let check = |a: &DMatrix<f64>| {
-        let res = lyap_with(a, &w, &settings);
+        let res = lyap(a, &w, &settings);
         assert!(
             matches!(res, Err(SolverError::SingularLyapunov { re_i, im_i, re_j, im_j })
                 if (re_i + re_j).abs() <= 1e-12 && (im_i + im_j).abs() <= 1e-12
@@ -402,7 +653,7 @@ fn singular_lyapunov() {
     let u = rotation(0.3);
     let rotated = &u * m(2, 2, &[1.0, 0.0, 0.0, -1.0]) * u.transpose();
     for a in [rotated, m(2, 2, &[0.0, 1.0, -1.0, 0.0])] {
-        let res = lyap_with(&a, &w, &settings);
+        let res = lyap(&a, &w, &settings);
         assert!(
             matches!(res, Err(SolverError::SingularLyapunov { .. })),
             "expected SingularLyapunov for A = {a}, got {res:?}"
@@ -411,7 +662,7 @@ fn singular_lyapunov() {
     // Without require_stable an unstable A whose operator is regular is solved (and its
     // P satisfies the equation).
     let a = m(2, 2, &[1.0, 1.0, 0.0, 2.0]);
-    let sol = lyap_with(&a, &w, &settings).expect("regular operator");
+    let sol = lyap(&a, &w, &settings).expect("regular operator");
     let res = &a * &sol.p + &sol.p * a.transpose() + &w;
     assert!(res.norm() <= 1e-13 * sol.p.norm());
 }
@@ -446,24 +697,36 @@ fn all_finite<'a>(ms: impl IntoIterator<Item = &'a DMatrix<f64>>) -> bool {
 #[test]
 fn ok_results_are_nan_free() {
     let [a, b, q, r, n] = good();
-    let sol = care(&a, &b, &q, &r, Some(&n)).expect("double integrator with cross term");
-    let warm = care_with(
+    let sol = care(&a, &b, &q, &r, Some(&n), &CareSettings::default())
+        .expect("double integrator with cross term");
+    let warm = care(
         &a,
         &b,
         &q,
         &r,
         Some(&n),
-        &CareSettings::default(),
-        Some(&sol.x),
+        &CareSettings {
+            warm_start: Some(sol.x.clone()),
+            ..CareSettings::default()
+        },
     )
     .expect("warm start");
-    let boundary = care(&a, &b, &q, &r, Some(&m(2, 1, &[1.0, 0.0]))).expect("Q_r singular");
+    let boundary = care(
+        &a,
+        &b,
+        &q,
+        &r,
+        Some(&m(2, 1, &[1.0, 0.0])),
+        &CareSettings::default(),
+    )
+    .expect("Q_r singular");
     let q_zero = care(
         &m(1, 1, &[-2.0]),
         &m(1, 1, &[1.0]),
         &m(1, 1, &[0.0]),
         &r,
         None,
+        &CareSettings::default(),
     )
     .expect("Q = 0, stable A");
     for s in [&sol, &warm, &boundary, &q_zero] {
@@ -477,8 +740,13 @@ fn ok_results_are_nan_free() {
     // Q = 0 with a stable A: X = 0.
     assert_eq!(q_zero.x[(0, 0)], 0.0);
 
-    let l = lyap(&stable(), &DMatrix::identity(2, 2)).expect("lyap");
-    let l0 = lyap(&stable(), &DMatrix::zeros(2, 2)).expect("W = 0");
+    let l = lyap(
+        &stable(),
+        &DMatrix::identity(2, 2),
+        &LyapSettings::default(),
+    )
+    .expect("lyap");
+    let l0 = lyap(&stable(), &DMatrix::zeros(2, 2), &LyapSettings::default()).expect("W = 0");
     for s in [&l, &l0] {
         assert!(all_finite([&s.p]) && s.report.residual.is_finite());
         assert!(s
@@ -534,7 +802,6 @@ fn discretize_validates_its_input() {
 
 #[test]
 fn settings_out_of_range_are_invalid_settings() {
-    use ridelab_solver::{care_with, lyap_with, CareSettings, LyapSettings};
     let a = DMatrix::from_row_slice(1, 1, &[-1.0]);
     let one = DMatrix::from_row_slice(1, 1, &[1.0]);
     for bad in [f64::NAN, -1.0, 0.0] {
@@ -543,9 +810,20 @@ fn settings_out_of_range_are_invalid_settings() {
             ..LyapSettings::default()
         };
         assert!(matches!(
-            lyap_with(&a, &one, &s),
+            lyap(&a, &one, &s),
             Err(SolverError::InvalidSetting {
                 name: "symmetry_tolerance",
+                ..
+            })
+        ));
+        let s = LyapSettings {
+            direct_condition_limit: bad,
+            ..LyapSettings::default()
+        };
+        assert!(matches!(
+            lyap(&a, &one, &s),
+            Err(SolverError::InvalidSetting {
+                name: "direct_condition_limit",
                 ..
             })
         ));
@@ -554,7 +832,7 @@ fn settings_out_of_range_are_invalid_settings() {
             ..CareSettings::default()
         };
         assert!(matches!(
-            care_with(&a, &one, &one, &one, None, &s, None),
+            care(&a, &one, &one, &one, None, &s),
             Err(SolverError::InvalidSetting {
                 name: "psd_tolerance",
                 ..
@@ -581,7 +859,6 @@ fn overflow_is_an_error_not_a_nan() {
 
 #[test]
 fn singular_lyapunov_names_the_pair_that_sums_to_zero() {
-    use ridelab_solver::{lyap_with, LyapSettings};
     // An oscillator: eigenvalues +i and -i sit in one 2x2 Schur block.
     let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]);
     let w = DMatrix::identity(2, 2);
@@ -589,7 +866,7 @@ fn singular_lyapunov_names_the_pair_that_sums_to_zero() {
         require_stable: false,
         ..LyapSettings::default()
     };
-    match lyap_with(&a, &w, &s) {
+    match lyap(&a, &w, &s) {
         Err(SolverError::SingularLyapunov {
             re_i,
             im_i,
@@ -607,14 +884,13 @@ fn singular_lyapunov_names_the_pair_that_sums_to_zero() {
 
 #[test]
 fn a_zero_eigenvalue_computed_slightly_negative_is_not_stable() {
-    use ridelab_solver::lyap;
     // U diag(0, -1) U' with a rotation: the zero eigenvalue comes out of the Schur form as
     // a rounding-level real part of either sign; either way the matrix is not stable and
     // the error says so (not a singular operator).
     for angle in [0.1, 0.3, 0.7, 1.1, 1.3] {
         let u = rotation(angle);
         let a = &u * m(2, 2, &[0.0, 0.0, 0.0, -1.0]) * u.transpose();
-        let res = lyap(&a, &DMatrix::identity(2, 2));
+        let res = lyap(&a, &DMatrix::identity(2, 2), &LyapSettings::default());
         assert!(
             matches!(res, Err(SolverError::NotStable { re, .. }) if re.abs() < 1e-14),
             "angle {angle}: {res:?}"
@@ -635,7 +911,6 @@ fn a_zero_eigenvalue_computed_slightly_negative_is_not_stable() {
 
 #[test]
 fn controllability_is_judged_independently_of_the_scale_of_b() {
-    use ridelab_solver::{care, NoStabilizingCause};
     // Both modes are reachable (B has no zero entry); the marginal one with Q = 0 puts
     // Hamiltonian eigenvalues on the imaginary axis. The fast mode is 1e9 times larger
     // than B: a PBH test against ||A|| alone would call both modes unreachable.
@@ -643,7 +918,7 @@ fn controllability_is_judged_independently_of_the_scale_of_b() {
     let b = m(2, 1, &[1.0, 1.0]);
     let q = DMatrix::zeros(2, 2);
     let r = DMatrix::identity(1, 1);
-    let res = care(&a, &b, &q, &r, None);
+    let res = care(&a, &b, &q, &r, None, &CareSettings::default());
     assert!(
         matches!(
             res,
@@ -657,14 +932,13 @@ fn controllability_is_judged_independently_of_the_scale_of_b() {
 
 #[test]
 fn stable_matrices_near_the_limits_are_still_solved() {
-    use ridelab_solver::lyap;
     // A large off-diagonal entry does not make a stable matrix unstable.
     let a = m(2, 2, &[-1.0, 1e15, 0.0, -1.0]);
-    let sol = lyap(&a, &DMatrix::identity(2, 2)).expect("stable");
+    let sol = lyap(&a, &DMatrix::identity(2, 2), &LyapSettings::default()).expect("stable");
     assert!(sol.p.iter().all(|v| v.is_finite()));
     // A very slow stable pole (the road filter at 1e-11 m/s) is solved exactly.
     let a = m(1, 1, &[-1.5e-12]);
-    let sol = lyap(&a, &DMatrix::identity(1, 1)).expect("stable");
+    let sol = lyap(&a, &DMatrix::identity(1, 1), &LyapSettings::default()).expect("stable");
     assert!((sol.p[(0, 0)] - 1.0 / 3e-12).abs() <= 1e-3 / 3e-12);
 }
 
@@ -677,7 +951,7 @@ fn a_schur_iteration_that_does_not_converge_is_an_error() {
         3,
         &[-1.0, 1e200, 0.0, -1e200, -1.0, 1e200, 0.0, -1e200, -1.0],
     );
-    let res = lyap(&a, &DMatrix::identity(3, 3));
+    let res = lyap(&a, &DMatrix::identity(3, 3), &LyapSettings::default());
     assert!(
         matches!(res, Err(SolverError::SchurNotConverged { n: 3 })),
         "{res:?}"
@@ -686,14 +960,20 @@ fn a_schur_iteration_that_does_not_converge_is_an_error() {
 
 #[test]
 fn no_stabilizing_solution_found_without_a_named_cause() {
-    use ridelab_solver::NoStabilizingCause;
     // A reachable, observable oscillator weighted by 1e300: the solution (about 1e150)
     // exists, but the residual of any candidate overflows, so none can be certified, and
     // neither the PBH test nor the Hamiltonian's spectrum names a cause.
     let a = m(2, 2, &[0.0, 1.0, -1.0, -1.0]);
     let b = m(2, 1, &[0.0, 1.0]);
     let q = m(2, 2, &[1e300, 0.0, 0.0, 1e300]);
-    let res = care(&a, &b, &q, &DMatrix::identity(1, 1), None);
+    let res = care(
+        &a,
+        &b,
+        &q,
+        &DMatrix::identity(1, 1),
+        None,
+        &CareSettings::default(),
+    );
     assert!(
         matches!(
             res,
@@ -782,7 +1062,9 @@ fn the_diagnosis_of_extremely_scaled_data_returns() {
     );
     let n = m(6, 1, &[-7.2e-3, -1.398e-3, 7.2e-3, 1.398e-3, -2.88e-2, 0.0]);
     let r = m(1, 1, &[2e-6]);
-    let res = within(10, move || care(&f, &g, &q, &r, Some(&n)));
+    let res = within(10, move || {
+        care(&f, &g, &q, &r, Some(&n), &CareSettings::default())
+    });
     assert!(
         matches!(res, Err(SolverError::NoStabilizingSolution { .. })),
         "{res:?}"

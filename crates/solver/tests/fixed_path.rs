@@ -1,12 +1,25 @@
-//! The fixed-size path (n = 6) and the direct (Kronecker) Lyapunov kernel against the
-//! general, dynamic-size path on random quarter cars: the same statuses, solutions that agree to ~1e-12 relative, residuals that are as
-//! small, and the shared-Schur `care_lyap_with` against `care_with` followed by `lyap`.
+//! The kernels' fixed-size instantiation (`Const<6>`, chosen by `Kernel::Auto` at the quarter
+//! car's order) against their dynamic-size one (`Kernel::Dynamic`) on random quarter cars:
+//! the same code, so the same numbers to the last bit, and both accurate (residuals, the
+//! solutions within the bounds their residuals give); the direct (Kronecker) Lyapunov kernel,
+//! a different algorithm, against them; and the shared-Schur `care_lyap` against `care`
+//! followed by `lyap`.
 
 use nalgebra::DMatrix;
 use proptest::prelude::*;
-use ridelab_solver::{
-    care_lyap_with, care_with_kernel, lyap_with_kernel, CareSettings, Kernel, LyapSettings, Status,
-};
+
+mod common;
+
+use common::TestRng;
+use ridelab_solver::{care, care_lyap, lyap, CareSettings, Kernel, LyapSettings, Status};
+
+/// `settings` on another kernel.
+fn with_kernel(settings: &LyapSettings, kernel: Kernel) -> LyapSettings {
+    LyapSettings {
+        kernel,
+        ..settings.clone()
+    }
+}
 
 /// The quarter car of docs/model.md sections 5 and 6 for the given parameters:
 /// `[F, G, A, B, N, D Q_w D']`.
@@ -156,11 +169,12 @@ proptest! {
     fn fixed_and_dynamic_care_agree(p in car()) {
         let [f, g, a, b, n, _] = matrices(&p);
         let s = CareSettings::default();
-        let fast = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Auto);
-        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic);
+        let fast = care(&f, &g, &a, &b, Some(&n), &s);
+        let slow = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..s.clone() });
         match (fast, slow) {
             (Ok(fast), Ok(slow)) => {
-                prop_assert_eq!(fast.report.status, slow.report.status);
+                // One source for both instantiations: the same numbers.
+                prop_assert_eq!(&fast, &slow);
                 prop_assert!(fast.report.residual <= 1e-13, "{:?}", fast.report);
                 prop_assert!(
                     fast.report.residual <= 10.0 * slow.report.residual.max(1e-16),
@@ -172,8 +186,10 @@ proptest! {
                 prop_assert!(dx <= tol && dk <= tol, "X {:e}, K {:e} (tolerance {:e})", dx, dk, tol);
                 // Warm start from a nearby X, as the equivalent-linearization loop does.
                 let nearby = &slow.x * (1.0 + 1e-4);
-                let fast = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, Some(&nearby), Kernel::Auto)
-                    .expect("warm start solves");
+                let warm = CareSettings { warm_start: Some(nearby.clone()), ..s.clone() };
+                let fast = care(&f, &g, &a, &b, Some(&n), &warm).expect("warm start solves");
+                let warm_dynamic = CareSettings { kernel: Kernel::Dynamic, ..warm };
+                prop_assert_eq!(&fast, &care(&f, &g, &a, &b, Some(&n), &warm_dynamic).expect("solves"));
                 prop_assert!(fast.report.residual <= 1e-13, "{:?}", fast.report);
                 let dx = elementwise(&fast.x, &slow.x);
                 prop_assert!(dx <= tol, "warm X {:e} (tolerance {:e})", dx, tol);
@@ -188,14 +204,17 @@ proptest! {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = LyapSettings::default();
         // The passive system and the optimal closed loop.
-        let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &CareSettings::default(), None, Kernel::Dynamic)
+        let sol = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..CareSettings::default() })
             .expect("solvable");
         for sys in [f.clone(), &f - &g * &sol.k] {
-            let slow = lyap_with_kernel(&sys, &w, &s, Kernel::Dynamic);
+            let slow = lyap(&sys, &w, &with_kernel(&s, Kernel::Dynamic));
             for kernel in [Kernel::Auto, Kernel::Direct] {
-                let fast = lyap_with_kernel(&sys, &w, &s, kernel);
+                let fast = lyap(&sys, &w, &with_kernel(&s, kernel));
                 match (fast, slow.clone()) {
                     (Ok(fast), Ok(slow)) => {
+                        if kernel == Kernel::Auto {
+                            prop_assert_eq!(&fast, &slow);
+                        }
                         prop_assert_eq!(fast.report.status, Status::Converged);
                         prop_assert_eq!(slow.report.status, Status::Converged);
                         prop_assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
@@ -218,12 +237,12 @@ proptest! {
     fn shared_schur_matches_separate_solves(p in car()) {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = CareSettings::default();
-        let (sol, cov) = care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &s, None).expect("solvable");
-        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
+        let (sol, cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &s).expect("solvable");
+        let slow = care(&f, &g, &a, &b, Some(&n), &CareSettings { kernel: Kernel::Dynamic, ..s.clone() })
             .expect("solvable");
         // The covariance of the same gain by a separate, general solve.
         let closed = &f - &g * &sol.k;
-        let slow_cov = lyap_with_kernel(&closed, &w, &LyapSettings::default(), Kernel::Dynamic)
+        let slow_cov = lyap(&closed, &w, &with_kernel(&LyapSettings::default(), Kernel::Dynamic))
             .expect("stable");
         let tol = tolerance(&closed, &slow.closed_loop_eigenvalues);
         let dx = elementwise(&sol.x, &slow.x);
@@ -248,64 +267,77 @@ proptest! {
     }
 }
 
-/// Residuals differ from one rounding to another by an order of magnitude either way;
-/// over many cars the fixed-size path must be as accurate as the general one (the median
-/// of the ratio of their residuals at most 2), and so must the shared Schur form.
+/// Over many cars: both instantiations give the same numbers (care, lyap and the shared
+/// Schur form); the direct kernel is as accurate as the Schur path (the median of the ratio
+/// of their residuals at most 2: residuals differ from one rounding to another by an order
+/// of magnitude either way), and the shared Schur form as a separate solve of the closed
+/// loop.
 #[test]
-fn residuals_are_as_small_as_the_general_paths_over_many_cars() {
-    let mut state = 0x5eed_u64;
-    let mut uniform = |lo: f64, hi: f64| {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        lo + (hi - lo) * ((state >> 11) as f64 / (1u64 << 53) as f64)
-    };
-    let mut lyap_ratios = Vec::new();
+fn instantiations_agree_and_residuals_are_as_small_over_many_cars() {
+    let mut rng = TestRng::new(0x5eed);
+    let mut direct_ratios = Vec::new();
     let mut shared_ratios = Vec::new();
-    let mut care_ratios = Vec::new();
     for _ in 0..300 {
         let p = Car {
-            bm: uniform(200.0, 2000.0),
-            m: uniform(20.0, 200.0),
-            k: uniform(1e4, 1e5),
-            c: uniform(200.0, 5000.0),
-            kt: uniform(1e5, 1e6),
-            alpha: uniform(0.05, 1.0),
-            c_h: uniform(-3.0, -0.2),
-            k_h: 10f64.powf(uniform(-3.0, 1.0)),
-            velocity: uniform(1.0, 60.0),
+            bm: rng.range(200.0, 2000.0),
+            m: rng.range(20.0, 200.0),
+            k: rng.range(1e4, 1e5),
+            c: rng.range(200.0, 5000.0),
+            kt: rng.range(1e5, 1e6),
+            alpha: rng.range(0.05, 1.0),
+            c_h: rng.range(-3.0, -0.2),
+            k_h: 10f64.powf(rng.range(-3.0, 1.0)),
+            velocity: rng.range(1.0, 60.0),
             rho: [
-                10f64.powf(uniform(-1.0, 1.0)),
-                10f64.powf(uniform(2.0, 4.0)),
-                10f64.powf(uniform(3.0, 5.0)),
-                10f64.powf(uniform(-7.0, -4.0)),
+                10f64.powf(rng.range(-1.0, 1.0)),
+                10f64.powf(rng.range(2.0, 4.0)),
+                10f64.powf(rng.range(3.0, 5.0)),
+                10f64.powf(rng.range(-7.0, -4.0)),
             ],
         };
         let [f, g, a, b, n, w] = matrices(&p);
         let s = CareSettings::default();
+        let dynamic = CareSettings {
+            kernel: Kernel::Dynamic,
+            ..CareSettings::default()
+        };
         let ls = LyapSettings::default();
-        let slow = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
-            .expect("solvable");
-        let fast =
-            care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Auto).expect("solvable");
-        care_ratios.push(fast.report.residual / slow.report.residual.max(1e-30));
-        let fast_lyap = lyap_with_kernel(&f, &w, &ls, Kernel::Auto).expect("stable");
-        let slow_lyap = lyap_with_kernel(&f, &w, &ls, Kernel::Dynamic).expect("stable");
-        lyap_ratios.push(fast_lyap.report.residual / slow_lyap.report.residual.max(1e-30));
-        let (sol, cov) = care_lyap_with(&f, &g, &a, &b, Some(&n), &w, &s, None).expect("solvable");
+        let lyap_dynamic = LyapSettings {
+            kernel: Kernel::Dynamic,
+            ..LyapSettings::default()
+        };
+        let direct = LyapSettings {
+            kernel: Kernel::Direct,
+            ..LyapSettings::default()
+        };
+        let fast = care(&f, &g, &a, &b, Some(&n), &s).expect("solvable");
+        assert_eq!(
+            fast,
+            care(&f, &g, &a, &b, Some(&n), &dynamic).expect("solvable")
+        );
+        let schur = lyap(&f, &w, &ls).expect("stable");
+        assert_eq!(schur, lyap(&f, &w, &lyap_dynamic).expect("stable"));
+        let kronecker = lyap(&f, &w, &direct).expect("stable");
+        direct_ratios.push(kronecker.report.residual / schur.report.residual.max(1e-30));
+        let (sol, cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &s).expect("solvable");
+        let (sol_dynamic, cov_dynamic) =
+            care_lyap(&f, &g, &a, &b, Some(&n), &w, &dynamic).expect("solvable");
+        assert_eq!((&sol, &cov), (&sol_dynamic, &cov_dynamic));
         let closed = &f - &g * &sol.k;
-        let separate = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
+        let separate = lyap(&closed, &w, &ls).expect("stable");
         shared_ratios.push(cov.report.residual / separate.report.residual.max(1e-30));
     }
     for (what, mut ratios) in [
-        ("care", care_ratios),
-        ("lyap", lyap_ratios),
-        ("shared Schur covariance", shared_ratios),
+        ("direct kernel against the Schur path", direct_ratios),
+        (
+            "shared Schur covariance against the direct kernel",
+            shared_ratios,
+        ),
     ] {
         ratios.sort_by(f64::total_cmp);
         let median = ratios[ratios.len() / 2];
         println!(
-            "{what}: residual ratio fixed/dynamic median {median:.3}, 90th percentile {:.3}, max {:.3}",
+            "{what}: residual ratio median {median:.3}, 90th percentile {:.3}, max {:.3}",
             ratios[ratios.len() * 9 / 10],
             ratios[ratios.len() - 1]
         );
@@ -350,12 +382,22 @@ fn regression_ill_conditioned_closed_loops() {
     ] {
         let [f, g, a, b, n, w] = matrices(&p);
         let s = CareSettings::default();
-        let sol = care_with_kernel(&f, &g, &a, &b, Some(&n), &s, None, Kernel::Dynamic)
-            .expect("solvable");
+        let sol = care(
+            &f,
+            &g,
+            &a,
+            &b,
+            Some(&n),
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..s.clone()
+            },
+        )
+        .expect("solvable");
         let closed = &f - &g * &sol.k;
         let ls = LyapSettings::default();
-        let fast = lyap_with_kernel(&closed, &w, &ls, Kernel::Auto).expect("stable");
-        let slow = lyap_with_kernel(&closed, &w, &ls, Kernel::Dynamic).expect("stable");
+        let fast = lyap(&closed, &w, &ls).expect("stable");
+        let slow = lyap(&closed, &w, &with_kernel(&ls, Kernel::Dynamic)).expect("stable");
         assert_eq!(fast.report.status, Status::Converged);
         assert!(fast.report.residual <= 1e-12, "{:?}", fast.report);
         // Within twice the general path's residual, or at rounding level (100 eps) when
@@ -369,10 +411,10 @@ fn regression_ill_conditioned_closed_loops() {
     }
 }
 
-/// Input the fixed-size path does not take (an indefinite `Q - N R^-1 N'`, a negative `R`)
-/// gets the general path's errors.
+/// Input that has no solution (an indefinite `Q - N R^-1 N'`, a negative `R`) gets the
+/// same error from both instantiations.
 #[test]
-fn errors_are_the_general_paths() {
+fn errors_are_the_same_on_both_instantiations() {
     let p = Car {
         bm: 1000.0,
         m: 100.0,
@@ -390,8 +432,18 @@ fn errors_are_the_general_paths() {
     let indefinite = &a - DMatrix::<f64>::identity(6, 6) * 10.0;
     let minus_r = -&b;
     for (q, r) in [(&indefinite, &b), (&a, &minus_r)] {
-        let fast = care_with_kernel(&f, &g, q, r, Some(&n), &s, None, Kernel::Auto);
-        let slow = care_with_kernel(&f, &g, q, r, Some(&n), &s, None, Kernel::Dynamic);
+        let fast = care(&f, &g, q, r, Some(&n), &s);
+        let slow = care(
+            &f,
+            &g,
+            q,
+            r,
+            Some(&n),
+            &CareSettings {
+                kernel: Kernel::Dynamic,
+                ..s.clone()
+            },
+        );
         assert!(fast.is_err(), "{fast:?}");
         assert_eq!(fast, slow);
     }

@@ -8,29 +8,17 @@
 //! nothing else, and its refusals against the Schur path's.
 
 use nalgebra::DMatrix;
-use ridelab_solver::{
-    discretize, lyap, lyap_transient, lyap_with_kernel, Kernel, LyapSettings, SolverError, Status,
-};
+use ridelab_solver::{discretize, lyap, lyap_transient, Kernel, LyapSettings, SolverError, Status};
 
-/// SplitMix64: a small deterministic generator, so that the tests need no extra crate.
-struct Rng(u64);
+mod common;
 
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
+use common::TestRng as Rng;
 
-    /// Uniform in [-1, 1).
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-
-    fn matrix(&mut self, rows: usize, cols: usize) -> DMatrix<f64> {
-        DMatrix::from_fn(rows, cols, |_, _| self.uniform())
+/// `settings` on another kernel.
+fn with_kernel(settings: &LyapSettings, kernel: Kernel) -> LyapSettings {
+    LyapSettings {
+        kernel,
+        ..settings.clone()
     }
 }
 
@@ -98,7 +86,7 @@ fn kron_oracle(a: &DMatrix<f64>, w: &DMatrix<f64>) -> DMatrix<f64> {
 
 #[test]
 fn lyap_matches_kronecker_oracle() {
-    let mut rng = Rng(0x5EED_0001);
+    let mut rng = Rng::new(0x5EED_0001);
     let mut worst = 0.0_f64;
     for n in 1..=12 {
         for kind in 0..6 {
@@ -108,7 +96,8 @@ fn lyap_matches_kronecker_oracle() {
             } else {
                 symmetric(&mut rng, n)
             };
-            let sol = lyap(&a, &w).unwrap_or_else(|e| panic!("n={n} kind={kind}: {e}"));
+            let sol = lyap(&a, &w, &LyapSettings::default())
+                .unwrap_or_else(|e| panic!("n={n} kind={kind}: {e}"));
             let want = kron_oracle(&a, &w);
             let err = rel(&sol.p, &want);
             worst = worst.max(err);
@@ -153,6 +142,7 @@ fn lyap_closed_forms() {
     let l = lyap(
         &DMatrix::from_element(1, 1, -4.0),
         &DMatrix::from_element(1, 1, 2.0),
+        &LyapSettings::default(),
     )
     .expect("scalar");
     assert!((l.p[(0, 0)] - 0.25).abs() <= 1e-16);
@@ -160,7 +150,7 @@ fn lyap_closed_forms() {
     let d = [-1.0, -0.5, -3.0, -1e-3];
     let a = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&d));
     let w = DMatrix::from_fn(4, 4, |i, j| 1.0 + (i + j) as f64);
-    let l = lyap(&a, &w).expect("diagonal");
+    let l = lyap(&a, &w, &LyapSettings::default()).expect("diagonal");
     let want = DMatrix::from_fn(4, 4, |i, j| -w[(i, j)] / (d[i] + d[j]));
     assert!(rel(&l.p, &want) <= 1e-14, "P = {}", l.p);
     // Damped oscillator x'' + 2 z w x' + w^2 x = white noise of intensity s:
@@ -168,7 +158,7 @@ fn lyap_closed_forms() {
     let (z, om, s) = (0.05, 3.0, 2.0);
     let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -om * om, -2.0 * z * om]);
     let w = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, s]);
-    let l = lyap(&a, &w).expect("oscillator");
+    let l = lyap(&a, &w, &LyapSettings::default()).expect("oscillator");
     let want = DMatrix::from_row_slice(
         2,
         2,
@@ -203,7 +193,7 @@ fn rk4(
 
 #[test]
 fn transient_agrees_with_rk4() {
-    let mut rng = Rng(0x5EED_0002);
+    let mut rng = Rng::new(0x5EED_0002);
     for n in [1, 2, 3, 5, 8] {
         for kind in 0..3 {
             let a = stable(&mut rng, n, kind);
@@ -240,7 +230,7 @@ fn transient_also_integrates_unstable_a() {
 
 #[test]
 fn discretize_matches_rk4() {
-    let mut rng = Rng(0x5EED_0003);
+    let mut rng = Rng::new(0x5EED_0003);
     for n in [1, 3, 6] {
         let a = stable(&mut rng, n, n);
         let w = symmetric_psd(&mut rng, n);
@@ -269,13 +259,13 @@ fn discretize_matches_rk4() {
 
 #[test]
 fn transient_approaches_stationary() {
-    let mut rng = Rng(0x5EED_0004);
+    let mut rng = Rng::new(0x5EED_0004);
     for n in [1, 2, 4, 6, 9, 12] {
         for kind in 0..3 {
             let a = stable(&mut rng, n, kind);
             let w = symmetric_psd(&mut rng, n);
             let p0 = symmetric_psd(&mut rng, n);
-            let st = lyap(&a, &w).expect("stationary");
+            let st = lyap(&a, &w, &LyapSettings::default()).expect("stationary");
             let slowest = st
                 .eigenvalues
                 .iter()
@@ -304,7 +294,7 @@ fn transient_approaches_stationary() {
 
 #[test]
 fn nonuniform_grid_matches_uniform_grid() {
-    let mut rng = Rng(0x5EED_0005);
+    let mut rng = Rng::new(0x5EED_0005);
     for n in [1, 3, 7] {
         let a = stable(&mut rng, n, n);
         let w = symmetric_psd(&mut rng, n);
@@ -349,7 +339,7 @@ fn with_isolated_state(rng: &mut Rng, n: usize, kind: usize) -> DMatrix<f64> {
 
 #[test]
 fn direct_kernel_matches_kronecker_oracle() {
-    let mut rng = Rng(0x5EED_0002);
+    let mut rng = Rng::new(0x5EED_0002);
     let settings = LyapSettings::default();
     let mut worst = 0.0_f64;
     for n in 1..=6 {
@@ -371,7 +361,7 @@ fn direct_kernel_matches_kronecker_oracle() {
                     ),
                 };
                 let tag = format!("n={n} kind={kind} isolated={isolated}");
-                let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Direct)
+                let sol = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct))
                     .unwrap_or_else(|e| panic!("{tag}: {e}"));
                 // Solved by the kernel itself, not by the Schur path it falls back on.
                 assert!(sol.eigenvalues.is_empty(), "{tag}: fell back");
@@ -404,7 +394,7 @@ fn rotated_diagonal(rng: &mut Rng, d: &[f64]) -> DMatrix<f64> {
 
 #[test]
 fn direct_kernel_refuses_what_the_schur_path_refuses() {
-    let mut rng = Rng(0x5EED_0003);
+    let mut rng = Rng::new(0x5EED_0003);
     let settings = LyapSettings::default();
     let id3 = DMatrix::<f64>::identity(3, 3);
     let cases: Vec<(&str, DMatrix<f64>, DMatrix<f64>)> = vec![
@@ -444,8 +434,8 @@ fn direct_kernel_refuses_what_the_schur_path_refuses() {
         ),
     ];
     for (what, a, w) in cases {
-        let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct);
-        let schur = lyap_with_kernel(&a, &w, &settings, Kernel::Auto);
+        let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct));
+        let schur = lyap(&a, &w, &settings);
         assert!(
             matches!(direct, Err(SolverError::NotStable { .. })),
             "{what}: {direct:?}"
@@ -456,23 +446,28 @@ fn direct_kernel_refuses_what_the_schur_path_refuses() {
 
 #[test]
 fn direct_kernel_leaves_ill_conditioned_operators_to_the_schur_path() {
-    let mut rng = Rng(0x5EED_0004);
+    let mut rng = Rng::new(0x5EED_0004);
     let settings = LyapSettings::default();
     // A mode at -1e-11 against ||A|| ~ 3: ||Q|| ||A|| ~ 1e11, above the kernel's limit.
     let a = rotated_diagonal(&mut rng, &[-1e-11, -1.0, -3.0]);
     let w = symmetric_psd(&mut rng, 3);
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
     assert_eq!(direct.eigenvalues.len(), 3, "the Schur path solved it");
-    assert_eq!(
-        Ok(direct),
-        lyap_with_kernel(&a, &w, &settings, Kernel::Auto)
-    );
+    assert_eq!(Ok(direct), lyap(&a, &w, &settings));
     // A mode at -1e-7 (||Q|| ||A|| ~ 1e7) is the kernel's, with a step of refinement.
     let a = rotated_diagonal(&mut rng, &[-1e-7, -1.0, -3.0]);
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
     assert!(direct.eigenvalues.is_empty(), "the kernel solved it");
     let err = rel(&direct.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-8, "relative difference {err:e}");
+    // Below a stricter limit of the settings it is the Schur path's again.
+    let strict = LyapSettings {
+        direct_condition_limit: 1e5,
+        ..with_kernel(&settings, Kernel::Direct)
+    };
+    let schur = lyap(&a, &w, &strict).expect("stable");
+    assert_eq!(schur.eigenvalues.len(), 3, "the Schur path solved it");
+    assert_eq!(Ok(schur), lyap(&a, &w, &settings));
 }
 
 /// Cases found by review: an accepted ill-conditioned operator (estimate 6e9) whose plain
@@ -488,8 +483,8 @@ fn direct_kernel_review_cases() {
         -82.2436, -15.9556, -78.2523,
     ]);
     let w = DMatrix::from_fn(3, 3, |r, c| if r == 2 && c == 2 { 1.0 } else { 0.0 });
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
-    let schur = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
+    let schur = lyap(&a, &w, &with_kernel(&settings, Kernel::Dynamic)).expect("stable");
     let d = rel(&direct.p, &schur.p);
     assert!(d <= 1e-8, "direct and Schur differ by {d:e} relative");
 
@@ -506,15 +501,15 @@ fn direct_kernel_review_cases() {
         residual_tolerance: 3e-17,
         ..LyapSettings::default()
     };
-    let direct = lyap_with_kernel(&a, &w, &strict, Kernel::Direct).expect("stable");
-    let auto = lyap_with_kernel(&a, &w, &strict, Kernel::Auto).expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&strict, Kernel::Direct)).expect("stable");
+    let auto = lyap(&a, &w, &strict).expect("stable");
     assert_eq!(direct.report.status, auto.report.status);
 
     // Norms that underflow and overflow: never a NaN residual.
     let a = DMatrix::from_element(1, 1, -2.0186e-294);
     let w = DMatrix::from_element(1, 1, 1.0);
-    let direct = lyap_with_kernel(&a, &w, &settings, Kernel::Direct).expect("stable");
-    let auto = lyap_with_kernel(&a, &w, &settings, Kernel::Auto).expect("stable");
+    let direct = lyap(&a, &w, &with_kernel(&settings, Kernel::Direct)).expect("stable");
+    let auto = lyap(&a, &w, &settings).expect("stable");
     assert!(direct.report.residual <= 1e-15, "{:?}", direct.report);
     assert_eq!(direct.report.status, Status::Converged);
     assert_eq!((direct.p, direct.report), (auto.p, auto.report));
@@ -533,7 +528,7 @@ fn schur_path_with_an_underflowing_subdiagonal() {
         a0[(1, 0)] = 0.0;
         let want = kron_oracle(&a0, &w);
         for kernel in [Kernel::Dynamic, Kernel::Auto, Kernel::Direct] {
-            let sol = lyap_with_kernel(&a, &w, &settings, kernel).expect("stable");
+            let sol = lyap(&a, &w, &with_kernel(&settings, kernel)).expect("stable");
             assert_eq!(sol.report.status, Status::Converged, "{tiny:e} {kernel:?}");
             let err = rel(&sol.p, &want);
             assert!(err <= 1e-14, "{tiny:e} {kernel:?}: relative error {err:e}");
@@ -548,7 +543,7 @@ fn schur_path_with_an_underflowing_subdiagonal() {
         -1e-210, 0.1, 0.9, -2.5,
     ]);
     let w = DMatrix::<f64>::identity(4, 4);
-    let sol = lyap_with_kernel(&a, &w, &settings, Kernel::Dynamic).expect("stable");
+    let sol = lyap(&a, &w, &with_kernel(&settings, Kernel::Dynamic)).expect("stable");
     let err = rel(&sol.p, &kron_oracle(&a, &w));
     assert!(err <= 1e-13, "order 4: relative error {err:e}");
 }
@@ -561,7 +556,7 @@ fn residuals_at_extreme_scales() {
     let a = DMatrix::from_row_slice(2, 2, &[-1e200, 1.0, -1.0, -1e200]);
     let w = DMatrix::<f64>::identity(2, 2);
     for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
-        let sol = lyap_with_kernel(&a, &w, &settings, kernel).expect("stable");
+        let sol = lyap(&a, &w, &with_kernel(&settings, kernel)).expect("stable");
         assert_eq!(
             sol.report.status,
             Status::Converged,
@@ -573,6 +568,41 @@ fn residuals_at_extreme_scales() {
             (sol.p[(0, 0)] - 5e-201).abs() <= 1e-15 * 5e-201,
             "{kernel:?}: {}",
             sol.p
+        );
+    }
+}
+
+/// Regression: `U diag(0, -1, -3) U'` whose Schur form keeps the eigenvalues 0 and -3 in one
+/// 2x2 block (its subdiagonal entry, 2e-7, passes the deflation test): the zero came out as
+/// -2.2e-16 and the 4x4 elimination of the block met no small pivot, so `lyap` returned a
+/// covariance of 1e15 instead of refusing. The eigenvalue sums of such blocks are tested.
+#[test]
+fn a_zero_eigenvalue_in_a_real_2x2_block_is_not_stable() {
+    let a = DMatrix::from_row_slice(
+        3,
+        3,
+        &[
+            -0.4032148721108406,
+            0.6209847689783234,
+            -0.7964818749282387,
+            0.6209847689783234,
+            -1.828867974808729,
+            0.81459122162196,
+            -0.7964818749282387,
+            0.8145912216219602,
+            -1.7679171530804307,
+        ],
+    );
+    let w = DMatrix::identity(3, 3);
+    for kernel in [Kernel::Auto, Kernel::Dynamic, Kernel::Direct] {
+        let settings = LyapSettings {
+            kernel,
+            ..LyapSettings::default()
+        };
+        let res = lyap(&a, &w, &settings);
+        assert!(
+            matches!(res, Err(SolverError::NotStable { re, .. }) if re.abs() < 1e-14),
+            "{kernel:?}: {res:?}"
         );
     }
 }

@@ -13,7 +13,7 @@
 use nalgebra::DMatrix;
 use proptest::collection::vec;
 use proptest::prelude::*;
-use ridelab_solver::{care, lyap, Status};
+use ridelab_solver::{care, lyap, CareSettings, LyapSettings, Status};
 
 fn rel(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).norm() / b.norm().max(f64::MIN_POSITIVE)
@@ -222,7 +222,7 @@ proptest! {
             "n={} m={} uncontrollable={} coupled={} rotated={} cross={} rank_q={}\n{:?}",
             raw.n, raw.m, raw.uncontrollable, raw.coupled, raw.rotated, raw.cross, raw.rank_q, p
         );
-        let sol = care(&p.a, &p.b, &p.q, &p.r, p.n.as_ref());
+        let sol = care(&p.a, &p.b, &p.q, &p.r, p.n.as_ref(), &CareSettings::default());
         prop_assert!(sol.is_ok(), "{:?} for {}", sol.as_ref().err(), p_ctx);
         let sol = sol.expect("checked");
         let x = &sol.x;
@@ -307,7 +307,7 @@ proptest! {
             (a, &w + w.transpose())
         }))
     ) {
-        let sol = lyap(&a, &w);
+        let sol = lyap(&a, &w, &LyapSettings::default());
         prop_assert!(sol.is_ok(), "{:?}", sol.as_ref().err());
         let sol = sol.expect("checked");
         let want = kron_lyap(&a, &w).expect("stable A: non-singular operator");

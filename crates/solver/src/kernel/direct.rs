@@ -18,11 +18,11 @@
 //! - **Conditioning.** `||Q||` bounds the inverse of the Lyapunov operator from below, so
 //!   `||Q||_F ||A_RR||_F` estimates its condition. Above `REFINE_ABOVE` (1e6, where the
 //!   LU's forward error would pass 1e-10) the solve takes one step of iterative refinement
-//!   with residuals summed in double-double; above `CONDITION_LIMIT` (1e10: an eigenvalue
-//!   within about 1e-10 relative of the imaginary axis, or a nearly singular operator) the
-//!   kernel gives up.
+//!   with residuals summed in double-double; above the condition limit (a setting, by
+//!   default `CONDITION_LIMIT` = 1e10: an eigenvalue within about 1e-10 relative of the
+//!   imaginary axis, or a nearly singular operator) the kernel gives up.
 //!
-//! Like the other fixed-size kernels this is a fast path only: it returns `None` whenever it
+//! It is a fast path only: it returns `None` whenever it
 //! cannot certify its answer (a pivot below rounding, no certificate, an ill-conditioned
 //! operator, a residual above the tolerance, a number that is not finite), and the caller
 //! then runs the Schur path, which decides and diagnoses. The kernel computes no
@@ -31,16 +31,31 @@
 //! Cost at n = 6 with one isolated state (the quarter car): an LU of order 15, about 1100
 //! multiply-adds, and no QR sweeps; 1.3 us against 2.7 us for the Schur path.
 
-use crate::fixed::Mat;
+use nalgebra::SMatrix;
 
-/// The largest order the kernel takes.
+use super::bartels_stewart::relative_residual;
+use super::positive_definite_shifted;
+
+/// A square matrix of order `N`, row-major: the kernel's own storage, whose sub-blocks and
+/// Kronecker systems have orders that are functions of `N` (const generics).
+pub(crate) type Mat<const N: usize> = [[f64; N]; N];
+
+/// `m` as an nalgebra matrix, for the kernels shared with the Schur path.
+fn matrix<const N: usize>(m: &Mat<N>) -> SMatrix<f64, N, N> {
+    SMatrix::from_fn(|r, c| m[r][c])
+}
+
+/// The largest order the kernel takes: its Kronecker system has `n (n + 1) / 2` unknowns
+/// (21 here) and costs `O(n^6)`, so it pays only for small orders. The sub-blocks it
+/// solves are instantiated at every order up to this one (`rest_block::<N, M, U>` below).
 pub(crate) const MAX_ORDER: usize = 6;
 
-/// `||Q||_F ||A_RR||_F` above which the operator is too ill-conditioned for the kernel.
-/// For a normal `A_RR` it is about `||A|| / (2 |Re lambda|)` of its slowest eigenvalue.
+/// The default `||Q||_F ||A_RR||_F` above which the operator is too ill-conditioned for
+/// the kernel (`LyapSettings::direct_condition_limit`). For a normal `A_RR` it is about
+/// `||A|| / (2 |Re lambda|)` of its slowest eigenvalue.
 /// 1e10 is as far as the model's convergence sweep (9072 points, `tests/convergence.rs`)
 /// was checked to converge as often on the refined kernel as on the Schur path.
-const CONDITION_LIMIT: f64 = 1e10;
+pub(crate) const CONDITION_LIMIT: f64 = 1e10;
 
 /// `||Q||_F ||A_RR||_F` above which the solve takes a step of iterative refinement: the
 /// LU's forward error, about that number times rounding, would otherwise exceed 1e-10,
@@ -48,12 +63,13 @@ const CONDITION_LIMIT: f64 = 1e10;
 const REFINE_ABOVE: f64 = 1e6;
 
 /// `A P + P A' + W = 0` for a stable `A` of order `N <= MAX_ORDER` and a symmetric `W`
-/// (only its upper triangle is read), with its relative residual (as
-/// `fixed::lyap_relative_residual`). `None` when the kernel cannot certify the answer.
+/// (only its upper triangle is read), with its relative residual (that of the Schur
+/// path). `None` when the kernel cannot certify the answer.
 pub(crate) fn lyap<const N: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
     residual_tolerance: f64,
+    condition_limit: f64,
 ) -> Option<(Mat<N>, f64)> {
     if N > MAX_ORDER || N == 0 {
         return None;
@@ -87,15 +103,16 @@ pub(crate) fn lyap<const N: usize>(
     }
     let solved = match m {
         0 => Some(()),
-        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p),
-        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p),
-        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p),
-        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p),
-        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p),
-        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p),
+        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
     };
     solved?;
-    let residual = crate::fixed::lyap_relative_residual(a, &p, &symmetric_from_upper(w));
+    let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
+    let residual = relative_residual(&matrix(a), &matrix(&p), &w_sym);
     if residual <= residual_tolerance && p.iter().flatten().all(|v| v.is_finite()) {
         Some((p, residual))
     } else {
@@ -111,10 +128,11 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
     rest: &[usize],
     iso: &[usize],
     p: &mut Mat<N>,
+    condition_limit: f64,
 ) -> Option<()> {
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
-    let largest = amax(&a_rr);
+    let largest = super::amax(&matrix(&a_rr));
     // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
     for &k in iso {
         let mut s = a_rr;
@@ -146,7 +164,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
         }
     }
     // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest)?;
+    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
     for (r, &i) in rest.iter().enumerate() {
         for (c, &j) in rest.iter().enumerate() {
             p[i][j] = p_rr[r][c];
@@ -164,10 +182,6 @@ fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
     }
 }
 
-fn symmetric_from_upper<const N: usize>(w: &Mat<N>) -> Mat<N> {
-    std::array::from_fn(|i| std::array::from_fn(|j| upper(w, i, j)))
-}
-
 /// Index of the unknown `P_ij` (`i <= j`) of an order-`m` symmetric matrix, row by row of
 /// the upper triangle.
 fn index(m: usize, i: usize, j: usize) -> usize {
@@ -175,18 +189,16 @@ fn index(m: usize, i: usize, j: usize) -> usize {
     i * m - i * (i + 1) / 2 + j
 }
 
-/// The largest absolute entry.
-fn amax<const M: usize>(m: &Mat<M>) -> f64 {
-    m.iter()
-        .flatten()
-        .fold(0.0, |acc, v| if v.abs() > acc { v.abs() } else { acc })
-}
-
 /// `A P + P A' + W = 0` of order `M` (upper triangle of `W`) for an `A` certified stable
 /// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
 /// operator is too ill-conditioned; `scale` bounds the operator's entries.
-fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -> Option<Mat<M>> {
+fn reduced<const M: usize, const U: usize>(
+    a: &Mat<M>,
+    w: &Mat<M>,
+    scale: f64,
+    condition_limit: f64,
+) -> Option<Mat<M>> {
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
     let mut k = [[0.0; U]; U];
     let mut rhs_p = [0.0; U];
@@ -212,7 +224,7 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     let norm_a = norm(a);
     let (mut p, q) = (unpack(&xy, 0), unpack(&xy, 1));
     let condition = norm(&q) * norm_a;
-    if condition.is_nan() || condition > CONDITION_LIMIT {
+    if condition.is_nan() || condition > condition_limit {
         return None;
     }
     // Lyapunov's theorem for the computed Q: with E = A Q + Q A' + I, A Q + Q A' = -(I - E)
@@ -228,10 +240,7 @@ fn reduced<const M: usize, const U: usize>(a: &Mat<M>, w: &Mat<M>, scale: f64) -
     } else {
         identity_residual_norm(a, &q)
     };
-    if e_norm.is_nan()
-        || e_norm > 0.5
-        || !crate::fixed::positive_definite_shifted(&q, -0.25 / norm_a)
-    {
+    if e_norm.is_nan() || e_norm > 0.5 || !positive_definite_shifted(&matrix(&q), -0.25 / norm_a) {
         return None;
     }
     if refine {

@@ -1,0 +1,260 @@
+//! The stabilizing solution of `A'X + XA - XGX + Q = 0` from the matrix sign function of
+//! its Hamiltonian `H = [A, -G; -Q, -A']` (order `2n`), by the Newton iteration
+//! `Z <- (c Z + Z^-1 / c) / 2` with determinant scaling `c = |det Z|^(-1/2n)`, and the
+//! least-squares solution of `(S + I) [I; X] = 0` by Householder QR. The stable invariant
+//! subspace comes without an ordered Schur form.
+//!
+//! ## Reference
+//!
+//! - J. D. Roberts, "Linear model reduction and solution of the algebraic Riccati equation
+//!   by use of the sign function", Int. J. Control 32(4), 1980.
+//! - R. Byers, "Solving the algebraic Riccati equation with the matrix sign function",
+//!   Linear Algebra Appl. 85, 1987 (determinant scaling).
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, DimAdd, DimSum, OMatrix, OVector, U1};
+
+use super::{all_finite, symmetrize, Square};
+
+/// A relative change of the iterate above this keeps the determinant scaling on: far from
+/// convergence (or when an eigenvalue near the imaginary axis has just been thrown far
+/// out) it is what keeps the iteration from crawling; near it, it only slows the
+/// quadratic phase.
+const SCALING_ABOVE: f64 = 1e-2;
+
+/// A change that is no longer falling by at least this factor per iteration is stalled
+/// (see [`Settings::stall_tolerance`]).
+const STALL_RATIO: f64 = 0.5;
+
+/// The running product of pivots in the determinant is moved into its logarithm whenever
+/// it leaves this range, so that it neither overflows nor underflows.
+const PIVOT_PRODUCT_RANGE: std::ops::RangeInclusive<f64> = 1e-150..=1e150;
+
+/// What the sign iteration stops at.
+pub(crate) struct Settings {
+    /// The relative change (1-norm) of the iterate at which it has converged.
+    pub(crate) tolerance: f64,
+    /// On an ill-conditioned Hamiltonian (eigenvalues near the imaginary axis) rounding
+    /// stops the quadratic convergence above `tolerance`: a change below this that no
+    /// longer falls fast is taken as converged, and Newton's refinement takes over.
+    pub(crate) stall_tolerance: f64,
+    pub(crate) max_iterations: usize,
+}
+
+/// `X` from the sign function, with the iterations used and whether the iteration limit
+/// ended them; `None` when an inverse or the least-squares solve fails or leaves the
+/// numbers.
+pub(crate) fn solve<D>(
+    a: &Square<D>,
+    g: &Square<D>,
+    q: &Square<D>,
+    settings: &Settings,
+) -> Option<(Square<D>, usize, bool)>
+where
+    D: Dim + DimAdd<D>,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<DimSum<D, D>, DimSum<D, D>>
+        + Allocator<DimSum<D, D>, D>
+        + Allocator<DimSum<D, D>>,
+{
+    let d = a.shape_generic().0;
+    let n = a.nrows();
+    let m = d.add(d);
+    let mut z = OMatrix::<f64, DimSum<D, D>, DimSum<D, D>>::zeros_generic(m, m);
+    for r in 0..n {
+        for c in 0..n {
+            z[(r, c)] = a[(r, c)];
+            z[(r, n + c)] = -g[(r, c)];
+            z[(n + r, c)] = -q[(r, c)];
+            z[(n + r, n + c)] = -a[(c, r)];
+        }
+    }
+    let n2 = 2 * n;
+    let mut iterations = 0;
+    let mut converged = false;
+    let mut scaling = true;
+    let mut last_change = f64::INFINITY;
+    let mut diff_sums = OVector::<f64, DimSum<D, D>>::zeros_generic(m, U1);
+    let mut next_sums = OVector::<f64, DimSum<D, D>>::zeros_generic(m, U1);
+    while iterations < settings.max_iterations {
+        iterations += 1;
+        let mut inv = z.clone();
+        let log_det = invert(&mut inv, scaling)?;
+        let c = if scaling {
+            let c = (-log_det / n2 as f64).exp();
+            if c.is_finite() && c > 0.0 {
+                c
+            } else {
+                1.0
+            }
+        } else {
+            1.0
+        };
+        let (cz, ci) = (0.5 * c, 0.5 / c);
+        // The update, and the column sums of |next - Z| and |next| for the 1-norms.
+        diff_sums.fill(0.0);
+        next_sums.fill(0.0);
+        for col in 0..n2 {
+            for r in 0..n2 {
+                let old = z[(r, col)];
+                let next = cz * old + ci * inv[(r, col)];
+                diff_sums[col] += (next - old).abs();
+                next_sums[col] += next.abs();
+                z[(r, col)] = next;
+            }
+        }
+        let next_norm = next_sums.as_slice().iter().fold(0.0_f64, |a, &b| a.max(b));
+        if !next_norm.is_finite() || !all_finite(&z) {
+            return None;
+        }
+        let change = diff_sums.as_slice().iter().fold(0.0_f64, |a, &b| a.max(b)) / next_norm;
+        scaling = change > SCALING_ABOVE;
+        if change <= settings.tolerance {
+            converged = true;
+            break;
+        }
+        if change <= settings.stall_tolerance && change > STALL_RATIO * last_change {
+            converged = true;
+            break;
+        }
+        last_change = change;
+    }
+    // (S + I) [I; X] = 0  =>  [S12; S22 + I] X = -[S11 + I; S21], by Householder QR.
+    let mut lhs = OMatrix::<f64, DimSum<D, D>, D>::zeros_generic(m, d);
+    let mut rhs = OMatrix::<f64, DimSum<D, D>, D>::zeros_generic(m, d);
+    for r in 0..n2 {
+        for c in 0..n {
+            lhs[(r, c)] = z[(r, n + c)];
+            rhs[(r, c)] = -z[(r, c)];
+        }
+    }
+    for i in 0..n {
+        lhs[(n + i, i)] += 1.0;
+        rhs[(i, i)] -= 1.0;
+    }
+    let mut v = OVector::<f64, DimSum<D, D>>::zeros_generic(m, U1);
+    for k in 0..n {
+        let tail: f64 = ((k + 1)..n2).map(|i| lhs[(i, k)] * lhs[(i, k)]).sum();
+        if tail == 0.0 {
+            continue;
+        }
+        let x0 = lhs[(k, k)];
+        let norm = (x0 * x0 + tail).sqrt();
+        let alpha = if x0 > 0.0 { -norm } else { norm };
+        v.fill(0.0);
+        v[k] = x0 - alpha;
+        for i in (k + 1)..n2 {
+            v[i] = lhs[(i, k)];
+        }
+        let vtv: f64 = v.as_slice().iter().map(|x| x * x).sum();
+        let beta = 2.0 / vtv;
+        lhs[(k, k)] = alpha;
+        for i in (k + 1)..n2 {
+            lhs[(i, k)] = 0.0;
+        }
+        for c in (k + 1)..n {
+            let s: f64 = (k..n2).map(|i| v[i] * lhs[(i, c)]).sum::<f64>() * beta;
+            for i in k..n2 {
+                lhs[(i, c)] -= s * v[i];
+            }
+        }
+        for c in 0..n {
+            let s: f64 = (k..n2).map(|i| v[i] * rhs[(i, c)]).sum::<f64>() * beta;
+            for i in k..n2 {
+                rhs[(i, c)] -= s * v[i];
+            }
+        }
+    }
+    let mut x = Square::<D>::zeros_generic(d, d);
+    for c in 0..n {
+        for r in (0..n).rev() {
+            if lhs[(r, r)] == 0.0 {
+                return None;
+            }
+            let mut s = rhs[(r, c)];
+            for k in (r + 1)..n {
+                s -= lhs[(r, k)] * x[(k, c)];
+            }
+            x[(r, c)] = s / lhs[(r, r)];
+        }
+    }
+    if !all_finite(&x) {
+        return None;
+    }
+    symmetrize(&mut x);
+    Some((x, iterations, !converged))
+}
+
+/// In-place Gauss-Jordan inverse with partial pivoting; returns `log |det|` (if `want_det`,
+/// else 0), or `None` for an exactly singular (or non-finite) matrix.
+fn invert<M: Dim>(a: &mut OMatrix<f64, M, M>, want_det: bool) -> Option<f64>
+where
+    DefaultAllocator: Allocator<M, M> + Allocator<M>,
+{
+    let m = a.shape_generic().0;
+    let size = a.nrows();
+    let mut pivots = OVector::<usize, M>::from_element_generic(m, U1, 0);
+    let mut pivot_row = OVector::<f64, M>::zeros_generic(m, U1);
+    let mut factors = OVector::<f64, M>::zeros_generic(m, U1);
+    // log |det| = log of the product of the pivots, taken in pieces that stay in range.
+    let mut log_det = 0.0;
+    let mut product = 1.0_f64;
+    for k in 0..size {
+        let mut p = k;
+        let mut best = a[(k, k)].abs();
+        for i in (k + 1)..size {
+            if a[(i, k)].abs() > best {
+                best = a[(i, k)].abs();
+                p = i;
+            }
+        }
+        if best == 0.0 || !best.is_finite() {
+            return None;
+        }
+        a.swap_rows(k, p);
+        pivots[k] = p;
+        if want_det {
+            product *= best;
+            if !PIVOT_PRODUCT_RANGE.contains(&product) {
+                log_det += product.ln();
+                product = 1.0;
+            }
+        }
+        let inv = 1.0 / a[(k, k)];
+        a[(k, k)] = 1.0;
+        for c in 0..size {
+            a[(k, c)] *= inv;
+            pivot_row[c] = a[(k, c)];
+        }
+        // Every other row i loses f_i times the pivot row (f_i its entry in column k, which
+        // becomes -f_i / pivot); each entry changes once, so the columns can be swept one
+        // after the other down the column-major storage.
+        for i in 0..size {
+            factors[i] = if i == k { 0.0 } else { a[(i, k)] };
+            if factors[i] != 0.0 {
+                a[(i, k)] = 0.0;
+            }
+        }
+        // A zero factor (the pivot row's own, and rows already zero in column k) subtracts
+        // an exact +0.0, selected rather than multiplied: `v - 0.0 == v` for every `v`, -0.0
+        // included, so the sweep needs no branch and changes what skipping would.
+        let data = a.as_mut_slice();
+        for (c, column) in data.chunks_exact_mut(size).enumerate() {
+            let pc = pivot_row[c];
+            for (v, &f) in column.iter_mut().zip(factors.as_slice()) {
+                *v -= if f != 0.0 { f * pc } else { 0.0 };
+            }
+        }
+    }
+    for k in (0..size).rev() {
+        let p = pivots[k];
+        if p != k {
+            a.swap_columns(k, p);
+        }
+    }
+    Some(if want_det {
+        log_det + product.ln()
+    } else {
+        0.0
+    })
+}
