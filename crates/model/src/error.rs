@@ -60,6 +60,27 @@ pub enum ModelError {
     )]
     SingularResponse { frequency: f64 },
     /// A setting out of its range.
+    /// A limit of the constrained design that is not a metric it can limit or not a
+    /// positive RMS value.
+    #[error("invalid limit {name} = {}: expected {expected}", number(*value))]
+    InvalidLimit {
+        name: String,
+        value: f64,
+        expected: &'static str,
+    },
+    /// No stabilizing controller meets the limits: the multipliers of `limits` grow without
+    /// bound while the limits stay violated.
+    #[error(
+        "infeasible: no stabilizing controller meets {limits} (at iteration {iteration} of \
+         equivalent linearization)"
+    )]
+    Infeasible { limits: String, iteration: usize },
+    /// The multipliers of the constrained design were not found.
+    #[error(
+        "the constrained design did not converge at iteration {iteration}: KKT residual \
+         {residual:e}"
+    )]
+    DualNotConverged { iteration: usize, residual: f64 },
     #[error("invalid setting {name} = {value}: expected {expected}")]
     InvalidSetting {
         name: &'static str,

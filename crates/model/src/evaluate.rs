@@ -7,6 +7,7 @@ use ridelab_solver::{
 };
 
 use crate::anderson::Anderson;
+use crate::constrained::{self, DualFailure, Limits, Multipliers};
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
 use crate::system::{state, System, STATES};
@@ -345,13 +346,163 @@ pub fn evaluate(
     model: ModelKind,
     settings: &Settings,
 ) -> Result<Evaluation, ModelError> {
+    iterate(params, control, model, settings, None).map(|(e, _)| e)
+}
+
+/// The constrained optimal controller of a design point ([`crate::constrained`]): the
+/// equivalent-linear iteration with, at each pass, the multipliers of `limits` for the
+/// pass's coefficients; the controller is the LQR design with `rho2`, `rho3` the
+/// multipliers and `rho4 + rho_u`, and the objective `rho1 E[y1''^2] + rho4 E[u^2]` with
+/// the parameters' own `rho1` and `rho4` (their `rho2` and `rho3` only start the search).
+#[derive(Debug, Clone)]
+pub struct ConstrainedEvaluation {
+    /// The design at the fixed point; its parameters carry the multipliers as weights.
+    pub evaluation: Evaluation,
+    pub limits: Limits,
+    pub multipliers: Multipliers,
+    /// `rho1 E[y1''^2] + rho4 E[u^2]`.
+    pub objective: f64,
+}
+
+/// Evaluates the constrained optimal controller of a design point under `limits`.
+///
+/// # Errors
+///
+/// As [`evaluate`]; no limit (`InvalidLimit`); limits that no stabilizing controller meets
+/// (`Infeasible`); multipliers not found (`DualNotConverged`).
+pub fn evaluate_constrained(
+    params: &Params,
+    model: ModelKind,
+    limits: &Limits,
+    settings: &Settings,
+) -> Result<ConstrainedEvaluation, ModelError> {
+    if limits.is_empty() {
+        return Err(ModelError::InvalidLimit {
+            name: "limits".to_string(),
+            value: 0.0,
+            expected: "at least one limit (rms_stroke, rms_tyre_deflection, rms_control_force)",
+        });
+    }
+    let (evaluation, multipliers) =
+        iterate(params, Control::Active, model, settings, Some(limits))?;
+    let multipliers = multipliers.expect("an active design with limits has multipliers");
+    let m = &evaluation.metrics;
+    let objective = params.weights.rho1 * m.j1 + params.weights.rho4 * m.j4;
+    Ok(ConstrainedEvaluation {
+        evaluation,
+        limits: *limits,
+        multipliers,
+        objective,
+    })
+}
+
+/// The metrics of the LQR design of one pass at the weights of `q` (for the multipliers'
+/// search), with exact solves.
+fn design_metrics(
+    q: &Params,
+    eq: &Equivalent,
+    regime: Regime,
+    noise: &DMatrix<f64>,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+) -> Result<Metrics, ModelError> {
+    let settings = CareSettings::default();
+    let pass = if regime == Regime::Algebraic {
+        solve_pass_algebraic(q, eq, Control::Active, &settings, riccati, iteration)?
+    } else {
+        solve_pass(q, eq, Control::Active, noise, &settings, riccati, iteration)?
+    };
+    let sys = pass.sys.unwrap_or_else(|| System::new(q, eq));
+    let mut k = [0.0; STATES];
+    if let Some(gain) = &pass.gain {
+        k.copy_from_slice(gain.as_slice());
+    }
+    if matches!(regime, Regime::Linear | Regime::Decoupled) {
+        k[state::Z] = 0.0;
+    }
+    Ok(metrics(&sys, q, &k, &pass.cov))
+}
+
+/// The weights of `base` with the multipliers of a constrained design.
+fn with_multipliers(base: &Params, m: Multipliers) -> Params {
+    let mut q = *base;
+    q.weights.rho2 = m.rho2;
+    q.weights.rho3 = m.rho3;
+    q.weights.rho4 = base.weights.rho4 + m.rho_u;
+    q
+}
+
+/// The multipliers of `limits` for the pass at `eq` (`start`: the previous pass's, or none
+/// for the first, which starts from the parameters' own rho2 and rho3).
+#[allow(clippy::too_many_arguments)]
+fn multipliers_of(
+    base: &Params,
+    eq: &Equivalent,
+    regime: Regime,
+    noise: &DMatrix<f64>,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+    limits: &Limits,
+    start: Option<Multipliers>,
+) -> Result<Multipliers, ModelError> {
+    let start = start.unwrap_or(Multipliers {
+        rho2: base.weights.rho2,
+        rho3: base.weights.rho3,
+        rho_u: 0.0,
+    });
+    // The natural size of each multiplier: the objective over its limit squared.
+    let probe = design_metrics(
+        &with_multipliers(base, start),
+        eq,
+        regime,
+        noise,
+        riccati,
+        iteration,
+    )?;
+    let objective =
+        (base.weights.rho1 * probe.j1 + base.weights.rho4 * probe.j4).max(f64::MIN_POSITIVE);
+    let lim = limits.values();
+    let scale: [f64; 3] = std::array::from_fn(|i| lim[i].map_or(1.0, |v| objective / (v * v)));
+    let mut oracle = |m: Multipliers| -> Result<[f64; 3], ModelError> {
+        let q = with_multipliers(base, m);
+        let mm = design_metrics(&q, eq, regime, noise, riccati, iteration)?;
+        Ok([mm.j2, mm.j3, mm.j4])
+    };
+    match constrained::solve(limits, scale, start, &mut oracle) {
+        Ok((m, _)) => Ok(m),
+        Err(DualFailure::Model(e)) => Err(e),
+        Err(DualFailure::Infeasible(which)) => Err(ModelError::Infeasible {
+            limits: which
+                .iter()
+                .map(|&i| format!("{} <= {}", constrained::LIMITED[i], lim[i].unwrap_or(0.0)))
+                .collect::<Vec<_>>()
+                .join(" and "),
+            iteration,
+        }),
+        Err(DualFailure::NotConverged { residual }) => Err(ModelError::DualNotConverged {
+            iteration,
+            residual,
+        }),
+    }
+}
+
+/// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`].
+fn iterate(
+    params: &Params,
+    control: Control,
+    model: ModelKind,
+    settings: &Settings,
+    design: Option<&Limits>,
+) -> Result<(Evaluation, Option<Multipliers>), ModelError> {
     params.validate(control)?;
     settings.validate()?;
     crate::scale::check_scales(params, control, model)?;
-    let p = match model {
+    let base = match model {
         ModelKind::Linear => params.linear(),
         ModelKind::Nonlinear => *params,
     };
+    let mut p = base;
+    let mut multipliers: Option<Multipliers> = None;
     let regime = Regime::of(&p);
     // D Q_w D', the same for the start and every pass.
     let noise = System::noise_of(&p);
@@ -393,6 +544,20 @@ pub fn evaluate(
         } else {
             &care_settings
         };
+        if let Some(limits) = design {
+            let m = multipliers_of(
+                &base,
+                &eq,
+                regime,
+                &noise,
+                riccati.as_ref(),
+                iteration,
+                limits,
+                multipliers,
+            )?;
+            multipliers = Some(m);
+            p = with_multipliers(&base, m);
+        }
         let solved = if regime == Regime::Algebraic {
             solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
         } else {
@@ -482,7 +647,7 @@ pub fn evaluate(
                 cov,
                 solver,
             };
-            return finish(&p, control, model, regime, eq, pass, report);
+            return finish(&p, control, model, regime, eq, pass, report).map(|e| (e, multipliers));
         }
     }
 }

@@ -9,6 +9,7 @@
 //! Non-goals: simulation (Monte Carlo lives in `ridelab-sim`), file formats, I/O.
 
 mod anderson;
+pub mod constrained;
 mod error;
 mod evaluate;
 pub mod hysteresis;
@@ -21,7 +22,8 @@ pub mod system;
 
 pub use error::ModelError;
 pub use evaluate::{
-    evaluate, metrics, moments, Evaluation, IterationReport, Metrics, Settings, Status,
+    evaluate, evaluate_constrained, metrics, moments, ConstrainedEvaluation, Evaluation,
+    IterationReport, Metrics, Settings, Status,
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{
