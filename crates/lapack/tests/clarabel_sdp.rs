@@ -99,7 +99,7 @@ fn solve(
 /// is 2 - 2 cos(pi / 6).
 #[test]
 fn smallest_eigenvalue_as_an_sdp() {
-    let n = 5;
+    let n: usize = 5;
     let C: Vec<Vec<f64>> = (0..n)
         .map(|i| {
             (0..n)
