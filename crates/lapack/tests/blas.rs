@@ -5,7 +5,8 @@
 
 use std::ffi::{c_char, c_int};
 
-use ridelab_lapack::{dgemm_, dgemv_, dsymv_, dsyr2k_, dsyrk_, sgemm_};
+use blas_sys::{dgemm_, dgemv_, dsymv_, dsyr2k_, dsyrk_, sgemm_};
+use ridelab_lapack as _;
 
 /// Stores the rows `rows` column-major with leading dimension `ld`, padding with NaN.
 fn store(rows: &[&[f64]], ld: usize) -> Vec<f64> {

@@ -7,7 +7,8 @@
 use std::f64::consts::PI;
 use std::ffi::{c_char, c_int};
 
-use ridelab_lapack::{dgesdd_, dgesv_, dgesvd_, dpotrf_, dpotrs_, dsyevr_, ssyevr_};
+use lapack_sys::{dgesdd_, dgesv_, dgesvd_, dpotrf_, dpotrs_, dsyevr_, ssyevr_};
+use ridelab_lapack as _;
 
 /// Column-major `m x n` storage of `f(i, j)` with leading dimension `ld`, padding NaN.
 fn matrix(m: usize, n: usize, ld: usize, f: impl Fn(usize, usize) -> f64) -> Vec<f64> {

@@ -6,7 +6,9 @@
 use std::ffi::{c_char, c_int};
 
 use proptest::prelude::*;
-use ridelab_lapack::{dgemm_, dgesdd_, dsyevr_};
+use blas_sys::dgemm_;
+use lapack_sys::{dgesdd_, dsyevr_};
+use ridelab_lapack as _;
 
 fn entries(len: usize) -> impl Strategy<Value = Vec<f64>> {
     prop::collection::vec(-10.0..10.0f64, len)
