@@ -210,7 +210,9 @@ pub fn symv<'a, T: Real>(
         return Ok(());
     }
     for i in 0..n {
-        let dot = (0..n).fold(T::zero(), |s, j| s + aij(i, j) * x[vector_index(j, n, incx)]);
+        let dot = (0..n).fold(T::zero(), |s, j| {
+            s + aij(i, j) * x[vector_index(j, n, incx)]
+        });
         y[vector_index(i, n, incy)] += alpha * dot;
     }
     Ok(())

@@ -86,8 +86,16 @@ macro_rules! export {
                 let (ta, tb) = (*transa as u8, *transb as u8);
                 let (m, n, k, lda, ldb, ldc) = (*m, *n, *k, *lda, *ldb, *ldc);
                 let _ = blas::gemm(ta, tb, m, n, k, *alpha, lda, ldb, *beta, ldc, || {
-                    let (ra, ca) = if trans_arg(ta) == Some(true) { (k, m) } else { (m, k) };
-                    let (rb, cb) = if trans_arg(tb) == Some(true) { (n, k) } else { (k, n) };
+                    let (ra, ca) = if trans_arg(ta) == Some(true) {
+                        (k, m)
+                    } else {
+                        (m, k)
+                    };
+                    let (rb, cb) = if trans_arg(tb) == Some(true) {
+                        (n, k)
+                    } else {
+                        (k, n)
+                    };
                     (
                         view(a, matrix_len(ra, ca, lda)),
                         view(b, matrix_len(rb, cb, ldb)),
@@ -120,7 +128,11 @@ macro_rules! export {
                 let t = *trans as u8;
                 let (m, n, lda, incx, incy) = (*m, *n, *lda, *incx, *incy);
                 let _ = blas::gemv(t, m, n, *alpha, lda, incx, *beta, incy, || {
-                    let (lx, ly) = if trans_arg(t) == Some(true) { (m, n) } else { (n, m) };
+                    let (lx, ly) = if trans_arg(t) == Some(true) {
+                        (m, n)
+                    } else {
+                        (n, m)
+                    };
                     (
                         view(a, matrix_len(m, n, lda)),
                         view(x, vector_len(lx, incx)),
@@ -182,8 +194,15 @@ macro_rules! export {
                 let t = *trans as u8;
                 let (n, k, lda, ldc) = (*n, *k, *lda, *ldc);
                 let _ = blas::syrk(*uplo as u8, t, n, k, *alpha, lda, *beta, ldc, || {
-                    let (ra, ca) = if trans_arg(t) == Some(true) { (k, n) } else { (n, k) };
-                    (view(a, matrix_len(ra, ca, lda)), view_mut(c, matrix_len(n, n, ldc)))
+                    let (ra, ca) = if trans_arg(t) == Some(true) {
+                        (k, n)
+                    } else {
+                        (n, k)
+                    };
+                    (
+                        view(a, matrix_len(ra, ca, lda)),
+                        view_mut(c, matrix_len(n, n, ldc)),
+                    )
                 });
             }
         }
@@ -213,7 +232,11 @@ macro_rules! export {
                 let t = *trans as u8;
                 let (n, k, lda, ldb, ldc) = (*n, *k, *lda, *ldb, *ldc);
                 let _ = blas::syr2k(*uplo as u8, t, n, k, *alpha, lda, ldb, *beta, ldc, || {
-                    let (r, c_) = if trans_arg(t) == Some(true) { (k, n) } else { (n, k) };
+                    let (r, c_) = if trans_arg(t) == Some(true) {
+                        (k, n)
+                    } else {
+                        (n, k)
+                    };
                     (
                         view(a, matrix_len(r, c_, lda)),
                         view(b, matrix_len(r, c_, ldb)),
@@ -238,7 +261,8 @@ macro_rules! export {
         ) {
             unsafe {
                 let (n, lda) = (*n, *lda);
-                let result = lapack::potrf(*uplo as u8, n, lda, || view_mut(a, matrix_len(n, n, lda)));
+                let result =
+                    lapack::potrf(*uplo as u8, n, lda, || view_mut(a, matrix_len(n, n, lda)));
                 *info = result.err().unwrap_or(0);
             }
         }
@@ -262,7 +286,10 @@ macro_rules! export {
             unsafe {
                 let (n, nrhs, lda, ldb) = (*n, *nrhs, *lda, *ldb);
                 let result = lapack::potrs(*uplo as u8, n, nrhs, lda, ldb, || {
-                    (view(a, matrix_len(n, n, lda)), view_mut(b, matrix_len(n, nrhs, ldb)))
+                    (
+                        view(a, matrix_len(n, n, lda)),
+                        view_mut(b, matrix_len(n, nrhs, ldb)),
+                    )
                 });
                 *info = result.err().unwrap_or(0);
             }
@@ -332,8 +359,18 @@ macro_rules! export {
                 let (nn, ldan) = (*n, *lda);
                 let result = guarded(|| {
                     lapack::syevr(
-                        *jobz as u8, *range as u8, *uplo as u8, nn, ldan, *vl, *vu, *il, *iu,
-                        *ldz, *lwork, *liwork,
+                        *jobz as u8,
+                        *range as u8,
+                        *uplo as u8,
+                        nn,
+                        ldan,
+                        *vl,
+                        *vu,
+                        *il,
+                        *iu,
+                        *ldz,
+                        *lwork,
+                        *liwork,
                         || view(a, matrix_len(nn, nn, ldan)),
                     )
                 });
@@ -386,7 +423,14 @@ macro_rules! export {
             info: *mut c_int,
         ) {
             unsafe {
-                let args = SvdArgs { m: *m, n: *n, lda: *lda, ldu: *ldu, ldvt: *ldvt, lwork: *lwork };
+                let args = SvdArgs {
+                    m: *m,
+                    n: *n,
+                    lda: *lda,
+                    ldu: *ldu,
+                    ldvt: *ldvt,
+                    lwork: *lwork,
+                };
                 let result = guarded(|| {
                     lapack::gesvd(*jobu as u8, *jobvt as u8, &args, || {
                         view(a, matrix_len(args.m, args.n, args.lda))
@@ -421,7 +465,14 @@ macro_rules! export {
             unsafe {
                 // The QR core needs no integer workspace.
                 let _ = iwork;
-                let args = SvdArgs { m: *m, n: *n, lda: *lda, ldu: *ldu, ldvt: *ldvt, lwork: *lwork };
+                let args = SvdArgs {
+                    m: *m,
+                    n: *n,
+                    lda: *lda,
+                    ldu: *ldu,
+                    ldvt: *ldvt,
+                    lwork: *lwork,
+                };
                 let result = guarded(|| {
                     lapack::gesdd(*jobz as u8, &args, || {
                         view(a, matrix_len(args.m, args.n, args.lda))

@@ -104,7 +104,13 @@ pub fn potrs<'a, T: Real>(
     let (a, b) = arrays();
     let (n, nrhs, lda, ldb) = (n as usize, nrhs as usize, lda as usize, ldb as usize);
     // Element (i, j), i >= j, of the lower factor L (L = U' when the upper one is stored).
-    let l = |i: usize, j: usize| if upper { a[j + i * lda] } else { a[i + j * lda] };
+    let l = |i: usize, j: usize| {
+        if upper {
+            a[j + i * lda]
+        } else {
+            a[i + j * lda]
+        }
+    };
     for r in 0..nrhs {
         let x = &mut b[r * ldb..r * ldb + n];
         for i in 0..n {
@@ -307,8 +313,8 @@ pub fn syevr<'a, T: Real>(
     if full.iter().any(|x| !x.is_finite()) {
         return Err(1);
     }
-    let eigen = SymmetricEigen::try_new(full, T::default_epsilon(), ITERATIONS_PER_VALUE * n)
-        .ok_or(1)?;
+    let eigen =
+        SymmetricEigen::try_new(full, T::default_epsilon(), ITERATIONS_PER_VALUE * n).ok_or(1)?;
     let mut order: Vec<usize> = (0..n).collect();
     // The values are finite (the input is), so the order is total.
     order.sort_by(|&i, &j| {
@@ -324,7 +330,8 @@ pub fn syevr<'a, T: Real>(
             .collect(),
     };
     let values = chosen.iter().map(|&i| eigen.eigenvalues[i]).collect();
-    let vectors = wantz.then(|| DMatrix::from_fn(n, chosen.len(), |r, c| eigen.eigenvectors[(r, chosen[c])]));
+    let vectors =
+        wantz.then(|| DMatrix::from_fn(n, chosen.len(), |r, c| eigen.eigenvectors[(r, chosen[c])]));
     let support = match &vectors {
         Some(z) => z.column_iter().flat_map(support_of).collect(),
         None => Vec::new(),
@@ -360,10 +367,15 @@ pub enum Job {
 
 impl Job {
     fn parse(c: u8) -> Option<Job> {
-        [(b'A', Job::All), (b'S', Job::Some), (b'O', Job::Overwrite), (b'N', Job::None)]
-            .into_iter()
-            .find(|&(k, _)| is(c, k))
-            .map(|(_, job)| job)
+        [
+            (b'A', Job::All),
+            (b'S', Job::Some),
+            (b'O', Job::Overwrite),
+            (b'N', Job::None),
+        ]
+        .into_iter()
+        .find(|&(k, _)| is(c, k))
+        .map(|(_, job)| job)
     }
 }
 

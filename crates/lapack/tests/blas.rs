@@ -114,6 +114,9 @@ fn gemm_beta_zero_does_not_read_c() {
     assert_result(&c, 3, AB);
 }
 
+/// The reference BLAS's rule, which this crate follows; OpenBLAS (0.3.21 at least) reads
+/// A and B anyway, so a NaN there propagates, and the test is for the pure-Rust back end.
+#[cfg(not(feature = "openblas-system"))]
 #[test]
 fn gemm_alpha_zero_does_not_read_a_or_b() {
     let (a, b) = (vec![f64::NAN; 6], vec![f64::NAN; 6]);
@@ -206,7 +209,18 @@ fn gemv_plain_transposed_and_strided() {
     let a = store(&A, 3);
     // 2 A (1, 2, 3) + 3 (-1, -2) = (25, 58).
     let mut y = [-1.0, -2.0];
-    gemv(b'N', (2, 3), 2.0, &a, 3, &[1.0, 2.0, 3.0], 1, 3.0, &mut y, 1);
+    gemv(
+        b'N',
+        (2, 3),
+        2.0,
+        &a,
+        3,
+        &[1.0, 2.0, 3.0],
+        1,
+        3.0,
+        &mut y,
+        1,
+    );
     assert_eq!(y, [25.0, 58.0]);
     // 2 A' (1, 2) + 3 (-1, -2, -3) = (15, 18, 21).
     let mut y = [-1.0, -2.0, -3.0];
@@ -214,7 +228,18 @@ fn gemv_plain_transposed_and_strided() {
     assert_eq!(y, [15.0, 18.0, 21.0]);
     // x = (1, 2, 3) stored backwards (incx = -1), y every other element, beta = 0 over NaN.
     let mut y = [f64::NAN, 7.0, f64::NAN];
-    gemv(b'N', (2, 3), 1.0, &a, 3, &[3.0, 2.0, 1.0], -1, 0.0, &mut y, 2);
+    gemv(
+        b'N',
+        (2, 3),
+        1.0,
+        &a,
+        3,
+        &[3.0, 2.0, 1.0],
+        -1,
+        0.0,
+        &mut y,
+        2,
+    );
     assert_eq!(y[..2], [14.0, 7.0]);
     assert_eq!(y[2], 32.0);
 }
@@ -222,8 +247,22 @@ fn gemv_plain_transposed_and_strided() {
 #[test]
 fn symv_reads_only_its_triangle() {
     // The symmetric matrix [[1, 2, 4], [2, 3, 5], [4, 5, 6]] times (1, -2, 3) is (9, 11, 12).
-    let upper = store(&[&[1.0, 2.0, 4.0], &[f64::NAN, 3.0, 5.0], &[f64::NAN, f64::NAN, 6.0]], 4);
-    let lower = store(&[&[1.0, f64::NAN, f64::NAN], &[2.0, 3.0, f64::NAN], &[4.0, 5.0, 6.0]], 3);
+    let upper = store(
+        &[
+            &[1.0, 2.0, 4.0],
+            &[f64::NAN, 3.0, 5.0],
+            &[f64::NAN, f64::NAN, 6.0],
+        ],
+        4,
+    );
+    let lower = store(
+        &[
+            &[1.0, f64::NAN, f64::NAN],
+            &[2.0, 3.0, f64::NAN],
+            &[4.0, 5.0, 6.0],
+        ],
+        3,
+    );
     for (uplo, a, lda) in [(b'U', &upper, 4), (b'l', &lower, 3)] {
         let mut y = [1.0, 1.0, 1.0];
         let (u, n, alpha, beta, inc) = (uplo as c_char, 3, 2.0, -1.0, 1);
@@ -297,7 +336,11 @@ fn assert_triangle(c: &[f64], ld: usize, upper: bool, expected: &[&[f64]]) {
 fn syrk_touches_only_its_triangle() {
     // A A' and A' A for A = [[1, 2, 3], [4, 5, 6]], by hand.
     let aat: [&[f64]; 2] = [&[14.0, 32.0], &[32.0, 77.0]];
-    let ata: [&[f64]; 3] = [&[17.0, 22.0, 27.0], &[22.0, 29.0, 36.0], &[27.0, 36.0, 45.0]];
+    let ata: [&[f64]; 3] = [
+        &[17.0, 22.0, 27.0],
+        &[22.0, 29.0, 36.0],
+        &[27.0, 36.0, 45.0],
+    ];
     let a = store(&A, 3);
     for (uplo, upper) in [(b'U', true), (b'L', false)] {
         let mut c = vec![f64::NAN; 3 * 2];

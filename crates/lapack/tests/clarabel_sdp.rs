@@ -51,7 +51,11 @@ fn smat(v: &[f64], n: usize) -> Vec<Vec<f64>> {
 fn matmul(a: &[Vec<f64>], b: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let n = a.len();
     (0..n)
-        .map(|i| (0..n).map(|j| (0..n).map(|k| a[i][k] * b[k][j]).sum()).collect())
+        .map(|i| {
+            (0..n)
+                .map(|j| (0..n).map(|k| a[i][k] * b[k][j]).sum())
+                .collect()
+        })
         .collect()
 }
 
@@ -163,7 +167,11 @@ fn lyapunov_lmi_with_known_solution() {
         vec![-0.2, 0.1, -0.15, 0.0],
     ];
     let A: Vec<Vec<f64>> = (0..n)
-        .map(|i| (0..n).map(|j| S[i][j] - f64::from(u8::from(i == j))).collect())
+        .map(|i| {
+            (0..n)
+                .map(|j| S[i][j] - f64::from(u8::from(i == j)))
+                .collect()
+        })
         .collect();
     let lyap = |P: &[Vec<f64>]| -> Vec<Vec<f64>> {
         let (AtP, PA) = (matmul(&transpose(&A), P), matmul(P, &A));
@@ -196,9 +204,15 @@ fn lyapunov_lmi_with_known_solution() {
     }
     let mut b: Vec<f64> = svec(&Q).iter().map(|x| -x).collect();
     b.extend(vec![0.0; nvec]);
-    let q = svec(&(0..n)
-        .map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect::<Vec<_>>())
-        .collect::<Vec<_>>());
+    let q = svec(
+        &(0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| f64::from(u8::from(i == j)))
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>(),
+    );
     let (status, value, x) = solve(&q, &rows, &b, &[PSDTriangleConeT(n), PSDTriangleConeT(n)]);
 
     assert_eq!(status, SolverStatus::Solved);

@@ -82,9 +82,14 @@ fn potrf_reports_the_first_minor_that_is_not_positive_definite() {
     let mut a = matrix(2, 2, 2, |i, j| if i == j { 1.0 } else { 2.0 });
     assert_eq!(potrf(b'L', 2, &mut a, 2), 2);
     // The leading 2 x 2 block is positive definite, the 3 x 3 minor singular.
-    let mut a = matrix(3, 3, 3, |i, j| [[4.0, 2.0, 2.0], [2.0, 5.0, 1.0], [2.0, 1.0, 1.0]][i][j]);
+    let mut a = matrix(3, 3, 3, |i, j| {
+        [[4.0, 2.0, 2.0], [2.0, 5.0, 1.0], [2.0, 1.0, 1.0]][i][j]
+    });
     assert_eq!(potrf(b'U', 3, &mut a, 3), 3);
     let mut a = matrix(2, 2, 2, |i, j| if i == j { f64::NAN } else { 0.0 });
+    // Reference LAPACK's `dpotrf2` refuses a NaN pivot, as this crate does; OpenBLAS's own
+    // `dpotrf` (0.3.21) lets it through.
+    #[cfg(not(feature = "openblas-system"))]
     assert_eq!(potrf(b'U', 2, &mut a, 2), 1);
     // Bad arguments: uplo, then the leading dimension.
     assert_eq!(potrf(b'X', 2, &mut a, 2), -1);
@@ -101,7 +106,18 @@ fn potrs_solves_against_a_known_solution() {
         assert_eq!(potrf(uplo, 4, &mut f, 4), 0);
         let mut b = matrix(4, 2, 5, |i, r| (0..4).map(|k| a[i][k] * x[k][r]).sum());
         let (n, nrhs, lda, ldb, mut info) = (4, 2, 4, 5, 99);
-        unsafe { dpotrs_(&c(uplo), &n, &nrhs, f.as_ptr(), &lda, b.as_mut_ptr(), &ldb, &mut info) };
+        unsafe {
+            dpotrs_(
+                &c(uplo),
+                &n,
+                &nrhs,
+                f.as_ptr(),
+                &lda,
+                b.as_mut_ptr(),
+                &ldb,
+                &mut info,
+            )
+        };
         assert_eq!(info, 0);
         for r in 0..2 {
             for i in 0..4 {
@@ -111,7 +127,16 @@ fn potrs_solves_against_a_known_solution() {
         }
         let bad_ldb = 3;
         unsafe {
-            dpotrs_(&c(uplo), &n, &nrhs, f.as_ptr(), &lda, b.as_mut_ptr(), &bad_ldb, &mut info)
+            dpotrs_(
+                &c(uplo),
+                &n,
+                &nrhs,
+                f.as_ptr(),
+                &lda,
+                b.as_mut_ptr(),
+                &bad_ldb,
+                &mut info,
+            )
         };
         assert_eq!(info, -7);
     }
@@ -123,11 +148,22 @@ fn gesv_pivots_and_solves_and_reports_singularity() {
     let a0 = [[0.0, 2.0, 1.0], [1.0, 1.0, 0.0], [3.0, 0.0, 1.0]];
     let x = [1.0, -1.0, 2.0];
     let mut a = matrix(3, 3, 3, |i, j| a0[i][j]);
-    let mut b: Vec<f64> = (0..3).map(|i| (0..3).map(|k| a0[i][k] * x[k]).sum()).collect();
+    let mut b: Vec<f64> = (0..3)
+        .map(|i| (0..3).map(|k| a0[i][k] * x[k]).sum())
+        .collect();
     let (n, nrhs, lda, ldb, mut info) = (3, 1, 3, 3, 99);
     let mut ipiv = [0; 3];
     unsafe {
-        dgesv_(&n, &nrhs, a.as_mut_ptr(), &lda, ipiv.as_mut_ptr(), b.as_mut_ptr(), &ldb, &mut info)
+        dgesv_(
+            &n,
+            &nrhs,
+            a.as_mut_ptr(),
+            &lda,
+            ipiv.as_mut_ptr(),
+            b.as_mut_ptr(),
+            &ldb,
+            &mut info,
+        )
     };
     assert_eq!(info, 0);
     assert_eq!(ipiv[0], 3, "the largest entry of column 1 is in row 3");
@@ -138,7 +174,16 @@ fn gesv_pivots_and_solves_and_reports_singularity() {
     let mut a = matrix(2, 2, 2, |i, j| [[1.0, 2.0], [2.0, 4.0]][i][j]);
     let (n, mut b) = (2, [1.0, 1.0]);
     unsafe {
-        dgesv_(&n, &nrhs, a.as_mut_ptr(), &n, ipiv.as_mut_ptr(), b.as_mut_ptr(), &n, &mut info)
+        dgesv_(
+            &n,
+            &nrhs,
+            a.as_mut_ptr(),
+            &n,
+            ipiv.as_mut_ptr(),
+            b.as_mut_ptr(),
+            &n,
+            &mut info,
+        )
     };
     assert_eq!(info, 2);
 }
@@ -205,7 +250,10 @@ fn syevr(
             break;
         }
         (lwork, liwork) = (work[0] as c_int, iwork[0]);
-        assert!(lwork >= 26 * ni && liwork >= 10 * ni, "query below LAPACK's minimum");
+        assert!(
+            lwork >= 26 * ni && liwork >= 10 * ni,
+            "query below LAPACK's minimum"
+        );
         work.resize(lwork as usize, 0.0);
         iwork.resize(liwork as usize, 0);
     }
@@ -244,7 +292,10 @@ fn assert_eigenpairs(full: &dyn Fn(usize, usize) -> f64, n: usize, e: &Eigen) {
         }
         for i in 0..n {
             let av: f64 = (0..n).map(|j| full(i, j) * z(j, k)).sum();
-            assert!((av - e.w[k] * z(i, k)).abs() < 1e-12, "residual of pair {k}");
+            assert!(
+                (av - e.w[k] * z(i, k)).abs() < 1e-12,
+                "residual of pair {k}"
+            );
         }
     }
 }
@@ -262,7 +313,10 @@ fn syevr_finds_the_toeplitz_spectrum_from_either_triangle() {
         let e = syevr(b'V', b'A', uplo, n, &mut a, 10, (0.0, 0.0), (0, 0));
         assert_eq!((e.info, e.m), (0, n as c_int));
         for k in 0..n {
-            assert!((e.w[k] - toeplitz_eigenvalue(k + 1, n)).abs() < 1e-13, "lambda {k}");
+            assert!(
+                (e.w[k] - toeplitz_eigenvalue(k + 1, n)).abs() < 1e-13,
+                "lambda {k}"
+            );
         }
         assert_eigenpairs(&full, n, &e);
         // Every eigenvector of this matrix is nonzero in its first and last entry.
@@ -318,9 +372,8 @@ fn syevr_selects_by_index_and_by_interval() {
 #[test]
 fn syevr_argument_errors() {
     let mut a = toeplitz(4, 4, true);
-    let run = |jobz, range, vlu, ilu, a: &mut [f64]| {
-        syevr(jobz, range, b'U', 4, a, 4, vlu, ilu).info
-    };
+    let run =
+        |jobz, range, vlu, ilu, a: &mut [f64]| syevr(jobz, range, b'U', 4, a, 4, vlu, ilu).info;
     assert_eq!(run(b'X', b'A', (0.0, 0.0), (0, 0), &mut a), -1);
     assert_eq!(run(b'N', b'X', (0.0, 0.0), (0, 0), &mut a), -2);
     assert_eq!(run(b'N', b'V', (1.0, 1.0), (0, 0), &mut a), -8);
@@ -337,15 +390,37 @@ fn syevr_argument_errors() {
     for (lwork, liwork, expected) in [(103, 40, -18), (104, 39, -20), (104, 40, 0)] {
         unsafe {
             dsyevr_(
-                &c(b'V'), &c(b'A'), &c(b'U'), &n, a.as_mut_ptr(), &n, &0.0, &0.0, &0, &0,
-                &0.0, &mut m, w.as_mut_ptr(), z.as_mut_ptr(), &n, isuppz.as_mut_ptr(),
-                work.as_mut_ptr(), &lwork, iwork.as_mut_ptr(), &liwork, &mut info,
+                &c(b'V'),
+                &c(b'A'),
+                &c(b'U'),
+                &n,
+                a.as_mut_ptr(),
+                &n,
+                &0.0,
+                &0.0,
+                &0,
+                &0,
+                &0.0,
+                &mut m,
+                w.as_mut_ptr(),
+                z.as_mut_ptr(),
+                &n,
+                isuppz.as_mut_ptr(),
+                work.as_mut_ptr(),
+                &lwork,
+                iwork.as_mut_ptr(),
+                &liwork,
+                &mut info,
             )
         };
         assert_eq!(info, expected);
     }
-    a[0] = f64::INFINITY;
-    assert!(run(b'N', b'A', (0.0, 0.0), (0, 0), &mut a) > 0);
+    // This crate refuses a non-finite matrix; LAPACK returns info = 0 and NaN values.
+    #[cfg(not(feature = "openblas-system"))]
+    {
+        a[0] = f64::INFINITY;
+        assert!(run(b'N', b'A', (0.0, 0.0), (0, 0), &mut a) > 0);
+    }
 }
 
 #[test]
@@ -357,9 +432,27 @@ fn ssyevr_is_exported_too() {
     let (mut work, mut iwork) = ([0f32; 130], [0; 50]);
     unsafe {
         ssyevr_(
-            &c(b'N'), &c(b'A'), &c(b'U'), &n, a.as_mut_ptr(), &n, &0.0, &0.0, &0, &0, &-1.0,
-            &mut m, w.as_mut_ptr(), z.as_mut_ptr(), &n, isuppz.as_mut_ptr(), work.as_mut_ptr(),
-            &130, iwork.as_mut_ptr(), &50, &mut info,
+            &c(b'N'),
+            &c(b'A'),
+            &c(b'U'),
+            &n,
+            a.as_mut_ptr(),
+            &n,
+            &0.0,
+            &0.0,
+            &0,
+            &0,
+            &-1.0,
+            &mut m,
+            w.as_mut_ptr(),
+            z.as_mut_ptr(),
+            &n,
+            isuppz.as_mut_ptr(),
+            work.as_mut_ptr(),
+            &130,
+            iwork.as_mut_ptr(),
+            &50,
+            &mut info,
         )
     };
     assert_eq!((info, m), (0, 5));
@@ -383,9 +476,17 @@ fn householder(u: &[f64]) -> Vec<Vec<f64>> {
 /// `A = U[:, :k] diag(s) V[:, :k]'` with U, V Householder reflections of orders m and n.
 fn known_svd(m: usize, n: usize, s: &[f64]) -> Vec<Vec<f64>> {
     let u = householder(&(0..m).map(|i| 1.0 + i as f64).collect::<Vec<_>>());
-    let v = householder(&(0..n).map(|i| (i as f64 - 1.5).powi(2) + 0.5).collect::<Vec<_>>());
+    let v = householder(
+        &(0..n)
+            .map(|i| (i as f64 - 1.5).powi(2) + 0.5)
+            .collect::<Vec<_>>(),
+    );
     (0..m)
-        .map(|i| (0..n).map(|j| (0..s.len()).map(|k| u[i][k] * s[k] * v[j][k]).sum()).collect())
+        .map(|i| {
+            (0..n)
+                .map(|j| (0..s.len()).map(|k| u[i][k] * s[k] * v[j][k]).sum())
+                .collect()
+        })
         .collect()
 }
 
@@ -404,7 +505,13 @@ struct Svd {
 fn svd(jobs: (u8, Option<u8>), a0: &[Vec<f64>], ldvt: usize, lwork_override: Option<c_int>) -> Svd {
     let (m, n) = (a0.len(), a0[0].len());
     let mn = m.min(n);
-    let (mi, ni, lda, ldu, ldvt_i) = (m as c_int, n as c_int, m as c_int, m as c_int, ldvt as c_int);
+    let (mi, ni, lda, ldu, ldvt_i) = (
+        m as c_int,
+        n as c_int,
+        m as c_int,
+        m as c_int,
+        ldvt as c_int,
+    );
     let mut out = Svd {
         info: 99,
         s: vec![f64::NAN; mn],
@@ -420,14 +527,36 @@ fn svd(jobs: (u8, Option<u8>), a0: &[Vec<f64>], ldvt: usize, lwork_override: Opt
         unsafe {
             match jobs {
                 (jobz, None) => dgesdd_(
-                    &c(jobz), &mi, &ni, out.a.as_mut_ptr(), &lda, out.s.as_mut_ptr(),
-                    out.u.as_mut_ptr(), &ldu, out.vt.as_mut_ptr(), &ldvt_i, work.as_mut_ptr(),
-                    &lwork, iwork.as_mut_ptr(), &mut out.info,
+                    &c(jobz),
+                    &mi,
+                    &ni,
+                    out.a.as_mut_ptr(),
+                    &lda,
+                    out.s.as_mut_ptr(),
+                    out.u.as_mut_ptr(),
+                    &ldu,
+                    out.vt.as_mut_ptr(),
+                    &ldvt_i,
+                    work.as_mut_ptr(),
+                    &lwork,
+                    iwork.as_mut_ptr(),
+                    &mut out.info,
                 ),
                 (jobu, Some(jobvt)) => dgesvd_(
-                    &c(jobu), &c(jobvt), &mi, &ni, out.a.as_mut_ptr(), &lda, out.s.as_mut_ptr(),
-                    out.u.as_mut_ptr(), &ldu, out.vt.as_mut_ptr(), &ldvt_i, work.as_mut_ptr(),
-                    &lwork, &mut out.info,
+                    &c(jobu),
+                    &c(jobvt),
+                    &mi,
+                    &ni,
+                    out.a.as_mut_ptr(),
+                    &lda,
+                    out.s.as_mut_ptr(),
+                    out.u.as_mut_ptr(),
+                    &ldu,
+                    out.vt.as_mut_ptr(),
+                    &ldvt_i,
+                    work.as_mut_ptr(),
+                    &lwork,
+                    &mut out.info,
                 ),
             }
         }
@@ -446,7 +575,10 @@ fn assert_orthonormal_columns(f: impl Fn(usize, usize) -> f64, rows: usize, cols
     for k in 0..cols {
         for l in 0..cols {
             let dot: f64 = (0..rows).map(|i| f(i, k) * f(i, l)).sum();
-            assert!((dot - f64::from(u8::from(k == l))).abs() < 1e-12, "{k} . {l}: {dot}");
+            assert!(
+                (dot - f64::from(u8::from(k == l))).abs() < 1e-12,
+                "{k} . {l}: {dot}"
+            );
         }
     }
 }
@@ -464,7 +596,12 @@ fn assert_svd(
     let (m, n) = (a0.len(), a0[0].len());
     assert_eq!(out.info, 0);
     for k in 0..s.len() {
-        assert!((out.s[k] - s[k]).abs() < 1e-12, "s{k}: {} vs {}", out.s[k], s[k]);
+        assert!(
+            (out.s[k] - s[k]).abs() < 1e-12,
+            "s{k}: {} vs {}",
+            out.s[k],
+            s[k]
+        );
     }
     assert_orthonormal_columns(u, m, ucols);
     assert_orthonormal_columns(|j, k| vt(k, j), n, vrows);
@@ -482,7 +619,9 @@ fn gesdd_and_gesvd_recover_known_singular_values_tall_and_wide() {
     for wide in [false, true] {
         let tall = known_svd(6, 4, &s);
         let a0 = if wide {
-            (0..4).map(|j| (0..6).map(|i| tall[i][j]).collect()).collect()
+            (0..4)
+                .map(|j| (0..6).map(|i| tall[i][j]).collect())
+                .collect()
         } else {
             tall
         };
@@ -530,11 +669,18 @@ fn gesdd_and_gesvd_recover_known_singular_values_tall_and_wide() {
 #[test]
 fn svd_workspace_queries_and_argument_errors() {
     let a0 = known_svd(6, 4, &[5.0, 3.0, 2.0, 0.5]);
-    // The documented minimum workspaces, for m = 6, n = 4.
-    assert_eq!(svd((b'S', None), &a0, 4, None).work0, (4 * 16 + 7 * 4) as f64);
+    // At least the documented minimum workspaces, for m = 6, n = 4 (this crate returns
+    // exactly that; LAPACK a larger optimum for its blocked code).
+    assert!(svd((b'S', None), &a0, 4, None).work0 >= (4 * 16 + 7 * 4) as f64);
     // max(3 mn + mx, 5 mn) = max(18, 20).
-    assert_eq!(svd((b'S', Some(b'S')), &a0, 4, None).work0, 20.0);
-    assert_eq!(svd((b'S', None), &a0, 4, Some(4 * 16 + 7 * 4 - 1)).info, -12);
+    assert!(svd((b'S', Some(b'S')), &a0, 4, None).work0 >= 20.0);
+    // This crate enforces dgesdd's documented bound; LAPACK checks a smaller minimum that
+    // depends on its internal path (76 here).
+    #[cfg(not(feature = "openblas-system"))]
+    assert_eq!(
+        svd((b'S', None), &a0, 4, Some(4 * 16 + 7 * 4 - 1)).info,
+        -12
+    );
     assert_eq!(svd((b'S', Some(b'S')), &a0, 4, Some(19)).info, -13);
     assert_eq!(svd((b'X', None), &a0, 4, None).info, -1);
     assert_eq!(svd((b'S', Some(b'X')), &a0, 4, None).info, -2);

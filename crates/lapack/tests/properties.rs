@@ -5,9 +5,9 @@
 
 use std::ffi::{c_char, c_int};
 
-use proptest::prelude::*;
 use blas_sys::dgemm_;
 use lapack_sys::{dgesdd_, dsyevr_};
+use proptest::prelude::*;
 use ridelab_lapack as _;
 
 fn entries(len: usize) -> impl Strategy<Value = Vec<f64>> {
@@ -16,12 +16,17 @@ fn entries(len: usize) -> impl Strategy<Value = Vec<f64>> {
 
 /// A random case: dimensions, transposes, padding of the leading dimensions, and entries.
 fn gemm_case() -> impl Strategy<Value = ((usize, usize, usize), (bool, bool), usize, Vec<f64>)> {
-    (1..9usize, 1..9usize, 0..9usize, any::<(bool, bool)>(), 0..3usize).prop_flat_map(
-        |(m, n, k, t, pad)| {
+    (
+        1..9usize,
+        1..9usize,
+        0..9usize,
+        any::<(bool, bool)>(),
+        0..3usize,
+    )
+        .prop_flat_map(|(m, n, k, t, pad)| {
             let len = (m.max(k) + pad) * m.max(k).max(n) * 3;
             (Just((m, n, k)), Just(t), Just(pad), entries(len))
-        },
-    )
+        })
 }
 
 proptest! {
