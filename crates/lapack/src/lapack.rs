@@ -63,8 +63,8 @@ pub fn potrf<'a, T: Real>(
     let at = |i: usize, j: usize| if upper { j + i * lda } else { i + j * lda };
     for j in 0..n {
         let djj = (0..j).fold(a[at(j, j)], |s, l| s - a[at(j, l)] * a[at(j, l)]);
-        // `!(djj > 0)` also catches NaN, which must not pass for positive.
-        if !(djj > T::zero()) {
+        // A NaN pivot compares to nothing and must not pass for positive.
+        if djj.partial_cmp(&T::zero()) != Some(std::cmp::Ordering::Greater) {
             a[at(j, j)] = djj;
             return Err(j as i32 + 1);
         }

@@ -3,6 +3,8 @@
 //! with NaN, which must be neither read nor written), `beta = 0` over a NaN output, and
 //! only the `uplo` triangle touched by `?syrk`/`?syr2k`/`?symv`.
 
+#![allow(clippy::needless_range_loop)] // index loops read as the equations they check
+
 use std::ffi::{c_char, c_int};
 
 use blas_sys::{dgemm_, dgemv_, dsymv_, dsyr2k_, dsyrk_, sgemm_};

@@ -3,6 +3,7 @@
 //! it expects. The cones are 5 x 5 and 4 x 4 because Clarabel handles cones of order 3 and
 //! less by its own closed forms, without calling BLAS or LAPACK.
 
+#![allow(clippy::needless_range_loop)] // index loops read as the equations they check
 #![allow(non_snake_case)] // matrix names as in the equations
 
 use clarabel::algebra::CscMatrix;
@@ -160,11 +161,11 @@ fn lyapunov_lmi_with_known_solution() {
         vec![0.0, 0.3, 1.0, 0.2],
         vec![0.1, 0.0, 0.2, 0.8],
     ];
-    let S = vec![
-        vec![0.0, 0.3, -0.1, 0.2],
-        vec![-0.3, 0.0, 0.25, -0.1],
-        vec![0.1, -0.25, 0.0, 0.15],
-        vec![-0.2, 0.1, -0.15, 0.0],
+    let S = [
+        [0.0, 0.3, -0.1, 0.2],
+        [-0.3, 0.0, 0.25, -0.1],
+        [0.1, -0.25, 0.0, 0.15],
+        [-0.2, 0.1, -0.15, 0.0],
     ];
     let A: Vec<Vec<f64>> = (0..n)
         .map(|i| {

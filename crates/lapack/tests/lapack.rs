@@ -4,6 +4,8 @@
 //! U diag(s) V' built from Householder reflections; plus the `info` codes and workspace
 //! queries.
 
+#![allow(clippy::needless_range_loop)] // index loops read as the equations they check
+
 use std::f64::consts::PI;
 use std::ffi::{c_char, c_int};
 

@@ -3,6 +3,8 @@
 //! `dgesdd_` against its own (A = U diag(s) V', orthonormal factors, descending, the
 //! Frobenius norm).
 
+#![allow(clippy::needless_range_loop)] // index loops read as the equations they check
+
 use std::ffi::{c_char, c_int};
 
 use blas_sys::dgemm_;
@@ -14,8 +16,10 @@ fn entries(len: usize) -> impl Strategy<Value = Vec<f64>> {
     prop::collection::vec(-10.0..10.0f64, len)
 }
 
-/// A random case: dimensions, transposes, padding of the leading dimensions, and entries.
-fn gemm_case() -> impl Strategy<Value = ((usize, usize, usize), (bool, bool), usize, Vec<f64>)> {
+/// Dimensions (m, n, k), transposes, padding of the leading dimensions, and entries.
+type GemmCase = ((usize, usize, usize), (bool, bool), usize, Vec<f64>);
+
+fn gemm_case() -> impl Strategy<Value = GemmCase> {
     (
         1..9usize,
         1..9usize,
