@@ -1,0 +1,155 @@
+//! The fast Fourier transform on lanes: `L` independent complex sequences of a power-of-two
+//! length side by side (`[f64; L]` per element), radix 2, decimation in time (Cooley &
+//! Tukey 1965). Each lane performs exactly the operations a scalar transform would, so the
+//! result of a lane does not depend on `L` or on the instruction set. Used by the `fft`
+//! road generator (inverse, `L` samples at once) and by the Welch estimate of the road PSD
+//! (forward, one lane).
+
+/// Twiddle factors and the bit-reversal permutation of one length and direction.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    n: usize,
+    /// `exp(sign i 2 pi k / n)` for `k < n / 2`, real and imaginary parts.
+    twiddle: Vec<(f64, f64)>,
+    reverse: Vec<u32>,
+}
+
+impl Plan {
+    /// A plan for `sum_k x_k exp(sign i 2 pi j k / n)` (`inverse`: sign +1, unnormalized).
+    /// `n` must be a power of two >= 2.
+    pub fn new(n: usize, inverse: bool) -> Self {
+        assert!(n.is_power_of_two() && n >= 2, "FFT length {n}");
+        let sign = if inverse { 1.0 } else { -1.0 };
+        let twiddle = (0..n / 2)
+            .map(|k| {
+                let angle = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+                (angle.cos(), sign * angle.sin())
+            })
+            .collect();
+        let bits = n.trailing_zeros();
+        let reverse = (0..n as u32)
+            .map(|i| i.reverse_bits() >> (32 - bits))
+            .collect();
+        Self {
+            n,
+            twiddle,
+            reverse,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Transforms `re + i im` in place, lane by lane.
+    #[inline(always)]
+    pub fn transform<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
+        let n = self.n;
+        assert!(re.len() == n && im.len() == n);
+        for i in 0..n {
+            let j = self.reverse[i] as usize;
+            if j > i {
+                re.swap(i, j);
+                im.swap(i, j);
+            }
+        }
+        let mut len = 2;
+        while len <= n {
+            let half = len / 2;
+            let stride = n / len;
+            for start in (0..n).step_by(len) {
+                for k in 0..half {
+                    let (wr, wi) = self.twiddle[k * stride];
+                    let a = start + k;
+                    let b = a + half;
+                    let (ra, ia, rb, ib) = (re[a], im[a], re[b], im[b]);
+                    let (mut ra2, mut ia2, mut rb2, mut ib2) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+                    for l in 0..L {
+                        let tr = rb[l] * wr - ib[l] * wi;
+                        let ti = rb[l] * wi + ib[l] * wr;
+                        rb2[l] = ra[l] - tr;
+                        ib2[l] = ia[l] - ti;
+                        ra2[l] = ra[l] + tr;
+                        ia2[l] = ia[l] + ti;
+                    }
+                    re[a] = ra2;
+                    im[a] = ia2;
+                    re[b] = rb2;
+                    im[b] = ib2;
+                }
+            }
+            len *= 2;
+        }
+    }
+}
+
+/// The two-sided PSD of a series sampled every `dt` by Welch's method: segments of
+/// `segment` points overlapping by half, a Hann window, periodograms averaged. Returns the
+/// estimate at `w_k = 2 pi k / (segment dt)`, `k = 0 ..= segment / 2`, normalized so that
+/// its integral over `[-pi/dt, pi/dt]` is the series' mean square.
+///
+/// ## Reference
+///
+/// Welch, P. D. (1967), "The use of fast Fourier transform for the estimation of power
+/// spectra", *IEEE Trans. Audio and Electroacoustics* 15(2).
+pub fn welch(series: &[f64], segment: usize, dt: f64, plan: &Plan) -> Vec<f64> {
+    debug_assert_eq!(plan.len(), segment);
+    let window: Vec<f64> = (0..segment)
+        .map(|j| {
+            let s = (std::f64::consts::PI * j as f64 / segment as f64).sin();
+            s * s
+        })
+        .collect();
+    let power: f64 = window.iter().map(|w| w * w).sum();
+    let mut psd = vec![0.0; segment / 2 + 1];
+    let mut segments = 0usize;
+    let mut start = 0;
+    let mut re = vec![[0.0; 1]; segment];
+    let mut im = vec![[0.0; 1]; segment];
+    while start + segment <= series.len() {
+        for j in 0..segment {
+            re[j] = [series[start + j] * window[j]];
+            im[j] = [0.0];
+        }
+        plan.transform(&mut re, &mut im);
+        for (k, p) in psd.iter_mut().enumerate() {
+            *p += re[k][0] * re[k][0] + im[k][0] * im[k][0];
+        }
+        segments += 1;
+        start += segment / 2;
+    }
+    let scale = dt / (2.0 * std::f64::consts::PI * power * segments.max(1) as f64);
+    psd.iter_mut().for_each(|p| *p *= scale);
+    psd
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_lane_transform_is_the_direct_sum_in_every_lane() {
+        let n = 64;
+        let plan = Plan::new(n, true);
+        let input: Vec<[f64; 2]> = (0..n).map(|j| [(j as f64 * 0.7).sin(), (j * j % 7) as f64]).collect();
+        let mut re = input.clone();
+        let mut im: Vec<[f64; 2]> = (0..n).map(|j| [0.3 * j as f64, -1.0]).collect();
+        let im0 = im.clone();
+        plan.transform(&mut re, &mut im);
+        for l in 0..2 {
+            for j in 0..n {
+                let (mut sr, mut si) = (0.0, 0.0);
+                for k in 0..n {
+                    let a = 2.0 * std::f64::consts::PI * (j * k) as f64 / n as f64;
+                    sr += input[k][l] * a.cos() - im0[k][l] * a.sin();
+                    si += input[k][l] * a.sin() + im0[k][l] * a.cos();
+                }
+                assert!((re[j][l] - sr).abs() < 1e-11 && (im[j][l] - si).abs() < 1e-11);
+            }
+        }
+    }
+}

@@ -1,0 +1,121 @@
+//! Standard normal deviates from raw 64-bit words: the Ziggurat method of Marsaglia & Tsang
+//! (2000) with 256 layers, in floating point.
+//!
+//! Portable: the layers are computed once with `exp`, `ln` and `sqrt`, the fast path (about
+//! 99% of draws) is a multiplication and a comparison, and the wedges and the tail call
+//! `exp` and `ln` of the platform's libm, which is deterministic on a given platform. Each
+//! draw consumes whole words of the sample's own stream, so a sample's numbers do not depend
+//! on other samples, lanes or threads.
+//!
+//! ## Reference
+//!
+//! Marsaglia, G. & Tsang, W. W. (2000), "The Ziggurat method for generating random
+//! variables", *Journal of Statistical Software* 5(8).
+
+use std::sync::OnceLock;
+
+use rand_core::Rng;
+
+const LAYERS: usize = 256;
+/// The start of the tail, r.
+const R: f64 = 3.654_152_885_361_008_8;
+/// The area of each layer, v.
+const V: f64 = 0.004_928_673_233_99;
+
+struct Tables {
+    /// Right edges of the layers, x[0] = v / f(r) (the base's virtual width) ... x[256] = 0.
+    x: [f64; LAYERS + 1],
+    /// f(x[i]) = exp(-x[i]^2 / 2).
+    f: [f64; LAYERS + 1],
+}
+
+fn tables() -> &'static Tables {
+    static TABLES: OnceLock<Tables> = OnceLock::new();
+    TABLES.get_or_init(|| {
+        let pdf = |x: f64| (-0.5 * x * x).exp();
+        let mut x = [0.0; LAYERS + 1];
+        x[0] = V / pdf(R);
+        x[1] = R;
+        for i in 1..LAYERS - 1 {
+            x[i + 1] = (-2.0 * (pdf(x[i]) + V / x[i]).ln()).sqrt();
+        }
+        x[LAYERS] = 0.0;
+        let mut f = [0.0; LAYERS + 1];
+        for i in 0..=LAYERS {
+            f[i] = pdf(x[i]);
+        }
+        Tables { x, f }
+    })
+}
+
+/// A uniform number in [0, 1) from the top 53 bits of a word.
+#[inline]
+pub fn unit(bits: u64) -> f64 {
+    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A uniform number in (0, 1].
+#[inline]
+fn unit_open(bits: u64) -> f64 {
+    ((bits >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// One standard normal deviate.
+#[inline]
+pub fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+    let t = tables();
+    loop {
+        let bits = rng.next_u64();
+        let i = (bits & 0xff) as usize;
+        let negative = bits & 0x100 != 0;
+        let x = unit(bits) * t.x[i];
+        let sign = |v: f64| if negative { -v } else { v };
+        if x < t.x[i + 1] {
+            return sign(x);
+        }
+        if i == 0 {
+            // The tail beyond r (Marsaglia 1964).
+            loop {
+                let a = -unit_open(rng.next_u64()).ln() / R;
+                let b = -unit_open(rng.next_u64()).ln();
+                if 2.0 * b >= a * a {
+                    return sign(R + a);
+                }
+            }
+        }
+        let y = t.f[i + 1] + unit(rng.next_u64()) * (t.f[i] - t.f[i + 1]);
+        if y < (-0.5 * x * x).exp() {
+            return sign(x);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_chacha::ChaCha8Rng;
+    use rand_core::SeedableRng;
+
+    #[test]
+    fn the_layers_close_at_zero_and_the_draws_have_normal_moments_and_quantiles() {
+        let t = tables();
+        // The recursion must end near the top of the density: x[255] small, f[255] near 1.
+        assert!(t.x[LAYERS - 1] > 0.0 && t.x[LAYERS - 1] < 0.3, "{}", t.x[255]);
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let n = 400_000;
+        let draws: Vec<f64> = (0..n).map(|_| normal(&mut rng)).collect();
+        let mean = draws.iter().sum::<f64>() / n as f64;
+        let var = draws.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let kurt = draws.iter().map(|x| (x - mean).powi(4)).sum::<f64>() / n as f64 / var.powi(2);
+        // Standard errors: 1/sqrt(n) = 1.6e-3, sqrt(2/n) = 2.2e-3, sqrt(24/n) = 7.7e-3.
+        assert!(mean.abs() < 5.0 * 1.6e-3, "mean {mean}");
+        assert!((var - 1.0).abs() < 5.0 * 2.2e-3, "variance {var}");
+        assert!((kurt - 3.0).abs() < 5.0 * 7.7e-3, "kurtosis {kurt}");
+        // Tail and centre shares against the normal distribution function.
+        for (level, share) in [(0.5, 0.617_075), (1.0, 0.317_311), (2.0, 0.045_500), (3.0, 0.002_700), (3.8, 1.447e-4)] {
+            let got = draws.iter().filter(|x| x.abs() > level).count() as f64 / n as f64;
+            let se = (share * (1.0 - share) / n as f64).sqrt();
+            assert!((got - share).abs() < 5.0 * se, "P(|x| > {level}) = {got}, expected {share}");
+        }
+    }
+}

@@ -1,0 +1,376 @@
+//! The road generators (docs/model.md sections 4 and 10): each produces the road height h
+//! of `L` samples side by side at every half step `Delta = dt / 2`, i.e. at every stage of
+//! RK4, with no discretization error of its own.
+//!
+//! - `exact`: the Ornstein-Uhlenbeck process `h' + aV h = W` sampled exactly,
+//!   `h(t + Delta) = rho h(t) + sigma sqrt(1 - rho^2) xi`, `rho = exp(-aV Delta)`.
+//! - `fft`: the spectral representation (Shinozuka & Deodatis 1991)
+//!   `h_j = sum_k sqrt(2) A_k cos(w_k j Delta + phi_k)` with `w_k = k dw`,
+//!   `dw = 2 pi / (M Delta)` and `M` a power of two above the number of half steps, so that
+//!   no period falls inside the simulated time. The amplitudes `A_k^2 = 2 S(w_k) dw` use the
+//!   PSD of the road *sampled* every `Delta`, the folded (aliased) S_h
+//!   `S(w) = sigma^2 Delta / (2 pi) sinh(aV Delta) / (cosh(aV Delta) - cos(w Delta))`,
+//!   whose integral over the band is sigma^2: the samples have the statistics of the exact
+//!   process at the stages. The random phases are uniform points on the circle (by
+//!   rejection, no trigonometry); the real sequence comes from one complex FFT of half its
+//!   length (the even and odd points as real and imaginary parts).
+//! - `shinozuka`: the paper's harmonic superposition of the white noise W (section 10,
+//!   N harmonics, jitter, random phases), passed exactly through the road filter: each
+//!   harmonic `sqrt(2) a cos(w'_k t + phi_k)` of W gives the harmonic
+//!   `b_k cos(w'_k t + theta_k)` of h, `b_k = sqrt(2) a / |i w'_k + aV|`,
+//!   `theta_k = phi_k - atan2(w'_k, aV)`. Each harmonic is advanced by the recurrence
+//!   `x(j + 1) = 2 cos(w'_k Delta) x(j) - x(j - 1)` (exact in exact arithmetic) and reset
+//!   from its closed form every [`RESYNC`] half steps, which bounds the rounding error;
+//!   16 half steps at a time so that each harmonic's state is loaded once per block.
+
+use rand_chacha::ChaCha8Rng;
+use rand_core::Rng;
+use ridelab_model::Road;
+
+use crate::fft::Plan;
+use crate::normal::{normal, unit};
+use crate::settings::{Generator, Shinozuka};
+
+/// Half steps produced at a time.
+pub const BLOCK: usize = 16;
+
+/// The harmonics of `shinozuka` are recomputed from their closed form every this many half
+/// steps (a multiple of [`BLOCK`]). Between resets the recurrence's rounding error grows
+/// like `sqrt(j) eps / sin(w Delta)`: below 1e-11 of the lowest harmonic at the paper's
+/// settings.
+pub const RESYNC: u64 = 4096;
+
+/// What every block of samples shares: constants and tables of the generator.
+#[derive(Debug)]
+pub(crate) enum Shared {
+    Exact {
+        sigma: f64,
+        rho: f64,
+        innovation: f64,
+    },
+    Fft {
+        /// M, the number of road points of one period.
+        points: usize,
+        /// The inverse transform of length M / 2.
+        plan: Plan,
+        /// `A_k`, `k < M / 2`.
+        amplitude: Vec<f64>,
+        /// `exp(i 2 pi k / M)`, `k < M / 2`.
+        rotation: Vec<(f64, f64)>,
+    },
+    Shinozuka {
+        settings: Shinozuka,
+        /// `sqrt(2 S_w dw)`.
+        amplitude: f64,
+        dw: f64,
+        pole: f64,
+    },
+}
+
+impl Shared {
+    /// `half_steps` is the number of half steps after t = 0 that will be asked for.
+    pub fn new(generator: &Generator, road: &Road, dt: f64, half_steps: u64) -> Self {
+        let delta = dt / 2.0;
+        let pole = road.pole();
+        let sigma = road.variance.sqrt();
+        match generator {
+            Generator::Exact => {
+                let rho = (-pole * delta).exp();
+                let innovation = sigma * (-(-2.0 * pole * delta).exp_m1()).sqrt();
+                Self::Exact {
+                    sigma,
+                    rho,
+                    innovation,
+                }
+            }
+            Generator::Fft => {
+                let points = ((half_steps + 1) as usize).next_power_of_two().max(16);
+                let dw = 2.0 * std::f64::consts::PI / (points as f64 * delta);
+                let a = pole * delta;
+                let folded = |w: f64| {
+                    road.variance * delta / (2.0 * std::f64::consts::PI) * a.sinh()
+                        / (a.cosh() - (w * delta).cos())
+                };
+                let amplitude = (0..points / 2)
+                    .map(|k| {
+                        let weight = if k == 0 { 1.0 } else { 2.0 };
+                        (weight * folded(k as f64 * dw) * dw).sqrt()
+                    })
+                    .collect();
+                let rotation = (0..points / 2)
+                    .map(|k| {
+                        let angle = 2.0 * std::f64::consts::PI * k as f64 / points as f64;
+                        (angle.cos(), angle.sin())
+                    })
+                    .collect();
+                Self::Fft {
+                    points,
+                    plan: Plan::new(points / 2, true),
+                    amplitude,
+                    rotation,
+                }
+            }
+            Generator::Shinozuka(s) => {
+                let dw = (s.upper - s.lower) / s.harmonics as f64;
+                let s_w = road.variance * pole / std::f64::consts::PI;
+                Self::Shinozuka {
+                    settings: *s,
+                    amplitude: (2.0 * s_w * dw).sqrt(),
+                    dw,
+                    pole,
+                }
+            }
+        }
+    }
+
+    /// The variance of the generated road: sigma^2 for `exact` and `fft`, the band-limited
+    /// `(2/pi) (atan(w_u/aV) - atan(w_l/aV)) sigma^2` for `shinozuka`.
+    pub fn variance(generator: &Generator, road: &Road) -> f64 {
+        match generator {
+            Generator::Shinozuka(s) => {
+                let av = road.pole();
+                2.0 / std::f64::consts::PI
+                    * ((s.upper / av).atan() - (s.lower / av).atan())
+                    * road.variance
+            }
+            _ => road.variance,
+        }
+    }
+}
+
+/// The generator's state for one block of `L` samples.
+pub(crate) enum Lanes<const L: usize> {
+    Exact {
+        h: [f64; L],
+    },
+    Fft {
+        re: Vec<[f64; L]>,
+        im: Vec<[f64; L]>,
+        /// The half step of the next value.
+        next: usize,
+    },
+    Shinozuka {
+        /// `2 cos(w'_k Delta)`, the value at the last produced half step and at the one
+        /// before, and the closed form's amplitude, frequency and phase.
+        c: Vec<[f64; L]>,
+        x: Vec<[f64; L]>,
+        previous: Vec<[f64; L]>,
+        b: Vec<[f64; L]>,
+        w: Vec<[f64; L]>,
+        theta: Vec<[f64; L]>,
+        /// The last produced half step.
+        index: u64,
+        delta: f64,
+    },
+}
+
+/// A uniform point on the unit circle (cos, sin of a uniform phase), by rejection.
+#[inline]
+fn circle(rng: &mut ChaCha8Rng) -> (f64, f64) {
+    loop {
+        let x = 2.0 * unit(rng.next_u64()) - 1.0;
+        let y = 2.0 * unit(rng.next_u64()) - 1.0;
+        let r2 = x * x + y * y;
+        if r2 <= 1.0 && r2 > 1e-300 {
+            let r = r2.sqrt();
+            return (x / r, y / r);
+        }
+    }
+}
+
+impl<const L: usize> Lanes<L> {
+    /// Draws each lane's randomness from its stream and returns the state with the road
+    /// height at t = 0.
+    #[inline(always)]
+    pub fn new(shared: &Shared, rngs: &mut [ChaCha8Rng; L], dt: f64) -> (Self, [f64; L]) {
+        match shared {
+            Shared::Exact { sigma, .. } => {
+                let mut h = [0.0; L];
+                for l in 0..L {
+                    h[l] = sigma * normal(&mut rngs[l]);
+                }
+                (Self::Exact { h }, h)
+            }
+            Shared::Fft {
+                points,
+                plan,
+                amplitude,
+                rotation,
+            } => {
+                let half = points / 2;
+                // X_k = A_k / sqrt(2) e^(i phi_k) for k >= 1, X_0 = sqrt(2) A_0 cos(phi_0).
+                let mut re = vec![[0.0; L]; half];
+                let mut im = vec![[0.0; L]; half];
+                for l in 0..L {
+                    for k in 0..half {
+                        let (c, s) = circle(&mut rngs[l]);
+                        if k == 0 {
+                            re[0][l] = std::f64::consts::SQRT_2 * amplitude[0] * c;
+                        } else {
+                            let a = amplitude[k] * std::f64::consts::FRAC_1_SQRT_2;
+                            re[k][l] = a * c;
+                            im[k][l] = a * s;
+                        }
+                    }
+                }
+                // Y_k = E_k + i O_k, E_k = X_k + conj X_(M/2-k), O_k = (X_k - conj
+                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs.
+                let pack = |xr: f64, xi: f64, cr: f64, ci: f64, (wr, wi): (f64, f64)| {
+                    let (er, ei) = (xr + cr, xi - ci);
+                    let (dr, di) = (xr - cr, xi + ci);
+                    let (or, oi) = (dr * wr - di * wi, dr * wi + di * wr);
+                    (er - oi, ei + or)
+                };
+                for k in 0..=half / 2 {
+                    let j = half - k;
+                    for l in 0..L {
+                        let (xr, xi) = (re[k][l], im[k][l]);
+                        let (cr, ci) = if j < half {
+                            (re[j][l], im[j][l])
+                        } else {
+                            (0.0, 0.0)
+                        };
+                        let yk = pack(xr, xi, cr, ci, rotation[k]);
+                        if j < half && j != k {
+                            let yj = pack(cr, ci, xr, xi, rotation[j]);
+                            re[j][l] = yj.0;
+                            im[j][l] = yj.1;
+                        }
+                        re[k][l] = yk.0;
+                        im[k][l] = yk.1;
+                    }
+                }
+                plan.transform(&mut re, &mut im);
+                let h0 = re[0];
+                (Self::Fft { re, im, next: 1 }, h0)
+            }
+            Shared::Shinozuka {
+                settings,
+                amplitude,
+                dw,
+                pole,
+            } => {
+                let n = settings.harmonics;
+                let delta = dt / 2.0;
+                let mut c = vec![[0.0; L]; n];
+                let mut x = vec![[0.0; L]; n];
+                let mut previous = vec![[0.0; L]; n];
+                let mut b = vec![[0.0; L]; n];
+                let mut w = vec![[0.0; L]; n];
+                let mut theta = vec![[0.0; L]; n];
+                let mut h0 = [0.0; L];
+                for l in 0..L {
+                    let rng = &mut rngs[l];
+                    for t in theta.iter_mut() {
+                        t[l] = 2.0 * std::f64::consts::PI * unit(rng.next_u64());
+                    }
+                    let width = settings.jitter * dw;
+                    for (k, wk) in w.iter_mut().enumerate() {
+                        let centre = settings.lower + (k as f64 + 0.5) * dw;
+                        // Drawn for k >= 2 (1-based) only: the first harmonic keeps w_1.
+                        let jitter = if k == 0 {
+                            0.0
+                        } else {
+                            (unit(rng.next_u64()) - 0.5) * width
+                        };
+                        wk[l] = centre + jitter;
+                    }
+                    for k in 0..n {
+                        let wk = w[k][l];
+                        b[k][l] = std::f64::consts::SQRT_2 * amplitude / wk.hypot(*pole);
+                        theta[k][l] -= wk.atan2(*pole);
+                        c[k][l] = 2.0 * (wk * delta).cos();
+                        x[k][l] = b[k][l] * theta[k][l].cos();
+                        previous[k][l] = b[k][l] * (theta[k][l] - wk * delta).cos();
+                        h0[l] += x[k][l];
+                    }
+                }
+                (
+                    Self::Shinozuka {
+                        c,
+                        x,
+                        previous,
+                        b,
+                        w,
+                        theta,
+                        index: 0,
+                        delta,
+                    },
+                    h0,
+                )
+            }
+        }
+    }
+
+    /// The next `out.len()` (at most [`BLOCK`]) half steps' road heights.
+    #[inline(always)]
+    pub fn fill(&mut self, shared: &Shared, rngs: &mut [ChaCha8Rng; L], out: &mut [[f64; L]]) {
+        debug_assert!(out.len() <= BLOCK);
+        match (self, shared) {
+            (
+                Self::Exact { h },
+                Shared::Exact {
+                    rho, innovation, ..
+                },
+            ) => {
+                for o in out.iter_mut() {
+                    for l in 0..L {
+                        h[l] = *rho * h[l] + *innovation * normal(&mut rngs[l]);
+                    }
+                    *o = *h;
+                }
+            }
+            (Self::Fft { re, im, next }, Shared::Fft { .. }) => {
+                for o in out.iter_mut() {
+                    let i = *next / 2;
+                    *o = if *next % 2 == 0 { re[i] } else { im[i] };
+                    *next += 1;
+                }
+            }
+            (
+                Self::Shinozuka {
+                    c,
+                    x,
+                    previous,
+                    b,
+                    w,
+                    theta,
+                    index,
+                    delta,
+                },
+                Shared::Shinozuka { .. },
+            ) => {
+                let mut acc = [[0.0; L]; BLOCK];
+                for k in 0..c.len() {
+                    let ck = c[k];
+                    let mut xk = x[k];
+                    let mut pk = previous[k];
+                    for a in acc.iter_mut() {
+                        let mut next = [0.0; L];
+                        for l in 0..L {
+                            next[l] = ck[l] * xk[l] - pk[l];
+                            a[l] += next[l];
+                        }
+                        pk = xk;
+                        xk = next;
+                    }
+                    x[k] = xk;
+                    previous[k] = pk;
+                }
+                out.copy_from_slice(&acc[..out.len()]);
+                *index += BLOCK as u64;
+                if *index % RESYNC == 0 {
+                    let t = *index as f64 * *delta;
+                    for k in 0..c.len() {
+                        for l in 0..L {
+                            let wk = w[k][l];
+                            x[k][l] = b[k][l] * (wk * t + theta[k][l]).cos();
+                            previous[k][l] = b[k][l] * (wk * (t - *delta) + theta[k][l]).cos();
+                        }
+                    }
+                }
+            }
+            _ => unreachable!("generator state and shared tables of different kinds"),
+        }
+    }
+}

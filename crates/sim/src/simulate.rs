@@ -1,0 +1,613 @@
+//! The Monte Carlo driver and its lane kernel: RK4 at a fixed step over the full non-linear
+//! equations of docs/model.md section 2, `L` samples side by side, blocks of samples on
+//! rayon, statistics reduced in sample order.
+//!
+//! A *sample-step* is one RK4 step (four evaluations of the right side) of one sample; a run
+//! does `samples x steps` of them, burn-in included ([`Simulation::sample_steps`]).
+//!
+//! The state of a sample is `[y1, y1', y2, y2', z]`; the road height h is an input, given
+//! by the generator at the start, middle and end of each step (the stages of RK4). The
+//! statistics are taken at the start of each measured step from the first stage, so the
+//! acceleration costs no extra evaluation.
+//!
+//! Determinism: sample i draws every random number it uses from stream i of ChaCha8 seeded
+//! with [`Settings::seed`]; each lane performs the same IEEE operations whatever the lane
+//! count or instruction set (no FMA: Rust never contracts `a * b + c`), the only
+//! transcendentals are libm's (`powf` for a Bouc-Wen n other than 1 and 2, and the
+//! generators' set-up), and every reduction runs in sample order after the parallel part.
+//! The same seed gives the same bits for any thread count and code path.
+//!
+//! ## Reference
+//!
+//! Runge-Kutta of order four, e.g. Hairer, Norsett & Wanner (1993), *Solving Ordinary
+//! Differential Equations I*, section II.1.
+
+use nalgebra::DMatrix;
+use rand_chacha::ChaCha8Rng;
+use rand_core::SeedableRng;
+use rayon::prelude::*;
+use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params};
+
+use crate::fft::{welch, Plan};
+use crate::normal::normal;
+use crate::road::{Lanes, Shared, BLOCK};
+use crate::settings::{Generator, Kernel, Settings, Start};
+use crate::stats::Statistics;
+use crate::SimError;
+
+/// The largest `dt |lambda|` admitted, with lambda the fastest eigenvalue of the
+/// equivalent-linear closed loop (the wheel hop). RK4 is stable up to 2.83 on the imaginary
+/// axis; at 1 its amplitude error is below 1% a step. The paper's dt = 0.01 s gives 0.65.
+pub const MAX_STEP_RATE: f64 = 1.0;
+
+/// One time window of the drift check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Window {
+    /// Start and end of the window, s.
+    pub start: f64,
+    pub end: f64,
+    pub statistics: Statistics,
+}
+
+/// The ensemble statistics over consecutive windows of the measured time: a stationary
+/// ensemble has the same values in every window, up to their confidence intervals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drift {
+    pub windows: Vec<Window>,
+    /// The largest, over the five quantities, of `|ms_last - ms_first| / sqrt(ci_first^2 +
+    /// ci_last^2)` on the mean squares: below 1 for a stationary ensemble at 95% (the two
+    /// windows' estimates are not independent, so this is a guide, not a test). 0 with one
+    /// window.
+    pub largest: f64,
+}
+
+/// The Welch estimate of the road PSD over the first samples, against its targets.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoadPsd {
+    /// w, rad/s.
+    pub frequency: Vec<f64>,
+    /// Two-sided PSD of h, m^2 s/rad, estimated from the road at the steps.
+    pub estimate: Vec<f64>,
+    /// S_h(w) of docs/model.md section 4.
+    pub target: Vec<f64>,
+    /// What a road sampled every dt has: S_h folded into the band |w| <= pi/dt (and, for
+    /// `shinozuka`, limited to its harmonics' band first). The estimate's expectation, up to
+    /// the window's leakage.
+    pub sampled_target: Vec<f64>,
+    pub samples: usize,
+    /// Segment length of the estimate, steps.
+    pub segment: usize,
+}
+
+/// The result of a Monte Carlo run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulation {
+    pub settings: Settings,
+    /// Over the measured time (after the burn-in).
+    pub statistics: Statistics,
+    pub drift: Drift,
+    pub psd: Option<RoadPsd>,
+    /// The variance the generator's road has in theory (docs/model.md section 10): sigma^2,
+    /// or the band-limited value for `shinozuka`.
+    pub road_variance: f64,
+    /// Steps of each sample, and of its burn-in.
+    pub steps: u64,
+    pub burn_in_steps: u64,
+    /// samples x steps.
+    pub sample_steps: u64,
+    /// |lambda| of the fastest mode of the equivalent-linear closed loop, rad/s.
+    pub fastest_mode: f64,
+}
+
+/// Evaluates the point by equivalent linearization (for its gain and covariance) and
+/// simulates it: see [`simulate`].
+///
+/// # Errors
+///
+/// The evaluation's errors ([`SimError::Model`]) and [`simulate`]'s.
+pub fn simulate_point(
+    params: &Params,
+    control: Control,
+    model: ModelKind,
+    linearization: &ridelab_model::Settings,
+    settings: &Settings,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(Evaluation, Simulation), SimError> {
+    settings.validate()?;
+    let evaluation = evaluate(params, control, model, linearization)?;
+    let simulation = simulate(&evaluation, settings, progress)?;
+    Ok((evaluation, simulation))
+}
+
+/// Simulates the point of an equivalent-linear evaluation: its parameters (the linear
+/// model's are already linear), its gain for active control (`u = -K x`, zero for passive)
+/// and its stationary covariance for the start. `progress` is called with the number of
+/// sample-steps of each finished block of samples.
+///
+/// # Errors
+///
+/// Invalid settings; a step too large for the fastest mode; a sample that diverges.
+pub fn simulate(
+    evaluation: &Evaluation,
+    settings: &Settings,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Simulation, SimError> {
+    settings.validate()?;
+    let p = &evaluation.params;
+    let fastest_mode = fastest_mode(&evaluation.closed_loop());
+    if settings.dt * fastest_mode > MAX_STEP_RATE {
+        return Err(SimError::StepTooLarge {
+            dt: settings.dt,
+            frequency: fastest_mode,
+            limit: MAX_STEP_RATE / fastest_mode,
+        });
+    }
+    let (steps, burn) = settings.steps();
+    let measured = steps - burn;
+    let windows = settings.drift_windows as u64;
+    let window_ends: Vec<u64> = (1..=windows).map(|w| burn + measured * w / windows).collect();
+    let psd_samples = settings.psd.samples.min(settings.samples);
+    let mut segment = settings.psd.segment;
+    while segment as u64 > measured {
+        segment /= 2;
+    }
+    let psd = (psd_samples > 0 && segment >= 16).then(|| Plan::new(segment, false));
+    let ctx = Context {
+        consts: Consts::new(p, &evaluation.gain),
+        chol: cholesky(&evaluation.covariance),
+        start: settings.start,
+        shared: Shared::new(&settings.generator, &p.road, settings.dt, 2 * steps),
+        seed: settings.seed,
+        dt: settings.dt,
+        steps,
+        burn,
+        window_ends,
+        psd_samples: if psd.is_some() { psd_samples } else { 0 },
+        psd,
+        samples: settings.samples,
+    };
+    let lanes = lanes(settings.kernel);
+    let blocks = settings.samples.div_ceil(lanes);
+    let work = || {
+        (0..blocks)
+            .into_par_iter()
+            .map(|b| {
+                let out = run(&ctx, b * lanes, settings.kernel);
+                progress(((settings.samples - b * lanes).min(lanes) as u64) * steps);
+                out
+            })
+            .collect::<Vec<_>>()
+    };
+    let results = if settings.threads > 0 {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(settings.threads)
+            .build()
+            .map_err(|_| SimError::InvalidSetting {
+                name: "threads",
+                value: settings.threads as f64,
+                expected: "a thread count the system can start",
+            })?
+            .install(work)
+    } else {
+        work()
+    };
+    let mut samples = Vec::with_capacity(settings.samples);
+    for block in results {
+        samples.extend(block?);
+    }
+    Ok(reduce(&ctx, settings, samples, fastest_mode))
+}
+
+/// The RMS statistics, the drift windows and the road PSD from the samples, in sample order.
+fn reduce(ctx: &Context, settings: &Settings, samples: Vec<SampleOut>, fastest: f64) -> Simulation {
+    let measured = (ctx.steps - ctx.burn) as f64;
+    let total: Vec<[f64; 5]> = samples
+        .iter()
+        .map(|s| {
+            let mut t = [0.0; 5];
+            for w in &s.windows {
+                for q in 0..5 {
+                    t[q] += w[q];
+                }
+            }
+            t.map(|v| v / measured)
+        })
+        .collect();
+    let statistics = Statistics::from_mean_squares(&total);
+    let mut windows = Vec::new();
+    let mut start = ctx.burn;
+    for (w, &end) in ctx.window_ends.iter().enumerate() {
+        let len = (end - start) as f64;
+        let per: Vec<[f64; 5]> = samples
+            .iter()
+            .map(|s| s.windows[w].map(|v| v / len))
+            .collect();
+        windows.push(Window {
+            start: start as f64 * ctx.dt,
+            end: end as f64 * ctx.dt,
+            statistics: Statistics::from_mean_squares(&per),
+        });
+        start = end;
+    }
+    let largest = match (windows.first(), windows.last()) {
+        (Some(a), Some(b)) if windows.len() > 1 => a
+            .statistics
+            .all()
+            .iter()
+            .zip(b.statistics.all())
+            .map(|(x, y)| {
+                let spread = x.mean_square_ci95.hypot(y.mean_square_ci95);
+                if spread > 0.0 {
+                    (y.mean_square - x.mean_square).abs() / spread
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max),
+        _ => 0.0,
+    };
+    let psd = ctx.psd.as_ref().map(|plan| {
+        let segment = plan.len();
+        let mut estimate = vec![0.0; segment / 2 + 1];
+        let mut count = 0;
+        for s in samples.iter().filter_map(|s| s.psd.as_ref()) {
+            for (e, v) in estimate.iter_mut().zip(s) {
+                *e += v;
+            }
+            count += 1;
+        }
+        estimate.iter_mut().for_each(|e| *e /= count as f64);
+        let road = &ctx.consts.road;
+        let frequency: Vec<f64> = (0..=segment / 2)
+            .map(|k| 2.0 * std::f64::consts::PI * k as f64 / (segment as f64 * ctx.dt))
+            .collect();
+        let target = frequency.iter().map(|&w| road.psd(w)).collect();
+        let sampled_target = frequency
+            .iter()
+            .map(|&w| sampled_psd(&settings.generator, road, ctx.dt, w))
+            .collect();
+        RoadPsd {
+            frequency,
+            estimate,
+            target,
+            sampled_target,
+            samples: count,
+            segment,
+        }
+    });
+    Simulation {
+        settings: settings.clone(),
+        statistics,
+        drift: Drift { windows, largest },
+        psd,
+        road_variance: Shared::variance(&settings.generator, &ctx.consts.road),
+        steps: ctx.steps,
+        burn_in_steps: ctx.burn,
+        sample_steps: settings.samples as u64 * ctx.steps,
+        fastest_mode: fastest,
+    }
+}
+
+/// The PSD of the generator's road sampled every `dt` at `w` (|w| <= pi/dt).
+fn sampled_psd(generator: &Generator, road: &ridelab_model::Road, dt: f64, w: f64) -> f64 {
+    match generator {
+        Generator::Shinozuka(s) => {
+            let period = 2.0 * std::f64::consts::PI / dt;
+            let reach = (s.upper / period).ceil() as i64 + 1;
+            (-reach..=reach)
+                .map(|m| w + m as f64 * period)
+                .filter(|v| (s.lower..=s.upper).contains(&v.abs()))
+                .map(|v| road.psd(v))
+                .sum()
+        }
+        _ => {
+            let a = road.pole() * dt;
+            road.variance * dt / (2.0 * std::f64::consts::PI) * a.sinh() / (a.cosh() - (w * dt).cos())
+        }
+    }
+}
+
+/// The largest |eigenvalue| of the closed loop (its Frobenius norm, an upper bound, if the
+/// Schur form does not converge).
+fn fastest_mode(f: &DMatrix<f64>) -> f64 {
+    f.clone()
+        .try_schur(1e-14, 10_000)
+        .map(|s| s.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max))
+        .unwrap_or_else(|| f.norm())
+}
+
+/// The Cholesky factor of the covariance in the order [h, y1, y1', y2, y2', z], so that the
+/// first deviate fixes the road height and the others draw the vehicle conditionally on it.
+/// Semi-definite: a pivot below 1e-12 of its diagonal entry (a state with no variance, as z
+/// in the linear model) gets a zero column.
+fn cholesky(p: &DMatrix<f64>) -> [[f64; 6]; 6] {
+    const ORDER: [usize; 6] = [5, 0, 1, 2, 3, 4];
+    let a = |i: usize, j: usize| p[(ORDER[i], ORDER[j])];
+    let mut l = [[0.0; 6]; 6];
+    for j in 0..6 {
+        let d = a(j, j) - (0..j).map(|k| l[j][k] * l[j][k]).sum::<f64>();
+        if d <= 1e-12 * a(j, j).abs() || d <= 0.0 {
+            continue;
+        }
+        l[j][j] = d.sqrt();
+        for i in j + 1..6 {
+            l[i][j] = (a(i, j) - (0..j).map(|k| l[i][k] * l[j][k]).sum::<f64>()) / l[j][j];
+        }
+    }
+    l
+}
+
+/// The Bouc-Wen exponent n, specialized where |z|^(n-1) needs no `powf`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Exponent {
+    One,
+    Two,
+    General,
+}
+
+/// The constants of the right side (docs/model.md section 2).
+#[derive(Debug, Clone)]
+struct Consts {
+    inv_m1: f64,
+    inv_m2: f64,
+    c: f64,
+    c1: f64,
+    ak: f64,
+    hk: f64,
+    kt: f64,
+    amplitude: f64,
+    gamma: f64,
+    eta: f64,
+    n: f64,
+    exponent: Exponent,
+    gain: [f64; 6],
+    road: ridelab_model::Road,
+}
+
+impl Consts {
+    fn new(p: &Params, gain: &[f64; 6]) -> Self {
+        let v = &p.vehicle;
+        let h = &p.hysteresis;
+        Self {
+            inv_m1: 1.0 / v.sprung_mass,
+            inv_m2: 1.0 / v.unsprung_mass,
+            c: v.damping,
+            c1: v.quadratic_damping,
+            ak: h.alpha * v.stiffness,
+            hk: (1.0 - h.alpha) * v.stiffness,
+            kt: v.tyre_stiffness,
+            amplitude: h.amplitude,
+            gamma: h.gamma,
+            eta: h.eta,
+            n: h.exponent,
+            exponent: match h.exponent {
+                1.0 => Exponent::One,
+                2.0 => Exponent::Two,
+                _ => Exponent::General,
+            },
+            gain: *gain,
+            road: p.road,
+        }
+    }
+}
+
+struct Context {
+    consts: Consts,
+    chol: [[f64; 6]; 6],
+    start: Start,
+    shared: Shared,
+    seed: u64,
+    dt: f64,
+    steps: u64,
+    burn: u64,
+    /// Exclusive end step of each drift window.
+    window_ends: Vec<u64>,
+    psd_samples: usize,
+    psd: Option<Plan>,
+    samples: usize,
+}
+
+/// What one sample hands to the reduction.
+struct SampleOut {
+    /// Sums of the squares of the five quantities over each window's steps.
+    windows: Vec<[f64; 5]>,
+    psd: Option<Vec<f64>>,
+}
+
+type Block = Result<Vec<SampleOut>, SimError>;
+
+/// The lane count of a code path (the block size; results do not depend on it).
+fn lanes(kernel: Kernel) -> usize {
+    match kernel {
+        Kernel::Baseline => 4,
+        Kernel::Auto => 8,
+    }
+}
+
+/// Runs the block of samples from `first` on the chosen code path.
+fn run(ctx: &Context, first: usize, kernel: Kernel) -> Block {
+    #[cfg(target_arch = "x86_64")]
+    if kernel == Kernel::Auto {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { block_avx512(ctx, first) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { block_avx2(ctx, first) };
+        }
+        return by_exponent::<8>(ctx, first);
+    }
+    match kernel {
+        Kernel::Baseline => by_exponent::<4>(ctx, first),
+        Kernel::Auto => by_exponent::<8>(ctx, first),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn block_avx512(ctx: &Context, first: usize) -> Block {
+    by_exponent::<8>(ctx, first)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn block_avx2(ctx: &Context, first: usize) -> Block {
+    by_exponent::<8>(ctx, first)
+}
+
+#[inline(always)]
+fn by_exponent<const L: usize>(ctx: &Context, first: usize) -> Block {
+    match ctx.consts.exponent {
+        Exponent::One => block::<L, 1>(ctx, first),
+        Exponent::Two => block::<L, 2>(ctx, first),
+        Exponent::General => block::<L, 0>(ctx, first),
+    }
+}
+
+type State<const L: usize> = [[f64; L]; 5];
+
+/// The right side at one stage: `d = x'`, and the control force `u`.
+#[inline(always)]
+fn derivative<const L: usize, const N: u8>(
+    k: &Consts,
+    s: &State<L>,
+    h: &[f64; L],
+    d: &mut State<L>,
+    force: &mut [f64; L],
+) {
+    let g = &k.gain;
+    for l in 0..L {
+        let (y1, v1, y2, v2, z) = (s[0][l], s[1][l], s[2][l], s[3][l], s[4][l]);
+        let q = y1 - y2;
+        let qd = v1 - v2;
+        let aqd = qd.abs();
+        let spring = k.c * qd + k.c1 * aqd * qd + k.ak * q + k.hk * z;
+        let u = -(g[0] * y1 + g[1] * v1 + g[2] * y2 + g[3] * v2 + g[4] * z + g[5] * h[l]);
+        d[0][l] = v1;
+        d[1][l] = (u - spring) * k.inv_m1;
+        d[2][l] = v2;
+        d[3][l] = (spring - k.kt * (y2 - h[l]) - u) * k.inv_m2;
+        let az = z.abs();
+        d[4][l] = match N {
+            1 => k.amplitude * qd - k.gamma * aqd * z - k.eta * qd * az,
+            2 => k.amplitude * qd - k.gamma * aqd * z * az - k.eta * qd * (z * z),
+            _ => {
+                let power = az.powf(k.n - 1.0);
+                k.amplitude * qd - k.gamma * aqd * z * power - k.eta * qd * (power * az)
+            }
+        };
+        force[l] = u;
+    }
+}
+
+/// `out = s + f d`.
+#[inline(always)]
+fn axpy<const L: usize>(s: &State<L>, f: f64, d: &State<L>, out: &mut State<L>) {
+    for i in 0..5 {
+        for l in 0..L {
+            out[i][l] = s[i][l] + f * d[i][l];
+        }
+    }
+}
+
+/// Simulates samples `first .. first + L` (those past the last are simulated and dropped).
+#[inline(always)]
+fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
+    let k = &ctx.consts;
+    let dt = ctx.dt;
+    let mut rngs: [ChaCha8Rng; L] = std::array::from_fn(|l| {
+        let mut r = ChaCha8Rng::seed_from_u64(ctx.seed);
+        r.set_stream((first + l) as u64);
+        r
+    });
+    let (mut road, h0) = Lanes::<L>::new(&ctx.shared, &mut rngs, dt);
+    let mut s: State<L> = [[0.0; L]; 5];
+    if ctx.start == Start::Stationary {
+        let c = &ctx.chol;
+        for l in 0..L {
+            let mut xi = [0.0; 6];
+            xi[0] = if c[0][0] > 0.0 { h0[l] / c[0][0] } else { 0.0 };
+            for x in xi.iter_mut().skip(1) {
+                *x = normal(&mut rngs[l]);
+            }
+            for i in 1..6 {
+                s[i - 1][l] = (0..=i).map(|j| c[i][j] * xi[j]).sum();
+            }
+        }
+    }
+    let count = ctx.samples.saturating_sub(first).min(L);
+    let mut sums = vec![[[0.0; L]; 5]; ctx.window_ends.len()];
+    let mut window = 0;
+    let recorded = ctx.psd_samples.saturating_sub(first).min(L);
+    let mut series = vec![Vec::with_capacity((ctx.steps - ctx.burn) as usize); recorded];
+    let mut h = [[0.0; L]; BLOCK + 1];
+    h[0] = h0;
+    let (mut k1, mut k2, mut k3, mut k4) = ([[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5]);
+    let mut stage: State<L> = [[0.0; L]; 5];
+    let mut u = [0.0; L];
+    let mut step = 0u64;
+    while step < ctx.steps {
+        let n = (BLOCK as u64 / 2).min(ctx.steps - step) as usize;
+        road.fill(&ctx.shared, &mut rngs, &mut h[1..=2 * n]);
+        for i in 0..n {
+            let j = step + i as u64;
+            derivative::<L, N>(k, &s, &h[2 * i], &mut k1, &mut u);
+            if j >= ctx.burn {
+                if j == ctx.window_ends[window] {
+                    window += 1;
+                }
+                let acc = &mut sums[window];
+                let road_h = &h[2 * i];
+                for l in 0..L {
+                    let stroke = s[0][l] - s[2][l];
+                    let tyre = s[2][l] - road_h[l];
+                    acc[0][l] += k1[1][l] * k1[1][l];
+                    acc[1][l] += stroke * stroke;
+                    acc[2][l] += tyre * tyre;
+                    acc[3][l] += u[l] * u[l];
+                    acc[4][l] += road_h[l] * road_h[l];
+                }
+                for (l, record) in series.iter_mut().enumerate() {
+                    record.push(road_h[l]);
+                }
+            }
+            axpy(&s, 0.5 * dt, &k1, &mut stage);
+            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut k2, &mut u);
+            axpy(&s, 0.5 * dt, &k2, &mut stage);
+            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut k3, &mut u);
+            axpy(&s, dt, &k3, &mut stage);
+            derivative::<L, N>(k, &stage, &h[2 * i + 2], &mut k4, &mut u);
+            let sixth = dt / 6.0;
+            for q in 0..5 {
+                for l in 0..L {
+                    s[q][l] += sixth * (k1[q][l] + 2.0 * (k2[q][l] + k3[q][l]) + k4[q][l]);
+                }
+            }
+        }
+        h[0] = h[2 * n];
+        step += n as u64;
+        for l in 0..count {
+            if !(0..5).all(|q| s[q][l].is_finite()) {
+                return Err(SimError::Diverged {
+                    sample: first + l,
+                    time: step as f64 * dt,
+                });
+            }
+        }
+    }
+    let psd: Vec<Vec<f64>> = match &ctx.psd {
+        Some(plan) => series
+            .iter()
+            .map(|x| welch(x, plan.len(), dt, plan))
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut psd = psd.into_iter();
+    Ok((0..count)
+        .map(|l| SampleOut {
+            windows: sums.iter().map(|w| std::array::from_fn(|q| w[q][l])).collect(),
+            psd: if l < recorded { psd.next() } else { None },
+        })
+        .collect())
+}
