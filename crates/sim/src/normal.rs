@@ -63,9 +63,41 @@ fn unit_open(bits: u64) -> f64 {
 /// One standard normal deviate.
 #[inline]
 pub fn normal<R: Rng + ?Sized>(rng: &mut R) -> f64 {
-    let t = tables();
-    loop {
+    Ziggurat::get().sample(rng)
+}
+
+/// The tables of the method, fetched once per block of work.
+pub struct Ziggurat(&'static Tables);
+
+impl Ziggurat {
+    pub fn get() -> Self {
+        Self(tables())
+    }
+
+    /// One standard normal deviate: the fast path inline, the rare rest out of line.
+    #[inline(always)]
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
+        let t = self.0;
         let bits = rng.next_u64();
+        let i = (bits & 0xff) as usize;
+        let x = unit(bits) * t.x[i];
+        if x < t.x[i + 1] {
+            if bits & 0x100 != 0 {
+                -x
+            } else {
+                x
+            }
+        } else {
+            slow(t, rng, bits)
+        }
+    }
+}
+
+#[inline(never)]
+fn slow<R: Rng + ?Sized>(t: &Tables, rng: &mut R, first: u64) -> f64 {
+    let mut first = Some(first);
+    loop {
+        let bits = first.take().unwrap_or_else(|| rng.next_u64());
         let i = (bits & 0xff) as usize;
         let negative = bits & 0x100 != 0;
         let x = unit(bits) * t.x[i];

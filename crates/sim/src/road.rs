@@ -28,7 +28,7 @@ use rand_core::Rng;
 use ridelab_model::Road;
 
 use crate::fft::Plan;
-use crate::normal::{normal, unit};
+use crate::normal::{normal, unit, Ziggurat};
 use crate::settings::{Generator, Shinozuka};
 
 /// Half steps produced at a time.
@@ -313,9 +313,10 @@ impl<const L: usize> Lanes<L> {
                     rho, innovation, ..
                 },
             ) => {
+                let z = Ziggurat::get();
                 for o in out.iter_mut() {
                     for l in 0..L {
-                        h[l] = *rho * h[l] + *innovation * normal(&mut rngs[l]);
+                        h[l] = *rho * h[l] + *innovation * z.sample(&mut rngs[l]);
                     }
                     *o = *h;
                 }

@@ -467,6 +467,19 @@ fn by_exponent<const L: usize>(ctx: &Context, first: usize) -> Block {
 
 type State<const L: usize> = [[f64; L]; 5];
 
+/// Element-wise operations on lanes, written so that the compiler emits one vector
+/// instruction per operation at the width of the code path (each lane's result is the
+/// scalar IEEE operation's).
+macro_rules! lanes {
+    ($l:ident, $e:expr) => {{
+        let mut out = [0.0; L];
+        for $l in 0..L {
+            out[$l] = $e;
+        }
+        out
+    }};
+}
+
 /// The right side at one stage: `d = x'`, and the control force `u`.
 #[inline(always)]
 fn derivative<const L: usize, const N: u8>(
@@ -477,37 +490,44 @@ fn derivative<const L: usize, const N: u8>(
     force: &mut [f64; L],
 ) {
     let g = &k.gain;
-    for l in 0..L {
-        let (y1, v1, y2, v2, z) = (s[0][l], s[1][l], s[2][l], s[3][l], s[4][l]);
-        let q = y1 - y2;
-        let qd = v1 - v2;
-        let aqd = qd.abs();
-        let spring = k.c * qd + k.c1 * aqd * qd + k.ak * q + k.hk * z;
-        let u = -(g[0] * y1 + g[1] * v1 + g[2] * y2 + g[3] * v2 + g[4] * z + g[5] * h[l]);
-        d[0][l] = v1;
-        d[1][l] = (u - spring) * k.inv_m1;
-        d[2][l] = v2;
-        d[3][l] = (spring - k.kt * (y2 - h[l]) - u) * k.inv_m2;
-        let az = z.abs();
-        d[4][l] = match N {
-            1 => k.amplitude * qd - k.gamma * aqd * z - k.eta * qd * az,
-            2 => k.amplitude * qd - k.gamma * aqd * z * az - k.eta * qd * (z * z),
-            _ => {
-                let power = az.powf(k.n - 1.0);
-                k.amplitude * qd - k.gamma * aqd * z * power - k.eta * qd * (power * az)
-            }
-        };
-        force[l] = u;
-    }
+    let [y1, v1, y2, v2, z] = s;
+    let q = lanes!(l, y1[l] - y2[l]);
+    let qd = lanes!(l, v1[l] - v2[l]);
+    let aqd = lanes!(l, qd[l].abs());
+    let spring = lanes!(l, k.c * qd[l] + k.c1 * aqd[l] * qd[l] + k.ak * q[l] + k.hk * z[l]);
+    let u = lanes!(
+        l,
+        -(g[0] * y1[l] + g[1] * v1[l] + g[2] * y2[l] + g[3] * v2[l] + g[4] * z[l] + g[5] * h[l])
+    );
+    d[0] = *v1;
+    d[1] = lanes!(l, (u[l] - spring[l]) * k.inv_m1);
+    d[2] = *v2;
+    d[3] = lanes!(l, (spring[l] - k.kt * (y2[l] - h[l]) - u[l]) * k.inv_m2);
+    let az = lanes!(l, z[l].abs());
+    d[4] = match N {
+        1 => lanes!(l, k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] - k.eta * qd[l] * az[l]),
+        2 => lanes!(
+            l,
+            k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] * az[l] - k.eta * qd[l] * (z[l] * z[l])
+        ),
+        _ => {
+            let power = lanes!(l, az[l].powf(k.n - 1.0));
+            lanes!(
+                l,
+                k.amplitude * qd[l]
+                    - k.gamma * aqd[l] * z[l] * power[l]
+                    - k.eta * qd[l] * (power[l] * az[l])
+            )
+        }
+    };
+    *force = u;
 }
 
 /// `out = s + f d`.
 #[inline(always)]
 fn axpy<const L: usize>(s: &State<L>, f: f64, d: &State<L>, out: &mut State<L>) {
     for i in 0..5 {
-        for l in 0..L {
-            out[i][l] = s[i][l] + f * d[i][l];
-        }
+        out[i] = lanes!(l, s[i][l] + f * d[i][l]);
     }
 }
 
@@ -559,15 +579,13 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
                 }
                 let acc = &mut sums[window];
                 let road_h = &h[2 * i];
-                for l in 0..L {
-                    let stroke = s[0][l] - s[2][l];
-                    let tyre = s[2][l] - road_h[l];
-                    acc[0][l] += k1[1][l] * k1[1][l];
-                    acc[1][l] += stroke * stroke;
-                    acc[2][l] += tyre * tyre;
-                    acc[3][l] += u[l] * u[l];
-                    acc[4][l] += road_h[l] * road_h[l];
-                }
+                let stroke = lanes!(l, s[0][l] - s[2][l]);
+                let tyre = lanes!(l, s[2][l] - road_h[l]);
+                acc[0] = lanes!(l, acc[0][l] + k1[1][l] * k1[1][l]);
+                acc[1] = lanes!(l, acc[1][l] + stroke[l] * stroke[l]);
+                acc[2] = lanes!(l, acc[2][l] + tyre[l] * tyre[l]);
+                acc[3] = lanes!(l, acc[3][l] + u[l] * u[l]);
+                acc[4] = lanes!(l, acc[4][l] + road_h[l] * road_h[l]);
                 for (l, record) in series.iter_mut().enumerate() {
                     record.push(road_h[l]);
                 }
@@ -580,9 +598,10 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
             derivative::<L, N>(k, &stage, &h[2 * i + 2], &mut k4, &mut u);
             let sixth = dt / 6.0;
             for q in 0..5 {
-                for l in 0..L {
-                    s[q][l] += sixth * (k1[q][l] + 2.0 * (k2[q][l] + k3[q][l]) + k4[q][l]);
-                }
+                s[q] = lanes!(
+                    l,
+                    s[q][l] + sixth * (k1[q][l] + 2.0 * (k2[q][l] + k3[q][l]) + k4[q][l])
+                );
             }
         }
         h[0] = h[2 * n];
