@@ -51,6 +51,11 @@ impl Generator {
         }
     }
 
+    /// The paper's: `Shinozuka` with N = 1000, w_l = 0, w_u = 2 pi 50 rad/s, jitter 0.05.
+    pub fn default_paper() -> Self {
+        Self::Shinozuka(Shinozuka::default())
+    }
+
     /// The generator of that name, with the paper's settings for `shinozuka`.
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
