@@ -22,6 +22,7 @@ mod figures;
 mod keys;
 mod outdir;
 mod run;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -53,6 +54,9 @@ enum Command {
     /// Merge the shard directories of a study run with `--shard I/N` into what the
     /// unsharded run writes.
     Merge(run::MergeArgs),
+    /// Simulate one design point by Monte Carlo (the full non-linear model on a random road)
+    /// and compare it with its equivalent linearization.
+    Simulate(simulate::SimulateArgs),
     /// List every parameter key with its unit, default, valid range and meaning.
     Keys(keys::KeysArgs),
 }
@@ -64,6 +68,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Check(args) => run::check(&args),
         Command::Merge(args) => run::merge(&args),
+        Command::Simulate(args) => simulate::run(&args),
         Command::Keys(args) => keys::run(&args),
     };
     match result {
