@@ -1,1 +1,40 @@
-fn main() {}
+//! Throughput of the Monte Carlo in sample-steps per second (one RK4 step of one sample):
+//! each generator, passive and active, non-linear model at the paper's values.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use ridelab_model::{evaluate, Control, ModelKind, Params};
+use ridelab_sim::{simulate, Generator, PsdSettings, Settings};
+
+fn throughput(c: &mut Criterion) {
+    let mut group = c.benchmark_group("sample_steps");
+    group.sample_size(10);
+    for control in [Control::Passive, Control::Active] {
+        let e = evaluate(&Params::default(), control, ModelKind::Nonlinear, &Default::default())
+            .unwrap();
+        for generator in [Generator::Exact, Generator::Fft, Generator::default_paper()] {
+            let samples = match generator {
+                Generator::Shinozuka(_) => 32,
+                _ => 256,
+            };
+            let s = Settings {
+                samples,
+                duration: 20.0,
+                burn_in: 1.0,
+                generator,
+                psd: PsdSettings {
+                    samples: 0,
+                    ..PsdSettings::default()
+                },
+                ..Settings::default()
+            };
+            group.throughput(Throughput::Elements(samples as u64 * 2000));
+            group.bench_function(format!("{}/{}", generator.name(), control.name()), |b| {
+                b.iter(|| simulate(&e, &s, &|_| {}).unwrap())
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, throughput);
+criterion_main!(benches);
