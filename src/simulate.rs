@@ -143,7 +143,10 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
         b.finish_and_clear();
     }
     if args.json {
-        out!("{}", serde_json::to_string_pretty(&to_json(&e, &sim, seconds))?);
+        out!(
+            "{}",
+            serde_json::to_string_pretty(&to_json(&e, &sim, seconds))?
+        );
     } else {
         out!("{}", table(&e, &sim, seconds).trim_end());
     }
@@ -249,7 +252,8 @@ fn table(e: &Evaluation, sim: &Simulation, seconds: f64) -> String {
     ];
     let est = sim.statistics.all();
     for ((name, scale, unit), (mc, el)) in rows.iter().zip(est.iter().zip(el_metrics(e))) {
-        let rel = relative_difference(mc.rms, el).map_or("-".to_string(), |r| format!("{:+.3}%", 100.0 * r));
+        let rel = relative_difference(mc.rms, el)
+            .map_or("-".to_string(), |r| format!("{:+.3}%", 100.0 * r));
         t.push_str(&format!(
             "  {name:<30} {:>12.6} {:>11.2e} {:>12.6} {rel:>9}  {unit}\n",
             scale * mc.rms,
@@ -264,7 +268,10 @@ fn table(e: &Evaluation, sim: &Simulation, seconds: f64) -> String {
         1e3 * road.rms,
         1e3 * road.ci95,
         1e3 * sim.road_variance.sqrt(),
-        format!("{:+.3}%", 100.0 * (road.rms / sim.road_variance.sqrt() - 1.0))
+        format!(
+            "{:+.3}%",
+            100.0 * (road.rms / sim.road_variance.sqrt() - 1.0)
+        )
     ));
     t.push_str(&format!(
         "\n  drift between the first and last quarter: {:.2} (in 95% half-widths)\n  {} \

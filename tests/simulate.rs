@@ -14,10 +14,25 @@ fn ridelab(args: &[&str]) -> std::process::Output {
 fn json_has_the_contract_keys_all_finite() {
     for road in ["exact", "fft", "shinozuka"] {
         let out = ridelab(&[
-            "--json", "--samples", "8", "--duration", "3", "--burn-in", "1", "--road", road,
-            "--control", "passive", "--velocity", "15",
+            "--json",
+            "--samples",
+            "8",
+            "--duration",
+            "3",
+            "--burn-in",
+            "1",
+            "--road",
+            road,
+            "--control",
+            "passive",
+            "--velocity",
+            "15",
         ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         let metrics = [
             "rms_acceleration",
@@ -25,18 +40,32 @@ fn json_has_the_contract_keys_all_finite() {
             "rms_tyre_deflection",
             "rms_control_force",
         ];
-        for key in ["velocity", "duration", "burn_in", "dt", "road_rms", "seconds"]
-            .iter()
-            .chain(&metrics)
+        for key in [
+            "velocity", "duration", "burn_in", "dt", "road_rms", "seconds",
+        ]
+        .iter()
+        .chain(&metrics)
         {
-            assert!(v[key].as_f64().is_some_and(f64::is_finite), "{key}: {}", v[key]);
+            assert!(
+                v[key].as_f64().is_some_and(f64::is_finite),
+                "{key}: {}",
+                v[key]
+            );
         }
         for key in metrics.iter().chain(&["road_rms"]) {
-            assert!(v["ci95"][key].as_f64().is_some_and(f64::is_finite), "ci95.{key}");
+            assert!(
+                v["ci95"][key].as_f64().is_some_and(f64::is_finite),
+                "ci95.{key}"
+            );
         }
         for key in &metrics {
-            assert!(v["el"][key].as_f64().is_some_and(f64::is_finite), "el.{key}");
-            assert!(v["relative_difference"][key].as_f64().is_some_and(f64::is_finite));
+            assert!(
+                v["el"][key].as_f64().is_some_and(f64::is_finite),
+                "el.{key}"
+            );
+            assert!(v["relative_difference"][key]
+                .as_f64()
+                .is_some_and(f64::is_finite));
         }
         assert_eq!(v["velocity"], 15.0);
         assert_eq!(v["generator"], road);

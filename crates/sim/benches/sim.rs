@@ -9,8 +9,13 @@ fn throughput(c: &mut Criterion) {
     let mut group = c.benchmark_group("sample_steps");
     group.sample_size(10);
     for control in [Control::Passive, Control::Active] {
-        let e = evaluate(&Params::default(), control, ModelKind::Nonlinear, &Default::default())
-            .unwrap();
+        let e = evaluate(
+            &Params::default(),
+            control,
+            ModelKind::Nonlinear,
+            &Default::default(),
+        )
+        .unwrap();
         for generator in [Generator::Exact, Generator::Fft, Generator::default_paper()] {
             let samples = match generator {
                 Generator::Shinozuka(_) => 32,

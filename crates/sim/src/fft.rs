@@ -67,7 +67,8 @@ impl Plan {
                     let a = start + k;
                     let b = a + half;
                     let (ra, ia, rb, ib) = (re[a], im[a], re[b], im[b]);
-                    let (mut ra2, mut ia2, mut rb2, mut ib2) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+                    let (mut ra2, mut ia2, mut rb2, mut ib2) =
+                        ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
                     for l in 0..L {
                         let tr = rb[l] * wr - ib[l] * wi;
                         let ti = rb[l] * wi + ib[l] * wr;
@@ -135,7 +136,9 @@ mod tests {
     fn the_lane_transform_is_the_direct_sum_in_every_lane() {
         let n = 64;
         let plan = Plan::new(n, true);
-        let input: Vec<[f64; 2]> = (0..n).map(|j| [(j as f64 * 0.7).sin(), (j * j % 7) as f64]).collect();
+        let input: Vec<[f64; 2]> = (0..n)
+            .map(|j| [(j as f64 * 0.7).sin(), (j * j % 7) as f64])
+            .collect();
         let mut re = input.clone();
         let mut im: Vec<[f64; 2]> = (0..n).map(|j| [0.3 * j as f64, -1.0]).collect();
         let im0 = im.clone();

@@ -132,7 +132,11 @@ mod tests {
     fn the_layers_close_at_zero_and_the_draws_have_normal_moments_and_quantiles() {
         let t = tables();
         // The recursion must end near the top of the density: x[255] small, f[255] near 1.
-        assert!(t.x[LAYERS - 1] > 0.0 && t.x[LAYERS - 1] < 0.3, "{}", t.x[255]);
+        assert!(
+            t.x[LAYERS - 1] > 0.0 && t.x[LAYERS - 1] < 0.3,
+            "{}",
+            t.x[255]
+        );
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let n = 400_000;
         let draws: Vec<f64> = (0..n).map(|_| normal(&mut rng)).collect();
@@ -144,10 +148,19 @@ mod tests {
         assert!((var - 1.0).abs() < 5.0 * 2.2e-3, "variance {var}");
         assert!((kurt - 3.0).abs() < 5.0 * 7.7e-3, "kurtosis {kurt}");
         // Tail and centre shares against the normal distribution function.
-        for (level, share) in [(0.5, 0.617_075), (1.0, 0.317_311), (2.0, 0.045_500), (3.0, 0.002_700), (3.8, 1.447e-4)] {
+        for (level, share) in [
+            (0.5, 0.617_075),
+            (1.0, 0.317_311),
+            (2.0, 0.045_500),
+            (3.0, 0.002_700),
+            (3.8, 1.447e-4),
+        ] {
             let got = draws.iter().filter(|x| x.abs() > level).count() as f64 / n as f64;
             let se = (share * (1.0 - share) / n as f64).sqrt();
-            assert!((got - share).abs() < 5.0 * se, "P(|x| > {level}) = {got}, expected {share}");
+            assert!(
+                (got - share).abs() < 5.0 * se,
+                "P(|x| > {level}) = {got}, expected {share}"
+            );
         }
     }
 }

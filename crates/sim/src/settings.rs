@@ -243,8 +243,7 @@ impl Settings {
                 return Err(invalid("jitter", s.jitter, "a share of dw in [0, 1)"));
             }
         }
-        if self.psd.samples > 0 && (self.psd.segment < 16 || !self.psd.segment.is_power_of_two())
-        {
+        if self.psd.samples > 0 && (self.psd.segment < 16 || !self.psd.segment.is_power_of_two()) {
             return Err(invalid(
                 "psd.segment",
                 self.psd.segment as f64,
@@ -252,7 +251,11 @@ impl Settings {
             ));
         }
         if self.threads > 1024 {
-            return Err(invalid("threads", self.threads as f64, "at most 1024 threads"));
+            return Err(invalid(
+                "threads",
+                self.threads as f64,
+                "at most 1024 threads",
+            ));
         }
         Ok(())
     }

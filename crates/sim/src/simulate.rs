@@ -145,7 +145,9 @@ pub fn simulate(
     let (steps, burn) = settings.steps();
     let measured = steps - burn;
     let windows = settings.drift_windows as u64;
-    let window_ends: Vec<u64> = (1..=windows).map(|w| burn + measured * w / windows).collect();
+    let window_ends: Vec<u64> = (1..=windows)
+        .map(|w| burn + measured * w / windows)
+        .collect();
     let psd_samples = settings.psd.samples.min(settings.samples);
     let mut segment = settings.psd.segment;
     while segment as u64 > measured {
@@ -302,7 +304,8 @@ fn sampled_psd(generator: &Generator, road: &ridelab_model::Road, dt: f64, w: f6
         }
         _ => {
             let a = road.pole() * dt;
-            road.variance * dt / (2.0 * std::f64::consts::PI) * a.sinh() / (a.cosh() - (w * dt).cos())
+            road.variance * dt / (2.0 * std::f64::consts::PI) * a.sinh()
+                / (a.cosh() - (w * dt).cos())
         }
     }
 }
@@ -312,7 +315,12 @@ fn sampled_psd(generator: &Generator, road: &ridelab_model::Road, dt: f64, w: f6
 fn fastest_mode(f: &DMatrix<f64>) -> f64 {
     f.clone()
         .try_schur(1e-14, 10_000)
-        .map(|s| s.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max))
+        .map(|s| {
+            s.complex_eigenvalues()
+                .iter()
+                .map(|l| l.norm())
+                .fold(0.0, f64::max)
+        })
         .unwrap_or_else(|| f.norm())
 }
 
@@ -494,7 +502,10 @@ fn derivative<const L: usize, const N: u8>(
     let q = lanes!(l, y1[l] - y2[l]);
     let qd = lanes!(l, v1[l] - v2[l]);
     let aqd = lanes!(l, qd[l].abs());
-    let spring = lanes!(l, k.c * qd[l] + k.c1 * aqd[l] * qd[l] + k.ak * q[l] + k.hk * z[l]);
+    let spring = lanes!(
+        l,
+        k.c * qd[l] + k.c1 * aqd[l] * qd[l] + k.ak * q[l] + k.hk * z[l]
+    );
     let u = lanes!(
         l,
         -(g[0] * y1[l] + g[1] * v1[l] + g[2] * y2[l] + g[3] * v2[l] + g[4] * z[l] + g[5] * h[l])
@@ -505,7 +516,10 @@ fn derivative<const L: usize, const N: u8>(
     d[3] = lanes!(l, (spring[l] - k.kt * (y2[l] - h[l]) - u[l]) * k.inv_m2);
     let az = lanes!(l, z[l].abs());
     d[4] = match N {
-        1 => lanes!(l, k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] - k.eta * qd[l] * az[l]),
+        1 => lanes!(
+            l,
+            k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] - k.eta * qd[l] * az[l]
+        ),
         2 => lanes!(
             l,
             k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] * az[l] - k.eta * qd[l] * (z[l] * z[l])
@@ -563,7 +577,8 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut series = vec![Vec::with_capacity((ctx.steps - ctx.burn) as usize); recorded];
     let mut h = [[0.0; L]; BLOCK + 1];
     h[0] = h0;
-    let (mut k1, mut k2, mut k3, mut k4) = ([[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5]);
+    let (mut k1, mut k2, mut k3, mut k4) =
+        ([[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5]);
     let mut stage: State<L> = [[0.0; L]; 5];
     let mut u = [0.0; L];
     let mut step = 0u64;
@@ -625,7 +640,10 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut psd = psd.into_iter();
     Ok((0..count)
         .map(|l| SampleOut {
-            windows: sums.iter().map(|w| std::array::from_fn(|q| w[q][l])).collect(),
+            windows: sums
+                .iter()
+                .map(|w| std::array::from_fn(|q| w[q][l]))
+                .collect(),
             psd: if l < recorded { psd.next() } else { None },
         })
         .collect())

@@ -10,12 +10,16 @@
 
 use nalgebra::{Complex, DMatrix};
 use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params, STATES};
-use ridelab_sim::{
-    simulate, Generator, Kernel, PsdSettings, Settings, Shinozuka, SimError, Start,
-};
+use ridelab_sim::{simulate, Generator, Kernel, PsdSettings, Settings, Shinozuka, SimError, Start};
 
 fn point(control: Control, model: ModelKind) -> Evaluation {
-    evaluate(&Params::default(), control, model, &ridelab_model::Settings::default()).unwrap()
+    evaluate(
+        &Params::default(),
+        control,
+        model,
+        &ridelab_model::Settings::default(),
+    )
+    .unwrap()
 }
 
 fn settings(generator: Generator, samples: usize, duration: f64, dt: f64) -> Settings {
@@ -135,15 +139,24 @@ fn linear_model_with_the_papers_harmonics_agrees_with_its_band_limited_response(
 }
 
 #[test]
-fn nonlinear_model_agrees_with_the_same_paths_at_a_quarter_step_and_with_equivalent_linearization() {
+fn nonlinear_model_agrees_with_the_same_paths_at_a_quarter_step_and_with_equivalent_linearization()
+{
     for control in [Control::Passive, Control::Active] {
         let e = point(control, ModelKind::Nonlinear);
         // The shinozuka road is a function of time, so the same seed gives the same sample
         // paths at any step.
-        let coarse = simulate(&e, &settings(Generator::default_paper(), 16, 10.0, 0.01), &|_| {})
-            .unwrap();
-        let fine = simulate(&e, &settings(Generator::default_paper(), 16, 10.0, 0.0025), &|_| {})
-            .unwrap();
+        let coarse = simulate(
+            &e,
+            &settings(Generator::default_paper(), 16, 10.0, 0.01),
+            &|_| {},
+        )
+        .unwrap();
+        let fine = simulate(
+            &e,
+            &settings(Generator::default_paper(), 16, 10.0, 0.0025),
+            &|_| {},
+        )
+        .unwrap();
         for (a, b) in coarse.statistics.all().iter().zip(fine.statistics.all()) {
             assert!(
                 (a.rms - b.rms).abs() <= 5e-3 * b.rms,
@@ -188,11 +201,23 @@ fn the_road_psd_follows_its_target_and_the_generators_give_their_variance() {
         let bins: Vec<usize> = (0..psd.frequency.len())
             .filter(|&k| psd.frequency[k] > 0.5 && psd.frequency[k] < 0.8 * 314.0)
             .collect();
-        let ratios: Vec<f64> = bins.iter().map(|&k| psd.estimate[k] / psd.sampled_target[k]).collect();
+        let ratios: Vec<f64> = bins
+            .iter()
+            .map(|&k| psd.estimate[k] / psd.sampled_target[k])
+            .collect();
         let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
-        assert!((mean - 1.0).abs() < 0.03, "{}: mean ratio {mean}", generator.name());
+        assert!(
+            (mean - 1.0).abs() < 0.03,
+            "{}: mean ratio {mean}",
+            generator.name()
+        );
         for (&k, r) in bins.iter().zip(&ratios) {
-            assert!((r - 1.0).abs() < 0.3, "{}: at {} rad/s ratio {r}", generator.name(), psd.frequency[k]);
+            assert!(
+                (r - 1.0).abs() < 0.3,
+                "{}: at {} rad/s ratio {r}",
+                generator.name(),
+                psd.frequency[k]
+            );
         }
         // Below the step's Nyquist frequency the sampled target is S_h up to the aliasing.
         assert!((psd.sampled_target[bins[0]] / psd.target[bins[0]] - 1.0).abs() < 1e-2);
@@ -209,7 +234,13 @@ fn the_same_seed_gives_the_same_bits_on_every_code_path_and_thread_count() {
     hysteresis.hysteresis.eta = 50.0;
     let points = [
         point(Control::Active, ModelKind::Nonlinear),
-        evaluate(&hysteresis, Control::Active, ModelKind::Nonlinear, &Default::default()).unwrap(),
+        evaluate(
+            &hysteresis,
+            Control::Active,
+            ModelKind::Nonlinear,
+            &Default::default(),
+        )
+        .unwrap(),
     ];
     for e in &points {
         for generator in [Generator::Exact, Generator::Fft, Generator::default_paper()] {
@@ -230,8 +261,21 @@ fn the_same_seed_gives_the_same_bits_on_every_code_path_and_thread_count() {
                 })
                 .collect();
             assert_eq!(runs[0], runs[1], "{}: 1 and 2 threads", generator.name());
-            assert_eq!(runs[0], runs[2], "{}: detected and baseline paths", generator.name());
-            let other = simulate(e, &Settings { seed: 13, ..s.clone() }, &|_| {}).unwrap();
+            assert_eq!(
+                runs[0],
+                runs[2],
+                "{}: detected and baseline paths",
+                generator.name()
+            );
+            let other = simulate(
+                e,
+                &Settings {
+                    seed: 13,
+                    ..s.clone()
+                },
+                &|_| {},
+            )
+            .unwrap();
             assert_ne!(other.statistics, runs[0].statistics);
         }
     }
@@ -249,7 +293,11 @@ fn a_start_from_rest_drifts_and_a_stationary_start_does_not() {
     assert!(w[0].statistics.stroke.rms < 0.8 * w[3].statistics.stroke.rms);
     s.start = Start::Stationary;
     let stationary = simulate(&e, &s, &|_| {}).unwrap();
-    assert!(stationary.drift.largest < 3.0, "{}", stationary.drift.largest);
+    assert!(
+        stationary.drift.largest < 3.0,
+        "{}",
+        stationary.drift.largest
+    );
     assert!(rest.drift.largest > stationary.drift.largest);
 }
 
@@ -262,16 +310,64 @@ fn bad_settings_are_refused_naming_the_setting() {
         Err(SimError::StepTooLarge { .. }) => "step",
         other => panic!("expected an error, got {other:?}"),
     };
-    assert_eq!(name(Settings { samples: 1, ..base.clone() }), "samples");
-    assert_eq!(name(Settings { dt: 0.0, ..base.clone() }), "dt");
-    assert_eq!(name(Settings { dt: f64::NAN, ..base.clone() }), "dt");
-    assert_eq!(name(Settings { dt: 0.05, ..base.clone() }), "step");
-    assert_eq!(name(Settings { duration: 1.0, ..base.clone() }), "duration");
-    assert_eq!(name(Settings { duration: f64::INFINITY, ..base.clone() }), "duration");
-    assert_eq!(name(Settings { burn_in: -1.0, ..base.clone() }), "burn_in");
+    assert_eq!(
+        name(Settings {
+            samples: 1,
+            ..base.clone()
+        }),
+        "samples"
+    );
+    assert_eq!(
+        name(Settings {
+            dt: 0.0,
+            ..base.clone()
+        }),
+        "dt"
+    );
+    assert_eq!(
+        name(Settings {
+            dt: f64::NAN,
+            ..base.clone()
+        }),
+        "dt"
+    );
+    assert_eq!(
+        name(Settings {
+            dt: 0.05,
+            ..base.clone()
+        }),
+        "step"
+    );
+    assert_eq!(
+        name(Settings {
+            duration: 1.0,
+            ..base.clone()
+        }),
+        "duration"
+    );
+    assert_eq!(
+        name(Settings {
+            duration: f64::INFINITY,
+            ..base.clone()
+        }),
+        "duration"
+    );
+    assert_eq!(
+        name(Settings {
+            burn_in: -1.0,
+            ..base.clone()
+        }),
+        "burn_in"
+    );
     let bad = Shinozuka {
         upper: 0.0,
         ..Shinozuka::default()
     };
-    assert_eq!(name(Settings { generator: Generator::Shinozuka(bad), ..base.clone() }), "upper");
+    assert_eq!(
+        name(Settings {
+            generator: Generator::Shinozuka(bad),
+            ..base.clone()
+        }),
+        "upper"
+    );
 }
