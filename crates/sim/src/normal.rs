@@ -18,7 +18,7 @@ use rand_core::Rng;
 
 const LAYERS: usize = 256;
 /// The start of the tail, r.
-const R: f64 = 3.654_152_885_361_008_8;
+const R: f64 = 3.654_152_885_361_009;
 /// The area of each layer, v.
 const V: f64 = 0.004_928_673_233_99;
 

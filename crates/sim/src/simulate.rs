@@ -621,13 +621,11 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
         }
         h[0] = h[2 * n];
         step += n as u64;
-        for l in 0..count {
-            if !(0..5).all(|q| s[q][l].is_finite()) {
-                return Err(SimError::Diverged {
-                    sample: first + l,
-                    time: step as f64 * dt,
-                });
-            }
+        if let Some(l) = (0..count).find(|&l| !s.iter().all(|q| q[l].is_finite())) {
+            return Err(SimError::Diverged {
+                sample: first + l,
+                time: step as f64 * dt,
+            });
         }
     }
     let psd: Vec<Vec<f64>> = match &ctx.psd {
