@@ -5,13 +5,20 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params, Settings};
+use ridelab_model::constrained::{Limits, LIMITED};
+use ridelab_model::{
+    evaluate, evaluate_constrained, ConstrainedEvaluation, Control, Evaluation, ModelKind, Params,
+    Settings,
+};
 use serde_json::{json, Map, Value};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum ControlArg {
     Passive,
+    /// The LQR design with the weights rho1-rho4.
     Active,
+    /// The best ride comfort (rho1 E[y1''^2] + rho4 E[u^2]) under the `--limit`s.
+    Constrained,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -42,9 +49,40 @@ pub struct EvalArgs {
     /// Iteration limit of the equivalent linearization.
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<usize>,
+    /// With `--control constrained`: an upper limit on an RMS value in SI units
+    /// (repeatable): rms_stroke [m], rms_tyre_deflection [m], rms_control_force [N].
+    #[arg(long = "limit", value_name = "METRIC=VALUE")]
+    pub limit: Vec<String>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The `--limit`s, checked against the control they need.
+fn limits(args: &EvalArgs) -> Result<Option<Limits>> {
+    let constrained = matches!(args.control, ControlArg::Constrained);
+    if !constrained {
+        if let Some(l) = args.limit.first() {
+            bail!("`--limit {l}` needs `--control constrained`");
+        }
+        return Ok(None);
+    }
+    if args.limit.is_empty() {
+        bail!(
+            "`--control constrained` needs at least one `--limit METRIC=VALUE` (METRIC one of \
+             {})",
+            LIMITED.join(", ")
+        );
+    }
+    let mut limits = Limits::default();
+    for a in &args.limit {
+        let Some((name, value)) = a.split_once('=') else {
+            bail!("`--limit {a}`: expected METRIC=VALUE, e.g. rms_stroke=0.0025");
+        };
+        let name = name.trim();
+        limits.set(name, finite(name, value)?)?;
+    }
+    Ok(Some(limits))
 }
 
 /// Parses `KEY=VALUE` and applies it.
@@ -86,12 +124,15 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
     }
     let control = match args.control {
         ControlArg::Passive => Control::Passive,
-        ControlArg::Active => Control::Active,
+        ControlArg::Active | ControlArg::Constrained => Control::Active,
     };
     let model = match args.model {
         ModelArg::Linear => ModelKind::Linear,
         ModelArg::Nonlinear => ModelKind::Nonlinear,
     };
+    if let Some(limits) = limits(args)? {
+        return run_constrained(args, &params, model, &limits, &settings);
+    }
     let e = evaluate(&params, control, model, &settings)?;
     if args.json {
         out!("{}", serde_json::to_string_pretty(&to_json(&e))?);
@@ -112,6 +153,102 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
         );
         Ok(ExitCode::from(crate::EXIT_NOT_CONVERGED))
     }
+}
+
+/// `eval --control constrained`: a result only when the iteration converged (a design
+/// that is not a fixed point does not meet its limits).
+fn run_constrained(
+    args: &EvalArgs,
+    params: &Params,
+    model: ModelKind,
+    limits: &Limits,
+    settings: &Settings,
+) -> Result<ExitCode> {
+    let c = evaluate_constrained(params, model, limits, settings)?;
+    let e = &c.evaluation;
+    if !e.report.converged() {
+        say!(
+            "error: the constrained design's equivalent linearization did not converge in {} \
+             iterations (last relative change {:e}): no result",
+            e.report.iterations,
+            e.report.last_change()
+        );
+        return Ok(ExitCode::from(crate::EXIT_NOT_CONVERGED));
+    }
+    if args.json {
+        out!("{}", serde_json::to_string_pretty(&constrained_json(&c))?);
+    } else {
+        let mut t = table(e).replacen("active control", "constrained control", 1);
+        t.push_str(&limits_table(&c));
+        out!("{}", t.trim_end());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `(name, limit, achieved, active)` of each limit that is set.
+fn limit_rows(c: &ConstrainedEvaluation) -> Vec<(&'static str, f64, f64, bool)> {
+    let m = &c.evaluation.metrics;
+    let achieved = [
+        m.rms_stroke(),
+        m.rms_tyre_deflection(),
+        m.rms_control_force(),
+    ];
+    let multiplier = [c.multipliers.rho2, c.multipliers.rho3, c.multipliers.rho_u];
+    c.limits
+        .values()
+        .iter()
+        .enumerate()
+        .filter_map(|(i, v)| v.map(|v| (LIMITED[i], v, achieved[i], multiplier[i] > 0.0)))
+        .collect()
+}
+
+/// The JSON of `eval --control constrained --json`: that of `eval --json`, with `control`
+/// "constrained", `objective`, `limits` and `multipliers`.
+fn constrained_json(c: &ConstrainedEvaluation) -> Value {
+    let mut o = match to_json(&c.evaluation) {
+        Value::Object(o) => o,
+        _ => unreachable!("to_json returns an object"),
+    };
+    o.insert("control".into(), json!("constrained"));
+    o.insert("objective".into(), json!(c.objective));
+    let mut limits = Map::new();
+    for (name, value, achieved, active) in limit_rows(c) {
+        limits.insert(
+            name.into(),
+            json!({ "value": value, "achieved": achieved, "active": active }),
+        );
+    }
+    o.insert("limits".into(), Value::Object(limits));
+    let mut m = Map::new();
+    m.insert("rho2".into(), json!(c.multipliers.rho2));
+    m.insert("rho3".into(), json!(c.multipliers.rho3));
+    if c.limits.control_force.is_some() {
+        m.insert("rho_u".into(), json!(c.multipliers.rho_u));
+    }
+    o.insert("multipliers".into(), Value::Object(m));
+    Value::Object(o)
+}
+
+fn limits_table(c: &ConstrainedEvaluation) -> String {
+    let mut s = format!(
+        "\n  constrained design: objective rho1 J1 + rho4 J4 = {:.6e}\n",
+        c.objective
+    );
+    s.push_str(&format!(
+        "  {:<22} {:>14} {:>14}  {}\n",
+        "limit", "value", "achieved", "active"
+    ));
+    for (name, value, achieved, active) in limit_rows(c) {
+        s.push_str(&format!(
+            "  {name:<22} {value:>14.6e} {achieved:>14.6e}  {}\n",
+            if active { "yes" } else { "no" }
+        ));
+    }
+    s.push_str(&format!(
+        "  multipliers: rho2 = {:.6e}, rho3 = {:.6e}, rho_u = {:.6e}\n",
+        c.multipliers.rho2, c.multipliers.rho3, c.multipliers.rho_u
+    ));
+    s
 }
 
 fn number(v: Option<f64>) -> Value {

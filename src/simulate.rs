@@ -13,7 +13,15 @@ use ridelab_model::{Control, Evaluation, ModelKind, Params, Settings as ElSettin
 use ridelab_sim::{relative_difference, simulate_point, Generator, Settings, Simulation};
 use serde_json::{json, Map, Value};
 
-use crate::eval::{apply_assignment, ControlArg, ModelArg};
+use crate::eval::{apply_assignment, ModelArg};
+
+/// The controls a simulation runs: the passive suspension, or the equivalent-linear
+/// optimal controller's gain of the same point.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum SimControlArg {
+    Passive,
+    Active,
+}
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
@@ -27,7 +35,7 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub velocity: Option<String>,
     #[arg(long, value_enum, default_value = "active")]
-    pub control: ControlArg,
+    pub control: SimControlArg,
     #[arg(long, value_enum, default_value = "nonlinear")]
     pub model: ModelArg,
     /// Independent sample functions [default: 1000, the paper's].
@@ -110,8 +118,8 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
         params.set("road.velocity", number("velocity", v)?)?;
     }
     let control = match args.control {
-        ControlArg::Passive => Control::Passive,
-        ControlArg::Active => Control::Active,
+        SimControlArg::Passive => Control::Passive,
+        SimControlArg::Active => Control::Active,
     };
     let model = match args.model {
         ModelArg::Linear => ModelKind::Linear,
