@@ -35,6 +35,7 @@ pub fn figure(data: &FigureData) -> Figure {
                         CurveStyle::Markers => Style::Markers,
                         CurveStyle::LineMarkers => Style::LineMarkers,
                     },
+                    errors: c.errors.clone(),
                 })
                 .collect(),
             log_x: *log_x,
@@ -193,6 +194,9 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
             rows: conv_rows,
         }),
     });
+    if let (Some(mc), Some(settings)) = (&collected.monte_carlo, &study.monte_carlo) {
+        sections.push(monte_carlo_section(study, settings, mc));
+    }
     let keys = study.swept_keys();
     for (b, svg) in collected.figures.iter().zip(svgs) {
         let caption = if b.note.is_empty() {
@@ -263,4 +267,102 @@ pub fn svgs(figures: &[Figure], width: u32, height: u32) -> Result<Vec<String>> 
         .iter()
         .map(|f| Ok(render_svg(f, width, height)?))
         .collect()
+}
+
+/// The report's comparison of equivalent linearization with Monte Carlo: what was
+/// simulated and how, the agreement over all simulated rows, and a table of the first ones.
+fn monte_carlo_section(
+    study: &Study,
+    m: &ridelab_study::MonteCarlo,
+    mc: &ridelab_study::McSummary,
+) -> Section {
+    use ridelab_study::{MAX_MC_ROWS, MC_METRICS};
+    let s = &m.settings;
+    let mut text = format!(
+        "Monte Carlo simulation of the full non-linear equations (fourth-order Runge-Kutta, \
+         dt = {} s, {} sample functions of {} s each, the first {} s left out, road generator \
+         `{}`, samples starting from the equivalent-linear stationary covariance) of {} for \
+         {}: {} rows simulated{}.",
+        format_number(s.dt),
+        s.samples,
+        format_number(s.duration),
+        format_number(s.burn_in),
+        s.generator.name(),
+        if m.every == 1 {
+            "every point".to_string()
+        } else {
+            format!(
+                "one point in {} of the plan (points 0, {}, ...)",
+                m.every, m.every
+            )
+        },
+        m.cases
+            .iter()
+            .map(Case::name)
+            .collect::<Vec<_>>()
+            .join(", "),
+        mc.simulated,
+        if mc.failed > 0 {
+            format!(
+                " ({} more failed; results.csv gives why in mc_error)",
+                mc.failed
+            )
+        } else {
+            String::new()
+        }
+    );
+    text.push_str("\n\n");
+    let parts: Vec<String> = MC_METRICS
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| mc.compared[i] > 0)
+        .map(|(i, name)| {
+            format!(
+                "{name}: largest difference {:.2}%, equivalent linearization inside the 95% \
+                 confidence interval of Monte Carlo in {} of {} rows",
+                100.0 * mc.largest_difference[i],
+                mc.within_ci[i],
+                mc.compared[i]
+            )
+        })
+        .collect();
+    if parts.is_empty() {
+        text.push_str("No simulated row to compare.");
+    } else {
+        text.push_str("Monte Carlo against equivalent linearization, over all simulated rows: ");
+        text.push_str(&parts.join("; "));
+        text.push('.');
+    }
+    if mc.simulated > mc.rows.len() {
+        text.push_str(&format!(
+            " The table lists the first {} rows; results.csv has them all (columns mc_*).",
+            MAX_MC_ROWS
+        ));
+    }
+    let keys = study.swept_keys();
+    let mut columns = vec!["case".to_string()];
+    columns.extend(keys.iter().map(|k| k.to_string()));
+    for name in MC_METRICS {
+        columns.push(format!("{name} EL"));
+        columns.push(format!("{name} MC ± 95% CI"));
+    }
+    let rows = mc
+        .rows
+        .iter()
+        .map(|r| {
+            let mut cells = vec![r.case.name()];
+            cells.extend(r.swept.iter().map(|v| format_number(*v)));
+            for i in 0..MC_METRICS.len() {
+                cells.push(format!("{:.4e}", r.el[i]));
+                cells.push(format!("{:.4e} ± {:.1e}", r.mc[i], r.ci95[i]));
+            }
+            cells
+        })
+        .collect();
+    Section {
+        heading: "Equivalent linearization against Monte Carlo".into(),
+        text,
+        figures: Vec::new(),
+        table: Some(Table { columns, rows }),
+    }
 }

@@ -45,6 +45,7 @@ fn line_plot() -> Figure {
                 })
                 .collect(),
             style: Style::Line,
+            errors: Vec::new(),
         })
         .collect();
     Figure::Line(LinePlot {

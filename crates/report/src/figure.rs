@@ -23,6 +23,10 @@ pub struct Series {
     /// (or a non-positive one on a log axis) are skipped, and a line is broken there.
     pub points: Vec<(f64, f64)>,
     pub style: Style,
+    /// Half-widths of vertical error bars, one per point (e.g. a 95% confidence interval),
+    /// drawn from `y - e` to `y + e`; empty for none. A bar that is not finite and
+    /// positive is not drawn.
+    pub errors: Vec<f64>,
 }
 
 /// Curves over a common x axis, e.g. a frequency response or a sweep of one parameter.

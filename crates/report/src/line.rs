@@ -30,6 +30,24 @@ fn runs(points: &[(f64, f64)], xs: Scale, ys: Scale) -> Vec<Vec<(f64, f64)>> {
     runs
 }
 
+/// The plot-space error bars `(x, y - e, y + e)` of a series: points both axes show whose
+/// half-width is finite and positive; on a log axis a bar that would reach zero or below
+/// ends at the point.
+fn bars(series: &crate::Series, xs: Scale, ys: Scale) -> Vec<(f64, f64, f64)> {
+    series
+        .points
+        .iter()
+        .zip(&series.errors)
+        .filter(|(_, e)| e.is_finite() && **e > 0.0)
+        .filter_map(|(&(x, y), &e)| {
+            let (px, py) = (xs.forward(x)?, ys.forward(y)?);
+            let lo = ys.forward(y - e).unwrap_or(py);
+            let hi = ys.forward(y + e)?;
+            Some((px, lo, hi))
+        })
+        .collect()
+}
+
 pub(crate) fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     plot: &LinePlot,
@@ -41,9 +59,17 @@ pub(crate) fn draw<DB: DrawingBackend>(
         .iter()
         .map(|s| runs(&s.points, xs, ys))
         .collect();
+    let series_bars: Vec<Vec<(f64, f64, f64)>> =
+        plot.series.iter().map(|s| bars(s, xs, ys)).collect();
     let visible = || series_runs.iter().flatten().flatten();
+    let bar_ends = || {
+        series_bars
+            .iter()
+            .flatten()
+            .flat_map(|&(_, lo, hi)| [lo, hi])
+    };
     let x = Axis::fit_plot_space("x", xs, visible().map(|p| p.0), true)?;
-    let y = Axis::fit_plot_space("y", ys, visible().map(|p| p.1), true)?;
+    let y = Axis::fit_plot_space("y", ys, visible().map(|p| p.1).chain(bar_ends()), true)?;
 
     let area = titled(root, &plot.title, theme)?;
     let mut chart = cartesian(&area, theme, &x, &y, &plot.x_label, &plot.y_label)?;
@@ -64,6 +90,25 @@ pub(crate) fn draw<DB: DrawingBackend>(
         let colour = palette(i);
         let line = matches!(series.style, Style::Line | Style::LineMarkers);
         let markers = matches!(series.style, Style::Markers | Style::LineMarkers);
+        // Error bars: a vertical stroke with short caps.
+        let cap = theme.px(4.0);
+        for &(bx, lo, hi) in &series_bars[i] {
+            let style = colour.stroke_width(theme.stroke(1.2));
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(bx, lo), (bx, hi)],
+                    style,
+                )))
+                .map_err(drawing_error)?;
+            for end in [lo, hi] {
+                chart
+                    .draw_series(std::iter::once(
+                        EmptyElement::at((bx, end))
+                            + PathElement::new(vec![(-cap, 0), (cap, 0)], style),
+                    ))
+                    .map_err(drawing_error)?;
+            }
+        }
         for run in runs {
             if line && run.len() > 1 {
                 chart

@@ -23,6 +23,7 @@ fn line() -> Figure {
                     .map(|i| (f64::from(i) * 0.2, 1.0 / f64::from(i)))
                     .collect(),
                 style: Style::Line,
+                errors: Vec::new(),
             },
             Series {
                 name: "active".into(),
@@ -30,6 +31,7 @@ fn line() -> Figure {
                     .map(|i| (f64::from(i) * 0.2, 0.5 / f64::from(i)))
                     .collect(),
                 style: Style::LineMarkers,
+                errors: Vec::new(),
             },
         ],
         log_x: true,
@@ -196,6 +198,7 @@ fn non_finite_values_are_skipped() {
             name: "s".into(),
             points: points.clone(),
             style: Style::LineMarkers,
+            errors: Vec::new(),
         }],
         ..Default::default()
     });
@@ -248,6 +251,7 @@ fn log_axes_skip_non_positive_values() {
                 (1000.0, 0.01),
             ],
             style: Style::Line,
+            errors: Vec::new(),
         }],
         log_x: true,
         log_y: true,
@@ -346,6 +350,7 @@ fn long_text_and_many_series_fit_the_smallest_image() {
                 name: format!("series {i}"),
                 points: vec![(0.0, f64::from(i)), (1.0, f64::from(i) * 2.0)],
                 style: Style::Markers,
+                errors: Vec::new(),
             })
             .collect(),
         ..Default::default()
@@ -475,7 +480,7 @@ proptest! {
         let figures = [
             Figure::Line(LinePlot {
                 title: "t".into(),
-                series: vec![Series { name: "a".into(), points: points.clone(), style: Style::LineMarkers }],
+                series: vec![Series { name: "a".into(), points: points.clone(), style: Style::LineMarkers, errors: Vec::new() }],
                 log_x,
                 log_y,
                 ..Default::default()

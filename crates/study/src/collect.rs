@@ -48,6 +48,9 @@ pub struct Curve {
     pub name: String,
     pub points: Vec<(f64, f64)>,
     pub style: CurveStyle,
+    /// Half-widths of error bars (the 95% confidence intervals of Monte Carlo estimates),
+    /// one per point, or empty.
+    pub errors: Vec<f64>,
 }
 
 /// What one figure draws, with its axis labels.
@@ -113,6 +116,47 @@ pub struct Collected {
     pub figures: Vec<FigureData>,
     /// Per case of the study, in study order.
     pub counts: Vec<CaseCounts>,
+    /// Equivalent linearization against Monte Carlo, for a study with `[monte_carlo]`.
+    pub monte_carlo: Option<McSummary>,
+}
+
+/// The four metrics Monte Carlo checks, in the order of [`McRow`]'s arrays.
+pub const MC_METRICS: [&str; 4] = [
+    "rms_acceleration",
+    "rms_stroke",
+    "rms_tyre_deflection",
+    "rms_control_force",
+];
+
+/// Most simulated rows listed in the report's table (those of the lowest points).
+pub const MAX_MC_ROWS: usize = 40;
+
+/// One simulated row: the equivalent-linear value, the Monte Carlo estimate and the
+/// half-width of its 95% confidence interval of each of [`MC_METRICS`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct McRow {
+    pub point: usize,
+    pub case: Case,
+    pub swept: Vec<f64>,
+    pub el: [f64; 4],
+    pub mc: [f64; 4],
+    pub ci95: [f64; 4],
+}
+
+/// Equivalent linearization against Monte Carlo over all simulated rows.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct McSummary {
+    /// Rows simulated, and rows whose simulation failed (`mc_error`).
+    pub simulated: usize,
+    pub failed: usize,
+    /// Per metric: the largest `|MC / EL - 1|` (over rows where EL is not zero), and the
+    /// rows where the EL value lies inside the 95% confidence interval of MC.
+    pub largest_difference: [f64; 4],
+    pub within_ci: [usize; 4],
+    /// Per metric, the rows where EL is not zero (the denominators of the above).
+    pub compared: [usize; 4],
+    /// The rows of the lowest (point, case), at most [`MAX_MC_ROWS`].
+    pub rows: Vec<McRow>,
 }
 
 impl Collected {
@@ -139,9 +183,21 @@ type RowKey = (usize, usize);
 /// A line figure's curves: by case and the other swept values, the points (x, y, point).
 type Groups = BTreeMap<(usize, String), Vec<(f64, f64, usize)>>;
 
+/// A line figure's Monte Carlo markers, grouped as its curves: (x, estimate, ci95, point).
+type McGroups = BTreeMap<(usize, String), Vec<(f64, f64, f64, usize)>>;
+
+/// The Monte Carlo columns `(estimate, ci95)` of a result column, if it has them.
+fn mc_columns_of(name: &str) -> Option<(String, String)> {
+    let estimate = format!("mc_{name}");
+    crate::results::MC_COLUMNS
+        .contains(&estimate.as_str())
+        .then(|| (estimate.clone(), format!("{estimate}_ci95")))
+}
+
 enum Acc {
     Line {
         groups: Groups,
+        mc: McGroups,
         /// 1, or about one in `stride` curves (on a grid) or points (otherwise) is drawn.
         stride: u64,
     },
@@ -169,6 +225,7 @@ pub struct Collector<'a> {
     keys: Vec<&'static str>,
     accs: Vec<Acc>,
     counts: Vec<CaseCounts>,
+    mc: Option<(McSummary, BTreeMap<RowKey, McRow>)>,
 }
 
 /// A well-mixed hash of a point index (SplitMix64's finalizer), for thinning that neither
@@ -236,6 +293,7 @@ impl<'a> Collector<'a> {
             .map(|spec| match &spec.kind {
                 FigureKind::Line { cases, filter, .. } => Acc::Line {
                     groups: BTreeMap::new(),
+                    mc: BTreeMap::new(),
                     stride: stride(study, plan, cases, filter, MAX_LINE_POINTS),
                 },
                 FigureKind::Pareto {
@@ -286,6 +344,65 @@ impl<'a> Collector<'a> {
                     failed: 0,
                 })
                 .collect(),
+            mc: study
+                .monte_carlo
+                .as_ref()
+                .map(|_| (McSummary::default(), BTreeMap::new())),
+        }
+    }
+
+    /// Takes a simulated row into the Monte Carlo summary.
+    fn push_mc(&mut self, row: &Row, case_index: usize) {
+        let Some((summary, rows)) = &mut self.mc else {
+            return;
+        };
+        if row.mc_error.is_some() {
+            summary.failed += 1;
+            return;
+        }
+        let keys = &self.keys;
+        let get = |name: &str| row.get(keys, name);
+        let mut el = [0.0; 4];
+        let mut mc = [0.0; 4];
+        let mut ci = [0.0; 4];
+        for (i, m) in MC_METRICS.iter().enumerate() {
+            let (Some(e), Some(v), Some(c)) = (
+                get(m),
+                get(&format!("mc_{m}")),
+                get(&format!("mc_{m}_ci95")),
+            ) else {
+                return;
+            };
+            el[i] = e;
+            mc[i] = v;
+            ci[i] = c;
+        }
+        summary.simulated += 1;
+        for i in 0..4 {
+            if el[i] != 0.0 {
+                summary.compared[i] += 1;
+                let d = (mc[i] / el[i] - 1.0).abs();
+                if d > summary.largest_difference[i] {
+                    summary.largest_difference[i] = d;
+                }
+                if (mc[i] - el[i]).abs() <= ci[i] {
+                    summary.within_ci[i] += 1;
+                }
+            }
+        }
+        rows.insert(
+            (row.point, case_index),
+            McRow {
+                point: row.point,
+                case: row.case,
+                swept: row.swept.clone(),
+                el,
+                mc,
+                ci95: ci,
+            },
+        );
+        if rows.len() > MAX_MC_ROWS {
+            rows.pop_last();
         }
     }
 
@@ -301,6 +418,9 @@ impl<'a> Collector<'a> {
         if !row.converged() {
             return;
         }
+        if row.mc.iter().any(Option::is_some) || row.mc_error.is_some() {
+            self.push_mc(row, case_index);
+        }
         let key = (row.point, case_index);
         let keys = &self.keys;
         let value = |name: &str| row.get(keys, name);
@@ -314,7 +434,7 @@ impl<'a> Collector<'a> {
                         filter,
                         ..
                     },
-                    Acc::Line { groups, stride },
+                    Acc::Line { groups, mc, stride },
                 ) => {
                     if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
                         continue;
@@ -339,6 +459,13 @@ impl<'a> Collector<'a> {
                     let curve = u64::from(crc32fast::hash(rest.as_bytes())) ^ case_index as u64;
                     if grid && mix(curve as usize) % *stride != 0 {
                         continue;
+                    }
+                    if let Some((estimate, ci)) = mc_columns_of(y) {
+                        if let (Some(m), Some(c)) = (value(&estimate), value(&ci)) {
+                            mc.entry((case_index, rest.clone()))
+                                .or_default()
+                                .push((xv, m, c, row.point));
+                        }
                     }
                     groups
                         .entry((case_index, rest))
@@ -432,7 +559,11 @@ impl<'a> Collector<'a> {
                     FigureKind::Line {
                         x, y, log_x, log_y, ..
                     },
-                    Acc::Line { groups, stride },
+                    Acc::Line {
+                        groups,
+                        mut mc,
+                        stride,
+                    },
                 ) => {
                     if stride > 1 {
                         note = format!(
@@ -445,29 +576,40 @@ impl<'a> Collector<'a> {
                         );
                     }
                     let sampled = matches!(study.sweep.mode, Mode::LatinHypercube | Mode::Random);
-                    let series = groups
-                        .into_iter()
-                        .map(|((c, rest), mut points)| {
-                            points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
-                            let name = if rest.is_empty() {
-                                study.cases[c].name()
-                            } else {
-                                format!("{}, {rest}", study.cases[c].name())
-                            };
-                            let style = if sampled {
-                                CurveStyle::Markers
-                            } else if points.len() <= 40 {
-                                CurveStyle::LineMarkers
-                            } else {
-                                CurveStyle::Line
-                            };
-                            Curve {
-                                name,
-                                points: points.into_iter().map(|(x, y, _)| (x, y)).collect(),
-                                style,
-                            }
-                        })
-                        .collect();
+                    let mut series: Vec<Curve> = Vec::new();
+                    for ((c, rest), mut points) in groups {
+                        let key = (c, rest.clone());
+                        points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
+                        let name = if rest.is_empty() {
+                            study.cases[c].name()
+                        } else {
+                            format!("{}, {rest}", study.cases[c].name())
+                        };
+                        let style = if sampled {
+                            CurveStyle::Markers
+                        } else if points.len() <= 40 {
+                            CurveStyle::LineMarkers
+                        } else {
+                            CurveStyle::Line
+                        };
+                        series.push(Curve {
+                            name: name.clone(),
+                            points: points.into_iter().map(|(x, y, _)| (x, y)).collect(),
+                            style,
+                            errors: Vec::new(),
+                        });
+                        // Monte Carlo estimates of the same rows, with their 95%
+                        // confidence intervals, right after their curve.
+                        if let Some(mut m) = mc.remove(&key) {
+                            m.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.3.cmp(&b.3)));
+                            series.push(Curve {
+                                name: format!("{name} (Monte Carlo, 95% CI)"),
+                                points: m.iter().map(|&(x, y, _, _)| (x, y)).collect(),
+                                style: CurveStyle::Markers,
+                                errors: m.iter().map(|&(_, _, e, _)| e).collect(),
+                            });
+                        }
+                    }
                     Drawn::Line {
                         x_label: column_label(x),
                         y_label: column_label(y),
@@ -631,6 +773,7 @@ impl<'a> Collector<'a> {
                             name: format!("q0 = {} m", format_number(q0)),
                             points,
                             style: CurveStyle::Line,
+                            errors: Vec::new(),
                         });
                     }
                     let h = &params.hysteresis;
@@ -663,6 +806,10 @@ impl<'a> Collector<'a> {
         Ok(Collected {
             figures,
             counts: self.counts,
+            monte_carlo: self.mc.map(|(mut summary, rows)| {
+                summary.rows = rows.into_values().collect();
+                summary
+            }),
         })
     }
 }

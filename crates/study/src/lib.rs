@@ -17,16 +17,17 @@ mod spec;
 mod study;
 
 pub use collect::{
-    thin, CaseCounts, Collected, Collector, Curve, CurveStyle, Drawn, FigureData, MAX_DRAWN,
+    thin, CaseCounts, Collected, Collector, Curve, CurveStyle, Drawn, FigureData, McRow, McSummary,
+    MAX_DRAWN, MAX_MC_ROWS, MC_METRICS,
 };
 pub use error::{Location, StudyError};
 pub use manifest::{Manifest, ShardTag, VERSION};
 pub use results::{
     column_label, evaluate_point, evaluate_points, format_number, header, is_metric, read_rows,
-    record, write_rows, write_table, Row, METRICS,
+    record, write_rows, write_table, Row, MC_COLUMNS, METRICS,
 };
 pub use spec::parse;
 pub use study::{
-    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Shard, ShardSetError,
-    Study, Sweep, MAX_EVALUATIONS,
+    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, MonteCarlo, Plan, Shard,
+    ShardSetError, Study, Sweep, MAX_EVALUATIONS,
 };

@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 use ridelab_model::{evaluate, Params};
 
-use crate::study::{Case, Plan, Study};
+use crate::study::{Case, MonteCarlo, Plan, Study};
 use crate::StudyError;
 
 /// The numeric results of one evaluation, in column order: the names of
@@ -26,6 +26,22 @@ pub const METRICS: [&str; 16] = [
     "iterations",
     "converged",
     "last_change",
+];
+
+/// The Monte Carlo columns of a study with a `[monte_carlo]` section, after [`METRICS`]:
+/// `mc_<q>` and `mc_<q>_ci95` (the half-width of its 95% confidence interval) for each
+/// quantity of [`ridelab_sim::QUANTITIES`], then `mc_error` (why the simulation failed).
+pub const MC_COLUMNS: [&str; 10] = [
+    "mc_rms_acceleration",
+    "mc_rms_acceleration_ci95",
+    "mc_rms_stroke",
+    "mc_rms_stroke_ci95",
+    "mc_rms_tyre_deflection",
+    "mc_rms_tyre_deflection_ci95",
+    "mc_rms_control_force",
+    "mc_rms_control_force_ci95",
+    "mc_road_rms",
+    "mc_road_rms_ci95",
 ];
 
 /// The number of [`METRICS`] that come from the evaluation's named values.
@@ -77,6 +93,11 @@ pub struct Row {
     pub metrics: [Option<f64>; METRICS.len()],
     /// Why the evaluation failed, if it did (the metrics are then `None`).
     pub error: Option<String>,
+    /// [`MC_COLUMNS`] in order for a study with Monte Carlo (all `None` for a row that is
+    /// not simulated), empty otherwise.
+    pub mc: Vec<Option<f64>>,
+    /// Why the simulation of a row failed, if it did.
+    pub mc_error: Option<String>,
 }
 
 impl Row {
@@ -89,6 +110,9 @@ impl Row {
     pub fn get(&self, study_keys: &[&str], name: &str) -> Option<f64> {
         if let Some(i) = study_keys.iter().position(|k| *k == name) {
             return Some(self.swept[i]);
+        }
+        if let Some(i) = MC_COLUMNS.iter().position(|m| *m == name) {
+            return self.mc.get(i).copied().flatten();
         }
         METRICS
             .iter()
@@ -105,8 +129,27 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
         .iter()
         .map(|&case| {
             let mut metrics = [None; METRICS.len()];
+            let mut mc = if study.monte_carlo.is_some() {
+                vec![None; MC_COLUMNS.len()]
+            } else {
+                Vec::new()
+            };
+            let mut mc_error = None;
             let error = match evaluate(&params, case.control, case.model, &study.settings) {
                 Ok(e) => {
+                    if let Some(m) = study.monte_carlo.as_ref().filter(|m| m.covers(i, case)) {
+                        if e.report.converged() {
+                            match simulate_row(m, i, case, &e) {
+                                Ok(values) => mc = values,
+                                Err(message) => mc_error = Some(message),
+                            }
+                        } else {
+                            mc_error = Some(
+                                "not simulated: the equivalent linearization did not converge"
+                                    .to_string(),
+                            );
+                        }
+                    }
                     for (slot, (_, v)) in metrics.iter_mut().zip(e.named_values()) {
                         *slot = v;
                     }
@@ -136,9 +179,36 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
                 swept: plan.point(i),
                 metrics,
                 error,
+                mc,
+                mc_error,
             }
         })
         .collect()
+}
+
+/// The [`MC_COLUMNS`] values of one simulated row, or the simulator's message in one line.
+fn simulate_row(
+    m: &MonteCarlo,
+    point: usize,
+    case: Case,
+    e: &ridelab_model::Evaluation,
+) -> Result<Vec<Option<f64>>, String> {
+    let settings = ridelab_sim::Settings {
+        seed: m.seed_of(point, case),
+        ..m.settings.clone()
+    };
+    let sim = ridelab_sim::simulate(e, &settings, &|_| {})
+        .map_err(|e| e.to_string().replace(['\n', '\r'], " "))?;
+    let values: Vec<Option<f64>> = sim
+        .statistics
+        .all()
+        .iter()
+        .flat_map(|q| [Some(q.rms), Some(q.ci95)])
+        .collect();
+    if values.iter().flatten().any(|v| !v.is_finite()) {
+        return Err("non-finite simulation result".to_string());
+    }
+    Ok(values)
 }
 
 /// Evaluates the given points in parallel; the rows come back in the order of `points`,
@@ -161,6 +231,10 @@ pub fn header(study: &Study) -> Vec<String> {
     h.push("control".into());
     h.push("model".into());
     h.extend(METRICS.iter().map(|m| m.to_string()));
+    if study.monte_carlo.is_some() {
+        h.extend(MC_COLUMNS.iter().map(|m| m.to_string()));
+        h.push("mc_error".into());
+    }
     h.push("error".into());
     h
 }
@@ -188,6 +262,14 @@ pub fn record(row: &Row) -> Vec<String> {
             Some(v) if (NAMED..NAMED + 2).contains(&i) => format!("{}", *v as u64),
             Some(v) => format_number(*v),
         });
+    }
+    if !row.mc.is_empty() {
+        r.extend(
+            row.mc
+                .iter()
+                .map(|m| m.map(format_number).unwrap_or_default()),
+        );
+        r.push(row.mc_error.clone().unwrap_or_default());
     }
     r.push(row.error.clone().unwrap_or_default());
     r
@@ -329,6 +411,20 @@ pub(crate) fn read_rows_from_line(
                 *slot = Some(num(j)?);
             }
         }
+        let mut mc = Vec::new();
+        let mut mc_error = None;
+        if study.monte_carlo.is_some() {
+            let first = c + 2 + METRICS.len();
+            for j in first..first + MC_COLUMNS.len() {
+                mc.push(if record[j].is_empty() {
+                    None
+                } else {
+                    Some(num(j)?)
+                });
+            }
+            let j = first + MC_COLUMNS.len();
+            mc_error = (!record[j].is_empty()).then(|| record[j].to_string());
+        }
         let error = (!record[width - 1].is_empty()).then(|| record[width - 1].to_string());
         rows.push(Row {
             point,
@@ -336,6 +432,8 @@ pub(crate) fn read_rows_from_line(
             swept,
             metrics,
             error,
+            mc,
+            mc_error,
         });
     }
     Ok(rows)

@@ -10,7 +10,7 @@ use toml::Spanned;
 
 use crate::error::Source;
 use crate::study::{
-    Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, Study, Sweep, MAX_EVALUATIONS,
+    Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, MonteCarlo, Study, Sweep, MAX_EVALUATIONS,
 };
 use crate::{column_label, is_metric, StudyError};
 
@@ -29,6 +29,21 @@ struct StudySpec {
     sweep: Option<SweepSpec>,
     #[serde(default)]
     figure: Vec<FigureSpecRaw>,
+    monte_carlo: Option<MonteCarloSpec>,
+}
+
+/// The `[monte_carlo]` section.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MonteCarloSpec {
+    samples: Option<Spanned<i64>>,
+    duration: Value,
+    burn_in: Value,
+    dt: Value,
+    road: Option<Spanned<String>>,
+    seed: Option<Spanned<i64>>,
+    every: Option<Spanned<i64>>,
+    cases: Option<Spanned<Vec<Spanned<String>>>>,
 }
 
 type Value = Option<Spanned<f64>>;
@@ -453,7 +468,11 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
         cases,
         sweep,
         figures: Vec::new(),
+        monte_carlo: None,
     };
+    if let Some(mc) = &spec.monte_carlo {
+        study.monte_carlo = Some(convert_monte_carlo(src, &study.cases, mc)?);
+    }
     let mut figures = Vec::new();
     for (i, f) in spec.figure.iter().enumerate() {
         let fig = convert_figure(src, &study, &plan, i, f)?;
@@ -494,6 +513,115 @@ fn text(
         ));
     }
     Ok(v.get_ref().clone())
+}
+
+/// The `[monte_carlo]` section: the paper's settings (docs/model.md section 10) unless
+/// given; every value checked here, naming its field, and the whole by the simulator.
+fn convert_monte_carlo(
+    src: &Source<'_>,
+    study_cases: &[Case],
+    s: &MonteCarloSpec,
+) -> Result<MonteCarlo, StudyError> {
+    let mut settings = ridelab_sim::Settings::default();
+    let mut offset = 0;
+    let count = |field: &str, v: &Spanned<i64>, lo: i64, hi: i64| {
+        let n = *v.get_ref();
+        if (lo..=hi).contains(&n) {
+            Ok(n)
+        } else {
+            Err(src.error(
+                v.span().start,
+                format!("`monte_carlo.{field}` = {n}: expected an integer in {lo}..={hi}"),
+            ))
+        }
+    };
+    if let Some(n) = &s.samples {
+        settings.samples = count("samples", n, 2, 1_000_000)? as usize;
+        offset = n.span().start;
+    }
+    let positive = |field: &str, v: &Spanned<f64>| {
+        let x = *v.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(src.error(
+                v.span().start,
+                format!("`monte_carlo.{field}` = {x}: expected a finite time > 0 in s"),
+            ))
+        }
+    };
+    if let Some(v) = &s.duration {
+        settings.duration = positive("duration", v)?;
+        offset = v.span().start;
+    }
+    if let Some(v) = &s.dt {
+        settings.dt = positive("dt", v)?;
+        offset = v.span().start;
+    }
+    if let Some(v) = &s.burn_in {
+        let x = *v.get_ref();
+        if !(x.is_finite() && x >= 0.0 && x < settings.duration) {
+            return Err(src.error(
+                v.span().start,
+                format!(
+                    "`monte_carlo.burn_in` = {x}: expected a time >= 0 s shorter than the \
+                     duration ({} s)",
+                    settings.duration
+                ),
+            ));
+        }
+        settings.burn_in = x;
+    }
+    if let Some(r) = &s.road {
+        settings.generator = ridelab_sim::Generator::from_name(r.get_ref()).ok_or_else(|| {
+            src.error(
+                r.span().start,
+                format!(
+                    "`monte_carlo.road` = {:?}: expected \"exact\", \"fft\" or \"shinozuka\"",
+                    r.get_ref()
+                ),
+            )
+        })?;
+    }
+    if let Some(v) = &s.seed {
+        settings.seed = u64::try_from(*v.get_ref()).map_err(|_| {
+            src.error(
+                v.span().start,
+                format!(
+                    "`monte_carlo.seed` = {}: expected an integer >= 0",
+                    v.get_ref()
+                ),
+            )
+        })?;
+    }
+    let every = match &s.every {
+        Some(v) => count("every", v, 1, i64::MAX)? as usize,
+        None => 1,
+    };
+    let cases = match &s.cases {
+        Some(list) => {
+            let cases = parse_cases(src, "monte_carlo.cases", list)?;
+            if let Some(c) = cases.iter().find(|c| !study_cases.contains(c)) {
+                return Err(src.error(
+                    list.span().start,
+                    format!(
+                        "`monte_carlo.cases`: case {:?} is not one of the study's cases",
+                        c.name()
+                    ),
+                ));
+            }
+            cases
+        }
+        None => study_cases.to_vec(),
+    };
+    settings
+        .validate()
+        .map_err(|e| src.error(offset, format!("`monte_carlo`: {e}")))?;
+    Ok(MonteCarlo {
+        settings,
+        every,
+        cases,
+    })
 }
 
 fn convert_settings(src: &Source<'_>, s: &SettingsSpec) -> Result<Settings, StudyError> {

@@ -540,6 +540,40 @@ pub struct Study {
     pub cases: Vec<Case>,
     pub sweep: Sweep,
     pub figures: Vec<FigureSpec>,
+    /// The `[monte_carlo]` section: which rows are also simulated, and how.
+    pub monte_carlo: Option<MonteCarlo>,
+}
+
+/// Monte Carlo simulation of some of a study's rows (docs/model.md section 10): every
+/// `every`-th point of the plan, for the listed cases, is simulated with `settings` after
+/// its equivalent linearization, and its row gains the `mc_*` columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarlo {
+    /// The settings of each point's run; its `seed` is the section's, from which each
+    /// row's own seed is derived ([`MonteCarlo::seed_of`]).
+    pub settings: ridelab_sim::Settings,
+    pub every: usize,
+    pub cases: Vec<Case>,
+}
+
+impl MonteCarlo {
+    /// Whether the row of point `point` under `case` is simulated.
+    pub fn covers(&self, point: usize, case: Case) -> bool {
+        point % self.every == 0 && self.cases.contains(&case)
+    }
+
+    /// The seed of the run of one row: the section's seed mixed with the point index and
+    /// the case (SplitMix64), so that every row has its own streams and a row's result
+    /// does not depend on which other rows are simulated, or in which order.
+    pub fn seed_of(&self, point: usize, case: Case) -> u64 {
+        let case_index = Case::ALL.iter().position(|c| *c == case).unwrap_or(0) as u64;
+        let mut z = self.settings.seed
+            ^ (point as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ case_index.wrapping_mul(0xd1b5_4a32_d192_ed03);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
 }
 
 impl Study {

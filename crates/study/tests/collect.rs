@@ -153,6 +153,8 @@ fn fake_rows(study: &ridelab_study::Study, seed: u64) -> Vec<Row> {
                 swept: plan.point(p),
                 metrics,
                 error: None,
+                mc: Vec::new(),
+                mc_error: None,
             });
         }
     }
