@@ -18,6 +18,20 @@
 
 use crate::ModelError;
 
+/// How each pass of [`crate::evaluate_constrained`] finds the constrained optimum of its
+/// equivalent-linear system. Both solve the same convex problem and agree to the
+/// solvers' accuracy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// The multipliers by Newton's method on the KKT system, the controller the LQR
+    /// design at those weights (this module).
+    #[default]
+    Dual,
+    /// The LMI form in `P` and `Y = K P`, solved by Clarabel's PSD cone (`sdp.rs`); the
+    /// multipliers are its dual variables.
+    Sdp,
+}
+
 /// The limits, as RMS values in SI units; `None` is no limit.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Limits {

@@ -59,7 +59,6 @@ pub enum ModelError {
          mode there"
     )]
     SingularResponse { frequency: f64 },
-    /// A setting out of its range.
     /// A limit of the constrained design that is not a metric it can limit or not a
     /// positive RMS value.
     #[error("invalid limit {name} = {}: expected {expected}", number(*value))]
@@ -81,6 +80,11 @@ pub enum ModelError {
          {residual:e}"
     )]
     DualNotConverged { iteration: usize, residual: f64 },
+    /// The SDP of the constrained design (method `sdp`) ended without a solution or an
+    /// infeasibility certificate.
+    #[error("the constrained design's SDP failed at iteration {iteration}: {reason}")]
+    SdpFailed { iteration: usize, reason: String },
+    /// A setting out of its range.
     #[error("invalid setting {name} = {value}: expected {expected}")]
     InvalidSetting {
         name: &'static str,

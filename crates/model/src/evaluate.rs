@@ -7,7 +7,7 @@ use ridelab_solver::{
 };
 
 use crate::anderson::Anderson;
-use crate::constrained::{self, DualFailure, Limits, Multipliers};
+use crate::constrained::{self, DualFailure, Limits, Method, Multipliers};
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
 use crate::params::{Control, ModelKind, Params};
 use crate::system::{state, System, STATES};
@@ -359,21 +359,29 @@ pub struct ConstrainedEvaluation {
     /// The design at the fixed point; its parameters carry the multipliers as weights.
     pub evaluation: Evaluation,
     pub limits: Limits,
+    /// How each pass found its constrained optimum.
+    pub method: Method,
     pub multipliers: Multipliers,
     /// `rho1 E[y1''^2] + rho4 E[u^2]`.
     pub objective: f64,
 }
 
-/// Evaluates the constrained optimal controller of a design point under `limits`.
+/// Evaluates the constrained optimal controller of a design point under `limits`, each
+/// pass's optimum found by `method`. With [`Method::Sdp`] the gain comes from the SDP and
+/// the covariance from a Lyapunov solve of its closed loop; the evaluation then has no
+/// Riccati solution, and its solver report includes the SDP's residual (Clarabel's
+/// reduced accuracy, `AlmostSolved`, makes it `Inaccurate`).
 ///
 /// # Errors
 ///
 /// As [`evaluate`]; no limit (`InvalidLimit`); limits that no stabilizing controller meets
-/// (`Infeasible`); multipliers not found (`DualNotConverged`).
+/// (`Infeasible`); multipliers not found (`DualNotConverged`); an SDP that ends without a
+/// solution (`SdpFailed`).
 pub fn evaluate_constrained(
     params: &Params,
     model: ModelKind,
     limits: &Limits,
+    method: Method,
     settings: &Settings,
 ) -> Result<ConstrainedEvaluation, ModelError> {
     if limits.is_empty() {
@@ -383,14 +391,20 @@ pub fn evaluate_constrained(
             expected: "at least one limit (rms_stroke, rms_tyre_deflection, rms_control_force)",
         });
     }
-    let (evaluation, multipliers) =
-        iterate(params, Control::Active, model, settings, Some(limits))?;
+    let (evaluation, multipliers) = iterate(
+        params,
+        Control::Active,
+        model,
+        settings,
+        Some((limits, method)),
+    )?;
     let multipliers = multipliers.expect("an active design with limits has multipliers");
     let m = &evaluation.metrics;
     let objective = params.weights.rho1 * m.j1 + params.weights.rho4 * m.j4;
     Ok(ConstrainedEvaluation {
         evaluation,
         limits: *limits,
+        method,
         multipliers,
         objective,
     })
@@ -471,19 +485,158 @@ fn multipliers_of(
     match constrained::solve(limits, scale, start, &mut oracle) {
         Ok((m, _)) => Ok(m),
         Err(DualFailure::Model(e)) => Err(e),
-        Err(DualFailure::Infeasible(which)) => Err(ModelError::Infeasible {
-            limits: which
-                .iter()
-                .map(|&i| format!("{} <= {}", constrained::LIMITED[i], lim[i].unwrap_or(0.0)))
-                .collect::<Vec<_>>()
-                .join(" and "),
-            iteration,
-        }),
+        Err(DualFailure::Infeasible(which)) => Err(infeasible(limits, &which, iteration)),
         Err(DualFailure::NotConverged { residual }) => Err(ModelError::DualNotConverged {
             iteration,
             residual,
         }),
     }
+}
+
+/// `Infeasible`, naming the limits `which` (indices of [`constrained::LIMITED`]).
+fn infeasible(limits: &Limits, which: &[usize], iteration: usize) -> ModelError {
+    let lim = limits.values();
+    ModelError::Infeasible {
+        limits: which
+            .iter()
+            .map(|&i| format!("{} <= {}", constrained::LIMITED[i], lim[i].unwrap_or(0.0)))
+            .collect::<Vec<_>>()
+            .join(" and "),
+        iteration,
+    }
+}
+
+/// The states a design can act on, as `x = T x_r`, `x_r = L x` with the subspace
+/// `x = T x_r` invariant under F and G and holding the noise: the five states without z,
+/// with z = 0 when it is decoupled (alpha = 1) and z = -c_h q at gamma = 0; `None` for
+/// the hysteretic regime, which needs all six.
+fn reduction(regime: Regime, eq: &Equivalent) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    use state::{H, Y1, Y1_RATE, Y2, Y2_RATE, Z};
+    const KEPT: [usize; 5] = [Y1, Y1_RATE, Y2, Y2_RATE, H];
+    if regime == Regime::Hysteretic {
+        return None;
+    }
+    let mut t = DMatrix::<f64>::zeros(STATES, 5);
+    let mut l = DMatrix::<f64>::zeros(5, STATES);
+    for (i, &k) in KEPT.iter().enumerate() {
+        t[(k, i)] = 1.0;
+        l[(i, k)] = 1.0;
+    }
+    if regime == Regime::Algebraic {
+        t[(Z, 0)] = -eq.c_h;
+        t[(Z, 2)] = eq.c_h;
+    }
+    Some((t, l))
+}
+
+/// One pass of the `sdp` method: the constrained optimum of the system at `eq` by the SDP
+/// of [`crate::sdp`], posed on the states of [`reduction`] and scaled by a reference: the
+/// LQR design at the multipliers `start` (the previous pass's, or none for the first, which
+/// starts from the parameters' own rho2 and rho3); and the covariance of its closed loop by
+/// a Lyapunov solve.
+#[allow(clippy::too_many_arguments)]
+fn sdp_pass(
+    base: &Params,
+    eq: &Equivalent,
+    regime: Regime,
+    noise: &DMatrix<f64>,
+    riccati: Option<&DMatrix<f64>>,
+    limits: &Limits,
+    start: Option<Multipliers>,
+    iteration: usize,
+) -> Result<(Pass, Multipliers), ModelError> {
+    let start = start.unwrap_or(Multipliers {
+        rho2: base.weights.rho2,
+        rho3: base.weights.rho3,
+        rho_u: 0.0,
+    });
+    let q = with_multipliers(base, start);
+    let settings = CareSettings::default();
+    let lqr = if regime == Regime::Algebraic {
+        solve_pass_algebraic(&q, eq, Control::Active, &settings, riccati, iteration)?
+    } else {
+        solve_pass(&q, eq, Control::Active, noise, &settings, riccati, iteration)?
+    };
+    let sys = System::new(base, eq);
+    let mut k_ref = [0.0; STATES];
+    if let Some(gain) = &lqr.gain {
+        k_ref.copy_from_slice(gain.as_slice());
+    }
+    if matches!(regime, Regime::Linear | Regime::Decoupled) {
+        k_ref[state::Z] = 0.0;
+    }
+    let ref_metrics = metrics(&sys, base, &k_ref, &lqr.cov);
+    let ref_riccati = lqr.riccati.expect("an active pass has a Riccati solution");
+    let (t, l) = reduction(regime, eq)
+        .unwrap_or_else(|| (DMatrix::identity(STATES, STATES), DMatrix::identity(STATES, STATES)));
+    let f = &l * &sys.f * &t;
+    let g = &l * &sys.g;
+    let w = &l * noise * l.transpose();
+    let acc = t.transpose() * &sys.f_row;
+    let e_q = t.transpose() * &sys.e_q;
+    let e_t = t.transpose() * &sys.e_t;
+    let reference = &l * &lqr.cov * l.transpose();
+    let reference = (&reference + reference.transpose()) * 0.5;
+    let reference_riccati = t.transpose() * &ref_riccati * &t;
+    let reference_riccati = (&reference_riccati + reference_riccati.transpose()) * 0.5;
+    let problem = crate::sdp::Problem {
+        f: &f,
+        g: &g,
+        w: &w,
+        acc: &acc,
+        acc_u: 1.0 / base.vehicle.sprung_mass,
+        e_q: &e_q,
+        e_t: &e_t,
+        rho1: base.weights.rho1,
+        rho4: base.weights.rho4,
+        limits: limits.values(),
+        reference: &reference,
+        reference_riccati: &reference_riccati,
+        reference_j1: ref_metrics.j1,
+        reference_j4: ref_metrics.j4,
+    };
+    let solution = crate::sdp::solve(&problem).map_err(|failure| match failure {
+        crate::sdp::Failure::Infeasible(which) => infeasible(limits, &which, iteration),
+        crate::sdp::Failure::Reference => ModelError::SdpFailed {
+            iteration,
+            reason: "the reference design's covariance is not positive definite".to_string(),
+        },
+        crate::sdp::Failure::Solver(status) => ModelError::SdpFailed {
+            iteration,
+            reason: format!("Clarabel ended with status {status:?}"),
+        },
+    })?;
+    let [rho2, rho3, rho_u] = solution.multipliers;
+    let m = Multipliers { rho2, rho3, rho_u };
+    let closed = &f - &g * &solution.gain;
+    let lyap = covariance(&closed, &w).map_err(|source| {
+        solver_error(
+            "Lyapunov equation of the SDP design's closed loop",
+            iteration,
+            base,
+            eq,
+            source,
+        )
+    })?;
+    let mut cov = &t * &lyap.p * t.transpose();
+    cov = (&cov + cov.transpose()) * 0.5;
+    let sdp_report = SolverReport {
+        status: if solution.status == clarabel::solver::SolverStatus::Solved {
+            ridelab_solver::Status::Converged
+        } else {
+            ridelab_solver::Status::Inaccurate
+        },
+        residual: solution.residual,
+    };
+    let pass = Pass {
+        sys: Some(System::new(&with_multipliers(base, m), eq)),
+        gain: Some(&solution.gain * &l),
+        // The reference design's: the warm start of the next pass's reference.
+        riccati: Some(ref_riccati),
+        cov,
+        solver: SolverReport::of_lyap(&lyap).worst(sdp_report),
+    };
+    Ok((pass, m))
 }
 
 /// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`].
@@ -492,7 +645,7 @@ fn iterate(
     control: Control,
     model: ModelKind,
     settings: &Settings,
-    design: Option<&Limits>,
+    design: Option<(&Limits, Method)>,
 ) -> Result<(Evaluation, Option<Multipliers>), ModelError> {
     params.validate(control)?;
     settings.validate()?;
@@ -544,7 +697,22 @@ fn iterate(
         } else {
             &care_settings
         };
-        if let Some(limits) = design {
+        let mut sdp_solved = None;
+        if let Some((limits, Method::Sdp)) = design {
+            let (pass, m) = sdp_pass(
+                &base,
+                &eq,
+                regime,
+                &noise,
+                riccati.as_ref(),
+                limits,
+                multipliers,
+                iteration,
+            )?;
+            multipliers = Some(m);
+            p = with_multipliers(&base, m);
+            sdp_solved = Some(pass);
+        } else if let Some((limits, Method::Dual)) = design {
             let m = multipliers_of(
                 &base,
                 &eq,
@@ -558,7 +726,9 @@ fn iterate(
             multipliers = Some(m);
             p = with_multipliers(&base, m);
         }
-        let solved = if regime == Regime::Algebraic {
+        let solved = if let Some(pass) = sdp_solved {
+            Ok(pass)
+        } else if regime == Regime::Algebraic {
             solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
         } else {
             solve_pass(
@@ -990,17 +1160,8 @@ fn solve_pass_algebraic(
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
 ) -> Result<Pass, ModelError> {
-    use state::{H, Y1, Y1_RATE, Y2, Y2_RATE, Z};
-    const KEPT: [usize; 5] = [Y1, Y1_RATE, Y2, Y2_RATE, H];
     let sys = System::new(p, eq);
-    let mut t = DMatrix::<f64>::zeros(STATES, 5);
-    let mut l = DMatrix::<f64>::zeros(5, STATES);
-    for (i, &k) in KEPT.iter().enumerate() {
-        t[(k, i)] = 1.0;
-        l[(i, k)] = 1.0;
-    }
-    t[(Z, 0)] = -eq.c_h;
-    t[(Z, 2)] = eq.c_h;
+    let (t, l) = reduction(Regime::Algebraic, eq).expect("gamma = 0 has five states");
     let f5 = &l * &sys.f * &t;
     let g5 = &l * &sys.g;
     let w5 = &l * sys.noise() * l.transpose();

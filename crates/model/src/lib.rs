@@ -17,6 +17,7 @@ pub mod linearization;
 mod params;
 pub mod response;
 mod road;
+mod sdp;
 pub mod scale;
 pub mod system;
 
