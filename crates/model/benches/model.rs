@@ -2,7 +2,8 @@
 //! the default tolerance of 1e-10.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use ridelab_model::{evaluate, Control, ModelKind, Params, Settings};
+use ridelab_model::constrained::{Limits, Method};
+use ridelab_model::{evaluate, evaluate_constrained, Control, ModelKind, Params, Settings};
 
 fn benches(c: &mut Criterion) {
     let p = Params::default();
@@ -17,6 +18,22 @@ fn benches(c: &mut Criterion) {
             &format!("evaluate {} {}", control.name(), model.name()),
             |b| b.iter(|| evaluate(&p, control, model, &s).expect("evaluates")),
         );
+    }
+    // The constrained design at the paper's point, the limits at 90 % of the LQR design's
+    // RMS stroke and tyre deflection, by each method.
+    let lqr = evaluate(&p, Control::Active, ModelKind::Nonlinear, &s).expect("evaluates");
+    let limits = Limits {
+        stroke: Some(0.9 * lqr.metrics.rms_stroke()),
+        tyre_deflection: Some(0.9 * lqr.metrics.rms_tyre_deflection()),
+        control_force: None,
+    };
+    for (method, name) in [(Method::Dual, "dual"), (Method::Sdp, "sdp")] {
+        c.bench_function(&format!("evaluate constrained nonlinear [{name}]"), |b| {
+            b.iter(|| {
+                evaluate_constrained(&p, ModelKind::Nonlinear, &limits, method, &s)
+                    .expect("evaluates")
+            })
+        });
     }
 }
 

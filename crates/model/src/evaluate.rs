@@ -555,7 +555,15 @@ fn sdp_pass(
     let lqr = if regime == Regime::Algebraic {
         solve_pass_algebraic(&q, eq, Control::Active, &settings, riccati, iteration)?
     } else {
-        solve_pass(&q, eq, Control::Active, noise, &settings, riccati, iteration)?
+        solve_pass(
+            &q,
+            eq,
+            Control::Active,
+            noise,
+            &settings,
+            riccati,
+            iteration,
+        )?
     };
     let sys = System::new(base, eq);
     let mut k_ref = [0.0; STATES];
@@ -567,8 +575,12 @@ fn sdp_pass(
     }
     let ref_metrics = metrics(&sys, base, &k_ref, &lqr.cov);
     let ref_riccati = lqr.riccati.expect("an active pass has a Riccati solution");
-    let (t, l) = reduction(regime, eq)
-        .unwrap_or_else(|| (DMatrix::identity(STATES, STATES), DMatrix::identity(STATES, STATES)));
+    let (t, l) = reduction(regime, eq).unwrap_or_else(|| {
+        (
+            DMatrix::identity(STATES, STATES),
+            DMatrix::identity(STATES, STATES),
+        )
+    });
     let f = &l * &sys.f * &t;
     let g = &l * &sys.g;
     let w = &l * noise * l.transpose();

@@ -17,8 +17,8 @@ pub mod linearization;
 mod params;
 pub mod response;
 mod road;
-mod sdp;
 pub mod scale;
+mod sdp;
 pub mod system;
 
 pub use error::ModelError;

@@ -326,10 +326,7 @@ pub(crate) fn solve(problem: &Problem<'_>) -> Result<Solution, Failure> {
 /// inequality are then as well conditioned as they can be together: the interior point
 /// method's error in the gain along a direction grows with the inverse of either's
 /// eigenvalue there. A cost to go that is not positive definite leaves `D = I`.
-fn balancing(
-    p: &DMatrix<f64>,
-    s: &DMatrix<f64>,
-) -> Result<(DMatrix<f64>, DMatrix<f64>), Failure> {
+fn balancing(p: &DMatrix<f64>, s: &DMatrix<f64>) -> Result<(DMatrix<f64>, DMatrix<f64>), Failure> {
     let r = p.nrows();
     let l = p.clone().cholesky().ok_or(Failure::Reference)?.l();
     let l_inv = l.clone().try_inverse().ok_or(Failure::Reference)?;
@@ -338,14 +335,24 @@ fn balancing(
     let eig = sym.try_symmetric_eigen(f64::EPSILON, EIGEN_SWEEPS);
     let Some(eig) = eig.filter(|e| {
         let top = e.eigenvalues.max();
-        e.eigenvalues.iter().all(|&v| v.is_finite() && v > BALANCE_FLOOR * top)
+        e.eigenvalues
+            .iter()
+            .all(|&v| v.is_finite() && v > BALANCE_FLOOR * top)
     }) else {
         return Ok((l, l_inv));
     };
     let roots: Vec<f64> = eig.eigenvalues.iter().map(|v| v.sqrt()).collect();
     let g = (roots.iter().map(|v| v.ln()).sum::<f64>() / r as f64).exp();
-    let d = DMatrix::from_fn(r, r, |i, j| if i == j { (g / roots[i]).sqrt() } else { 0.0 });
-    let d_inv = DMatrix::from_fn(r, r, |i, j| if i == j { (roots[i] / g).sqrt() } else { 0.0 });
+    let d = DMatrix::from_fn(
+        r,
+        r,
+        |i, j| if i == j { (g / roots[i]).sqrt() } else { 0.0 },
+    );
+    let d_inv = DMatrix::from_fn(
+        r,
+        r,
+        |i, j| if i == j { (roots[i] / g).sqrt() } else { 0.0 },
+    );
     let u = &eig.eigenvectors;
     Ok((&l * u * d, d_inv * u.transpose() * l_inv))
 }

@@ -7,8 +7,7 @@
 
 use ridelab_model::constrained::{Limits, Method};
 use ridelab_model::{
-    evaluate, evaluate_constrained, Control, Evaluation, ModelError, ModelKind, Params,
-    Settings,
+    evaluate, evaluate_constrained, Control, Evaluation, ModelError, ModelKind, Params, Settings,
 };
 
 fn params(rho2: f64, rho3: f64) -> Params {
@@ -67,15 +66,23 @@ fn agree(params: &Params, model: ModelKind, limits: &Limits, tag: &str) -> [f64;
     let (a, b) = (&c.evaluation.metrics, &d.evaluation.metrics);
     let errors = [
         rel(c.objective, d.objective),
-        rel(a.rms_stroke(), b.rms_stroke()).max(rel(a.rms_tyre_deflection(), b.rms_tyre_deflection())),
-        rel(a.rms_acceleration(), b.rms_acceleration()).max(rel(a.rms_control_force(), b.rms_control_force())),
+        rel(a.rms_stroke(), b.rms_stroke())
+            .max(rel(a.rms_tyre_deflection(), b.rms_tyre_deflection())),
+        rel(a.rms_acceleration(), b.rms_acceleration())
+            .max(rel(a.rms_control_force(), b.rms_control_force())),
         gain_difference(&c.evaluation, &d.evaluation),
     ];
     assert!(errors[0] <= 1e-6, "{tag}: objective {errors:?}");
-    assert!(errors[1] <= 1e-6, "{tag}: RMS stroke, tyre deflection {errors:?}");
+    assert!(
+        errors[1] <= 1e-6,
+        "{tag}: RMS stroke, tyre deflection {errors:?}"
+    );
     // Acceleration and force are first order in the gain's error (the objective, their
     // weighted sum, is not): 1e-7 to 3e-6 here.
-    assert!(errors[2] <= 1e-5, "{tag}: RMS acceleration, force {errors:?}");
+    assert!(
+        errors[2] <= 1e-5,
+        "{tag}: RMS acceleration, force {errors:?}"
+    );
     assert!(errors[3] <= 1e-5, "{tag}: gain {errors:?}");
     let lim = limits.values();
     let (ms, md) = (c.multipliers, d.multipliers);
@@ -109,7 +116,8 @@ fn limits_at_an_lqr_designs_own_variances_give_back_that_design() {
                 control_force: None,
             };
             // The search starts from the paper's weights, not from the answer.
-            let c = evaluate_constrained(&Params::default(), model, &limits, Method::Dual, &s).unwrap();
+            let c =
+                evaluate_constrained(&Params::default(), model, &limits, Method::Dual, &s).unwrap();
             let tag = format!(
                 "{model:?} rho2 = {rho2}, rho3 = {rho3}: {:?}",
                 c.multipliers
@@ -138,7 +146,14 @@ fn a_loose_limit_has_a_zero_multiplier_and_every_limit_holds() {
         tyre_deflection: Some(m.j3.sqrt()),
         control_force: None,
     };
-    let c = evaluate_constrained(&Params::default(), ModelKind::Nonlinear, &limits, Method::Dual, &s).unwrap();
+    let c = evaluate_constrained(
+        &Params::default(),
+        ModelKind::Nonlinear,
+        &limits,
+        Method::Dual,
+        &s,
+    )
+    .unwrap();
     assert_eq!(c.multipliers.rho2, 0.0, "{:?}", c.multipliers);
     assert!(c.multipliers.rho3 > 0.0);
     let a = &c.evaluation.metrics;
@@ -168,7 +183,14 @@ fn a_control_force_limit_adds_its_multiplier_to_rho4() {
         tyre_deflection: Some(m.j3.sqrt()),
         control_force: Some(0.8 * m.j4.sqrt()),
     };
-    let c = evaluate_constrained(&Params::default(), ModelKind::Nonlinear, &limits, Method::Dual, &s).unwrap();
+    let c = evaluate_constrained(
+        &Params::default(),
+        ModelKind::Nonlinear,
+        &limits,
+        Method::Dual,
+        &s,
+    )
+    .unwrap();
     assert!(c.multipliers.rho_u > 0.0, "{:?}", c.multipliers);
     assert!(rel(c.evaluation.metrics.j4, 0.64 * m.j4) <= 1e-8);
     // A tighter feasible set costs objective.
@@ -283,4 +305,3 @@ fn sdp_agrees_with_dual_on_the_reduced_regimes() {
         eprintln!("{tag}: {errors:?}");
     }
 }
-
