@@ -368,9 +368,11 @@ pub struct ConstrainedEvaluation {
 
 /// Evaluates the constrained optimal controller of a design point under `limits`, each
 /// pass's optimum found by `method`. With [`Method::Sdp`] the gain comes from the SDP and
-/// the covariance from a Lyapunov solve of its closed loop; the evaluation then has no
-/// Riccati solution, and its solver report includes the SDP's residual (Clarabel's
-/// reduced accuracy, `AlmostSolved`, makes it `Inaccurate`).
+/// the covariance from a Lyapunov solve of its closed loop; the evaluation's `riccati` is
+/// then that of the last pass's reference design (the LQR design at the previous pass's
+/// multipliers, which scales the SDP), not of the SDP's gain, and its solver report
+/// includes the SDP's residual (Clarabel's reduced accuracy, `AlmostSolved`, makes it
+/// `Inaccurate`).
 ///
 /// # Errors
 ///
