@@ -18,6 +18,7 @@ mod params;
 pub mod response;
 mod road;
 pub mod scale;
+mod sdp;
 pub mod system;
 
 pub use error::ModelError;
