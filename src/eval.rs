@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use ridelab_model::constrained::{Limits, LIMITED};
+use ridelab_model::constrained::{Limits, Method, LIMITED};
 use ridelab_model::{
     evaluate, evaluate_constrained, ConstrainedEvaluation, Control, Evaluation, ModelKind, Params,
     Settings,
@@ -19,6 +19,15 @@ pub enum ControlArg {
     Active,
     /// The best ride comfort (rho1 E[y1''^2] + rho4 E[u^2]) under the `--limit`s.
     Constrained,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum MethodArg {
+    /// Lagrangian duality: the LQR design whose weights are the limits' multipliers
+    /// (fast; default).
+    Dual,
+    /// The LMI form solved by clarabel's PSD cone (a check of `dual`).
+    Sdp,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -53,6 +62,9 @@ pub struct EvalArgs {
     /// (repeatable): rms_stroke [m], rms_tyre_deflection [m], rms_control_force [N].
     #[arg(long = "limit", value_name = "METRIC=VALUE")]
     pub limit: Vec<String>,
+    /// With `--control constrained`: how the constrained optimum is found.
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -64,6 +76,9 @@ fn limits(args: &EvalArgs) -> Result<Option<Limits>> {
     if !constrained {
         if let Some(l) = args.limit.first() {
             bail!("`--limit {l}` needs `--control constrained`");
+        }
+        if args.method.is_some() {
+            bail!("`--method` needs `--control constrained`");
         }
         return Ok(None);
     }
@@ -164,7 +179,11 @@ fn run_constrained(
     limits: &Limits,
     settings: &Settings,
 ) -> Result<ExitCode> {
-    let c = evaluate_constrained(params, model, limits, settings)?;
+    let method = match args.method {
+        None | Some(MethodArg::Dual) => Method::Dual,
+        Some(MethodArg::Sdp) => Method::Sdp,
+    };
+    let c = evaluate_constrained(params, model, limits, method, settings)?;
     let e = &c.evaluation;
     if !e.report.converged() {
         say!(
@@ -210,6 +229,13 @@ fn constrained_json(c: &ConstrainedEvaluation) -> Value {
         _ => unreachable!("to_json returns an object"),
     };
     o.insert("control".into(), json!("constrained"));
+    o.insert(
+        "method".into(),
+        json!(match c.method {
+            Method::Dual => "dual",
+            Method::Sdp => "sdp",
+        }),
+    );
     o.insert("objective".into(), json!(c.objective));
     let mut limits = Map::new();
     for (name, value, achieved, active) in limit_rows(c) {

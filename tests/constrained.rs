@@ -111,3 +111,34 @@ fn bad_input_and_infeasible_limits_exit_non_zero_with_one_line() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn dual_and_sdp_agree() {
+    let run = |method: &str| {
+        json(&[
+            "--json",
+            "--control",
+            "constrained",
+            "--limit",
+            "rms_stroke=0.0025",
+            "--limit",
+            "rms_tyre_deflection=0.0013",
+            "--limit",
+            "rms_control_force=70",
+            "--method",
+            method,
+        ])
+    };
+    let (d, p) = (run("dual"), run("sdp"));
+    assert_eq!(d["method"], "dual");
+    assert_eq!(p["method"], "sdp");
+    assert!((f(&d, "objective") / f(&p, "objective") - 1.0).abs() <= 1e-6);
+    for q in ["rms_stroke", "rms_tyre_deflection", "rms_control_force"] {
+        let (a, b) = (f(&d, q), f(&p, q));
+        assert!((a / b - 1.0).abs() <= 1e-6, "{q}: {a} vs {b}");
+    }
+    // The multipliers on the scale of the problem (objective over limit squared).
+    let scale = f(&d, "objective") / (0.0025 * 0.0025);
+    let (a, b) = (f(&d["multipliers"], "rho2"), f(&p["multipliers"], "rho2"));
+    assert!((a - b).abs() <= 1e-4 * a.max(scale), "rho2: {a} vs {b}");
+}
