@@ -144,6 +144,24 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
         plan.len() * study.cases.len()
     ));
     s.push_str(&format!("seed         {}\n", study.seed));
+    if let Some(m) = &study.monte_carlo {
+        let st = &m.settings;
+        s.push_str(&format!(
+            "monte carlo  {} samples x {} s (dt {} s, burn-in {} s, road {}), every {} point(s), \
+             cases: {}\n",
+            st.samples,
+            st.duration,
+            st.dt,
+            st.burn_in,
+            st.generator.name(),
+            m.every,
+            m.cases
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     s.push_str(&format!("figures      {}\n", study.figures.len()));
     for f in &study.figures {
         let kind = match &f.kind {
@@ -151,6 +169,8 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
             ridelab_study::FigureKind::Pareto { .. } => "pareto",
             ridelab_study::FigureKind::Parallel { .. } => "parallel",
             ridelab_study::FigureKind::Hysteresis { .. } => "hysteresis",
+            ridelab_study::FigureKind::RoadPsd { .. } => "road-psd",
+            ridelab_study::FigureKind::RoadStd { .. } => "road-std",
         };
         s.push_str(&format!("  {:<26} {kind}: {}\n", f.name, f.title));
     }

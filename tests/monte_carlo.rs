@@ -219,3 +219,23 @@ fn a_step_too_large_for_a_point_is_that_rows_mc_error() {
     let html = fs::read_to_string(out.join("index.html")).unwrap();
     assert!(html.contains("more failed"), "the report says so");
 }
+
+#[test]
+fn bad_road_figures_name_the_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let fig = "\n[[figure]]\nkind = \"road-std\"\nname = \"f5\"\n";
+    for (extra, needle) in [
+        ("road = \"pink\"", "figure `road`"),
+        ("samples = 1", "figure `samples`"),
+        ("velocities = [-1.0]", "`velocities`"),
+        ("amplitudes = [1.0]", "amplitudes"),
+    ] {
+        let text = format!("{STUDY}{fig}{extra}\n");
+        let path = tmp.path().join("bad.toml");
+        fs::write(&path, &text).unwrap();
+        let out = ridelab(&["check", s(&path)], None);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{extra}: {err}");
+        assert!(err.contains(needle), "{extra}: {err}");
+    }
+}

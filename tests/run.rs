@@ -254,7 +254,9 @@ fn the_paper_study_reproduces_the_reference_values() {
     }
     for fig in [
         "fig2-hysteresis-loop",
+        "fig3-road-psd",
         "fig4-acceleration",
+        "fig5-road-std",
         "fig6-stroke",
         "fig7-tyre-deflection",
         "fig8-performance-index",
@@ -262,7 +264,23 @@ fn the_paper_study_reproduces_the_reference_values() {
         assert!(listed.iter().any(|f| f == &format!("{fig}.png")), "{fig}");
     }
     let html = fs::read_to_string(out.join("index.html")).unwrap();
-    assert_eq!(html.matches("<svg").count(), 7, "every figure inline");
+    assert_eq!(html.matches("<svg").count(), 9, "every figure inline");
+    // The paper's validation: Monte Carlo of the non-linear model within about 1% of
+    // equivalent linearization at every simulated speed (docs/model.md section 10).
+    let mut simulated = 0;
+    for r in &rows {
+        let mc = r[col("mc_rms_acceleration")].as_str();
+        if mc.is_empty() {
+            continue;
+        }
+        simulated += 1;
+        for q in ["rms_acceleration", "rms_stroke", "rms_tyre_deflection"] {
+            let el: f64 = r[col(q)].parse().unwrap();
+            let mc: f64 = r[col(&format!("mc_{q}"))].parse().unwrap();
+            assert!((mc / el - 1.0).abs() < 0.01, "{q}: MC {mc}, EL {el}");
+        }
+    }
+    assert_eq!(simulated, 16, "8 speeds, passive and active non-linear");
     assert!(!html.contains("<script") && !html.contains("https://") && !html.contains(" src="));
     assert!(html.contains(&sha));
     // Nothing temporary is left behind.

@@ -318,7 +318,9 @@ impl<'a> Collector<'a> {
                     stride: stride(study, plan, cases, filter, MAX_DRAWN / 4),
                     drawn: Vec::new(),
                 },
-                FigureKind::Hysteresis { .. } => Acc::Hysteresis,
+                FigureKind::Hysteresis { .. }
+                | FigureKind::RoadPsd { .. }
+                | FigureKind::RoadStd { .. } => Acc::Hysteresis,
             })
             .collect();
         Self {
@@ -794,6 +796,119 @@ impl<'a> Collector<'a> {
                         log_y: false,
                     }
                 }
+                (
+                    FigureKind::RoadPsd {
+                        params,
+                        generator,
+                        samples,
+                    },
+                    _,
+                ) => {
+                    let sim =
+                        road_simulation(&spec.name, study.seed, params, generator, *samples, true)?;
+                    let psd = sim.psd.expect("asked for");
+                    let curve = |name: &str, values: &[f64], style| Curve {
+                        name: name.to_string(),
+                        points: psd
+                            .frequency
+                            .iter()
+                            .copied()
+                            .zip(values.iter().copied())
+                            .collect(),
+                        style,
+                        errors: Vec::new(),
+                    };
+                    note = format!(
+                        "Welch estimate over {} samples of {} s of the `{}` road at V = {} m/s \
+                         (segments of {} steps of {} s), against the first-order road's S_h and \
+                         what a road sampled every dt has (S_h folded into |ω| <= π/dt{})",
+                        psd.samples,
+                        format_number(sim.settings.duration - sim.settings.burn_in),
+                        generator.name(),
+                        format_number(params.road.velocity),
+                        psd.segment,
+                        format_number(sim.settings.dt),
+                        if matches!(generator, ridelab_sim::Generator::Shinozuka(_)) {
+                            ", limited to the harmonics' band"
+                        } else {
+                            ""
+                        }
+                    );
+                    Drawn::Line {
+                        x_label: "Circular frequency ω [rad/s]".into(),
+                        y_label: "Road PSD S_h(ω) [m² s/rad]".into(),
+                        series: vec![
+                            curve("simulated (Welch)", &psd.estimate, CurveStyle::Line),
+                            curve("target S_h", &psd.target, CurveStyle::Line),
+                            curve("target as sampled", &psd.sampled_target, CurveStyle::Line),
+                        ],
+                        log_x: true,
+                        log_y: true,
+                    }
+                }
+                (
+                    FigureKind::RoadStd {
+                        params,
+                        generator,
+                        samples,
+                        velocities,
+                    },
+                    _,
+                ) => {
+                    let mut simulated = Vec::new();
+                    let mut errors = Vec::new();
+                    let mut predicted = Vec::new();
+                    let sigma = params.road.variance.sqrt();
+                    for (i, &v) in velocities.iter().enumerate() {
+                        let mut p = *params;
+                        p.road.velocity = v;
+                        // Independent samples at each speed: a stream per speed.
+                        let seed = study.seed.wrapping_add(i as u64 + 1);
+                        let sim =
+                            road_simulation(&spec.name, seed, &p, generator, *samples, false)?;
+                        simulated.push((v, sim.statistics.road.rms));
+                        errors.push(sim.statistics.road.ci95);
+                        predicted.push((v, sim.road_variance.sqrt()));
+                    }
+                    note = format!(
+                        "{} samples of the `{}` road at each speed, 95% confidence intervals; \
+                         the prediction is the generator's variance (docs/model.md section 10: \
+                         (2/π) atan(ω_u/(aV)) σ² for the band-limited shinozuka road)",
+                        samples,
+                        generator.name()
+                    );
+                    let (lo, hi) = velocities
+                        .iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                            (a.min(v), b.max(v))
+                        });
+                    Drawn::Line {
+                        x_label: column_label("road.velocity"),
+                        y_label: "Road standard deviation [m]".into(),
+                        series: vec![
+                            Curve {
+                                name: format!("simulated ({}), 95% CI", generator.name()),
+                                points: simulated,
+                                style: CurveStyle::Markers,
+                                errors,
+                            },
+                            Curve {
+                                name: "prediction for the generator".into(),
+                                points: predicted,
+                                style: CurveStyle::LineMarkers,
+                                errors: Vec::new(),
+                            },
+                            Curve {
+                                name: "σ of the first-order road".into(),
+                                points: vec![(lo, sigma), (hi, sigma)],
+                                style: CurveStyle::Line,
+                                errors: Vec::new(),
+                            },
+                        ],
+                        log_x: false,
+                        log_y: false,
+                    }
+                }
                 _ => unreachable!("each figure's accumulator is made from its kind"),
             };
             figures.push(FigureData {
@@ -863,3 +978,45 @@ fn reduce_front(
     });
     front.sort_by_key(|r| (r.point, cases.iter().position(|c| *c == r.case)));
 }
+
+/// A Monte Carlo run for a road figure: the passive linear car at `params` (its vehicle
+/// costs little beside the road), `samples` samples of the `generator` road from `seed`;
+/// with the road PSD for `psd`.
+fn road_simulation(
+    figure: &str,
+    seed: u64,
+    params: &ridelab_model::Params,
+    generator: &ridelab_sim::Generator,
+    samples: usize,
+    psd: bool,
+) -> Result<ridelab_sim::Simulation, StudyError> {
+    let settings = ridelab_sim::Settings {
+        samples,
+        duration: ROAD_DURATION,
+        burn_in: ROAD_BURN_IN,
+        generator: *generator,
+        seed,
+        psd: ridelab_sim::PsdSettings {
+            samples: if psd { samples } else { 0 },
+            ..ridelab_sim::PsdSettings::default()
+        },
+        ..ridelab_sim::Settings::default()
+    };
+    ridelab_sim::simulate_point(
+        params,
+        ridelab_model::Control::Passive,
+        ridelab_model::ModelKind::Linear,
+        &ridelab_model::Settings::default(),
+        &settings,
+        &|_| {},
+    )
+    .map(|(_, sim)| sim)
+    .map_err(|e| StudyError::Simulation {
+        figure: figure.to_string(),
+        source: Box::new(e),
+    })
+}
+
+/// Simulated time of a road figure's samples, and the part left out, s.
+const ROAD_DURATION: f64 = 60.0;
+const ROAD_BURN_IN: f64 = 2.0;

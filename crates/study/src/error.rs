@@ -45,6 +45,12 @@ pub enum StudyError {
         figure: String,
         source: Box<ridelab_model::ModelError>,
     },
+    /// A figure whose simulation failed (a road PSD or road standard deviation).
+    #[error("figure `{figure}`: {source}")]
+    Simulation {
+        figure: String,
+        source: Box<ridelab_sim::SimError>,
+    },
 }
 
 /// Collects the context a spec error needs: the file's name and text.

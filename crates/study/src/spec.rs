@@ -254,6 +254,9 @@ struct FigureSpecRaw {
     filter: Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
     amplitudes: Option<Spanned<Vec<f64>>>,
     set: Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
+    road: Option<Spanned<String>>,
+    samples: Option<Spanned<i64>>,
+    velocities: Option<Spanned<Vec<f64>>>,
     log_x: Option<Spanned<bool>>,
     log_y: Option<Spanned<bool>>,
 }
@@ -1036,7 +1039,7 @@ fn convert_filter(
 }
 
 /// The fields that only some kinds of figure take, where given.
-fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 12] {
+fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 15] {
     [
         ("x", span_of(&f.x)),
         ("y", span_of(&f.y)),
@@ -1048,6 +1051,9 @@ fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 12
         ("where", span_of(&f.filter)),
         ("amplitudes", span_of(&f.amplitudes)),
         ("set", span_of(&f.set)),
+        ("road", span_of(&f.road)),
+        ("samples", span_of(&f.samples)),
+        ("velocities", span_of(&f.velocities)),
         ("log_x", span_of(&f.log_x)),
         ("log_y", span_of(&f.log_y)),
     ]
@@ -1060,6 +1066,8 @@ fn fields_of_kind(kind: &str) -> &'static [&'static str] {
         "pareto" => &["objectives", "cases", "mark", "where", "log_x", "log_y"],
         "parallel" => &["columns", "colour", "cases", "where"],
         "hysteresis" => &["amplitudes", "set"],
+        "road-psd" => &["set", "road", "samples"],
+        "road-std" => &["set", "road", "samples", "velocities"],
         _ => &[],
     }
 }
@@ -1208,15 +1216,68 @@ fn convert_figure(
                 filter: convert_filter(src, study, plan, &f.filter)?,
             }
         }
-        "hysteresis" => {
-            let mut params = study.base;
-            if let Some(set) = &f.set {
-                for (key, v) in set.get_ref() {
-                    params
-                        .set(key, *v.get_ref())
-                        .map_err(|e| src.error(v.span().start, format!("`set`: {e}")))?;
+        "road-psd" | "road-std" => {
+            let params = figure_params(src, study, &f.set)?;
+            let generator = match &f.road {
+                None => ridelab_sim::Generator::default_paper(),
+                Some(r) => ridelab_sim::Generator::from_name(r.get_ref()).ok_or_else(|| {
+                    src.error(
+                        r.span().start,
+                        format!(
+                            "figure `road` = {:?}: expected \"exact\", \"fft\" or \
+                             \"shinozuka\"",
+                            r.get_ref()
+                        ),
+                    )
+                })?,
+            };
+            let samples = match &f.samples {
+                None => ROAD_FIGURE_SAMPLES,
+                Some(n) => {
+                    let v = *n.get_ref();
+                    if !(2..=100_000).contains(&v) {
+                        return Err(src.error(
+                            n.span().start,
+                            format!("figure `samples` = {v}: expected an integer in 2..=100000"),
+                        ));
+                    }
+                    v as usize
+                }
+            };
+            if kind_name == "road-psd" {
+                FigureKind::RoadPsd {
+                    params,
+                    generator,
+                    samples,
+                }
+            } else {
+                let velocities = match &f.velocities {
+                    None => (1..=8).map(|i| 5.0 * f64::from(i)).collect(),
+                    Some(v) => {
+                        let bad = |x: &f64| {
+                            ridelab_model::parameter("road.velocity")
+                                .is_none_or(|p| !p.range.contains(*x))
+                        };
+                        if v.get_ref().is_empty() || v.get_ref().iter().any(bad) {
+                            return Err(src.error(
+                                v.span().start,
+                                "`velocities`: expected one or more speeds in the range of \
+                                 road.velocity (m/s)",
+                            ));
+                        }
+                        v.get_ref().clone()
+                    }
+                };
+                FigureKind::RoadStd {
+                    params,
+                    generator,
+                    samples,
+                    velocities,
                 }
             }
+        }
+        "hysteresis" => {
+            let params = figure_params(src, study, &f.set)?;
             let amplitudes = match &f.amplitudes {
                 None => vec![0.5, 1.0, 2.0],
                 Some(a) => {
@@ -1236,8 +1297,8 @@ fn convert_figure(
             return Err(src.error(
                 at,
                 format!(
-                    "figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\" \
-                     or \"hysteresis\""
+                    "figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\", \
+                     \"hysteresis\", \"road-psd\" or \"road-std\""
                 ),
             ))
         }
@@ -1249,6 +1310,26 @@ fn convert_figure(
     Ok(FigureSpec { name, title, kind })
 }
 
+/// Road samples a road figure simulates unless it says otherwise.
+const ROAD_FIGURE_SAMPLES: usize = 64;
+
+/// The parameters of a figure: the study's base with the figure's `set`.
+fn figure_params(
+    src: &Source<'_>,
+    study: &Study,
+    set: &Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
+) -> Result<ridelab_model::Params, StudyError> {
+    let mut params = study.base;
+    if let Some(set) = set {
+        for (key, v) in set.get_ref() {
+            params
+                .set(key, *v.get_ref())
+                .map_err(|e| src.error(v.span().start, format!("`set`: {e}")))?;
+        }
+    }
+    Ok(params)
+}
+
 fn default_title(kind: &FigureKind) -> String {
     match kind {
         FigureKind::Line { x, y, .. } => format!("{} vs {}", column_label(y), column_label(x)),
@@ -1258,5 +1339,7 @@ fn default_title(kind: &FigureKind) -> String {
         }
         FigureKind::Parallel { .. } => "Parallel coordinates".into(),
         FigureKind::Hysteresis { .. } => "Hysteresis loop of the suspension spring".into(),
+        FigureKind::RoadPsd { .. } => "Road PSD: simulated against the target".into(),
+        FigureKind::RoadStd { .. } => "Road standard deviation vs speed".into(),
     }
 }

@@ -526,6 +526,21 @@ pub enum FigureKind {
         amplitudes: Vec<f64>,
         params: Params,
     },
+    /// The paper's Fig. 3: the Welch PSD of `samples` simulated road samples of `generator`
+    /// at `params`' speed against the target S_h (docs/model.md sections 4 and 10).
+    RoadPsd {
+        params: Params,
+        generator: ridelab_sim::Generator,
+        samples: usize,
+    },
+    /// The paper's Fig. 5: the standard deviation of simulated road samples against speed,
+    /// with the generator's prediction (band-limited for `shinozuka`) and sigma.
+    RoadStd {
+        params: Params,
+        generator: ridelab_sim::Generator,
+        samples: usize,
+        velocities: Vec<f64>,
+    },
 }
 
 /// A validated study file.
