@@ -108,6 +108,33 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
         study.settings.tolerance
     ));
     let mut sections = Vec::new();
+    if !collected.verdicts.is_empty() {
+        let rows = collected
+            .verdicts
+            .iter()
+            .map(|v| {
+                vec![
+                    v.claim.text.clone(),
+                    v.outcome().to_string(),
+                    format!("{} of {}", v.holds, v.of),
+                    v.text.clone(),
+                ]
+            })
+            .collect();
+        sections.push(Section {
+            heading: "Findings".into(),
+            text: "Each claim of the study file checked against this run's results; the \
+                   verdicts and their numbers are computed, not written by hand."
+                .into(),
+            figures: Vec::new(),
+            table: Some(Table {
+                columns: ["claim", "verdict", "where it holds", "evidence"]
+                    .map(String::from)
+                    .to_vec(),
+                rows,
+            }),
+        });
+    }
     let plan_rows: Vec<Vec<String>> = study
         .sweep
         .axes

@@ -15,7 +15,9 @@ use ridelab_model::hysteresis::hysteresis_loop;
 
 use crate::pareto;
 use crate::results::{column_label, format_number, Row};
-use crate::study::{same_value, AxisValues, Case, FigureKind, FigureSpec, Mode, Plan, Study};
+use crate::study::{
+    same_value, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, Plan, Study,
+};
 use crate::StudyError;
 
 /// Most designs drawn as individual markers in one figure; beyond this a deterministic
@@ -118,6 +120,175 @@ pub struct Collected {
     pub counts: Vec<CaseCounts>,
     /// Equivalent linearization against Monte Carlo, for a study with `[monte_carlo]`.
     pub monte_carlo: Option<McSummary>,
+    /// The verdicts on the study's claims, in study order.
+    pub verdicts: Vec<Verdict>,
+}
+
+/// The verdict on one [`Claim`], with its numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    pub claim: Claim,
+    /// Points (or simulated rows) where the claim holds, of those where it could be checked.
+    pub holds: usize,
+    pub of: usize,
+    /// Points left out because an evaluation there did not converge.
+    pub left_out: usize,
+    /// One sentence: where it holds, where not, and by how much.
+    pub text: String,
+}
+
+impl Verdict {
+    /// `holds`, `does not hold`, `holds in part` or `not checked`.
+    pub fn outcome(&self) -> &'static str {
+        if self.of == 0 {
+            "not checked"
+        } else if self.holds == self.of {
+            "holds"
+        } else if self.holds == 0 {
+            "does not hold"
+        } else {
+            "holds in part"
+        }
+    }
+}
+
+/// One side of a compared point: not arrived yet (`None`), or its value (`Some(None)`: the
+/// evaluation did not converge).
+type Side = Option<Option<f64>>;
+
+/// The two sides of a compared point and its swept values.
+type Pair = (Side, Side, Vec<f64>);
+
+/// Gathers the evidence on one claim.
+#[derive(Default)]
+struct ClaimAcc {
+    /// Lower/Higher: the two cases' values by point until both arrived (None: not
+    /// converged), with the point's swept values.
+    pending: BTreeMap<usize, Pair>,
+    holds: usize,
+    fails: usize,
+    left_out: usize,
+    /// The smallest and largest relative difference seen (A/B - 1, or |MC/EL - 1|).
+    range: Option<(f64, f64)>,
+    /// Per swept axis, the range of the values where the claim holds and where it fails.
+    held_at: Vec<Option<(f64, f64)>>,
+    failed_at: Vec<Option<(f64, f64)>>,
+}
+
+impl ClaimAcc {
+    fn record(&mut self, holds: bool, difference: f64, swept: &[f64]) {
+        let widen = |r: &mut Vec<Option<(f64, f64)>>| {
+            r.resize(swept.len(), None);
+            for (slot, &v) in r.iter_mut().zip(swept) {
+                *slot = Some(slot.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+            }
+        };
+        if holds {
+            self.holds += 1;
+            widen(&mut self.held_at);
+        } else {
+            self.fails += 1;
+            widen(&mut self.failed_at);
+        }
+        self.range = Some(self.range.map_or((difference, difference), |(lo, hi)| {
+            (lo.min(difference), hi.max(difference))
+        }));
+    }
+}
+
+/// `key from a to b` (or `key = a`) for each swept axis, joined.
+fn describe_ranges(keys: &[&str], ranges: &[Option<(f64, f64)>]) -> String {
+    keys.iter()
+        .zip(ranges)
+        .filter_map(|(k, r)| {
+            r.map(|(lo, hi)| {
+                if lo == hi {
+                    format!("{k} = {}", format_number(lo))
+                } else {
+                    format!("{k} from {} to {}", format_number(lo), format_number(hi))
+                }
+            })
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A relative difference in percent, two decimals.
+fn percent(x: f64) -> String {
+    format!("{:.2}%", 100.0 * x)
+}
+
+/// The sentence of a claim's verdict.
+fn verdict_text(claim: &Claim, acc: &ClaimAcc, keys: &[&str]) -> String {
+    let of = acc.holds + acc.fails;
+    let unit = match claim.expect {
+        Expect::Agrees { .. } => "simulated rows",
+        _ => "points",
+    };
+    if of == 0 {
+        return format!("no {unit} to check it at");
+    }
+    let (lo, hi) = acc.range.unwrap_or((0.0, 0.0));
+    let span = |a: f64, b: f64| {
+        if percent(a) == percent(b) {
+            percent(a)
+        } else {
+            format!("{} to {}", percent(a), percent(b))
+        }
+    };
+    let how = match claim.expect {
+        Expect::Lower(a, b) | Expect::Higher(a, b) => {
+            // lo..hi of A/B - 1: say it as reduction or increase.
+            let (an, bn) = (a.name(), b.name());
+            if hi < 0.0 {
+                format!(
+                    "{} is {} lower with {an} than with {bn}",
+                    claim.metric,
+                    span(-hi, -lo)
+                )
+            } else if lo > 0.0 {
+                format!(
+                    "{} is {} higher with {an} than with {bn}",
+                    claim.metric,
+                    span(lo, hi)
+                )
+            } else {
+                format!(
+                    "{} with {an} ranges from {} lower to {} higher than with {bn}",
+                    claim.metric,
+                    percent(-lo),
+                    percent(hi)
+                )
+            }
+        }
+        Expect::Agrees { within, .. } => format!(
+            "the largest difference of {} between Monte Carlo and equivalent linearization is \
+             {} (allowed: {} plus the 95% confidence interval)",
+            claim.metric,
+            percent(hi),
+            percent(within)
+        ),
+    };
+    let mut t = if acc.fails == 0 {
+        format!("holds at all {of} {unit}: {how}")
+    } else if acc.holds == 0 {
+        format!("does not hold at any of the {of} {unit}: {how}")
+    } else {
+        format!(
+            "holds at {} of {of} {unit} ({}); does not hold at {} ({}): {how}",
+            acc.holds,
+            describe_ranges(keys, &acc.held_at),
+            acc.fails,
+            describe_ranges(keys, &acc.failed_at)
+        )
+    };
+    if acc.left_out > 0 {
+        t.push_str(&format!(
+            "; {} points left out (an evaluation did not converge)",
+            acc.left_out
+        ));
+    }
+    t
 }
 
 /// The four metrics Monte Carlo checks, in the order of [`McRow`]'s arrays.
@@ -226,6 +397,7 @@ pub struct Collector<'a> {
     accs: Vec<Acc>,
     counts: Vec<CaseCounts>,
     mc: Option<(McSummary, BTreeMap<RowKey, McRow>)>,
+    claims: Vec<ClaimAcc>,
 }
 
 /// A well-mixed hash of a point index (SplitMix64's finalizer), for thinning that neither
@@ -350,6 +522,65 @@ impl<'a> Collector<'a> {
                 .monte_carlo
                 .as_ref()
                 .map(|_| (McSummary::default(), BTreeMap::new())),
+            claims: study.claims.iter().map(|_| ClaimAcc::default()).collect(),
+        }
+    }
+
+    /// Takes a row into the evidence on each claim.
+    fn push_claims(&mut self, row: &Row) {
+        let keys = &self.keys;
+        for (claim, acc) in self.study.claims.iter().zip(&mut self.claims) {
+            let value = row
+                .converged()
+                .then(|| row.get(keys, &claim.metric))
+                .flatten();
+            match claim.expect {
+                Expect::Lower(a, b) | Expect::Higher(a, b) => {
+                    let side = if row.case == a {
+                        0
+                    } else if row.case == b {
+                        1
+                    } else {
+                        continue;
+                    };
+                    let entry = acc
+                        .pending
+                        .entry(row.point)
+                        .or_insert_with(|| (None, None, row.swept.clone()));
+                    if side == 0 {
+                        entry.0 = Some(value);
+                    } else {
+                        entry.1 = Some(value);
+                    }
+                    if let (Some(va), Some(vb)) = (entry.0, entry.1) {
+                        let (_, _, swept) = acc.pending.remove(&row.point).expect("just looked at");
+                        match (va, vb) {
+                            (Some(va), Some(vb)) if vb != 0.0 => {
+                                let d = va / vb - 1.0;
+                                let holds = match claim.expect {
+                                    Expect::Lower(..) => va < vb,
+                                    _ => va > vb,
+                                };
+                                acc.record(holds, d, &swept);
+                            }
+                            _ => acc.left_out += 1,
+                        }
+                    }
+                }
+                Expect::Agrees { case, within } => {
+                    if row.case != case || !row.converged() {
+                        continue;
+                    }
+                    let mc = row.get(keys, &format!("mc_{}", claim.metric));
+                    let ci = row.get(keys, &format!("mc_{}_ci95", claim.metric));
+                    if let (Some(el), Some(mc), Some(ci)) = (value, mc, ci) {
+                        if el != 0.0 {
+                            let d = (mc / el - 1.0).abs();
+                            acc.record((mc - el).abs() <= within * el.abs() + ci, d, &row.swept);
+                        }
+                    }
+                }
+            }
         }
     }
 
@@ -417,6 +648,7 @@ impl<'a> Collector<'a> {
         counts.evaluations += 1;
         counts.converged += usize::from(row.converged());
         counts.failed += usize::from(row.error.is_some());
+        self.push_claims(row);
         if !row.converged() {
             return;
         }
@@ -925,6 +1157,23 @@ impl<'a> Collector<'a> {
                 summary.rows = rows.into_values().collect();
                 summary
             }),
+            verdicts: study
+                .claims
+                .iter()
+                .zip(self.claims)
+                .map(|(claim, mut acc)| {
+                    // A point whose other case never came (a row without its pair) is left
+                    // out too.
+                    acc.left_out += acc.pending.len();
+                    Verdict {
+                        claim: claim.clone(),
+                        holds: acc.holds,
+                        of: acc.holds + acc.fails,
+                        left_out: acc.left_out,
+                        text: verdict_text(claim, &acc, keys),
+                    }
+                })
+                .collect(),
         })
     }
 }

@@ -28,6 +28,6 @@ pub use results::{
 };
 pub use spec::parse;
 pub use study::{
-    same_value, Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, MonteCarlo, Plan, Shard,
-    ShardSetError, Study, Sweep, MAX_EVALUATIONS,
+    same_value, Axis, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, MonteCarlo,
+    Plan, Shard, ShardSetError, Study, Sweep, MAX_EVALUATIONS,
 };

@@ -10,7 +10,8 @@ use toml::Spanned;
 
 use crate::error::Source;
 use crate::study::{
-    Axis, AxisValues, Case, FigureKind, FigureSpec, Mode, MonteCarlo, Study, Sweep, MAX_EVALUATIONS,
+    Axis, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, MonteCarlo, Study, Sweep,
+    MAX_EVALUATIONS,
 };
 use crate::{column_label, is_metric, StudyError};
 
@@ -30,6 +31,20 @@ struct StudySpec {
     #[serde(default)]
     figure: Vec<FigureSpecRaw>,
     monte_carlo: Option<MonteCarloSpec>,
+    #[serde(default)]
+    claim: Vec<ClaimSpec>,
+}
+
+/// A `[[claim]]` table.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClaimSpec {
+    text: Spanned<String>,
+    metric: Spanned<String>,
+    expect: Spanned<String>,
+    compare: Option<Spanned<Vec<Spanned<String>>>>,
+    case: Option<Spanned<String>>,
+    within: Value,
 }
 
 /// The `[monte_carlo]` section.
@@ -472,9 +487,14 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
         sweep,
         figures: Vec::new(),
         monte_carlo: None,
+        claims: Vec::new(),
     };
     if let Some(mc) = &spec.monte_carlo {
         study.monte_carlo = Some(convert_monte_carlo(src, &study.cases, mc)?);
+    }
+    for c in &spec.claim {
+        let claim = convert_claim(src, &study, c)?;
+        study.claims.push(claim);
     }
     let mut figures = Vec::new();
     for (i, f) in spec.figure.iter().enumerate() {
@@ -624,6 +644,149 @@ fn convert_monte_carlo(
         settings,
         every,
         cases,
+    })
+}
+
+/// A `[[claim]]`: `expect = "lower"` or `"higher"` with `compare = [case A, case B]` (A
+/// is expected lower or higher than B at every point), or `expect = "agrees"` with a `case`
+/// of the `[monte_carlo]` section and an optional relative tolerance `within` (default 0).
+fn convert_claim(src: &Source<'_>, study: &Study, c: &ClaimSpec) -> Result<Claim, StudyError> {
+    let text = text(src, "claim.text", &Some(c.text.clone()))?;
+    if text.trim().is_empty() {
+        return Err(src.error(c.text.span().start, "`claim.text` is empty"));
+    }
+    let metric = c.metric.get_ref();
+    if !is_metric(metric) {
+        return Err(src.error(
+            c.metric.span().start,
+            format!(
+                "`claim.metric` = {metric:?}: expected a result ({})",
+                crate::results::METRICS.join(", ")
+            ),
+        ));
+    }
+    let case_in_study = |s: &Spanned<String>, field: &str| -> Result<Case, StudyError> {
+        let case = Case::parse(s.get_ref())
+            .filter(|c| study.cases.contains(c))
+            .ok_or_else(|| {
+                src.error(
+                    s.span().start,
+                    format!(
+                        "`{field}`: {:?} is not one of the study's cases ({})",
+                        s.get_ref(),
+                        study
+                            .cases
+                            .iter()
+                            .map(|c| c.name())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                )
+            })?;
+        Ok(case)
+    };
+    let no_field = |field: &str, span: Option<usize>, kind: &str| -> Result<(), StudyError> {
+        match span {
+            Some(at) => Err(src.error(
+                at,
+                format!("`claim.{field}` does not apply to `expect = \"{kind}\"`"),
+            )),
+            None => Ok(()),
+        }
+    };
+    let expect = match c.expect.get_ref().as_str() {
+        kind @ ("lower" | "higher") => {
+            no_field("case", span_of(&c.case), kind)?;
+            no_field("within", span_of(&c.within), kind)?;
+            let Some(list) = &c.compare else {
+                return Err(src.error(
+                    c.expect.span().start,
+                    format!("`expect = \"{kind}\"` needs `compare = [case A, case B]`"),
+                ));
+            };
+            let cases = list.get_ref();
+            if cases.len() != 2 {
+                return Err(src.error(
+                    list.span().start,
+                    "`claim.compare`: expected two cases, [case A, case B]",
+                ));
+            }
+            let a = case_in_study(&cases[0], "claim.compare")?;
+            let b = case_in_study(&cases[1], "claim.compare")?;
+            if a == b {
+                return Err(src.error(list.span().start, "`claim.compare`: the same case twice"));
+            }
+            if kind == "lower" {
+                Expect::Lower(a, b)
+            } else {
+                Expect::Higher(a, b)
+            }
+        }
+        "agrees" => {
+            no_field("compare", span_of(&c.compare), "agrees")?;
+            let Some(mc) = &study.monte_carlo else {
+                return Err(src.error(
+                    c.expect.span().start,
+                    "`expect = \"agrees\"` compares with Monte Carlo: the study needs a \
+                     [monte_carlo] section",
+                ));
+            };
+            let Some(case) = &c.case else {
+                return Err(src.error(
+                    c.expect.span().start,
+                    "`expect = \"agrees\"` needs `case`, a case of [monte_carlo]",
+                ));
+            };
+            let case_value = case_in_study(case, "claim.case")?;
+            if !mc.cases.contains(&case_value) {
+                return Err(src.error(
+                    case.span().start,
+                    format!(
+                        "`claim.case` = {:?} is not simulated ([monte_carlo] cases)",
+                        case.get_ref()
+                    ),
+                ));
+            }
+            if !crate::results::MC_COLUMNS.contains(&format!("mc_{metric}").as_str()) {
+                return Err(src.error(
+                    c.metric.span().start,
+                    format!(
+                        "`claim.metric` = {metric:?}: Monte Carlo estimates rms_acceleration, \
+                         rms_stroke, rms_tyre_deflection and rms_control_force"
+                    ),
+                ));
+            }
+            let within = match &c.within {
+                None => 0.0,
+                Some(w) => {
+                    let v = *w.get_ref();
+                    if !(v.is_finite() && (0.0..1.0).contains(&v)) {
+                        return Err(src.error(
+                            w.span().start,
+                            format!(
+                                "`claim.within` = {v}: expected a relative tolerance in [0, 1)"
+                            ),
+                        ));
+                    }
+                    v
+                }
+            };
+            Expect::Agrees {
+                case: case_value,
+                within,
+            }
+        }
+        other => {
+            return Err(src.error(
+                c.expect.span().start,
+                format!("`claim.expect` = {other:?}: expected \"lower\", \"higher\" or \"agrees\""),
+            ))
+        }
+    };
+    Ok(Claim {
+        text,
+        metric: metric.clone(),
+        expect,
     })
 }
 

@@ -557,6 +557,33 @@ pub struct Study {
     pub figures: Vec<FigureSpec>,
     /// The `[monte_carlo]` section: which rows are also simulated, and how.
     pub monte_carlo: Option<MonteCarlo>,
+    /// The `[[claim]]`s the report checks against the results.
+    pub claims: Vec<Claim>,
+}
+
+/// A statement about the results that the report checks and gives a verdict on, with its
+/// numbers; nothing of a verdict is written by hand.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Claim {
+    pub text: String,
+    /// A result column of results.csv.
+    pub metric: String,
+    pub expect: Expect,
+}
+
+/// What a [`Claim`] expects.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Expect {
+    /// At every point where both converged, `metric` of the first case is lower (or
+    /// higher) than that of the second.
+    Lower(Case, Case),
+    Higher(Case, Case),
+    /// At every simulated row of the case, the equivalent-linear `metric` lies within
+    /// `within` (relative) plus the 95% confidence interval of its Monte Carlo estimate.
+    Agrees {
+        case: Case,
+        within: f64,
+    },
 }
 
 /// Monte Carlo simulation of some of a study's rows (docs/model.md section 10): every
