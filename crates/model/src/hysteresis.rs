@@ -3,10 +3,33 @@
 //! from the Bouc-Wen equation integrated in the deflection itself.
 //!
 //! Bouc-Wen is rate-independent, so along a monotone branch
-//! `dz/dq = A - gamma sgn(q') z |z|^(n-1) - eta |z|^n`, integrated with RK4 in `q`.
+//! `dz/dq = A - gamma sgn(q') z |z|^(n-1) - eta |z|^n`, integrated with RK4 in `q`
+//! ([`advance`], also used to follow a measured deflection record).
 
-use crate::params::Params;
+use crate::params::{Hysteresis, Params};
 use crate::ModelError;
+
+/// The hysteretic displacement after the deflection moves monotonically by `dq` from a
+/// state `z`: `dz/dq = A - gamma sgn(dq) z |z|^(n-1) - eta |z|^n` (docs/model.md section 2
+/// divided by q'), integrated by RK4 in `substeps` equal steps of q.
+pub fn advance(h: &Hysteresis, z: f64, dq: f64, substeps: usize) -> f64 {
+    let slope = |z: f64, dir: f64| {
+        let az = z.abs();
+        h.amplitude - h.gamma * dir * z * az.powf(h.exponent - 1.0) - h.eta * az.powf(h.exponent)
+    };
+    let substeps = substeps.max(1);
+    let dq = dq / substeps as f64;
+    let dir = dq.signum();
+    let mut z = z;
+    for _ in 0..substeps {
+        let k1 = slope(z, dir);
+        let k2 = slope(z + 0.5 * dq * k1, dir);
+        let k3 = slope(z + 0.5 * dq * k2, dir);
+        let k4 = slope(z + dq * k3, dir);
+        z += dq * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0;
+    }
+    z
+}
 
 /// One point of the loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,10 +70,6 @@ pub fn hysteresis_loop(
     }
     let h = &p.hysteresis;
     let k = p.vehicle.stiffness;
-    let slope = |z: f64, dir: f64| {
-        let az = z.abs();
-        h.amplitude - h.gamma * dir * z * az.powf(h.exponent - 1.0) - h.eta * az.powf(h.exponent)
-    };
     // Substeps per sample keep RK4 accurate even where the loop turns sharply.
     let sub = 16;
     // Sample the turning points (phase pi/2 and 3 pi/2) exactly.
@@ -62,15 +81,7 @@ pub fn hysteresis_loop(
         for i in 1..=points {
             let phase = 2.0 * std::f64::consts::PI * i as f64 / points as f64;
             let q = q0 * phase.sin();
-            let dq = (q - q_prev) / sub as f64;
-            let dir = dq.signum();
-            for _ in 0..sub {
-                let k1 = slope(z, dir);
-                let k2 = slope(z + 0.5 * dq * k1, dir);
-                let k3 = slope(z + 0.5 * dq * k2, dir);
-                let k4 = slope(z + dq * k3, dir);
-                z += dq * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0;
-            }
+            z = advance(h, z, q - q_prev, sub);
             q_prev = q;
             if cycle + 1 == cycles {
                 out.push(LoopPoint {
