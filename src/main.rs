@@ -20,6 +20,7 @@ macro_rules! say {
 mod eval;
 mod figures;
 mod keys;
+mod optimize;
 mod outdir;
 mod run;
 mod simulate;
@@ -59,6 +60,11 @@ enum Command {
     Simulate(simulate::SimulateArgs),
     /// List every parameter key with its unit, default, valid range and meaning.
     Keys(keys::KeysArgs),
+    /// Find the best passive suspension: minimize J (or the RMS acceleration under limits)
+    /// over parameters within bounds.
+    OptimizePassive(optimize::OptimizePassiveArgs),
+    /// Fit the Bouc-Wen spring to a measured force-deflection record (CSV).
+    FitHysteresis(optimize::FitHysteresisArgs),
 }
 
 fn main() -> ExitCode {
@@ -70,6 +76,8 @@ fn main() -> ExitCode {
         Command::Merge(args) => run::merge(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Keys(args) => keys::run(&args),
+        Command::OptimizePassive(args) => optimize::optimize(&args),
+        Command::FitHysteresis(args) => optimize::fit(&args),
     };
     match result {
         Ok(code) => code,

@@ -27,8 +27,8 @@ use sha2::{Digest, Sha256};
 use crate::figures::{self, Provenance};
 use crate::outdir::{self, AtomicFile, Identity, MANIFEST, TIMING};
 
-const SVG_SIZE: (u32, u32) = (900, 600);
-const PNG_SIZE: (u32, u32) = (1350, 900);
+pub(crate) const SVG_SIZE: (u32, u32) = (900, 600);
+pub(crate) const PNG_SIZE: (u32, u32) = (1350, 900);
 
 #[derive(Debug, Args)]
 pub struct RunArgs {

@@ -4,7 +4,9 @@
 //! A parameter `p` in `[lower, upper]` (both > 0) is searched through an internal variable
 //! `x` in all of R with
 //!
-//!     ln p = ln lower + (ln upper - ln lower) (sin x + 1) / 2
+//! ```text
+//! ln p = ln lower + (ln upper - ln lower) (sin x + 1) / 2
+//! ```
 //!
 //! so every `x` is a point inside the bounds, both bounds are reached at finite `x`
 //! (`x = -pi/2`, `pi/2`), and a parameter that spans decades is searched evenly in its
@@ -58,7 +60,10 @@ mod tests {
             let back = b.external(b.internal(p));
             assert!((back - p).abs() <= 1e-12 * p, "{p} -> {back}");
         }
-        assert!((b.internal(1398.0)).abs() < 1e-12, "the geometric centre is x = 0");
+        assert!(
+            (b.internal(1398.0)).abs() < 1e-12,
+            "the geometric centre is x = 0"
+        );
         for i in -100..=100 {
             let p = b.external(i as f64 * 0.37);
             assert!((139.8..=13980.0).contains(&p), "{p}");

@@ -1,7 +1,9 @@
 //! Identification of the Bouc-Wen spring (docs/model.md section 2) from a measured
 //! force-deflection record: the spring force
 //!
-//!     F = alpha k q + (1 - alpha) k z,   z' = A q' - gamma |q'| z |z|^(n-1) - eta q' |z|^n
+//! ```text
+//! F = alpha k q + (1 - alpha) k z,   z' = A q' - gamma |q'| z |z|^(n-1) - eta q' |z|^n
+//! ```
 //!
 //! fitted by least squares to the measured force along the measured deflection.
 //!
@@ -105,7 +107,11 @@ pub fn read_record<R: BufRead>(reader: R) -> Result<Record, OptimizeError> {
             ));
         }
         let mut values = [0.0; 3];
-        for (j, (f, name)) in fields.iter().zip(["time", "deflection", "force"]).enumerate() {
+        for (j, (f, name)) in fields
+            .iter()
+            .zip(["time", "deflection", "force"])
+            .enumerate()
+        {
             values[j] = f
                 .parse::<f64>()
                 .ok()
@@ -125,7 +131,10 @@ pub fn read_record<R: BufRead>(reader: R) -> Result<Record, OptimizeError> {
         record.force.push(values[2]);
     }
     if !header {
-        return Err(bad(1, format!("empty record: expected the header `{RECORD_HEADER}`")));
+        return Err(bad(
+            1,
+            format!("empty record: expected the header `{RECORD_HEADER}`"),
+        ));
     }
     if record.time.len() < MIN_SAMPLES {
         return Err(bad(
@@ -250,7 +259,11 @@ fn linear_part(
     match (k, alpha) {
         (Some(k), Some(a)) => Some((k, a)),
         (None, Some(a)) => {
-            let w: Vec<f64> = q.iter().zip(z).map(|(q, z)| a * q + (1.0 - a) * z).collect();
+            let w: Vec<f64> = q
+                .iter()
+                .zip(z)
+                .map(|(q, z)| a * q + (1.0 - a) * z)
+                .collect();
             let k = dot(force, &w) / dot(&w, &w);
             (k > 0.0 && k.is_finite()).then_some((k, a))
         }
@@ -317,8 +330,12 @@ impl Spring<'_> {
     /// gamma, eta, n of the internal variables (the free ones, in that order).
     fn shape(&self, x: &[f64]) -> (f64, f64, f64) {
         let mut it = x.iter();
-        let gamma = self.gamma.unwrap_or_else(|| it.next().map_or(0.0, |v| v.exp()));
-        let eta = self.eta.unwrap_or_else(|| it.next().map_or(0.0, |v| v.exp()));
+        let gamma = self
+            .gamma
+            .unwrap_or_else(|| it.next().map_or(0.0, |v| v.exp()));
+        let eta = self
+            .eta
+            .unwrap_or_else(|| it.next().map_or(0.0, |v| v.exp()));
         let n = self
             .exponent
             .unwrap_or_else(|| it.next().map_or(1.0, |v| 1.0 + v * v));
@@ -460,10 +477,15 @@ pub fn fit_hysteresis(
 
     // Start: n as fixed, else 1; gamma and eta from a grid of decades around the value
     // A / q_max^n, at which z saturates within the record's amplitude.
-    let q_max = record.deflection.iter().fold(0.0_f64, |m, q| m.max(q.abs()));
+    let q_max = record
+        .deflection
+        .iter()
+        .fold(0.0_f64, |m, q| m.max(q.abs()));
     let n0 = spring.exponent.unwrap_or(1.0);
     let centre = (spring.amplitude / q_max.max(f64::MIN_POSITIVE).powf(n0)).ln();
-    let grid: Vec<f64> = (-6..=6).map(|i| centre + f64::from(i) * 0.5 * 10f64.ln()).collect();
+    let grid: Vec<f64> = (-6..=6)
+        .map(|i| centre + f64::from(i) * 0.5 * 10f64.ln())
+        .collect();
     let free_shape = [spring.gamma.is_none(), spring.eta.is_none()];
     let mut x0 = Vec::new();
     let mut best = f64::INFINITY;
@@ -508,10 +530,12 @@ pub fn fit_hysteresis(
             };
         }
     }
-    let t = spring.trial(&x).ok_or_else(|| OptimizeError::NoConvergedPoint {
-        evaluations: spring.evaluations.get(),
-        last: "no spring with k > 0 fits the record".into(),
-    })?;
+    let t = spring
+        .trial(&x)
+        .ok_or_else(|| OptimizeError::NoConvergedPoint {
+            evaluations: spring.evaluations.get(),
+            last: "no spring with k > 0 fits the record".into(),
+        })?;
     // In range: k > 0 and alpha in [0, 1] by construction, gamma, eta >= 0, n >= 1.
     for (key, value) in [
         ("vehicle.stiffness", t.k),

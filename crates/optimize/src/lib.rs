@@ -15,8 +15,8 @@ pub mod passive;
 pub use error::OptimizeError;
 pub use fit::{fit_hysteresis, read_record, FitProblem, FitResult, FitSettings, Record};
 pub use passive::{
-    optimize_passive, Limit, AT_BOUND, LimitReport, Metric, Objective, PassiveOptimum, PassiveProblem,
-    Settings, Variable,
+    optimize_passive, Limit, LimitReport, Metric, Objective, PassiveOptimum, PassiveProblem,
+    Settings, Variable, AT_BOUND,
 };
 
 /// How a search ended.

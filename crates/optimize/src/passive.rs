@@ -12,7 +12,9 @@
 //! Limits `g_i = value_i / limit_i - 1 <= 0` are met by the augmented Lagrangian of
 //! Powell-Hestenes-Rockafellar for inequalities,
 //!
-//!     L(x) = f(x) + sum_i (max(0, l_i + mu g_i)^2 - l_i^2) / (2 mu)
+//! ```text
+//! L(x) = f(x) + sum_i (max(0, l_i + mu g_i)^2 - l_i^2) / (2 mu)
+//! ```
 //!
 //! minimized for fixed multipliers `l_i` and penalty `mu`, after which
 //! `l_i <- max(0, l_i + mu g_i)`, and `mu` grows tenfold when the largest violation did not
@@ -62,7 +64,9 @@ impl Variable {
             expected,
         };
         if !(lower.is_finite() && upper.is_finite() && 0.0 < lower && lower < upper) {
-            return Err(bad("finite bounds with 0 < LO < HI (the search is in log space)"));
+            return Err(bad(
+                "finite bounds with 0 < LO < HI (the search is in log space)",
+            ));
         }
         if !(p.range.contains(lower) && p.range.contains(upper)) {
             return Err(bad(p.expected()));
@@ -351,7 +355,12 @@ impl Trial<'_> {
     fn evaluate(&self, x: &[f64]) -> Result<Evaluation, String> {
         self.evaluations.set(self.evaluations.get() + 1);
         let p = self.params(x);
-        match evaluate(&p, Control::Passive, self.problem.model, &self.settings.evaluation) {
+        match evaluate(
+            &p,
+            Control::Passive,
+            self.problem.model,
+            &self.settings.evaluation,
+        ) {
             Ok(e) if e.report.converged() => Ok(e),
             Ok(e) => Err(e
                 .report
@@ -555,10 +564,12 @@ pub fn optimize_passive(
             }
             break;
         }
-        let e = trial.evaluate(&x).map_err(|last| OptimizeError::NoConvergedPoint {
-            evaluations: trial.evaluations.get(),
-            last,
-        })?;
+        let e = trial
+            .evaluate(&x)
+            .map_err(|last| OptimizeError::NoConvergedPoint {
+                evaluations: trial.evaluations.get(),
+                last,
+            })?;
         let g = trial.constraints(&e);
         let mu = trial.penalty;
         let measure = g

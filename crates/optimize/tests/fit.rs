@@ -42,7 +42,10 @@ impl Spring {
 fn deflection(t: f64, q0: f64) -> (f64, f64) {
     let w = 2.0 * std::f64::consts::PI;
     let (amp, damp) = (q0 * (0.4 + 0.2 * t), 0.2 * q0);
-    (amp * (w * t).sin(), damp * (w * t).sin() + amp * w * (w * t).cos())
+    (
+        amp * (w * t).sin(),
+        damp * (w * t).sin() + amp * w * (w * t).cos(),
+    )
 }
 
 /// The force at `samples` times over 3 s, by RK4 in time on z' = A q' - gamma |q'| z
@@ -110,7 +113,10 @@ fn standard_errors(s: Spring, q0: f64, samples: usize, sigma: f64, free: &[usize
             let h = 1e-5 * s.get(i).abs().max(1e-3);
             let up = forces(s.with(i, s.get(i) + h), q0, samples).2;
             let down = forces(s.with(i, s.get(i) - h), q0, samples).2;
-            up.iter().zip(&down).map(|(u, d)| (u - d) / (2.0 * h)).collect()
+            up.iter()
+                .zip(&down)
+                .map(|(u, d)| (u - d) / (2.0 * h))
+                .collect()
         })
         .collect();
     let m = free.len();
@@ -172,7 +178,11 @@ fn check_recovery(truth: Spring, q0: f64, fixed: Vec<(&'static str, f64)>, seed:
     assert_eq!(fit.report.status, Status::Converged, "{:?}", fit.report);
     // The residual is the noise: its RMS within 4 standard errors (1/sqrt(2N) relative).
     let rel = (fit.rms_residual / sigma - 1.0).abs();
-    assert!(rel < 4.0 / (2.0 * samples as f64).sqrt(), "rms {} vs {sigma}", fit.rms_residual);
+    assert!(
+        rel < 4.0 / (2.0 * samples as f64).sqrt(),
+        "rms {} vs {sigma}",
+        fit.rms_residual
+    );
     let free: Vec<usize> = (0..5)
         .filter(|&i| !fixed.iter().any(|(k, _)| *k == KEYS[i]))
         .collect();
@@ -186,7 +196,10 @@ fn check_recovery(truth: Spring, q0: f64, fixed: Vec<(&'static str, f64)>, seed:
             KEYS[i]
         );
     }
-    assert!(fit.fixed.iter().any(|(k, v)| *k == "hysteresis.A" && *v == truth.a));
+    assert!(fit
+        .fixed
+        .iter()
+        .any(|(k, v)| *k == "hysteresis.A" && *v == truth.a));
     assert!(fit.report.iterations < 4000, "{:?}", fit.report);
 }
 
@@ -234,7 +247,11 @@ fn a_clean_record_is_fitted_to_its_sampling_error() {
         let want = PAPER_LIKE.get(i);
         assert!((got / want - 1.0).abs() < 1e-4, "{key}: {got} vs {want}");
     }
-    assert!(fit.rms_residual < 1e-4 * PAPER_LIKE.k * 0.02, "{}", fit.rms_residual);
+    assert!(
+        fit.rms_residual < 1e-4 * PAPER_LIKE.k * 0.02,
+        "{}",
+        fit.rms_residual
+    );
 }
 
 #[test]
@@ -293,7 +310,11 @@ fn a_malformed_record_names_its_line() {
     assert_eq!(line_of(&lines.join("\n")), 5, "time must increase");
     assert_eq!(line_of(&good.replace("time,deflection,force", "t,q,f")), 1);
     assert_eq!(line_of(""), 1);
-    assert_eq!(line_of("time,deflection,force\n0,0,0\n"), 0, "too few samples");
+    assert_eq!(
+        line_of("time,deflection,force\n0,0,0\n"),
+        0,
+        "too few samples"
+    );
 }
 
 #[test]
@@ -313,6 +334,8 @@ fn a_fixed_key_outside_the_spring_is_an_error() {
     };
     assert!(matches!(
         fit_hysteresis(&problem, &FitSettings::default()),
-        Err(OptimizeError::Model(ridelab_model::ModelError::InvalidParameter { .. }))
+        Err(OptimizeError::Model(
+            ridelab_model::ModelError::InvalidParameter { .. }
+        ))
     ));
 }

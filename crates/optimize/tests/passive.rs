@@ -58,7 +58,11 @@ fn the_optimal_damping_of_the_linear_model_matches_a_golden_section_search() {
     };
     let o = optimize_passive(&problem, &Settings::default()).expect("optimizes");
     assert_eq!(o.report.status, Status::Converged);
-    let j = |c: f64| with("vehicle.damping", c, ModelKind::Linear, &base).metrics.j;
+    let j = |c: f64| {
+        with("vehicle.damping", c, ModelKind::Linear, &base)
+            .metrics
+            .j
+    };
     let c_star = golden(j, 139.8, 13980.0, 1e-9);
     let c = o.optimum[0].1;
     // J is flat at its minimum: J's tolerance 1e-10 resolves c to about sqrt(1e-10).
@@ -87,7 +91,11 @@ fn a_grid_around_the_default_optimum_finds_nothing_better() {
             p.vehicle.damping = (c * (1.0 + dc)).clamp(139.8, 13980.0);
             p.vehicle.stiffness = (k * (1.0 + dk)).clamp(3600.0, 360e3);
             let j = passive(&p, ModelKind::Nonlinear).metrics.j;
-            assert!(j >= o.objective * (1.0 - 1e-9), "{dc} {dk}: {j} < {}", o.objective);
+            assert!(
+                j >= o.objective * (1.0 - 1e-9),
+                "{dc} {dk}: {j} < {}",
+                o.objective
+            );
         }
     }
     // A softer spring lowers J until the bound (the stroke weight is too small to stop it).
@@ -97,9 +105,9 @@ fn a_grid_around_the_default_optimum_finds_nothing_better() {
 
 #[test]
 fn a_stroke_limit_is_met_at_the_damping_a_bisection_finds() {
-    // The RMS acceleration of the linear model with damping only falls with c towards
-    // its lower bound, while the stroke grows: a stroke limit is active, and the optimum is
-    // the damping at which the stroke equals the limit.
+    // The RMS acceleration of the linear model is unimodal in c (its minimum near
+    // 1800 N s/m) and the stroke falls with c: a limit below the free optimum's stroke
+    // binds, and the optimum is the damping at which the stroke equals the limit.
     let base = Params::default();
     let mut problem = PassiveProblem {
         base,
@@ -118,7 +126,11 @@ fn a_stroke_limit_is_met_at_the_damping_a_bisection_finds() {
     assert_eq!(o.report.status, Status::Converged, "{:?}", o.report);
     let l = o.limits[0];
     assert!(l.active && l.multiplier > 0.0, "{l:?}");
-    assert!((l.value / limit - 1.0).abs() < 1e-5, "{} vs {limit}", l.value);
+    assert!(
+        (l.value / limit - 1.0).abs() < 1e-5,
+        "{} vs {limit}",
+        l.value
+    );
     // Bisection on c for stroke(c) = limit (stroke falls with c).
     let stroke = |c: f64| {
         with("vehicle.damping", c, ModelKind::Linear, &base)
@@ -161,7 +173,9 @@ fn bad_problems_are_errors_that_name_their_input() {
     ));
     assert!(matches!(
         Variable::new("vehicle.mass", 1.0, 10.0),
-        Err(OptimizeError::Model(ridelab_model::ModelError::UnknownKey { .. }))
+        Err(OptimizeError::Model(
+            ridelab_model::ModelError::UnknownKey { .. }
+        ))
     ));
     let mut p = PassiveProblem::new(Params::default()).unwrap();
     p.limits = vec![Limit {
