@@ -507,7 +507,9 @@ pub fn optimize_passive(
         &settings.evaluation,
     )?;
     let base_objective = problem.objective.of(&base);
-    if !base.report.converged() || !(base_objective > 0.0) {
+    if !base.report.converged()
+        || base_objective.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+    {
         return Err(OptimizeError::NoConvergedPoint {
             evaluations: 1,
             last: format!(
