@@ -384,6 +384,7 @@ fn write_figure(dir: &std::path::Path, problem: &FitProblem, fit: &FitResult) ->
                     .zip(problem.record.force.iter().copied())
                     .collect(),
                 style: Style::Markers,
+                errors: Vec::new(),
             },
             Series {
                 name: "fitted".into(),
@@ -393,6 +394,7 @@ fn write_figure(dir: &std::path::Path, problem: &FitProblem, fit: &FitResult) ->
                     .zip(fit.fitted_force.iter().copied())
                     .collect(),
                 style: Style::Line,
+                errors: Vec::new(),
             },
         ],
         log_x: false,
