@@ -120,6 +120,16 @@ fn simulated_rows_agree_with_equivalent_linearization_and_run_the_same_everywher
                 r["control"]
             );
         }
+        for q in ["rms_acceleration", "rms_stroke", "rms_tyre_deflection"] {
+            let el: f64 = r[q].parse().unwrap();
+            let mc: f64 = r[&format!("mc_{q}")].parse().unwrap();
+            let rel: f64 = r[&format!("mc_rel_{q}")].parse().unwrap();
+            assert_eq!(rel, mc / el - 1.0, "{q}");
+        }
+        // Passive: no control force, no relative error of it.
+        if r["control"] == "passive" {
+            assert!(r["mc_rel_rms_control_force"].is_empty());
+        }
         let road: f64 = r["mc_road_rms"].parse().unwrap();
         let road_ci: f64 = r["mc_road_rms_ci95"].parse().unwrap();
         assert!(

@@ -173,10 +173,22 @@ struct ClaimAcc {
     /// Per swept axis, the range of the values where the claim holds and where it fails.
     held_at: Vec<Option<(f64, f64)>>,
     failed_at: Vec<Option<(f64, f64)>>,
+    /// The swept values of the first [`LISTED_FAILURES`] points (by index) where it fails.
+    failures: BTreeMap<usize, Vec<f64>>,
 }
 
+/// A verdict lists the points where its claim fails when there are at most this many;
+/// otherwise it gives the ranges of the swept values there.
+const LISTED_FAILURES: usize = 6;
+
 impl ClaimAcc {
-    fn record(&mut self, holds: bool, difference: f64, swept: &[f64]) {
+    fn record(&mut self, point: usize, holds: bool, difference: f64, swept: &[f64]) {
+        if !holds {
+            self.failures.insert(point, swept.to_vec());
+            if self.failures.len() > LISTED_FAILURES {
+                self.failures.pop_last();
+            }
+        }
         let widen = |r: &mut Vec<Option<(f64, f64)>>| {
             r.resize(swept.len(), None);
             for (slot, &v) in r.iter_mut().zip(swept) {
@@ -274,12 +286,24 @@ fn verdict_text(claim: &Claim, acc: &ClaimAcc, keys: &[&str]) -> String {
     } else if acc.holds == 0 {
         format!("does not hold at any of the {of} {unit}: {how}")
     } else {
+        let where_not = if acc.fails <= LISTED_FAILURES {
+            acc.failures
+                .values()
+                .map(|swept| {
+                    let exact: Vec<Option<(f64, f64)>> =
+                        swept.iter().map(|&v| Some((v, v))).collect();
+                    describe_ranges(keys, &exact)
+                })
+                .collect::<Vec<_>>()
+                .join("; ")
+        } else {
+            describe_ranges(keys, &acc.failed_at)
+        };
         format!(
-            "holds at {} of {of} {unit} ({}); does not hold at {} ({}): {how}",
+            "holds at {} of {of} {unit} ({}); does not hold at {} ({where_not}): {how}",
             acc.holds,
             describe_ranges(keys, &acc.held_at),
             acc.fails,
-            describe_ranges(keys, &acc.failed_at)
         )
     };
     if acc.left_out > 0 {
@@ -561,7 +585,7 @@ impl<'a> Collector<'a> {
                                     Expect::Lower(..) => va < vb,
                                     _ => va > vb,
                                 };
-                                acc.record(holds, d, &swept);
+                                acc.record(row.point, holds, d, &swept);
                             }
                             _ => acc.left_out += 1,
                         }
@@ -576,7 +600,8 @@ impl<'a> Collector<'a> {
                     if let (Some(el), Some(mc), Some(ci)) = (value, mc, ci) {
                         if el != 0.0 {
                             let d = (mc / el - 1.0).abs();
-                            acc.record((mc - el).abs() <= within * el.abs() + ci, d, &row.swept);
+                            let holds = (mc - el).abs() <= within * el.abs() + ci;
+                            acc.record(row.point, holds, d, &row.swept);
                         }
                     }
                 }

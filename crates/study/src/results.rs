@@ -30,8 +30,9 @@ pub const METRICS: [&str; 16] = [
 
 /// The Monte Carlo columns of a study with a `[monte_carlo]` section, after [`METRICS`]:
 /// `mc_<q>` and `mc_<q>_ci95` (the half-width of its 95% confidence interval) for each
-/// quantity of [`ridelab_sim::QUANTITIES`], then `mc_error` (why the simulation failed).
-pub const MC_COLUMNS: [&str; 10] = [
+/// quantity of [`ridelab_sim::QUANTITIES`], `mc_rel_<metric>` (`MC / EL - 1`, empty where
+/// EL is zero) for the four RMS values, then `mc_error` (why the simulation failed).
+pub const MC_COLUMNS: [&str; 14] = [
     "mc_rms_acceleration",
     "mc_rms_acceleration_ci95",
     "mc_rms_stroke",
@@ -42,6 +43,10 @@ pub const MC_COLUMNS: [&str; 10] = [
     "mc_rms_control_force_ci95",
     "mc_road_rms",
     "mc_road_rms_ci95",
+    "mc_rel_rms_acceleration",
+    "mc_rel_rms_stroke",
+    "mc_rel_rms_tyre_deflection",
+    "mc_rel_rms_control_force",
 ];
 
 /// The number of [`METRICS`] that come from the evaluation's named values.
@@ -50,6 +55,12 @@ const NAMED: usize = 13;
 /// Whether `name` is a result column a figure can show.
 pub fn is_metric(name: &str) -> bool {
     METRICS.contains(&name)
+}
+
+/// Whether `name` is a Monte Carlo column a figure can show (a study with
+/// `[monte_carlo]`).
+pub fn is_mc_column(name: &str) -> bool {
+    MC_COLUMNS.contains(&name)
 }
 
 /// A label with units for a column, for figure axes: a result's, or a parameter key's
@@ -75,6 +86,10 @@ pub fn column_label(name: &str) -> String {
         "iterations" => "Iterations [–]",
         "converged" => "Converged [1 = yes]",
         "last_change" => "Last relative change [–]",
+        "mc_rel_rms_acceleration" => "RMS acceleration, Monte Carlo / EL − 1 [–]",
+        "mc_rel_rms_stroke" => "RMS stroke, Monte Carlo / EL − 1 [–]",
+        "mc_rel_rms_tyre_deflection" => "RMS tyre deflection, Monte Carlo / EL − 1 [–]",
+        "mc_rel_rms_control_force" => "RMS control force, Monte Carlo / EL − 1 [–]",
         other => other,
     };
     label.to_string()
@@ -140,7 +155,21 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
                     if let Some(m) = study.monte_carlo.as_ref().filter(|m| m.covers(i, case)) {
                         if e.report.converged() {
                             match simulate_row(m, i, case, &e) {
-                                Ok(values) => mc = values,
+                                Ok(mut values) => {
+                                    let named = e.named_values();
+                                    for (k, q) in ridelab_sim::QUANTITIES[..4].iter().enumerate() {
+                                        let el =
+                                            named.iter().find(|(n, _)| n == q).and_then(|v| v.1);
+                                        let estimate = values[2 * k];
+                                        values.push(match (el, estimate) {
+                                            (Some(el), Some(mc)) if el != 0.0 => {
+                                                Some(mc / el - 1.0)
+                                            }
+                                            _ => None,
+                                        });
+                                    }
+                                    mc = values;
+                                }
                                 Err(message) => mc_error = Some(message),
                             }
                         } else {
@@ -186,7 +215,8 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
         .collect()
 }
 
-/// The [`MC_COLUMNS`] values of one simulated row, or the simulator's message in one line.
+/// The simulated [`MC_COLUMNS`] values of one row (estimates and half-widths), or the
+/// simulator's message in one line.
 fn simulate_row(
     m: &MonteCarlo,
     point: usize,

@@ -1115,6 +1115,15 @@ fn quantity(
     if swept || (!swept_only && is_metric(n)) {
         return Ok(n.clone());
     }
+    if !swept_only && crate::results::is_mc_column(n) {
+        if study.monte_carlo.is_none() {
+            return Err(src.error(
+                name.span().start,
+                format!("`{field}` = {n:?}: a Monte Carlo column needs a [monte_carlo] section"),
+            ));
+        }
+        return Ok(n.clone());
+    }
     let keys: Vec<&str> = study.sweep.axes.iter().map(|a| a.key).collect();
     let expected = if swept_only {
         format!(
