@@ -171,6 +171,7 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
             ridelab_study::FigureKind::Hysteresis { .. } => "hysteresis",
             ridelab_study::FigureKind::RoadPsd { .. } => "road-psd",
             ridelab_study::FigureKind::RoadStd { .. } => "road-std",
+            ridelab_study::FigureKind::Frontier { .. } => "frontier",
         };
         s.push_str(&format!("  {:<26} {kind}: {}\n", f.name, f.title));
     }

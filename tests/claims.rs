@@ -128,3 +128,29 @@ fn bad_claims_are_named() {
         assert!(err.contains(needle), "{to}: {err}");
     }
 }
+
+#[test]
+fn bad_frontiers_are_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = "\n[[figure]]\nkind = \"frontier\"\nname = \"f\"\n";
+    for (extra, needle) in [
+        ("tyres = [1.3e-3]", "needs `strokes`"),
+        ("strokes = [2e-3]", "needs `tyres`"),
+        ("strokes = [-2e-3]\ntyres = [1.3e-3]", "`strokes`"),
+        (
+            "strokes = [2e-3]\ntyres = [1.3e-3]\nmodel = \"cubic\"",
+            "figure `model`",
+        ),
+        (
+            "strokes = [2e-3]\ntyres = [1.3e-3]\nroad = \"exact\"",
+            "road",
+        ),
+    ] {
+        let path = tmp.path().join("bad.toml");
+        fs::write(&path, format!("{STUDY}{base}{extra}\n")).unwrap();
+        let out = ridelab(&["check", s(&path)]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{extra}: {err}");
+        assert!(err.contains(needle), "{extra}: {err}");
+    }
+}

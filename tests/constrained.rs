@@ -142,3 +142,38 @@ fn dual_and_sdp_agree() {
     let (a, b) = (f(&d["multipliers"], "rho2"), f(&p["multipliers"], "rho2"));
     assert!((a - b).abs() <= 1e-4 * a.max(scale), "rho2: {a} vs {b}");
 }
+
+#[test]
+fn no_lqr_design_rides_better_than_the_constrained_optimum_at_its_own_limits() {
+    // Every LQR design is a feasible controller for limits at its own RMS stroke and tyre
+    // deflection, so the least RMS acceleration under those limits (rho4 = 0) is at most
+    // its own.
+    for (rho2, rho3, rho4) in [(1e2, 1e3, 1e-6), (3e3, 3e4, 1e-6), (1e4, 1e5, 1e-7)] {
+        let lqr = json(&[
+            "--json",
+            "--set",
+            &format!("weights.rho2={rho2}"),
+            "--set",
+            &format!("weights.rho3={rho3}"),
+            "--set",
+            &format!("weights.rho4={rho4}"),
+        ]);
+        let best = json(&[
+            "--json",
+            "--control",
+            "constrained",
+            "--set",
+            "weights.rho4=0",
+            "--limit",
+            &format!("rms_stroke={:e}", f(&lqr, "rms_stroke")),
+            "--limit",
+            &format!("rms_tyre_deflection={:e}", f(&lqr, "rms_tyre_deflection")),
+        ]);
+        assert!(
+            f(&best, "rms_acceleration") <= f(&lqr, "rms_acceleration") * (1.0 + 1e-9),
+            "rho2 {rho2}, rho3 {rho3}: {} > {}",
+            f(&best, "rms_acceleration"),
+            f(&lqr, "rms_acceleration")
+        );
+    }
+}

@@ -264,7 +264,7 @@ fn the_paper_study_reproduces_the_reference_values() {
         assert!(listed.iter().any(|f| f == &format!("{fig}.png")), "{fig}");
     }
     let html = fs::read_to_string(out.join("index.html")).unwrap();
-    assert_eq!(html.matches("<svg").count(), 9, "every figure inline");
+    assert_eq!(html.matches("<svg").count(), 10, "every figure inline");
     // The paper's validation: Monte Carlo of the non-linear model within about 1% of
     // equivalent linearization at every simulated speed (docs/model.md section 10).
     let mut simulated = 0;

@@ -186,9 +186,14 @@ pub(crate) fn solve(
         let mut r = residual(&e);
         let mut converged = norm(&r) <= TOLERANCE;
         let mut iterations = 0;
+        let mut dropped = false;
         while !converged {
             iterations += 1;
             if iterations > NEWTON_LIMIT {
+                if drop_over_satisfied(&active, &mut l, &e, &target) {
+                    dropped = true;
+                    break;
+                }
                 return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
             }
             // Jacobian of ln E_active with respect to ln l_active, by forward differences.
@@ -204,6 +209,10 @@ pub(crate) fn solve(
                 }
             }
             let Some(step) = solve_dense(&jac, &r, k) else {
+                if drop_over_satisfied(&active, &mut l, &e, &target) {
+                    dropped = true;
+                    break;
+                }
                 return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
             };
             // Backtracking on the residual norm, from the full Newton step (capped at a
@@ -230,6 +239,10 @@ pub(crate) fn solve(
                 t *= 0.5;
             }
             if !accepted {
+                if drop_over_satisfied(&active, &mut l, &e, &target) {
+                    dropped = true;
+                    break;
+                }
                 return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
             }
             let unbounded: Vec<usize> = active
@@ -244,6 +257,10 @@ pub(crate) fn solve(
                 break;
             }
             converged = norm(&r) <= TOLERANCE;
+        }
+        if dropped {
+            e = oracle(Multipliers::from_array(l))?;
+            continue;
         }
         // A multiplier driven to zero leaves the set: its limit holds without it.
         let mut changed = false;
@@ -265,6 +282,29 @@ pub(crate) fn solve(
     Err(DualFailure::NotConverged {
         residual: f64::INFINITY,
     })
+}
+
+/// When Newton's method stalls on an active set that holds a limit met with room to spare
+/// (its multiplier wants to be zero, which ln l cannot reach), those multipliers are set
+/// to zero and the active set changes; `false` if there is none.
+fn drop_over_satisfied(
+    active: &[usize],
+    l: &mut [f64; 3],
+    e: &[f64; 3],
+    target: &[f64; 3],
+) -> bool {
+    let over: Vec<usize> = active
+        .iter()
+        .copied()
+        .filter(|&i| e[i] < target[i])
+        .collect();
+    if over.is_empty() || over.len() == active.len() && active.len() == 1 {
+        return false;
+    }
+    for i in over {
+        l[i] = 0.0;
+    }
+    true
 }
 
 /// Why Newton's method stalled at `l` (variances `e`): the limits still violated are

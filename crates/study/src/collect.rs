@@ -412,6 +412,11 @@ enum Acc {
         drawn: Vec<(RowKey, Vec<f64>, f64)>,
     },
     Hysteresis,
+    Frontier {
+        /// The LQR designs drawn (key, stroke, acceleration), thinned like a cloud.
+        cloud: Vec<(RowKey, f64, f64)>,
+        stride: u64,
+    },
 }
 
 /// Gathers rows into figure data and counts; see the module documentation.
@@ -517,6 +522,10 @@ impl<'a> Collector<'a> {
                 FigureKind::Hysteresis { .. }
                 | FigureKind::RoadPsd { .. }
                 | FigureKind::RoadStd { .. } => Acc::Hysteresis,
+                FigureKind::Frontier { cases, filter, .. } => Acc::Frontier {
+                    cloud: Vec::new(),
+                    stride: stride(study, plan, cases, filter, MAX_DRAWN),
+                },
             })
             .collect();
         Self {
@@ -794,6 +803,17 @@ impl<'a> Collector<'a> {
                             .as_ref()
                             .map_or(f64::NAN, |c| value(c).unwrap_or(f64::NAN));
                         drawn.push((key, line, c));
+                    }
+                }
+                (FigureKind::Frontier { cases, filter, .. }, Acc::Frontier { cloud, stride }) => {
+                    if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
+                        continue;
+                    }
+                    if mix(row.point) % *stride == 0 {
+                        if let (Some(q), Some(a)) = (value("rms_stroke"), value("rms_acceleration"))
+                        {
+                            cloud.push((key, q, a));
+                        }
                     }
                 }
                 _ => {}
@@ -1166,6 +1186,39 @@ impl<'a> Collector<'a> {
                         log_y: false,
                     }
                 }
+                (
+                    FigureKind::Frontier {
+                        params,
+                        model,
+                        strokes,
+                        tyres,
+                        ..
+                    },
+                    Acc::Frontier { mut cloud, stride },
+                ) => {
+                    let (series, frontier_note) = frontier(params, *model, strokes, tyres);
+                    let mut series = series;
+                    cloud.sort_by_key(|c| c.0);
+                    if !cloud.is_empty() {
+                        series.push(Curve {
+                            name: "LQR designs of this study".into(),
+                            points: cloud.iter().map(|&(_, q, a)| (q, a)).collect(),
+                            style: CurveStyle::Markers,
+                            errors: Vec::new(),
+                        });
+                    }
+                    note = frontier_note;
+                    if stride > 1 {
+                        note.push_str(&format!("; about one LQR design in {stride} is drawn"));
+                    }
+                    Drawn::Line {
+                        x_label: column_label("rms_stroke"),
+                        y_label: column_label("rms_acceleration"),
+                        series,
+                        log_x: false,
+                        log_y: false,
+                    }
+                }
                 _ => unreachable!("each figure's accumulator is made from its kind"),
             };
             figures.push(FigureData {
@@ -1294,3 +1347,115 @@ fn road_simulation(
 /// Simulated time of a road figure's samples, and the part left out, s.
 const ROAD_DURATION: f64 = 60.0;
 const ROAD_BURN_IN: f64 = 2.0;
+
+/// The curves of a frontier figure: per tyre limit, the least RMS acceleration of the
+/// constrained optimal controller at each stroke limit (infeasible limits left out), and of
+/// the best passive design (damping and stiffness within a decade of the base) under the
+/// same limits; with a note of what was left out.
+fn frontier(
+    params: &ridelab_model::Params,
+    model: ridelab_model::ModelKind,
+    strokes: &[f64],
+    tyres: &[f64],
+) -> (Vec<Curve>, String) {
+    use ridelab_model::constrained::{Limits, Method};
+    use ridelab_optimize::{Limit, Metric, Objective, PassiveProblem};
+    let mut series = Vec::new();
+    let mut infeasible = 0;
+    let mut unsolved = 0;
+    let mut passive_failed = 0;
+    let settings = ridelab_model::Settings::default();
+    for &t in tyres {
+        let mut active = Vec::new();
+        let mut passive = Vec::new();
+        for &s in strokes {
+            let limits = Limits {
+                stroke: Some(s),
+                tyre_deflection: Some(t),
+                control_force: None,
+            };
+            match ridelab_model::evaluate_constrained(
+                params,
+                model,
+                &limits,
+                Method::Dual,
+                &settings,
+            ) {
+                Ok(c) if c.evaluation.report.converged() => {
+                    active.push((s, c.evaluation.metrics.rms_acceleration()));
+                }
+                Ok(_) | Err(ridelab_model::ModelError::Infeasible { .. }) => infeasible += 1,
+                // With rho4 = 0 a limit's multiplier cannot be zero (the unlimited design
+                // does not exist); the dual search can fail near such a pair.
+                Err(_) => unsolved += 1,
+            }
+            let problem = PassiveProblem::new(*params).map(|mut p| {
+                p.model = model;
+                p.objective = Objective::RmsAcceleration;
+                p.limits = vec![
+                    Limit {
+                        metric: Metric::RmsStroke,
+                        value: s,
+                    },
+                    Limit {
+                        metric: Metric::RmsTyreDeflection,
+                        value: t,
+                    },
+                ];
+                p
+            });
+            match problem.and_then(|p| {
+                ridelab_optimize::optimize_passive(&p, &ridelab_optimize::Settings::default())
+            }) {
+                Ok(o) if o.report.status == ridelab_optimize::Status::Converged => {
+                    passive.push((s, o.evaluation.metrics.rms_acceleration()));
+                }
+                _ => passive_failed += 1,
+            }
+        }
+        let mm = format_number(1e3 * t);
+        series.push(Curve {
+            name: format!("optimal control, tyre deflection <= {mm} mm"),
+            points: active,
+            style: CurveStyle::LineMarkers,
+            errors: Vec::new(),
+        });
+        series.push(Curve {
+            name: format!("best passive, tyre deflection <= {mm} mm"),
+            points: passive,
+            style: CurveStyle::LineMarkers,
+            errors: Vec::new(),
+        });
+    }
+    let mut note = format!(
+        "at V = {} m/s, {} model; the optimal controllers minimize rho1 E[y1''^2] + rho4 \
+         E[u^2] with rho4 = {}{} under the limits (by duality, docs/model.md section 7), the \
+         passive designs the RMS acceleration over damping and stiffness within a decade of \
+         the base",
+        format_number(params.road.velocity),
+        model.name(),
+        format_number(params.weights.rho4),
+        if params.weights.rho4 == 0.0 {
+            " (the least RMS acceleration)"
+        } else {
+            ""
+        }
+    );
+    if infeasible > 0 {
+        note.push_str(&format!(
+            "; {infeasible} stroke and tyre limit pairs no controller meets are left out"
+        ));
+    }
+    if unsolved > 0 {
+        note.push_str(&format!(
+            "; at {unsolved} limit pairs the constrained design was not found (ridelab eval \
+             --control constrained says why) and is left out"
+        ));
+    }
+    if passive_failed > 0 {
+        note.push_str(&format!(
+            "; {passive_failed} limit pairs no passive design within the bounds meets are left out"
+        ));
+    }
+    (series, note)
+}

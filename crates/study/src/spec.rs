@@ -272,6 +272,9 @@ struct FigureSpecRaw {
     road: Option<Spanned<String>>,
     samples: Option<Spanned<i64>>,
     velocities: Option<Spanned<Vec<f64>>>,
+    strokes: Option<Spanned<Vec<f64>>>,
+    tyres: Option<Spanned<Vec<f64>>>,
+    model: Option<Spanned<String>>,
     log_x: Option<Spanned<bool>>,
     log_y: Option<Spanned<bool>>,
 }
@@ -1211,7 +1214,7 @@ fn convert_filter(
 }
 
 /// The fields that only some kinds of figure take, where given.
-fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 15] {
+fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 18] {
     [
         ("x", span_of(&f.x)),
         ("y", span_of(&f.y)),
@@ -1226,6 +1229,9 @@ fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 15
         ("road", span_of(&f.road)),
         ("samples", span_of(&f.samples)),
         ("velocities", span_of(&f.velocities)),
+        ("strokes", span_of(&f.strokes)),
+        ("tyres", span_of(&f.tyres)),
+        ("model", span_of(&f.model)),
         ("log_x", span_of(&f.log_x)),
         ("log_y", span_of(&f.log_y)),
     ]
@@ -1239,6 +1245,7 @@ fn fields_of_kind(kind: &str) -> &'static [&'static str] {
         "parallel" => &["columns", "colour", "cases", "where"],
         "hysteresis" => &["amplitudes", "set"],
         "road-psd" => &["set", "road", "samples"],
+        "frontier" => &["set", "strokes", "tyres", "model", "cases", "where"],
         "road-std" => &["set", "road", "samples", "velocities"],
         _ => &[],
     }
@@ -1388,6 +1395,49 @@ fn convert_figure(
                 filter: convert_filter(src, study, plan, &f.filter)?,
             }
         }
+        "frontier" => {
+            let params = figure_params(src, study, &f.set)?;
+            let limits = |field: &str, v: &Option<Spanned<Vec<f64>>>| match v {
+                None => Err(src.error(at, format!("a frontier needs `{field}`, RMS limits in m"))),
+                Some(v) => {
+                    let bad = |x: &f64| !(x.is_finite() && *x > 0.0);
+                    if v.get_ref().is_empty() || v.get_ref().iter().any(bad) {
+                        Err(src.error(
+                            v.span().start,
+                            format!("`{field}`: expected one or more RMS limits > 0 in m"),
+                        ))
+                    } else {
+                        Ok(v.get_ref().clone())
+                    }
+                }
+            };
+            let strokes = limits("strokes", &f.strokes)?;
+            let tyres = limits("tyres", &f.tyres)?;
+            let model = match f.model.as_ref().map(|m| m.get_ref().as_str()) {
+                None | Some("nonlinear") => ridelab_model::ModelKind::Nonlinear,
+                Some("linear") => ridelab_model::ModelKind::Linear,
+                Some(other) => {
+                    return Err(src.error(
+                        f.model.as_ref().map_or(at, |m| m.span().start),
+                        format!("figure `model` = {other:?}: expected \"linear\" or \"nonlinear\""),
+                    ))
+                }
+            };
+            let active: Vec<Case> = study
+                .cases
+                .iter()
+                .copied()
+                .filter(|c| c.control == ridelab_model::Control::Active)
+                .collect();
+            FigureKind::Frontier {
+                params,
+                model,
+                strokes,
+                tyres,
+                cases: cases_of(&f.cases, active, "cases")?,
+                filter: convert_filter(src, study, plan, &f.filter)?,
+            }
+        }
         "road-psd" | "road-std" => {
             let params = figure_params(src, study, &f.set)?;
             let generator = match &f.road {
@@ -1470,7 +1520,7 @@ fn convert_figure(
                 at,
                 format!(
                     "figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\", \
-                     \"hysteresis\", \"road-psd\" or \"road-std\""
+                     \"hysteresis\", \"road-psd\", \"road-std\" or \"frontier\""
                 ),
             ))
         }
@@ -1512,6 +1562,9 @@ fn default_title(kind: &FigureKind) -> String {
         FigureKind::Parallel { .. } => "Parallel coordinates".into(),
         FigureKind::Hysteresis { .. } => "Hysteresis loop of the suspension spring".into(),
         FigureKind::RoadPsd { .. } => "Road PSD: simulated against the target".into(),
+        FigureKind::Frontier { .. } => {
+            "Least RMS acceleration under stroke and tyre-deflection limits".into()
+        }
         FigureKind::RoadStd { .. } => "Road standard deviation vs speed".into(),
     }
 }

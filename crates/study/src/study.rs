@@ -526,6 +526,19 @@ pub enum FigureKind {
         amplitudes: Vec<f64>,
         params: Params,
     },
+    /// The constrained frontier: for each tyre-deflection limit, the least RMS acceleration
+    /// of an optimal controller as the RMS stroke limit varies (docs/model.md section 7,
+    /// `dual`), with the study's LQR designs (rows of `cases` matching `filter`) and the
+    /// best passive design under the same limits (damping and stiffness within a decade of
+    /// the base), at `params`.
+    Frontier {
+        params: Params,
+        model: ridelab_model::ModelKind,
+        strokes: Vec<f64>,
+        tyres: Vec<f64>,
+        cases: Vec<Case>,
+        filter: Vec<(String, f64)>,
+    },
     /// The paper's Fig. 3: the Welch PSD of `samples` simulated road samples of `generator`
     /// at `params`' speed against the target S_h (docs/model.md sections 4 and 10).
     RoadPsd {
