@@ -213,7 +213,74 @@ pub struct Evaluation {
     /// The stationary state covariance P.
     pub covariance: DMatrix<f64>,
     pub metrics: Metrics,
+    /// The outputs ride engineers report ([`crate::iso`]).
+    pub iso: Iso,
     pub report: IterationReport,
+}
+
+/// ISO 2631-1 weighted comfort and road holding as dynamic tyre load.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Iso {
+    /// E[a_w^2], (m/s^2)^2: the sprung-mass acceleration weighted by Wk.
+    pub weighted_acceleration_variance: f64,
+    /// RMS dynamic tyre force k_t sqrt(E[(y2 - h)^2]) over the static wheel load (M + m) g.
+    pub dynamic_load_ratio: f64,
+    /// P(dynamic tyre force < -(M + m) g) for a Gaussian response: Phi(-1 / ratio).
+    pub lift_off_probability: f64,
+}
+
+impl Iso {
+    /// The RMS weighted acceleration, m/s^2.
+    pub fn rms_weighted_acceleration(&self) -> f64 {
+        self.weighted_acceleration_variance.sqrt()
+    }
+}
+
+/// The ISO outputs of a converged design: the weighted acceleration from the closed loop
+/// augmented with Wk (on the five states of [`reduction`] where z is decoupled or
+/// algebraic, so that the loop is stable), the load ratio from J3.
+fn iso_outputs(
+    p: &Params,
+    regime: Regime,
+    eq: &Equivalent,
+    sys: &System,
+    k: &[f64; STATES],
+    cov: &DMatrix<f64>,
+    j3: f64,
+) -> Result<Iso, ModelError> {
+    let m = p.vehicle.sprung_mass;
+    let acc: Vec<f64> = (0..STATES).map(|i| sys.f_row[i] - k[i] / m).collect();
+    let kr = DMatrix::from_row_slice(1, STATES, k);
+    let closed = &sys.f - &sys.g * kr;
+    let variance = match reduction(regime, eq) {
+        // x = T x_r holds the response: P = T P_r T' with P_r = L P L'.
+        Some((t, l)) => {
+            let a = &l * &closed * &t;
+            let pr = &l * cov * l.transpose();
+            let c: Vec<f64> = (0..t.ncols())
+                .map(|j| (0..STATES).map(|i| acc[i] * t[(i, j)]).sum())
+                .collect();
+            crate::iso::weighted_variance(&a, &pr, &c)
+        }
+        None => crate::iso::weighted_variance(&closed, cov, &acc),
+    }
+    .map_err(|source| ModelError::Solver {
+        stage: "Lyapunov equation of the closed loop with the ISO 2631 weighting",
+        iteration: 0,
+        source,
+    })?;
+    let static_load = (p.vehicle.sprung_mass + p.vehicle.unsprung_mass) * crate::iso::GRAVITY;
+    let ratio = p.vehicle.tyre_stiffness * j3.sqrt() / static_load;
+    let lift_off = if ratio > 0.0 {
+        crate::iso::normal_cdf(-1.0 / ratio)
+    } else {
+        0.0
+    };
+    Ok(Iso {
+        weighted_acceleration_variance: variance,
+        dynamic_load_ratio: ratio,
+        lift_off_probability: lift_off,
+    })
 }
 
 impl Evaluation {
@@ -877,6 +944,7 @@ fn finish(
         pass.riccati.as_ref(),
         report.iterations,
     )?;
+    let iso = iso_outputs(p, regime, &eq, &sys, &k, &pass.cov, metrics.j3)?;
     Ok(Evaluation {
         control,
         model,
@@ -887,6 +955,7 @@ fn finish(
         riccati: pass.riccati,
         covariance: pass.cov,
         metrics,
+        iso,
         report,
     })
 }
@@ -1324,6 +1393,12 @@ impl Evaluation {
             ("rms_stroke", Some(m.rms_stroke())),
             ("rms_tyre_deflection", Some(m.rms_tyre_deflection())),
             ("rms_control_force", Some(m.rms_control_force())),
+            (
+                "rms_weighted_acceleration",
+                Some(self.iso.rms_weighted_acceleration()),
+            ),
+            ("dynamic_load_ratio", Some(self.iso.dynamic_load_ratio)),
+            ("lift_off_probability", Some(self.iso.lift_off_probability)),
             ("J1", Some(m.j1)),
             ("J2", Some(m.j2)),
             ("J3", Some(m.j3)),

@@ -13,6 +13,7 @@ pub mod constrained;
 mod error;
 mod evaluate;
 pub mod hysteresis;
+pub mod iso;
 pub mod linearization;
 mod params;
 pub mod response;
@@ -23,7 +24,7 @@ pub mod system;
 
 pub use error::ModelError;
 pub use evaluate::{
-    evaluate, evaluate_constrained, metrics, moments, ConstrainedEvaluation, Evaluation,
+    evaluate, evaluate_constrained, metrics, moments, ConstrainedEvaluation, Evaluation, Iso,
     IterationReport, Metrics, Settings, Status,
 };
 pub use linearization::{Equivalent, Moments};

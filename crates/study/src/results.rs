@@ -9,12 +9,15 @@ use crate::StudyError;
 
 /// The numeric results of one evaluation, in column order: the names of
 /// `ridelab eval --json` (the coefficients flattened out of its `equivalent` object).
-pub const METRICS: [&str; 16] = [
+pub const METRICS: [&str; 19] = [
     "velocity",
     "rms_acceleration",
     "rms_stroke",
     "rms_tyre_deflection",
     "rms_control_force",
+    "rms_weighted_acceleration",
+    "dynamic_load_ratio",
+    "lift_off_probability",
     "J1",
     "J2",
     "J3",
@@ -50,7 +53,7 @@ pub const MC_COLUMNS: [&str; 14] = [
 ];
 
 /// The number of [`METRICS`] that come from the evaluation's named values.
-const NAMED: usize = 13;
+const NAMED: usize = 16;
 
 /// Whether `name` is a result column a figure can show.
 pub fn is_metric(name: &str) -> bool {
@@ -75,6 +78,9 @@ pub fn column_label(name: &str) -> String {
         "rms_stroke" => "RMS suspension stroke [m]",
         "rms_tyre_deflection" => "RMS tyre deflection [m]",
         "rms_control_force" => "RMS control force [N]",
+        "rms_weighted_acceleration" => "ISO 2631 weighted RMS acceleration a_w [m/s²]",
+        "dynamic_load_ratio" => "RMS dynamic tyre load / static load [–]",
+        "lift_off_probability" => "Probability of tyre lift-off [–]",
         "J1" => "J1 = E[ÿ1²] [(m/s²)²]",
         "J2" => "J2 = E[q²] [m²]",
         "J3" => "J3 = E[(y2 − h)²] [m²]",
@@ -118,7 +124,7 @@ pub struct Row {
 impl Row {
     /// Whether the evaluation converged (a failed one did not).
     pub fn converged(&self) -> bool {
-        self.metrics[14] == Some(1.0)
+        self.metrics[NAMED + 1] == Some(1.0)
     }
 
     /// The value of a column by name: a swept key or a metric.

@@ -140,13 +140,13 @@ fn fake_rows(study: &ridelab_study::Study, seed: u64) -> Vec<Row> {
     for p in 0..plan.len() {
         for &case in &study.cases {
             let mut metrics = [None; METRICS.len()];
-            for slot in metrics.iter_mut().take(13) {
+            for slot in metrics.iter_mut().take(16) {
                 *slot = Some((rng.next_u64() % 50) as f64 / 10.0);
             }
             let converged = rng.next_u64() % 10 != 0;
-            metrics[13] = Some(5.0);
-            metrics[14] = Some(if converged { 1.0 } else { 0.0 });
-            metrics[15] = Some(1e-12);
+            metrics[16] = Some(5.0);
+            metrics[17] = Some(if converged { 1.0 } else { 0.0 });
+            metrics[18] = Some(1e-12);
             rows.push(Row {
                 point: p,
                 case,

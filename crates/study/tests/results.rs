@@ -168,7 +168,7 @@ fn failed_evaluations_are_rows_with_an_error() {
     let plan = study.plan();
     let mut row = evaluate_point(&study, &plan, 0).remove(0);
     row.metrics = [None; METRICS.len()];
-    row.metrics[14] = Some(0.0);
+    row.metrics[17] = Some(0.0);
     row.error = Some("solver: no stabilizing solution, \"quoted\"".into());
     let bytes = write_rows(std::slice::from_ref(&row));
     let back = read_rows(&study, &plan, "r.csv", &bytes, false, false).unwrap();

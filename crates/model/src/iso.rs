@@ -1,0 +1,371 @@
+//! The outputs ride engineers report (docs/model.md section 9): ISO 2631-1 frequency-weighted
+//! vertical acceleration (weighting Wk), the dynamic tyre load over the static wheel load,
+//! and the probability that the tyre lifts off.
+//!
+//! The weighted acceleration is exact: the sprung-mass acceleration, a linear output of
+//! the closed-loop state, drives a realization of Wk (a cascade of its four second-order
+//! sections, each in controllable canonical form: well conditioned, where one eighth-order
+//! transfer function would put the 100 Hz pole pair against the 0.4 Hz one), and the
+//! stationary covariance of the augmented state solves one larger Lyapunov equation.
+//!
+//! ## Reference
+//!
+//! - ISO 2631-1:1997, Mechanical vibration and shock: evaluation of human exposure to
+//!   whole-body vibration, Annex A (weighting Wk by its rational filters).
+
+use nalgebra::{Complex, DMatrix, Matrix4, SMatrix, SVector, Vector4};
+use ridelab_solver::{lyap, LyapSettings, SolverError};
+
+/// Standard gravity, m/s^2 (the static wheel load is (M + m) g).
+pub const GRAVITY: f64 = 9.80665;
+
+/// One second-order section `(b2 s^2 + b1 s + b0) / (s^2 + a1 s + a0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Section {
+    pub b: [f64; 3],
+    pub a: [f64; 2],
+}
+
+impl Section {
+    /// `H(s)` at `s`.
+    pub fn at(&self, s: Complex<f64>) -> Complex<f64> {
+        let [b2, b1, b0] = self.b;
+        let [a1, a0] = self.a;
+        (s * s * b2 + s * b1 + b0) / (s * s + s * a1 + a0)
+    }
+}
+
+/// The four sections of Wk (ISO 2631-1 Annex A): band-limiting high-pass (f1 = 0.4 Hz) and
+/// low-pass (f2 = 100 Hz), both Q1 = 1/sqrt(2); the acceleration-velocity transition
+/// (f3 = f4 = 12.5 Hz, Q4 = 0.63); the upward step (f5 = 2.37 Hz, f6 = 3.35 Hz,
+/// Q5 = Q6 = 0.91).
+pub fn wk_sections() -> [Section; 4] {
+    let w = |f: f64| 2.0 * std::f64::consts::PI * f;
+    let (w1, w2, w3, w4, w5, w6) = (w(0.4), w(100.0), w(12.5), w(12.5), w(2.37), w(3.35));
+    let q1 = std::f64::consts::FRAC_1_SQRT_2;
+    let (q4, q5, q6) = (0.63, 0.91, 0.91);
+    [
+        Section {
+            b: [1.0, 0.0, 0.0],
+            a: [w1 / q1, w1 * w1],
+        },
+        Section {
+            b: [0.0, 0.0, w2 * w2],
+            a: [w2 / q1, w2 * w2],
+        },
+        // (1 + s / w3) / (1 + s / (Q4 w4) + s^2 / w4^2), times w4^2 / w4^2.
+        Section {
+            b: [0.0, w4 * w4 / w3, w4 * w4],
+            a: [w4 / q4, w4 * w4],
+        },
+        Section {
+            b: [1.0, w5 / q5, w5 * w5],
+            a: [w6 / q6, w6 * w6],
+        },
+    ]
+}
+
+/// |Wk| at frequency `f` in Hz.
+pub fn wk_magnitude(f: f64) -> f64 {
+    let s = Complex::new(0.0, 2.0 * std::f64::consts::PI * f);
+    wk_sections()
+        .iter()
+        .fold(Complex::new(1.0, 0.0), |h, sec| h * sec.at(s))
+        .norm()
+}
+
+/// `x' = A x + noise` augmented with the Wk cascade driven by `c x`: the augmented matrix
+/// (the state first, then each section's two states) and the output row of the cascade.
+fn augmented(a: &DMatrix<f64>, c: &[f64]) -> (DMatrix<f64>, Vec<f64>) {
+    let n = a.nrows();
+    let sections = wk_sections();
+    let m = n + 2 * sections.len();
+    let mut big = DMatrix::<f64>::zeros(m, m);
+    big.view_mut((0, 0), (n, n)).copy_from(a);
+    // The input of each section as a row over the augmented state: first the
+    // acceleration `c x`, then each section's output `C z + D u`.
+    let mut input = vec![0.0; m];
+    input[..n].copy_from_slice(c);
+    for (k, sec) in sections.iter().enumerate() {
+        let z = n + 2 * k;
+        let [b2, b1, b0] = sec.b;
+        let [a1, a0] = sec.a;
+        // z1' = z2; z2' = -a0 z1 - a1 z2 + u.
+        big[(z, z + 1)] = 1.0;
+        big[(z + 1, z)] = -a0;
+        big[(z + 1, z + 1)] = -a1;
+        for (j, &v) in input.iter().enumerate() {
+            big[(z + 1, j)] += v;
+        }
+        // y = (b0 - b2 a0) z1 + (b1 - b2 a1) z2 + b2 u.
+        let mut output: Vec<f64> = input.iter().map(|v| b2 * v).collect();
+        output[z] += b0 - b2 * a0;
+        output[z + 1] += b1 - b2 * a1;
+        input = output;
+    }
+    (big, input)
+}
+
+/// The stationary variance of the output `c x` of `x' = A x + noise` (whose covariance
+/// `p` solves `A P + P A' + W = 0`) passed through Wk.
+///
+/// The augmented state's covariance `[[P, X'], [X, Pf]]` is solved block by block: the
+/// filter's matrix `A_f` is block lower triangular (a cascade of 2x2 sections) and driven
+/// by `E x`, so `A_f X + X A' = -E P` gives `X` one section at a time (a system of 2n
+/// unknowns each), and `A_f Pf + Pf A_f' = -(E X' + X E')` gives `Pf` one 2x2 block at a
+/// time: a small fraction of the work of the augmented Lyapunov equation
+/// ([`weighted_variance_by_lyapunov`], which the tests check it against).
+///
+/// # Errors
+///
+/// `SolverError::SingularLyapunov` should a block system be singular (an eigenvalue of a
+/// section against one of `-A`: never for a stable `A`).
+pub fn weighted_variance(
+    a: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+    c: &[f64],
+) -> Result<f64, SolverError> {
+    let n = a.nrows();
+    if n > MAX_UNKNOWNS / 2 {
+        return weighted_variance_by_lyapunov_of(a, p, c);
+    }
+    let (big, out) = augmented(a, c);
+    let m = big.nrows() - n;
+    let blocks = m / 2;
+    let e = big.view((n, 0), (m, n)).into_owned();
+    let af = big.view((n, n), (m, m)).into_owned();
+    let singular = || SolverError::SingularLyapunov {
+        re_i: 0.0,
+        im_i: 0.0,
+        re_j: 0.0,
+        im_j: 0.0,
+    };
+    // X, section by section: A_kk X_k + X_k A' = -(E P)_k - sum_{j<k} A_kj X_j.
+    let ep = &e * p;
+    let mut x = DMatrix::<f64>::zeros(m, n);
+    for k in 0..blocks {
+        let r = 2 * k;
+        let mut rhs = -ep.rows(r, 2).into_owned();
+        for j in 0..k {
+            rhs -= af.view((r, 2 * j), (2, 2)) * x.rows(2 * j, 2);
+        }
+        // Unknowns X_k[i, c] at i + 2 c: (I_n (x) A_kk + A (x) I_2) vec(X_k) = vec(rhs), on
+        // the stack at the largest order (unused unknowns padded with an identity).
+        let akk = af.view((r, r), (2, 2));
+        let mut lhs = SMatrix::<f64, MAX_UNKNOWNS, MAX_UNKNOWNS>::identity();
+        let mut b = SVector::<f64, MAX_UNKNOWNS>::zeros();
+        for col in 0..n {
+            for i in 0..2 {
+                let row = i + 2 * col;
+                lhs[(row, row)] = 0.0;
+                for i2 in 0..2 {
+                    lhs[(row, i2 + 2 * col)] += akk[(i, i2)];
+                }
+                for col2 in 0..n {
+                    lhs[(row, i + 2 * col2)] += a[(col, col2)];
+                }
+                b[row] = rhs[(i, col)];
+            }
+        }
+        let sol = lhs.lu().solve(&b).ok_or_else(singular)?;
+        for col in 0..n {
+            for i in 0..2 {
+                x[(r + i, col)] = sol[i + 2 * col];
+            }
+        }
+    }
+    // Pf, block (k, l) for l <= k: A_kk P_kl + P_kl A_ll' = -Q_kl - sum_{j<k} A_kj P_jl
+    // - sum_{j<l} P_kj A_lj', with Q = E X' + X E' and P_lk = P_kl'.
+    let ex = &e * x.transpose();
+    let q = &ex + ex.transpose();
+    let mut pf = DMatrix::<f64>::zeros(m, m);
+    for k in 0..blocks {
+        for l in 0..=k {
+            let (rk, rl) = (2 * k, 2 * l);
+            let mut rhs = -q.view((rk, rl), (2, 2)).into_owned();
+            for j in 0..k {
+                rhs -= af.view((rk, 2 * j), (2, 2)) * pf.view((2 * j, rl), (2, 2));
+            }
+            for j in 0..l {
+                rhs -= pf.view((rk, 2 * j), (2, 2)) * af.view((rl, 2 * j), (2, 2)).transpose();
+            }
+            let (akk, all) = (af.view((rk, rk), (2, 2)), af.view((rl, rl), (2, 2)));
+            // Unknowns P_kl[i, j] at i + 2 j: (I (x) A_kk + A_ll (x) I) vec(P) = vec(rhs).
+            let mut lhs = Matrix4::<f64>::zeros();
+            for j in 0..2 {
+                for i in 0..2 {
+                    for i2 in 0..2 {
+                        lhs[(i + 2 * j, i2 + 2 * j)] += akk[(i, i2)];
+                    }
+                    for j2 in 0..2 {
+                        lhs[(i + 2 * j, i + 2 * j2)] += all[(j, j2)];
+                    }
+                }
+            }
+            let b = Vector4::from_fn(|u, _| rhs[(u % 2, u / 2)]);
+            let sol = lhs.lu().solve(&b).ok_or_else(singular)?;
+            for j in 0..2 {
+                for i in 0..2 {
+                    pf[(rk + i, rl + j)] = sol[i + 2 * j];
+                    pf[(rl + j, rk + i)] = sol[i + 2 * j];
+                }
+            }
+        }
+    }
+    let (ox, of) = (&out[..n], &out[n..]);
+    let quad = |u: &[f64], mat: &DMatrix<f64>, v: &[f64]| -> f64 {
+        let mut s = 0.0;
+        for (i, ui) in u.iter().enumerate() {
+            for (j, vj) in v.iter().enumerate() {
+                s += ui * mat[(i, j)] * vj;
+            }
+        }
+        s
+    };
+    let v = quad(ox, p, ox) + 2.0 * quad(of, &x, ox) + quad(of, &pf, of);
+    if v.is_finite() {
+        Ok(v.max(0.0))
+    } else {
+        Err(singular())
+    }
+}
+
+/// The largest system of the block solution: two unknowns per state, at the quarter
+/// car's six states; larger systems take the augmented Lyapunov equation.
+const MAX_UNKNOWNS: usize = 12;
+
+/// [`weighted_variance`] for a system larger than the block solution takes: the noise
+/// intensity recovered from `P` (`W = -(A P + P A')`) and the augmented equation.
+fn weighted_variance_by_lyapunov_of(
+    a: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+    c: &[f64],
+) -> Result<f64, SolverError> {
+    let ap = a * p;
+    let w = -(&ap + ap.transpose());
+    weighted_variance_by_lyapunov(a, &w, c)
+}
+
+/// [`weighted_variance`] by the Lyapunov equation of the whole augmented state (order
+/// n + 8, noise intensity `w` on the state): the straightforward method, for checks.
+///
+/// # Errors
+///
+/// The Lyapunov solver's ([`SolverError`]); `A` must be stable.
+pub fn weighted_variance_by_lyapunov(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    c: &[f64],
+) -> Result<f64, SolverError> {
+    let n = a.nrows();
+    let (big, out) = augmented(a, c);
+    let m = big.nrows();
+    let mut big_w = DMatrix::<f64>::zeros(m, m);
+    big_w.view_mut((0, 0), (n, n)).copy_from(w);
+    let p = lyap(&big, &big_w, &LyapSettings::default())?.p;
+    let mut v = 0.0;
+    for i in 0..m {
+        for j in 0..m {
+            v += out[i] * p[(i, j)] * out[j];
+        }
+    }
+    Ok(v.max(0.0))
+}
+
+/// The standard normal distribution function, from the complementary error function
+/// (`std` has neither): the Taylor series of erf below 2, the continued fraction of erfc
+/// (modified Lentz) above, about 1e-15 relative.
+pub fn normal_cdf(x: f64) -> f64 {
+    0.5 * erfc(-x / std::f64::consts::SQRT_2)
+}
+
+/// The complementary error function.
+fn erfc(x: f64) -> f64 {
+    if x < 0.0 {
+        return 2.0 - erfc(-x);
+    }
+    if x < 2.0 {
+        // erf by its Taylor series, then 1 - erf.
+        let mut term = x;
+        let mut sum = x;
+        let x2 = x * x;
+        for k in 1..200 {
+            term *= -x2 / k as f64;
+            let add = term / (2 * k + 1) as f64;
+            sum += add;
+            if add.abs() < 1e-17 * sum.abs() {
+                break;
+            }
+        }
+        return 1.0 - 2.0 / std::f64::consts::PI.sqrt() * sum;
+    }
+    // Continued fraction erfc(x) = exp(-x^2)/sqrt(pi) * 1/(x + 1/2/(x + 1/(x + 3/2/(x + ...)))),
+    // evaluated by the modified Lentz method.
+    let tiny = 1e-300;
+    let mut f = x;
+    let mut c = x;
+    let mut d = 0.0;
+    for k in 1..500 {
+        let a = k as f64 / 2.0;
+        d = x + a * d;
+        d = if d == 0.0 { tiny } else { d };
+        c = x + a / c;
+        c = if c == 0.0 { tiny } else { c };
+        d = 1.0 / d;
+        let delta = c * d;
+        f *= delta;
+        if (delta - 1.0).abs() < 1e-16 {
+            break;
+        }
+    }
+    (-x * x).exp() / std::f64::consts::PI.sqrt() / f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// ISO 2631-1 Table 3's |Wk| (x 1000) at one-third-octave frequencies, to the
+    /// printed digits.
+    #[test]
+    fn wk_reproduces_the_standards_table() {
+        let table = [
+            (0.1, 31.2),
+            (0.2, 121.0),
+            (0.5, 418.0),
+            (1.0, 482.0),
+            (2.0, 531.0),
+            (4.0, 967.0),
+            (5.0, 1039.0),
+            (6.3, 1054.0),
+            (8.0, 1036.0),
+            (10.0, 988.0),
+            (16.0, 768.0),
+            (31.5, 405.0),
+            (80.0, 132.0),
+        ];
+        for (f, printed) in table {
+            let got = 1000.0 * wk_magnitude(f);
+            let unit = if printed < 100.0 { 0.1 } else { 1.0 };
+            assert!((got - printed).abs() <= unit, "{f} Hz: {got} vs {printed}");
+        }
+    }
+
+    /// Phi against values of the standard normal distribution (Abramowitz & Stegun,
+    /// table 26.1) and its symmetry.
+    #[test]
+    fn normal_cdf_matches_tabulated_values() {
+        for (x, p) in [
+            (0.0, 0.5),
+            (1.0, 0.841_344_746_068_543),
+            (-1.0, 0.158_655_253_931_457),
+            (2.0, 0.977_249_868_051_821),
+            (-3.0, 0.001_349_898_031_630),
+            (-5.0, 2.866_515_718_791_94e-7),
+            (-8.0, 6.220_960_574_271_78e-16),
+        ] {
+            let got = normal_cdf(x);
+            assert!((got / p - 1.0).abs() < 1e-12, "{x}: {got} vs {p}");
+        }
+    }
+}
