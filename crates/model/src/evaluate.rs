@@ -469,6 +469,27 @@ pub fn evaluate_constrained(
     )?;
     let multipliers = multipliers.expect("an active design with limits has multipliers");
     let m = &evaluation.metrics;
+    // The result must be the KKT point it claims to be (a check on the search, not part of
+    // it): every limit met, and every limit with a positive multiplier met with equality.
+    if evaluation.report.converged() {
+        let achieved = [m.j2, m.j3, m.j4];
+        let weight = [multipliers.rho2, multipliers.rho3, multipliers.rho_u];
+        for (i, limit) in limits.values().iter().enumerate() {
+            let Some(limit) = limit else { continue };
+            let ratio = achieved[i] / (limit * limit);
+            let off = if weight[i] > 0.0 {
+                (ratio - 1.0).abs()
+            } else {
+                (ratio - 1.0).max(0.0)
+            };
+            if !(off <= KKT_CHECK) {
+                return Err(ModelError::DualNotConverged {
+                    iteration: evaluation.report.iterations,
+                    residual: off,
+                });
+            }
+        }
+    }
     let objective = params.weights.rho1 * m.j1 + params.weights.rho4 * m.j4;
     Ok(ConstrainedEvaluation {
         evaluation,
@@ -478,6 +499,12 @@ pub fn evaluate_constrained(
         objective,
     })
 }
+
+/// The relative error in a limited variance at which a converged constrained design is
+/// refused: met with equality where its multiplier is positive, met elsewhere. The search
+/// stops at 1e-11; the equivalent-linearization iteration moves the final pass's
+/// variances by about its tolerance.
+const KKT_CHECK: f64 = 1e-6;
 
 /// The metrics of the LQR design of one pass at the weights of `q` (for the multipliers'
 /// search), with exact solves.
