@@ -18,6 +18,7 @@ mod road;
 mod settings;
 mod simulate;
 mod stats;
+mod streams;
 
 pub use error::SimError;
 pub use road::{BLOCK, RESYNC};

@@ -16,6 +16,8 @@ use std::sync::OnceLock;
 
 use rand_core::Rng;
 
+use crate::streams::Streams;
+
 const LAYERS: usize = 256;
 /// The start of the tail, r.
 const R: f64 = 3.654_152_885_361_009;
@@ -49,9 +51,19 @@ fn tables() -> &'static Tables {
 }
 
 /// A uniform number in [0, 1) from the top 53 bits of a word.
-#[inline]
+#[inline(always)]
 pub fn unit(bits: u64) -> f64 {
-    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    exact_f64(bits >> 11) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// `n as f64` for `n < 2^53` (exact), in operations every SIMD level has: the low 52 bits
+/// as the mantissa of 2^52 less 2^52, plus 2^52 if bit 52 is set. Without AVX-512DQ there
+/// is no vector conversion of 64-bit integers, and `as f64` would leave the lanes scalar.
+#[inline(always)]
+fn exact_f64(n: u64) -> f64 {
+    const TWO52: u64 = 0x4330_0000_0000_0000;
+    let low = f64::from_bits(TWO52 | (n & ((1 << 52) - 1))) - f64::from_bits(TWO52);
+    low + f64::from_bits((n >> 52).wrapping_neg() & TWO52)
 }
 
 /// A uniform number in (0, 1].
@@ -91,6 +103,33 @@ impl Ziggurat {
             slow(t, rng, bits)
         }
     }
+
+    /// One standard normal deviate in every lane, each from its own stream: exactly the
+    /// draw of [`Self::sample`] on the lane's stream. The fast path runs on all lanes at
+    /// once; a lane outside its layer (about 1% of draws) finishes on the scalar slow path,
+    /// with words of its own.
+    #[inline(always)]
+    pub(crate) fn sample_lanes<const L: usize>(&self, streams: &mut Streams<L>) -> [f64; L] {
+        let t = self.0;
+        let bits = streams.take();
+        let mut x = [0.0; L];
+        let mut inside = [false; L];
+        for l in 0..L {
+            let i = (bits[l] & 0xff) as usize;
+            let v = unit(bits[l]) * t.x[i];
+            inside[l] = v < t.x[i + 1];
+            // The sign bit from bit 8, as `-v` would set it.
+            x[l] = f64::from_bits(v.to_bits() ^ ((bits[l] & 0x100) << 55));
+        }
+        if !inside.iter().all(|&a| a) {
+            for l in 0..L {
+                if !inside[l] {
+                    x[l] = slow(t, &mut streams.lane(l), bits[l]);
+                }
+            }
+        }
+        x
+    }
 }
 
 #[inline(never)]
@@ -127,6 +166,41 @@ mod tests {
     use super::*;
     use rand_chacha::ChaCha8Rng;
     use rand_core::SeedableRng;
+
+    #[test]
+    fn the_conversion_is_as_f64_and_the_lanes_draw_what_the_scalar_draw_does() {
+        for n in [
+            0,
+            1,
+            2,
+            (1 << 52) - 1,
+            1 << 52,
+            (1 << 52) + 1,
+            (1 << 53) - 1,
+        ] {
+            assert_eq!(exact_f64(n).to_bits(), (n as f64).to_bits(), "{n}");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..10_000 {
+            let n = rng.next_u64() >> 11;
+            assert_eq!(exact_f64(n).to_bits(), (n as f64).to_bits(), "{n}");
+        }
+        let z = Ziggurat::get();
+        let mut streams = Streams::<5>::new(9, 100);
+        let mut scalar: Vec<ChaCha8Rng> = (0..5)
+            .map(|l| {
+                let mut r = ChaCha8Rng::seed_from_u64(9);
+                r.set_stream(100 + l);
+                r
+            })
+            .collect();
+        for _ in 0..20_000 {
+            let x = z.sample_lanes(&mut streams);
+            for (l, r) in scalar.iter_mut().enumerate() {
+                assert_eq!(x[l].to_bits(), z.sample(r).to_bits());
+            }
+        }
+    }
 
     #[test]
     fn the_layers_close_at_zero_and_the_draws_have_normal_moments_and_quantiles() {

@@ -28,8 +28,9 @@ use rand_core::Rng;
 use ridelab_model::Road;
 
 use crate::fft::Plan;
-use crate::normal::{normal, unit, Ziggurat};
+use crate::normal::{unit, Ziggurat};
 use crate::settings::{Generator, Shinozuka};
+use crate::streams::Streams;
 
 /// Half steps produced at a time.
 pub const BLOCK: usize = 16;
@@ -182,13 +183,11 @@ impl<const L: usize> Lanes<L> {
     /// Draws each lane's randomness from its stream and returns the state with the road
     /// height at t = 0.
     #[inline(always)]
-    pub fn new(shared: &Shared, rngs: &mut [ChaCha8Rng; L], dt: f64) -> (Self, [f64; L]) {
+    pub fn new(shared: &Shared, streams: &mut Streams<L>, dt: f64) -> (Self, [f64; L]) {
         match shared {
             Shared::Exact { sigma, .. } => {
-                let mut h = [0.0; L];
-                for l in 0..L {
-                    h[l] = sigma * normal(&mut rngs[l]);
-                }
+                let xi = Ziggurat::get().sample_lanes(streams);
+                let h = xi.map(|x| sigma * x);
                 (Self::Exact { h }, h)
             }
             Shared::Fft {
@@ -203,7 +202,7 @@ impl<const L: usize> Lanes<L> {
                 let mut im = vec![[0.0; L]; half];
                 for l in 0..L {
                     for k in 0..half {
-                        let (c, s) = circle(&mut rngs[l]);
+                        let (c, s) = circle(streams.rng(l));
                         if k == 0 {
                             re[0][l] = std::f64::consts::SQRT_2 * amplitude[0] * c;
                         } else {
@@ -260,7 +259,7 @@ impl<const L: usize> Lanes<L> {
                 let mut theta = vec![[0.0; L]; n];
                 let mut h0 = [0.0; L];
                 for l in 0..L {
-                    let rng = &mut rngs[l];
+                    let rng = streams.rng(l);
                     for t in theta.iter_mut() {
                         t[l] = 2.0 * std::f64::consts::PI * unit(rng.next_u64());
                     }
@@ -304,7 +303,7 @@ impl<const L: usize> Lanes<L> {
 
     /// The next `out.len()` (at most [`BLOCK`]) half steps' road heights.
     #[inline(always)]
-    pub fn fill(&mut self, shared: &Shared, rngs: &mut [ChaCha8Rng; L], out: &mut [[f64; L]]) {
+    pub fn fill(&mut self, shared: &Shared, streams: &mut Streams<L>, out: &mut [[f64; L]]) {
         debug_assert!(out.len() <= BLOCK);
         match (self, shared) {
             (
@@ -315,8 +314,9 @@ impl<const L: usize> Lanes<L> {
             ) => {
                 let z = Ziggurat::get();
                 for o in out.iter_mut() {
+                    let xi = z.sample_lanes(streams);
                     for l in 0..L {
-                        h[l] = *rho * h[l] + *innovation * z.sample(&mut rngs[l]);
+                        h[l] = *rho * h[l] + *innovation * xi[l];
                     }
                     *o = *h;
                 }

@@ -23,16 +23,15 @@
 //! Differential Equations I*, section II.1.
 
 use nalgebra::DMatrix;
-use rand_chacha::ChaCha8Rng;
-use rand_core::SeedableRng;
 use rayon::prelude::*;
 use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params};
 
 use crate::fft::{welch, Plan};
-use crate::normal::normal;
+use crate::normal::Ziggurat;
 use crate::road::{Lanes, Shared, BLOCK};
 use crate::settings::{Generator, Kernel, Settings, Start};
 use crate::stats::Statistics;
+use crate::streams::Streams;
 use crate::SimError;
 
 /// The largest `dt |lambda|` admitted, with lambda the fastest eigenvalue of the
@@ -550,21 +549,19 @@ fn axpy<const L: usize>(s: &State<L>, f: f64, d: &State<L>, out: &mut State<L>) 
 fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let k = &ctx.consts;
     let dt = ctx.dt;
-    let mut rngs: [ChaCha8Rng; L] = std::array::from_fn(|l| {
-        let mut r = ChaCha8Rng::seed_from_u64(ctx.seed);
-        r.set_stream((first + l) as u64);
-        r
-    });
-    let (mut road, h0) = Lanes::<L>::new(&ctx.shared, &mut rngs, dt);
+    let mut streams = Streams::<L>::new(ctx.seed, first);
+    let (mut road, h0) = Lanes::<L>::new(&ctx.shared, &mut streams, dt);
     let mut s: State<L> = [[0.0; L]; 5];
     if ctx.start == Start::Stationary {
         let c = &ctx.chol;
+        let z = Ziggurat::get();
+        let mut deviates = [[0.0; L]; 6];
+        for d in deviates.iter_mut().skip(1) {
+            *d = z.sample_lanes(&mut streams);
+        }
         for l in 0..L {
-            let mut xi = [0.0; 6];
+            let mut xi: [f64; 6] = std::array::from_fn(|i| deviates[i][l]);
             xi[0] = if c[0][0] > 0.0 { h0[l] / c[0][0] } else { 0.0 };
-            for x in xi.iter_mut().skip(1) {
-                *x = normal(&mut rngs[l]);
-            }
             for i in 1..6 {
                 s[i - 1][l] = (0..=i).map(|j| c[i][j] * xi[j]).sum();
             }
@@ -584,7 +581,7 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut step = 0u64;
     while step < ctx.steps {
         let n = (BLOCK as u64 / 2).min(ctx.steps - step) as usize;
-        road.fill(&ctx.shared, &mut rngs, &mut h[1..=2 * n]);
+        road.fill(&ctx.shared, &mut streams, &mut h[1..=2 * n]);
         for i in 0..n {
             let j = step + i as u64;
             derivative::<L, N>(k, &s, &h[2 * i], &mut k1, &mut u);
