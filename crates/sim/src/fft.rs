@@ -98,6 +98,20 @@ impl Plan {
 /// Welch, P. D. (1967), "The use of fast Fourier transform for the estimation of power
 /// spectra", *IEEE Trans. Audio and Electroacoustics* 15(2).
 pub fn welch(series: &[f64], segment: usize, dt: f64, plan: &Plan) -> Vec<f64> {
+    welch_lanes::<4>(series, segment, dt, plan)
+}
+
+/// [`welch`] with `L` segments transformed side by side. Each segment's periodogram is the
+/// one-lane transform's (each lane does the scalar operations), and they are added in
+/// segment order, so the result does not depend on `L`. Inlined, so that it runs at the
+/// width of the caller's code path.
+#[inline(always)]
+pub(crate) fn welch_lanes<const L: usize>(
+    series: &[f64],
+    segment: usize,
+    dt: f64,
+    plan: &Plan,
+) -> Vec<f64> {
     debug_assert_eq!(plan.len(), segment);
     let window: Vec<f64> = (0..segment)
         .map(|j| {
@@ -107,21 +121,29 @@ pub fn welch(series: &[f64], segment: usize, dt: f64, plan: &Plan) -> Vec<f64> {
         .collect();
     let power: f64 = window.iter().map(|w| w * w).sum();
     let mut psd = vec![0.0; segment / 2 + 1];
-    let mut segments = 0usize;
-    let mut start = 0;
-    let mut re = vec![[0.0; 1]; segment];
-    let mut im = vec![[0.0; 1]; segment];
-    while start + segment <= series.len() {
-        for j in 0..segment {
-            re[j] = [series[start + j] * window[j]];
-            im[j] = [0.0];
+    let segments = if series.len() >= segment {
+        (series.len() - segment) / (segment / 2) + 1
+    } else {
+        0
+    };
+    let mut re = vec![[0.0; L]; segment];
+    let mut im = vec![[0.0; L]; segment];
+    for group in (0..segments).step_by(L) {
+        let count = (segments - group).min(L);
+        for l in 0..L {
+            let start = (group + l.min(count - 1)) * (segment / 2);
+            let x = &series[start..start + segment];
+            for ((r, &v), &w) in re.iter_mut().zip(x).zip(&window) {
+                r[l] = v * w;
+            }
         }
+        im.iter_mut().for_each(|v| *v = [0.0; L]);
         plan.transform(&mut re, &mut im);
-        for (k, p) in psd.iter_mut().enumerate() {
-            *p += re[k][0] * re[k][0] + im[k][0] * im[k][0];
+        for l in 0..count {
+            for (k, p) in psd.iter_mut().enumerate() {
+                *p += re[k][l] * re[k][l] + im[k][l] * im[k][l];
+            }
         }
-        segments += 1;
-        start += segment / 2;
     }
     let scale = dt / (2.0 * std::f64::consts::PI * power * segments.max(1) as f64);
     psd.iter_mut().for_each(|p| *p *= scale);
@@ -131,6 +153,15 @@ pub fn welch(series: &[f64], segment: usize, dt: f64, plan: &Plan) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn welch_gives_the_same_bits_for_any_number_of_segments_side_by_side() {
+        let series: Vec<f64> = (0..1000).map(|j| ((j * j) % 17) as f64 - 8.0).collect();
+        let plan = Plan::new(64, false);
+        let one = welch_lanes::<1>(&series, 64, 0.01, &plan);
+        assert_eq!(one, welch_lanes::<4>(&series, 64, 0.01, &plan));
+        assert_eq!(one, welch_lanes::<8>(&series, 64, 0.01, &plan));
+    }
 
     #[test]
     fn the_lane_transform_is_the_direct_sum_in_every_lane() {

@@ -26,7 +26,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params};
 
-use crate::fft::{welch, Plan};
+use crate::fft::{welch_lanes, Plan};
 use crate::normal::Ziggurat;
 use crate::road::{Lanes, Shared, BLOCK};
 use crate::settings::{Generator, Kernel, Settings, Start};
@@ -625,13 +625,13 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
             });
         }
     }
-    let psd: Vec<Vec<f64>> = match &ctx.psd {
-        Some(plan) => series
-            .iter()
-            .map(|x| welch(x, plan.len(), dt, plan))
-            .collect(),
-        None => Vec::new(),
-    };
+    // A loop, not a closure, so that the estimate is compiled into this code path.
+    let mut psd = Vec::with_capacity(series.len());
+    if let Some(plan) = &ctx.psd {
+        for x in &series {
+            psd.push(welch_lanes::<L>(x, plan.len(), dt, plan));
+        }
+    }
     let mut psd = psd.into_iter();
     Ok((0..count)
         .map(|l| SampleOut {
