@@ -165,17 +165,46 @@ pub(crate) enum Lanes<const L: usize> {
     },
 }
 
-/// A uniform point on the unit circle (cos, sin of a uniform phase), by rejection.
-#[inline]
-fn circle(rng: &mut ChaCha8Rng) -> (f64, f64) {
-    loop {
-        let x = 2.0 * unit(rng.next_u64()) - 1.0;
-        let y = 2.0 * unit(rng.next_u64()) - 1.0;
-        let r2 = x * x + y * y;
-        if r2 <= 1.0 && r2 > 1e-300 {
-            let r = r2.sqrt();
-            return (x / r, y / r);
+/// Uniform points on the unit circle (cos, sin of a uniform phase), `c.len()` of them, by
+/// rejection: a pair of words gives the candidate `(2 u1 - 1, 2 u2 - 1)`, kept if inside the
+/// disc (and not at its centre) and scaled onto the circle. In bulk: candidates a batch of
+/// words at a time, then the kept ones in order, then their scaling, each a loop the
+/// compiler can vectorize; `rng` is left just after the last pair used, as one candidate at
+/// a time would leave it. `r2` is scratch of the same length.
+#[inline(always)]
+fn circles(rng: &mut ChaCha8Rng, c: &mut [f64], s: &mut [f64], r2: &mut [f64]) {
+    const PAIRS: usize = 256;
+    let n = c.len();
+    let start = rng.get_word_pos();
+    let mut used = 0u128;
+    let mut bytes = [0u8; 16 * PAIRS];
+    let (mut x, mut y, mut d) = ([0.0; PAIRS], [0.0; PAIRS], [0.0; PAIRS]);
+    let mut done = 0;
+    while done < n {
+        rng.fill_bytes(&mut bytes);
+        for (p, w) in bytes.chunks_exact(16).enumerate() {
+            let (a, b) = w.split_at(8);
+            x[p] = 2.0 * unit(u64::from_le_bytes(a.try_into().expect("8 bytes"))) - 1.0;
+            y[p] = 2.0 * unit(u64::from_le_bytes(b.try_into().expect("8 bytes"))) - 1.0;
+            d[p] = x[p] * x[p] + y[p] * y[p];
         }
+        let mut p = 0;
+        while p < PAIRS && done < n {
+            // Written always, kept (the count advanced) only if inside.
+            c[done] = x[p];
+            s[done] = y[p];
+            r2[done] = d[p];
+            done += usize::from(d[p] <= 1.0 && d[p] > 1e-300);
+            p += 1;
+        }
+        used += p as u128;
+    }
+    // Four 32-bit words a pair.
+    rng.set_word_pos(start + 4 * used);
+    for ((c, s), r2) in c.iter_mut().zip(s.iter_mut()).zip(r2.iter()) {
+        let r = r2.sqrt();
+        *c /= r;
+        *s /= r;
     }
 }
 
@@ -200,44 +229,57 @@ impl<const L: usize> Lanes<L> {
                 // X_k = A_k / sqrt(2) e^(i phi_k) for k >= 1, X_0 = sqrt(2) A_0 cos(phi_0).
                 let mut re = vec![[0.0; L]; half];
                 let mut im = vec![[0.0; L]; half];
-                for l in 0..L {
-                    for k in 0..half {
-                        let (c, s) = circle(streams.rng(l));
+                let scale: Vec<f64> = amplitude
+                    .iter()
+                    .enumerate()
+                    .map(|(k, a)| {
                         if k == 0 {
-                            re[0][l] = std::f64::consts::SQRT_2 * amplitude[0] * c;
+                            std::f64::consts::SQRT_2 * a
                         } else {
-                            let a = amplitude[k] * std::f64::consts::FRAC_1_SQRT_2;
-                            re[k][l] = a * c;
-                            im[k][l] = a * s;
+                            a * std::f64::consts::FRAC_1_SQRT_2
                         }
+                    })
+                    .collect();
+                let (mut c, mut s, mut r2) = (vec![0.0; half], vec![0.0; half], vec![0.0; half]);
+                for l in 0..L {
+                    circles(streams.rng(l), &mut c, &mut s, &mut r2);
+                    re[0][l] = scale[0] * c[0];
+                    for k in 1..half {
+                        re[k][l] = scale[k] * c[k];
+                        im[k][l] = scale[k] * s[k];
                     }
                 }
                 // Y_k = E_k + i O_k, E_k = X_k + conj X_(M/2-k), O_k = (X_k - conj
-                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs.
+                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs (k, M/2 - k)
+                // for 0 < k < M/4, the ends apart so that the middle runs without branches.
                 let pack = |xr: f64, xi: f64, cr: f64, ci: f64, (wr, wi): (f64, f64)| {
                     let (er, ei) = (xr + cr, xi - ci);
                     let (dr, di) = (xr - cr, xi + ci);
                     let (or, oi) = (dr * wr - di * wi, dr * wi + di * wr);
                     (er - oi, ei + or)
                 };
-                for k in 0..=half / 2 {
+                for l in 0..L {
+                    let y0 = pack(re[0][l], im[0][l], 0.0, 0.0, rotation[0]);
+                    re[0][l] = y0.0;
+                    im[0][l] = y0.1;
+                }
+                for k in 1..half / 2 {
                     let j = half - k;
+                    let (wk, wj) = (rotation[k], rotation[j]);
+                    let (xr, xi, cr, ci) = (re[k], im[k], re[j], im[j]);
+                    let (mut ykr, mut yki, mut yjr, mut yji) =
+                        ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
                     for l in 0..L {
-                        let (xr, xi) = (re[k][l], im[k][l]);
-                        let (cr, ci) = if j < half {
-                            (re[j][l], im[j][l])
-                        } else {
-                            (0.0, 0.0)
-                        };
-                        let yk = pack(xr, xi, cr, ci, rotation[k]);
-                        if j < half && j != k {
-                            let yj = pack(cr, ci, xr, xi, rotation[j]);
-                            re[j][l] = yj.0;
-                            im[j][l] = yj.1;
-                        }
-                        re[k][l] = yk.0;
-                        im[k][l] = yk.1;
+                        (ykr[l], yki[l]) = pack(xr[l], xi[l], cr[l], ci[l], wk);
+                        (yjr[l], yji[l]) = pack(cr[l], ci[l], xr[l], xi[l], wj);
                     }
+                    (re[k], im[k], re[j], im[j]) = (ykr, yki, yjr, yji);
+                }
+                let m = half / 2;
+                for l in 0..L {
+                    let ym = pack(re[m][l], im[m][l], re[m][l], im[m][l], rotation[m]);
+                    re[m][l] = ym.0;
+                    im[m][l] = ym.1;
                 }
                 plan.transform(&mut re, &mut im);
                 let h0 = re[0];
