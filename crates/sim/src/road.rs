@@ -11,8 +11,9 @@
 //!   PSD of the road *sampled* every `Delta`, the folded (aliased) S_h
 //!   `S(w) = sigma^2 Delta / (2 pi) sinh(aV Delta) / (cosh(aV Delta) - cos(w Delta))`,
 //!   whose integral over the band is sigma^2: the samples have the statistics of the exact
-//!   process at the stages. The random phases are uniform points on the circle (by
-//!   rejection, no trigonometry); the real sequence comes from one complex FFT of half its
+//!   process at the stages. Each random phase takes one word of the sample's stream (k in
+//!   order), its cosine and sine come from polynomials of IEEE operations only (`turn`, no
+//!   libm), vectorized over the lanes; the real sequence comes from one complex FFT of half its
 //!   length (the even and odd points as real and imaginary parts).
 //! - `shinozuka`: the paper's harmonic superposition of the white noise W (section 10,
 //!   N harmonics, jitter, random phases), passed exactly through the road filter: each
@@ -23,7 +24,6 @@
 //!   from its closed form every [`RESYNC`] half steps, which bounds the rounding error;
 //!   16 half steps at a time so that each harmonic's state is loaded once per block.
 
-use rand_chacha::ChaCha8Rng;
 use rand_core::Rng;
 use ridelab_model::Road;
 
@@ -165,47 +165,60 @@ pub(crate) enum Lanes<const L: usize> {
     },
 }
 
-/// Uniform points on the unit circle (cos, sin of a uniform phase), `c.len()` of them, by
-/// rejection: a pair of words gives the candidate `(2 u1 - 1, 2 u2 - 1)`, kept if inside the
-/// disc (and not at its centre) and scaled onto the circle. In bulk: candidates a batch of
-/// words at a time, then the kept ones in order, then their scaling, each a loop the
-/// compiler can vectorize; `rng` is left just after the last pair used, as one candidate at
-/// a time would leave it. `r2` is scratch of the same length.
+/// `(cos 2 pi u, sin 2 pi u)` for `u = unit(word)` in [0, 1), from IEEE additions and multiplications
+/// alone (no libm, no FMA), so that every lane and code path gives the same bits: `4u` is
+/// split into the nearest quarter turn `q` and a remainder `r` in [-1/2, 1/2] (both exact,
+/// by the 1.5 * 2^52 rounding trick), the angle `a = r pi / 2` (|a| <= pi/4) has its sine
+/// and cosine from their Taylor series to degree 17 and 18 (truncation below 1e-19), and the
+/// quarter turns swap and negate them. Accurate to a few ulp.
+/// The quarter turns are applied with bit masks, not branches, so that a loop of turns
+/// vectorizes.
 #[inline(always)]
-fn circles(rng: &mut ChaCha8Rng, c: &mut [f64], s: &mut [f64], r2: &mut [f64]) {
-    const PAIRS: usize = 256;
-    let n = c.len();
-    let start = rng.get_word_pos();
-    let mut used = 0u128;
-    let mut bytes = [0u8; 16 * PAIRS];
-    let (mut x, mut y, mut d) = ([0.0; PAIRS], [0.0; PAIRS], [0.0; PAIRS]);
-    let mut done = 0;
-    while done < n {
-        rng.fill_bytes(&mut bytes);
-        for (p, w) in bytes.chunks_exact(16).enumerate() {
-            let (a, b) = w.split_at(8);
-            x[p] = 2.0 * unit(u64::from_le_bytes(a.try_into().expect("8 bytes"))) - 1.0;
-            y[p] = 2.0 * unit(u64::from_le_bytes(b.try_into().expect("8 bytes"))) - 1.0;
-            d[p] = x[p] * x[p] + y[p] * y[p];
-        }
-        let mut p = 0;
-        while p < PAIRS && done < n {
-            // Written always, kept (the count advanced) only if inside.
-            c[done] = x[p];
-            s[done] = y[p];
-            r2[done] = d[p];
-            done += usize::from(d[p] <= 1.0 && d[p] > 1e-300);
-            p += 1;
-        }
-        used += p as u128;
+fn turn(word: u64) -> (f64, f64) {
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // sin a = a + a z S(z), cos a = 1 - z (1/2 - z C(z)): the coefficients +-1/k! from
+    // degree 17 and 18 down.
+    const S: [f64; 8] = [
+        1.0 / 355_687_428_096_000.0,
+        -1.0 / 1_307_674_368_000.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 362_880.0,
+        -1.0 / 5_040.0,
+        1.0 / 120.0,
+        -1.0 / 6.0,
+    ];
+    const C: [f64; 8] = [
+        -1.0 / 6_402_373_705_728_000.0,
+        1.0 / 20_922_789_888_000.0,
+        -1.0 / 87_178_291_200.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 40_320.0,
+        -1.0 / 720.0,
+        1.0 / 24.0,
+    ];
+    let t = 4.0 * unit(word);
+    let rounded = t + ROUND;
+    let q = rounded.to_bits() & 3;
+    let a = (t - (rounded - ROUND)) * std::f64::consts::FRAC_PI_2;
+    let z = a * a;
+    let mut ps = S[0];
+    let mut pc = C[0];
+    for k in 1..8 {
+        ps = ps * z + S[k];
+        pc = pc * z + C[k];
     }
-    // Four 32-bit words a pair.
-    rng.set_word_pos(start + 4 * used);
-    for ((c, s), r2) in c.iter_mut().zip(s.iter_mut()).zip(r2.iter()) {
-        let r = r2.sqrt();
-        *c /= r;
-        *s /= r;
-    }
+    let s = (a + a * (z * ps)).to_bits();
+    let c = (1.0 - z * (0.5 - z * pc)).to_bits();
+    // Odd quarter turns swap cosine and sine; turns 1 and 2 negate the cosine, 2 and 3 the
+    // sine.
+    let swap = 0u64.wrapping_sub(q & 1);
+    let x = (c & !swap) | (s & swap);
+    let y = (s & !swap) | (c & swap);
+    let cos = f64::from_bits(x ^ (((q ^ (q >> 1)) & 1) << 63));
+    let sin = f64::from_bits(y ^ ((q >> 1) << 63));
+    (cos, sin)
 }
 
 impl<const L: usize> Lanes<L> {
@@ -240,15 +253,33 @@ impl<const L: usize> Lanes<L> {
                         }
                     })
                     .collect();
-                let (mut c, mut s, mut r2) = (vec![0.0; half], vec![0.0; half], vec![0.0; half]);
-                for l in 0..L {
-                    circles(streams.rng(l), &mut c, &mut s, &mut r2);
-                    re[0][l] = scale[0] * c[0];
-                    for k in 1..half {
-                        re[k][l] = scale[k] * c[k];
-                        im[k][l] = scale[k] * s[k];
+                // One word of every lane's stream for each phase, k in order, a row of words
+                // at a time; the turns of all lanes' words in one loop over the flattened
+                // rows, which the compiler vectorizes.
+                const ROWS: usize = 32;
+                let mut words = [[0u64; L]; ROWS];
+                let (mut c, mut s) = ([[0.0; L]; ROWS], [[0.0; L]; ROWS]);
+                for k0 in (0..half).step_by(ROWS) {
+                    let rows = ROWS.min(half - k0);
+                    for w in words.iter_mut().take(rows) {
+                        *w = streams.take();
+                    }
+                    for ((w, c), s) in words.as_flattened()[..rows * L]
+                        .iter()
+                        .zip(c.as_flattened_mut())
+                        .zip(s.as_flattened_mut())
+                    {
+                        (*c, *s) = turn(*w);
+                    }
+                    for (i, k) in (k0..k0 + rows).enumerate() {
+                        for l in 0..L {
+                            re[k][l] = scale[k] * c[i][l];
+                            im[k][l] = scale[k] * s[i][l];
+                        }
                     }
                 }
+                // X_0 is real.
+                im[0] = [0.0; L];
                 // Y_k = E_k + i O_k, E_k = X_k + conj X_(M/2-k), O_k = (X_k - conj
                 // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs (k, M/2 - k)
                 // for 0 < k < M/4, the ends apart so that the middle runs without branches.
@@ -415,5 +446,33 @@ impl<const L: usize> Lanes<L> {
             }
             _ => unreachable!("generator state and shared tables of different kinds"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_turn_is_libms_cosine_and_sine_of_two_pi_u_to_rounding() {
+        let mut worst = 0.0f64;
+        for i in 0..200_000u64 {
+            // Every quarter turn's ends and the points between.
+            let even = ((i as f64 / 200_000.0) * (1u64 << 53) as f64) as u64;
+            for word in [i.wrapping_mul(0x9e37_79b9_7f4a_7c15), even << 11] {
+                let (c, s) = turn(word);
+                let u = unit(word);
+                let angle = 2.0 * std::f64::consts::PI * u;
+                worst = worst
+                    .max((c - angle.cos()).abs())
+                    .max((s - angle.sin()).abs())
+                    .max((c * c + s * s - 1.0).abs());
+            }
+        }
+        // The angle 2 pi u itself is rounded to 4.4e-16 x 2 pi; the series to below 1e-19.
+        assert!(worst < 3e-15, "largest difference {worst:e}");
+        assert_eq!(turn(0), (1.0, 0.0));
+        let quarter = turn(1 << 62);
+        assert!(quarter.0.abs() < 1e-16 && quarter.1 == 1.0);
     }
 }
