@@ -104,10 +104,10 @@ impl Ziggurat {
         }
     }
 
-    /// One standard normal deviate in every lane, each from its own stream: exactly the
-    /// draw of [`Self::sample`] on the lane's stream. The fast path runs on all lanes at
-    /// once; a lane outside its layer (about 1% of draws) finishes on the scalar slow path,
-    /// with words of its own.
+    /// One standard normal deviate in every lane, each from its own stream: one word of
+    /// every lane's stream, and for a lane outside its layer (about 1% of draws) the scalar
+    /// slow path of [`Self::sample`] with its further words from the lane's side stream, so
+    /// that the lanes stay in step. The fast path runs on all lanes at once.
     #[inline(always)]
     pub(crate) fn sample_lanes<const L: usize>(&self, streams: &mut Streams<L>) -> [f64; L] {
         let t = self.0;
@@ -124,7 +124,7 @@ impl Ziggurat {
         if !inside.iter().all(|&a| a) {
             for l in 0..L {
                 if !inside[l] {
-                    x[l] = slow(t, &mut streams.lane(l), bits[l]);
+                    x[l] = slow(t, &mut streams.side(l), bits[l]);
                 }
             }
         }
@@ -164,8 +164,26 @@ fn slow<R: Rng + ?Sized>(t: &Tables, rng: &mut R, first: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::streams::SIDE;
     use rand_chacha::ChaCha8Rng;
-    use rand_core::SeedableRng;
+    use rand_core::{SeedableRng, TryRng};
+    use std::convert::Infallible;
+
+    /// A generator that hands out the words of an iterator.
+    struct FromWords<'a, I: Iterator<Item = u64>>(&'a mut I);
+
+    impl<I: Iterator<Item = u64>> TryRng for FromWords<'_, I> {
+        type Error = Infallible;
+        fn try_next_u32(&mut self) -> Result<u32, Infallible> {
+            Ok(self.0.next().expect("words") as u32)
+        }
+        fn try_next_u64(&mut self) -> Result<u64, Infallible> {
+            Ok(self.0.next().expect("words"))
+        }
+        fn try_fill_bytes(&mut self, _: &mut [u8]) -> Result<(), Infallible> {
+            unreachable!("the Ziggurat reads words")
+        }
+    }
 
     #[test]
     fn the_conversion_is_as_f64_and_the_lanes_draw_what_the_scalar_draw_does() {
@@ -187,19 +205,28 @@ mod tests {
         }
         let z = Ziggurat::get();
         let mut streams = Streams::<5>::new(9, 100);
-        let mut scalar: Vec<ChaCha8Rng> = (0..5)
-            .map(|l| {
-                let mut r = ChaCha8Rng::seed_from_u64(9);
-                r.set_stream(100 + l);
-                r
-            })
-            .collect();
+        let stream = |s: u64| {
+            let mut r = ChaCha8Rng::seed_from_u64(9);
+            r.set_stream(s);
+            r
+        };
+        let mut main: Vec<ChaCha8Rng> = (0..5).map(|l| stream(100 + l)).collect();
+        let mut side: Vec<ChaCha8Rng> = (0..5).map(|l| stream(SIDE + 100 + l)).collect();
+        let mut slow_words = 0;
         for _ in 0..20_000 {
             let x = z.sample_lanes(&mut streams);
-            for (l, r) in scalar.iter_mut().enumerate() {
-                assert_eq!(x[l].to_bits(), z.sample(r).to_bits());
+            for l in 0..5 {
+                // The scalar draw on the lane's word, then on its side stream.
+                let first = main[l].next_u64();
+                let mut words = std::iter::once(first).chain(std::iter::from_fn(|| {
+                    slow_words += 1;
+                    Some(side[l].next_u64())
+                }));
+                let mut rng = FromWords(&mut words);
+                assert_eq!(x[l].to_bits(), z.sample(&mut rng).to_bits());
             }
         }
+        assert!(slow_words > 100, "{slow_words} words from the side streams");
     }
 
     #[test]

@@ -24,7 +24,6 @@
 //!   from its closed form every [`RESYNC`] half steps, which bounds the rounding error;
 //!   16 half steps at a time so that each harmonic's state is loaded once per block.
 
-use rand_core::Rng;
 use ridelab_model::Road;
 
 use crate::fft::Plan;
@@ -331,22 +330,28 @@ impl<const L: usize> Lanes<L> {
                 let mut w = vec![[0.0; L]; n];
                 let mut theta = vec![[0.0; L]; n];
                 let mut h0 = [0.0; L];
-                for l in 0..L {
-                    let rng = streams.rng(l);
-                    for t in theta.iter_mut() {
-                        t[l] = 2.0 * std::f64::consts::PI * unit(rng.next_u64());
+                // The phases, then the jitters (k >= 2, 1-based), one word of every lane's
+                // stream for each, in that order.
+                for t in theta.iter_mut() {
+                    let words = streams.take();
+                    for l in 0..L {
+                        t[l] = 2.0 * std::f64::consts::PI * unit(words[l]);
                     }
-                    let width = settings.jitter * dw;
-                    for (k, wk) in w.iter_mut().enumerate() {
-                        let centre = settings.lower + (k as f64 + 0.5) * dw;
-                        // Drawn for k >= 2 (1-based) only: the first harmonic keeps w_1.
-                        let jitter = if k == 0 {
-                            0.0
-                        } else {
-                            (unit(rng.next_u64()) - 0.5) * width
+                }
+                let width = settings.jitter * dw;
+                for (k, wk) in w.iter_mut().enumerate() {
+                    let centre = settings.lower + (k as f64 + 0.5) * dw;
+                    // The first harmonic keeps w_1.
+                    let words = if k == 0 { None } else { Some(streams.take()) };
+                    for l in 0..L {
+                        let jitter = match words {
+                            None => 0.0,
+                            Some(words) => (unit(words[l]) - 0.5) * width,
                         };
                         wk[l] = centre + jitter;
                     }
+                }
+                for l in 0..L {
                     for k in 0..n {
                         let wk = w[k][l];
                         b[k][l] = std::f64::consts::SQRT_2 * amplitude / wk.hypot(*pole);

@@ -1,52 +1,62 @@
-//! The random words of `L` samples side by side: one ChaCha8 stream per sample, read in
-//! bulk (a ChaCha refill of 32 words at a time) into a buffer laid out by word, so that the
-//! fast path of a draw reads one word of every lane with one vector load.
+//! The random words of `L` samples side by side. Sample i reads ChaCha8 stream i (that of
+//! `rand_chacha`'s `ChaCha8Rng` seeded with the seed, `set_stream(i)`, its 64-bit words in
+//! order) one word per draw, with all lanes in step; this module computes those words
+//! itself, a block of every lane at a time in one loop over the lanes whose body is the
+//! whole block function written out (no inner loop), which the compiler vectorizes across
+//! lanes, into a buffer laid out by word, so that a draw reads one word of every lane with
+//! one vector load. The rare draw that needs more than one word (the Ziggurat's wedges and
+//! tail) takes the others from the sample's side stream, ChaCha8 stream `2^63 + i`
+//! ([`SIDE`]), so that the lanes never fall out of step.
 //!
-//! Every lane's words are its stream's 64-bit words in stream order (each the little-endian
-//! pair of 32-bit ChaCha words, as `next_u64` returns them): the buffer only changes when a
-//! word is generated, never which word a draw gets. A lane that needs words of its own (the
-//! Ziggurat's rare slow path, a rejected candidate) takes them from its column, which then
-//! moves up by one and is topped up from the lane's stream, so the other lanes' words stay
-//! where they are and all lanes keep one common cursor.
+//! ## Reference
+//!
+//! Bernstein, D. J. (2008), "ChaCha, a variant of Salsa20" (8 rounds here).
 
 use std::convert::Infallible;
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng, TryRng};
 
-/// Words buffered per lane: one ChaCha8 refill (four blocks of 64 bytes).
-const WORDS: usize = 32;
+/// The side stream of sample i is stream `SIDE + i`.
+pub const SIDE: u64 = 1 << 63;
+
+/// Blocks of every lane computed at a time.
+const BLOCKS: usize = 2;
+/// 64-bit words of one ChaCha block.
+const BLOCK_WORDS: usize = 8;
+/// Words buffered per lane.
+const WORDS: usize = BLOCKS * BLOCK_WORDS;
+
+const SIGMA: [u32; 4] = [0x6170_7865, 0x3320_646e, 0x7962_2d32, 0x6b20_6574];
 
 /// The streams of samples `first .. first + L` and their buffered words.
 pub(crate) struct Streams<const L: usize> {
-    rngs: [ChaCha8Rng; L],
-    /// `words[j][l]`: lane l's word `j - next` ahead of its next one (for `j >= next`).
+    seed: [u8; 32],
+    key: [u32; 8],
+    stream: [u64; L],
+    /// The next block of every lane (the lanes are in step).
+    counter: u64,
+    /// `words[j][l]` for `j >= next`: lane l's next words, in order.
     words: [[u64; L]; WORDS],
     next: usize,
+    side: [Option<ChaCha8Rng>; L],
 }
 
 impl<const L: usize> Streams<L> {
-    /// Stream `first + l` of ChaCha8 seeded with `seed` in lane l, nothing buffered yet.
+    /// Stream `first + l` of ChaCha8 seeded with `seed` in lane l, nothing read yet.
     pub fn new(seed: u64, first: usize) -> Self {
+        let bytes = ChaCha8Rng::seed_from_u64(seed).get_seed();
         Self {
-            rngs: std::array::from_fn(|l| {
-                let mut r = ChaCha8Rng::seed_from_u64(seed);
-                r.set_stream((first + l) as u64);
-                r
+            seed: bytes,
+            key: std::array::from_fn(|i| {
+                u32::from_le_bytes(bytes[4 * i..4 * i + 4].try_into().expect("4 bytes"))
             }),
+            stream: std::array::from_fn(|l| (first + l) as u64),
+            counter: 0,
             words: [[0; L]; WORDS],
             next: WORDS,
+            side: std::array::from_fn(|_| None),
         }
-    }
-
-    /// Lane l's generator itself, for set-up code that reads it directly; only while nothing
-    /// is buffered, so that its position is the lane's.
-    pub fn rng(&mut self, l: usize) -> &mut ChaCha8Rng {
-        assert_eq!(
-            self.next, WORDS,
-            "a lane's generator read with words buffered"
-        );
-        &mut self.rngs[l]
     }
 
     /// The next word of every lane.
@@ -60,59 +70,117 @@ impl<const L: usize> Streams<L> {
         w
     }
 
-    #[inline(never)]
+    /// The next blocks of every lane.
+    #[inline(always)]
     fn refill(&mut self) {
-        let mut bytes = [0u8; WORDS * 8];
-        for (l, rng) in self.rngs.iter_mut().enumerate() {
-            rng.fill_bytes(&mut bytes);
-            for (w, b) in self.words.iter_mut().zip(bytes.chunks_exact(8)) {
-                w[l] = u64::from_le_bytes(b.try_into().expect("8 bytes"));
-            }
+        for b in 0..BLOCKS {
+            let counter = self.counter + b as u64;
+            let mut out = [[0u64; L]; BLOCK_WORDS];
+            blocks(&self.key, counter, &self.stream, &mut out);
+            self.words[b * BLOCK_WORDS..(b + 1) * BLOCK_WORDS].copy_from_slice(&out);
         }
+        self.counter += BLOCKS as u64;
         self.next = 0;
     }
 
-    /// The next word of lane l alone.
+    /// The next word of lane l's side stream.
     #[inline(never)]
-    pub fn lane_word(&mut self, l: usize) -> u64 {
-        if self.next == WORDS {
-            return self.rngs[l].next_u64();
-        }
-        let w = self.words[self.next][l];
-        for j in self.next..WORDS - 1 {
-            self.words[j][l] = self.words[j + 1][l];
-        }
-        self.words[WORDS - 1][l] = self.rngs[l].next_u64();
-        w
+    pub fn side_word(&mut self, l: usize) -> u64 {
+        let (seed, stream) = (self.seed, self.stream[l]);
+        self.side[l]
+            .get_or_insert_with(|| {
+                let mut r = ChaCha8Rng::from_seed(seed);
+                r.set_stream(SIDE + stream);
+                r
+            })
+            .next_u64()
     }
 
-    /// Lane l as a generator of its own (its words only, through [`Self::lane_word`]).
-    pub fn lane(&mut self, l: usize) -> Lane<'_, L> {
-        Lane { streams: self, l }
+    /// Lane l's side stream as a generator.
+    pub fn side(&mut self, l: usize) -> Side<'_, L> {
+        Side { streams: self, l }
     }
 }
 
-/// One lane of [`Streams`] as a generator: 64-bit words only (a `u32` is the low half of a
+/// ChaCha8 block `counter` of stream `stream[l]` under `key` in every lane l, as 64-bit
+/// words (little-endian pairs of its 32-bit words): `out[j][l]`. The body of the loop over
+/// the lanes is straight-line code (the loop vectorizer takes innermost loops only).
+#[inline(always)]
+fn blocks<const L: usize>(
+    key: &[u32; 8],
+    counter: u64,
+    stream: &[u64; L],
+    out: &mut [[u64; L]; BLOCK_WORDS],
+) {
+    macro_rules! quarter {
+        ($a:ident, $b:ident, $c:ident, $d:ident) => {
+            $a = $a.wrapping_add($b);
+            $d = ($d ^ $a).rotate_left(16);
+            $c = $c.wrapping_add($d);
+            $b = ($b ^ $c).rotate_left(12);
+            $a = $a.wrapping_add($b);
+            $d = ($d ^ $a).rotate_left(8);
+            $c = $c.wrapping_add($d);
+            $b = ($b ^ $c).rotate_left(7);
+        };
+    }
+    macro_rules! double_round {
+        ($x0:ident $x1:ident $x2:ident $x3:ident $x4:ident $x5:ident $x6:ident $x7:ident
+         $x8:ident $x9:ident $x10:ident $x11:ident $x12:ident $x13:ident $x14:ident $x15:ident) => {
+            quarter!($x0, $x4, $x8, $x12);
+            quarter!($x1, $x5, $x9, $x13);
+            quarter!($x2, $x6, $x10, $x14);
+            quarter!($x3, $x7, $x11, $x15);
+            quarter!($x0, $x5, $x10, $x15);
+            quarter!($x1, $x6, $x11, $x12);
+            quarter!($x2, $x7, $x8, $x13);
+            quarter!($x3, $x4, $x9, $x14);
+        };
+    }
+    let (c12, c13) = (counter as u32, (counter >> 32) as u32);
+    for l in 0..L {
+        let (s14, s15) = (stream[l] as u32, (stream[l] >> 32) as u32);
+        let (mut x0, mut x1, mut x2, mut x3) = (SIGMA[0], SIGMA[1], SIGMA[2], SIGMA[3]);
+        let (mut x4, mut x5, mut x6, mut x7) = (key[0], key[1], key[2], key[3]);
+        let (mut x8, mut x9, mut x10, mut x11) = (key[4], key[5], key[6], key[7]);
+        let (mut x12, mut x13, mut x14, mut x15) = (c12, c13, s14, s15);
+        double_round!(x0 x1 x2 x3 x4 x5 x6 x7 x8 x9 x10 x11 x12 x13 x14 x15);
+        double_round!(x0 x1 x2 x3 x4 x5 x6 x7 x8 x9 x10 x11 x12 x13 x14 x15);
+        double_round!(x0 x1 x2 x3 x4 x5 x6 x7 x8 x9 x10 x11 x12 x13 x14 x15);
+        double_round!(x0 x1 x2 x3 x4 x5 x6 x7 x8 x9 x10 x11 x12 x13 x14 x15);
+        let word = |lo: u32, hi: u32| u64::from(lo) | (u64::from(hi) << 32);
+        out[0][l] = word(x0.wrapping_add(SIGMA[0]), x1.wrapping_add(SIGMA[1]));
+        out[1][l] = word(x2.wrapping_add(SIGMA[2]), x3.wrapping_add(SIGMA[3]));
+        out[2][l] = word(x4.wrapping_add(key[0]), x5.wrapping_add(key[1]));
+        out[3][l] = word(x6.wrapping_add(key[2]), x7.wrapping_add(key[3]));
+        out[4][l] = word(x8.wrapping_add(key[4]), x9.wrapping_add(key[5]));
+        out[5][l] = word(x10.wrapping_add(key[6]), x11.wrapping_add(key[7]));
+        out[6][l] = word(x12.wrapping_add(c12), x13.wrapping_add(c13));
+        out[7][l] = word(x14.wrapping_add(s14), x15.wrapping_add(s15));
+    }
+}
+
+/// One lane's side stream as a generator: 64-bit words only (a `u32` is the low half of a
 /// word, which the crate never asks for).
-pub(crate) struct Lane<'a, const L: usize> {
+pub(crate) struct Side<'a, const L: usize> {
     streams: &'a mut Streams<L>,
     l: usize,
 }
 
-impl<const L: usize> TryRng for Lane<'_, L> {
+impl<const L: usize> TryRng for Side<'_, L> {
     type Error = Infallible;
 
     fn try_next_u32(&mut self) -> Result<u32, Infallible> {
-        Ok(self.streams.lane_word(self.l) as u32)
+        Ok(self.streams.side_word(self.l) as u32)
     }
 
     fn try_next_u64(&mut self) -> Result<u64, Infallible> {
-        Ok(self.streams.lane_word(self.l))
+        Ok(self.streams.side_word(self.l))
     }
 
     fn try_fill_bytes(&mut self, dst: &mut [u8]) -> Result<(), Infallible> {
         for chunk in dst.chunks_mut(8) {
-            let w = self.streams.lane_word(self.l).to_le_bytes();
+            let w = self.streams.side_word(self.l).to_le_bytes();
             chunk.copy_from_slice(&w[..chunk.len()]);
         }
         Ok(())
@@ -123,25 +191,31 @@ impl<const L: usize> TryRng for Lane<'_, L> {
 mod tests {
     use super::*;
 
+    fn reference(seed: u64, stream: u64) -> ChaCha8Rng {
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        r.set_stream(stream);
+        r
+    }
+
     #[test]
-    fn every_lane_reads_its_own_stream_in_order_whatever_the_mix_of_reads() {
-        let mut streams = Streams::<3>::new(11, 5);
-        let mut reference: Vec<ChaCha8Rng> = (0..3)
-            .map(|l| {
-                let mut r = ChaCha8Rng::seed_from_u64(11);
-                r.set_stream(5 + l as u64);
-                r
-            })
-            .collect();
-        for round in 0..200 {
-            let w = streams.take();
-            for l in 0..3 {
-                assert_eq!(w[l], reference[l].next_u64(), "round {round} lane {l}");
-            }
-            // Lane (round % 3) reads a few words of its own.
-            let l = round % 3;
-            for _ in 0..round % 4 {
-                assert_eq!(streams.lane(l).next_u64(), reference[l].next_u64());
+    fn every_lane_reads_its_chacha8_stream_and_side_stream_in_order() {
+        for (seed, first) in [(11, 5), (0, 0), (u64::MAX, 1 << 40)] {
+            let mut streams = Streams::<3>::new(seed, first);
+            let mut main: Vec<ChaCha8Rng> = (0..3)
+                .map(|l| reference(seed, (first + l) as u64))
+                .collect();
+            let mut side: Vec<ChaCha8Rng> = (0..3)
+                .map(|l| reference(seed, SIDE + (first + l) as u64))
+                .collect();
+            for round in 0..300 {
+                let w = streams.take();
+                for l in 0..3 {
+                    assert_eq!(w[l], main[l].next_u64(), "round {round} lane {l}");
+                }
+                let l = round % 3;
+                for _ in 0..(round * 7) % 5 {
+                    assert_eq!(streams.side(l).next_u64(), side[l].next_u64());
+                }
             }
         }
     }
