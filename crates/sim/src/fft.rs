@@ -1,7 +1,8 @@
 //! The fast Fourier transform on lanes: `L` independent complex sequences of a power-of-two
 //! length side by side (`[f64; L]` per element), radix 2, decimation in time (Cooley &
-//! Tukey 1965). Each lane performs exactly the operations a scalar transform would, so the
-//! result of a lane does not depend on `L` or on the instruction set. Used by the `fft`
+//! Tukey 1965), two stages a pass. Each lane performs exactly the operations a scalar
+//! transform would, so the result of a lane does not depend on `L` or on the instruction
+//! set. Used by the `fft`
 //! road generator (inverse, `L` samples at once) and by the Welch estimate of the road PSD
 //! (forward, one lane).
 
@@ -57,35 +58,66 @@ impl Plan {
                 im.swap(i, j);
             }
         }
+        // Radix 2, two stages per pass where it can: the butterflies of spans len and 2 len
+        // on the four elements they share, in registers, are the butterflies of the two
+        // stages on the same values (the same bits), with half the passes over memory.
         let mut len = 2;
-        while len <= n {
+        if n.trailing_zeros() % 2 == 1 {
+            for start in (0..n).step_by(2) {
+                let (a, b) = butterfly(
+                    re[start],
+                    im[start],
+                    re[start + 1],
+                    im[start + 1],
+                    (1.0, 0.0),
+                );
+                (re[start], im[start], re[start + 1], im[start + 1]) = (a.0, a.1, b.0, b.1);
+            }
+            len = 4;
+        }
+        while len < n {
             let half = len / 2;
-            let stride = n / len;
-            for start in (0..n).step_by(len) {
+            let (stride, stride2) = (n / len, n / (2 * len));
+            for start in (0..n).step_by(2 * len) {
                 for k in 0..half {
-                    let (wr, wi) = self.twiddle[k * stride];
-                    let a = start + k;
-                    let b = a + half;
-                    let (ra, ia, rb, ib) = (re[a], im[a], re[b], im[b]);
-                    let (mut ra2, mut ia2, mut rb2, mut ib2) =
-                        ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
-                    for l in 0..L {
-                        let tr = rb[l] * wr - ib[l] * wi;
-                        let ti = rb[l] * wi + ib[l] * wr;
-                        rb2[l] = ra[l] - tr;
-                        ib2[l] = ia[l] - ti;
-                        ra2[l] = ra[l] + tr;
-                        ia2[l] = ia[l] + ti;
-                    }
-                    re[a] = ra2;
-                    im[a] = ia2;
-                    re[b] = rb2;
-                    im[b] = ib2;
+                    let (i0, i1) = (start + k, start + k + half);
+                    let (i2, i3) = (i0 + len, i1 + len);
+                    let w = self.twiddle[k * stride];
+                    let (x0, x1) = butterfly(re[i0], im[i0], re[i1], im[i1], w);
+                    let (x2, x3) = butterfly(re[i2], im[i2], re[i3], im[i3], w);
+                    let (y0, y2) = butterfly(x0.0, x0.1, x2.0, x2.1, self.twiddle[k * stride2]);
+                    let (y1, y3) =
+                        butterfly(x1.0, x1.1, x3.0, x3.1, self.twiddle[(k + half) * stride2]);
+                    (re[i0], im[i0], re[i2], im[i2]) = (y0.0, y0.1, y2.0, y2.1);
+                    (re[i1], im[i1], re[i3], im[i3]) = (y1.0, y1.1, y3.0, y3.1);
                 }
             }
-            len *= 2;
+            len *= 4;
         }
     }
+}
+
+type Lane<const L: usize> = ([f64; L], [f64; L]);
+
+/// `(a + w b, a - w b)` on lanes, for complex a, b and twiddle w.
+#[inline(always)]
+fn butterfly<const L: usize>(
+    ra: [f64; L],
+    ia: [f64; L],
+    rb: [f64; L],
+    ib: [f64; L],
+    (wr, wi): (f64, f64),
+) -> (Lane<L>, Lane<L>) {
+    let (mut ra2, mut ia2, mut rb2, mut ib2) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+    for l in 0..L {
+        let tr = rb[l] * wr - ib[l] * wi;
+        let ti = rb[l] * wi + ib[l] * wr;
+        rb2[l] = ra[l] - tr;
+        ib2[l] = ia[l] - ti;
+        ra2[l] = ra[l] + tr;
+        ia2[l] = ia[l] + ti;
+    }
+    ((ra2, ia2), (rb2, ib2))
 }
 
 /// The two-sided PSD of a series sampled every `dt` by Welch's method: segments of
@@ -161,6 +193,47 @@ mod tests {
         let one = welch_lanes::<1>(&series, 64, 0.01, &plan);
         assert_eq!(one, welch_lanes::<4>(&series, 64, 0.01, &plan));
         assert_eq!(one, welch_lanes::<8>(&series, 64, 0.01, &plan));
+    }
+
+    #[test]
+    fn two_stages_a_pass_give_the_bits_of_one_stage_a_pass() {
+        for n in [2, 4, 8, 32, 64, 128] {
+            for inverse in [false, true] {
+                let plan = Plan::new(n, inverse);
+                let mut re: Vec<[f64; 2]> = (0..n)
+                    .map(|j| [(j as f64 * 0.37).sin(), -(j as f64).sqrt()])
+                    .collect();
+                let mut im: Vec<[f64; 2]> =
+                    (0..n).map(|j| [0.1 * j as f64, (j % 3) as f64]).collect();
+                let (mut r2, mut i2) = (re.clone(), im.clone());
+                plan.transform(&mut re, &mut im);
+                // One radix-2 stage a pass, as the transform was first written.
+                for i in 0..n {
+                    let j = plan.reverse[i] as usize;
+                    if j > i {
+                        r2.swap(i, j);
+                        i2.swap(i, j);
+                    }
+                }
+                let mut len = 2;
+                while len <= n {
+                    for start in (0..n).step_by(len) {
+                        for k in 0..len / 2 {
+                            let (a, b) = (start + k, start + k + len / 2);
+                            let w = plan.twiddle[k * (n / len)];
+                            let (x, y) = butterfly(r2[a], i2[a], r2[b], i2[b], w);
+                            (r2[a], i2[a], r2[b], i2[b]) = (x.0, x.1, y.0, y.1);
+                        }
+                    }
+                    len *= 2;
+                }
+                let bits = |v: &Vec<[f64; 2]>| -> Vec<u64> {
+                    v.iter().flat_map(|x| x.map(f64::to_bits)).collect()
+                };
+                assert_eq!(bits(&re), bits(&r2), "n = {n}");
+                assert_eq!(bits(&im), bits(&i2), "n = {n}");
+            }
+        }
     }
 
     #[test]
