@@ -239,8 +239,10 @@ impl<const L: usize> Lanes<L> {
             } => {
                 let half = points / 2;
                 // X_k = A_k / sqrt(2) e^(i phi_k) for k >= 1, X_0 = sqrt(2) A_0 cos(phi_0).
-                let mut re = vec![[0.0; L]; half];
-                let mut im = vec![[0.0; L]; half];
+                // Filled in order below, not zeroed first (2 MB a block of 8 at the paper's
+                // settings).
+                let mut re = Vec::with_capacity(half);
+                let mut im = Vec::with_capacity(half);
                 let scale: Vec<f64> = amplitude
                     .iter()
                     .enumerate()
@@ -271,10 +273,8 @@ impl<const L: usize> Lanes<L> {
                         (*c, *s) = turn(*w);
                     }
                     for (i, k) in (k0..k0 + rows).enumerate() {
-                        for l in 0..L {
-                            re[k][l] = scale[k] * c[i][l];
-                            im[k][l] = scale[k] * s[i][l];
-                        }
+                        re.push(std::array::from_fn(|l| scale[k] * c[i][l]));
+                        im.push(std::array::from_fn(|l| scale[k] * s[i][l]));
                     }
                 }
                 // X_0 is real.
