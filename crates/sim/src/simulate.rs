@@ -11,7 +11,8 @@
 //! acceleration costs no extra evaluation.
 //!
 //! Determinism: sample i draws every random number it uses from stream i of ChaCha8 seeded
-//! with [`Settings::seed`]; each lane performs the same IEEE operations whatever the lane
+//! with [`Settings::seed`] (one word a draw) and, for the Ziggurat's rare extra words, from
+//! stream 2^63 + i (`streams.rs`); each lane performs the same IEEE operations whatever the lane
 //! count or instruction set (no FMA: Rust never contracts `a * b + c`), the only
 //! transcendentals are libm's (`powf` for a Bouc-Wen n other than 1 and 2, and the
 //! generators' set-up), and every reduction runs in sample order after the parallel part.
