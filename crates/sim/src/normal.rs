@@ -5,7 +5,7 @@
 //! 99% of draws) is a multiplication and a comparison, and the wedges and the tail call
 //! `exp` and `ln` of the platform's libm, which is deterministic on a given platform. Each
 //! draw consumes whole words of the sample's own streams, so a sample's numbers do not
-//! depend on other samples, lanes or threads: in lanes ([`Ziggurat::sample_lanes`]) one word
+//! depend on other samples, lanes or threads: in lanes (`Ziggurat::sample_lanes`) one word
 //! of its main stream, and the slow path's further words from its side stream.
 //!
 //! ## Reference
