@@ -4,8 +4,9 @@
 //! Portable: the layers are computed once with `exp`, `ln` and `sqrt`, the fast path (about
 //! 99% of draws) is a multiplication and a comparison, and the wedges and the tail call
 //! `exp` and `ln` of the platform's libm, which is deterministic on a given platform. Each
-//! draw consumes whole words of the sample's own stream, so a sample's numbers do not depend
-//! on other samples, lanes or threads.
+//! draw consumes whole words of the sample's own streams, so a sample's numbers do not
+//! depend on other samples, lanes or threads: in lanes (`Ziggurat::sample_lanes`) one word
+//! of its main stream, and the slow path's further words from its side stream.
 //!
 //! ## Reference
 //!
@@ -15,6 +16,8 @@
 use std::sync::OnceLock;
 
 use rand_core::Rng;
+
+use crate::streams::Streams;
 
 const LAYERS: usize = 256;
 /// The start of the tail, r.
@@ -49,9 +52,19 @@ fn tables() -> &'static Tables {
 }
 
 /// A uniform number in [0, 1) from the top 53 bits of a word.
-#[inline]
+#[inline(always)]
 pub fn unit(bits: u64) -> f64 {
-    (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    exact_f64(bits >> 11) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// `n as f64` for `n < 2^53` (exact), in operations every SIMD level has: the low 52 bits
+/// as the mantissa of 2^52 less 2^52, plus 2^52 if bit 52 is set. Without AVX-512DQ there
+/// is no vector conversion of 64-bit integers, and `as f64` would leave the lanes scalar.
+#[inline(always)]
+fn exact_f64(n: u64) -> f64 {
+    const TWO52: u64 = 0x4330_0000_0000_0000;
+    let low = f64::from_bits(TWO52 | (n & ((1 << 52) - 1))) - f64::from_bits(TWO52);
+    low + f64::from_bits((n >> 52).wrapping_neg() & TWO52)
 }
 
 /// A uniform number in (0, 1].
@@ -91,6 +104,33 @@ impl Ziggurat {
             slow(t, rng, bits)
         }
     }
+
+    /// One standard normal deviate in every lane, each from its own stream: one word of
+    /// every lane's stream, and for a lane outside its layer (about 1% of draws) the scalar
+    /// slow path of [`Self::sample`] with its further words from the lane's side stream, so
+    /// that the lanes stay in step. The fast path runs on all lanes at once.
+    #[inline(always)]
+    pub(crate) fn sample_lanes<const L: usize>(&self, streams: &mut Streams<L>) -> [f64; L] {
+        let t = self.0;
+        let bits = streams.take();
+        let mut x = [0.0; L];
+        let mut inside = [false; L];
+        for l in 0..L {
+            let i = (bits[l] & 0xff) as usize;
+            let v = unit(bits[l]) * t.x[i];
+            inside[l] = v < t.x[i + 1];
+            // The sign bit from bit 8, as `-v` would set it.
+            x[l] = f64::from_bits(v.to_bits() ^ ((bits[l] & 0x100) << 55));
+        }
+        if !inside.iter().all(|&a| a) {
+            for l in 0..L {
+                if !inside[l] {
+                    x[l] = slow(t, &mut streams.side(l), bits[l]);
+                }
+            }
+        }
+        x
+    }
 }
 
 #[inline(never)]
@@ -125,8 +165,70 @@ fn slow<R: Rng + ?Sized>(t: &Tables, rng: &mut R, first: u64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::streams::SIDE;
     use rand_chacha::ChaCha8Rng;
-    use rand_core::SeedableRng;
+    use rand_core::{SeedableRng, TryRng};
+    use std::convert::Infallible;
+
+    /// A generator that hands out the words of an iterator.
+    struct FromWords<'a, I: Iterator<Item = u64>>(&'a mut I);
+
+    impl<I: Iterator<Item = u64>> TryRng for FromWords<'_, I> {
+        type Error = Infallible;
+        fn try_next_u32(&mut self) -> Result<u32, Infallible> {
+            Ok(self.0.next().expect("words") as u32)
+        }
+        fn try_next_u64(&mut self) -> Result<u64, Infallible> {
+            Ok(self.0.next().expect("words"))
+        }
+        fn try_fill_bytes(&mut self, _: &mut [u8]) -> Result<(), Infallible> {
+            unreachable!("the Ziggurat reads words")
+        }
+    }
+
+    #[test]
+    fn the_conversion_is_as_f64_and_the_lanes_draw_what_the_scalar_draw_does() {
+        for n in [
+            0,
+            1,
+            2,
+            (1 << 52) - 1,
+            1 << 52,
+            (1 << 52) + 1,
+            (1 << 53) - 1,
+        ] {
+            assert_eq!(exact_f64(n).to_bits(), (n as f64).to_bits(), "{n}");
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..10_000 {
+            let n = rng.next_u64() >> 11;
+            assert_eq!(exact_f64(n).to_bits(), (n as f64).to_bits(), "{n}");
+        }
+        let z = Ziggurat::get();
+        let mut streams = Streams::<5>::new(9, 100);
+        let stream = |s: u64| {
+            let mut r = ChaCha8Rng::seed_from_u64(9);
+            r.set_stream(s);
+            r
+        };
+        let mut main: Vec<ChaCha8Rng> = (0..5).map(|l| stream(100 + l)).collect();
+        let mut side: Vec<ChaCha8Rng> = (0..5).map(|l| stream(SIDE + 100 + l)).collect();
+        let mut slow_words = 0;
+        for _ in 0..20_000 {
+            let x = z.sample_lanes(&mut streams);
+            for l in 0..5 {
+                // The scalar draw on the lane's word, then on its side stream.
+                let first = main[l].next_u64();
+                let mut words = std::iter::once(first).chain(std::iter::from_fn(|| {
+                    slow_words += 1;
+                    Some(side[l].next_u64())
+                }));
+                let mut rng = FromWords(&mut words);
+                assert_eq!(x[l].to_bits(), z.sample(&mut rng).to_bits());
+            }
+        }
+        assert!(slow_words > 100, "{slow_words} words from the side streams");
+    }
 
     #[test]
     fn the_layers_close_at_zero_and_the_draws_have_normal_moments_and_quantiles() {

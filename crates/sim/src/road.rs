@@ -11,8 +11,9 @@
 //!   PSD of the road *sampled* every `Delta`, the folded (aliased) S_h
 //!   `S(w) = sigma^2 Delta / (2 pi) sinh(aV Delta) / (cosh(aV Delta) - cos(w Delta))`,
 //!   whose integral over the band is sigma^2: the samples have the statistics of the exact
-//!   process at the stages. The random phases are uniform points on the circle (by
-//!   rejection, no trigonometry); the real sequence comes from one complex FFT of half its
+//!   process at the stages. Each random phase takes one word of the sample's stream (k in
+//!   order), its cosine and sine come from polynomials of IEEE operations only (`turn`, no
+//!   libm), vectorized over the lanes; the real sequence comes from one complex FFT of half its
 //!   length (the even and odd points as real and imaginary parts).
 //! - `shinozuka`: the paper's harmonic superposition of the white noise W (section 10,
 //!   N harmonics, jitter, random phases), passed exactly through the road filter: each
@@ -23,13 +24,12 @@
 //!   from its closed form every [`RESYNC`] half steps, which bounds the rounding error;
 //!   16 half steps at a time so that each harmonic's state is loaded once per block.
 
-use rand_chacha::ChaCha8Rng;
-use rand_core::Rng;
 use ridelab_model::Road;
 
 use crate::fft::Plan;
-use crate::normal::{normal, unit, Ziggurat};
+use crate::normal::{unit, Ziggurat};
 use crate::settings::{Generator, Shinozuka};
+use crate::streams::Streams;
 
 /// Half steps produced at a time.
 pub const BLOCK: usize = 16;
@@ -164,31 +164,71 @@ pub(crate) enum Lanes<const L: usize> {
     },
 }
 
-/// A uniform point on the unit circle (cos, sin of a uniform phase), by rejection.
-#[inline]
-fn circle(rng: &mut ChaCha8Rng) -> (f64, f64) {
-    loop {
-        let x = 2.0 * unit(rng.next_u64()) - 1.0;
-        let y = 2.0 * unit(rng.next_u64()) - 1.0;
-        let r2 = x * x + y * y;
-        if r2 <= 1.0 && r2 > 1e-300 {
-            let r = r2.sqrt();
-            return (x / r, y / r);
-        }
+/// `(cos 2 pi u, sin 2 pi u)` for `u = unit(word)` in [0, 1), from IEEE additions and multiplications
+/// alone (no libm, no FMA), so that every lane and code path gives the same bits: `4u` is
+/// split into the nearest quarter turn `q` and a remainder `r` in [-1/2, 1/2] (both exact,
+/// by the 1.5 * 2^52 rounding trick), the angle `a = r pi / 2` (|a| <= pi/4) has its sine
+/// and cosine from their Taylor series to degree 17 and 18 (truncation below 1e-19), and the
+/// quarter turns swap and negate them. Accurate to a few ulp.
+/// The quarter turns are applied with bit masks, not branches, so that a loop of turns
+/// vectorizes.
+#[inline(always)]
+fn turn(word: u64) -> (f64, f64) {
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    // sin a = a + a z S(z), cos a = 1 - z (1/2 - z C(z)): the coefficients +-1/k! from
+    // degree 17 and 18 down.
+    const S: [f64; 8] = [
+        1.0 / 355_687_428_096_000.0,
+        -1.0 / 1_307_674_368_000.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 362_880.0,
+        -1.0 / 5_040.0,
+        1.0 / 120.0,
+        -1.0 / 6.0,
+    ];
+    const C: [f64; 8] = [
+        -1.0 / 6_402_373_705_728_000.0,
+        1.0 / 20_922_789_888_000.0,
+        -1.0 / 87_178_291_200.0,
+        1.0 / 479_001_600.0,
+        -1.0 / 3_628_800.0,
+        1.0 / 40_320.0,
+        -1.0 / 720.0,
+        1.0 / 24.0,
+    ];
+    let t = 4.0 * unit(word);
+    let rounded = t + ROUND;
+    let q = rounded.to_bits() & 3;
+    let a = (t - (rounded - ROUND)) * std::f64::consts::FRAC_PI_2;
+    let z = a * a;
+    let mut ps = S[0];
+    let mut pc = C[0];
+    for k in 1..8 {
+        ps = ps * z + S[k];
+        pc = pc * z + C[k];
     }
+    let s = (a + a * (z * ps)).to_bits();
+    let c = (1.0 - z * (0.5 - z * pc)).to_bits();
+    // Odd quarter turns swap cosine and sine; turns 1 and 2 negate the cosine, 2 and 3 the
+    // sine.
+    let swap = 0u64.wrapping_sub(q & 1);
+    let x = (c & !swap) | (s & swap);
+    let y = (s & !swap) | (c & swap);
+    let cos = f64::from_bits(x ^ (((q ^ (q >> 1)) & 1) << 63));
+    let sin = f64::from_bits(y ^ ((q >> 1) << 63));
+    (cos, sin)
 }
 
 impl<const L: usize> Lanes<L> {
     /// Draws each lane's randomness from its stream and returns the state with the road
     /// height at t = 0.
     #[inline(always)]
-    pub fn new(shared: &Shared, rngs: &mut [ChaCha8Rng; L], dt: f64) -> (Self, [f64; L]) {
+    pub fn new(shared: &Shared, streams: &mut Streams<L>, dt: f64) -> (Self, [f64; L]) {
         match shared {
             Shared::Exact { sigma, .. } => {
-                let mut h = [0.0; L];
-                for l in 0..L {
-                    h[l] = sigma * normal(&mut rngs[l]);
-                }
+                let xi = Ziggurat::get().sample_lanes(streams);
+                let h = xi.map(|x| sigma * x);
                 (Self::Exact { h }, h)
             }
             Shared::Fft {
@@ -199,46 +239,77 @@ impl<const L: usize> Lanes<L> {
             } => {
                 let half = points / 2;
                 // X_k = A_k / sqrt(2) e^(i phi_k) for k >= 1, X_0 = sqrt(2) A_0 cos(phi_0).
-                let mut re = vec![[0.0; L]; half];
-                let mut im = vec![[0.0; L]; half];
-                for l in 0..L {
-                    for k in 0..half {
-                        let (c, s) = circle(&mut rngs[l]);
+                // Filled in order below, not zeroed first (2 MB a block of 8 at the paper's
+                // settings).
+                let mut re = Vec::with_capacity(half);
+                let mut im = Vec::with_capacity(half);
+                let scale: Vec<f64> = amplitude
+                    .iter()
+                    .enumerate()
+                    .map(|(k, a)| {
                         if k == 0 {
-                            re[0][l] = std::f64::consts::SQRT_2 * amplitude[0] * c;
+                            std::f64::consts::SQRT_2 * a
                         } else {
-                            let a = amplitude[k] * std::f64::consts::FRAC_1_SQRT_2;
-                            re[k][l] = a * c;
-                            im[k][l] = a * s;
+                            a * std::f64::consts::FRAC_1_SQRT_2
                         }
+                    })
+                    .collect();
+                // One word of every lane's stream for each phase, k in order, a row of words
+                // at a time; the turns of all lanes' words in one loop over the flattened
+                // rows, which the compiler vectorizes.
+                const ROWS: usize = 32;
+                let mut words = [[0u64; L]; ROWS];
+                let (mut c, mut s) = ([[0.0; L]; ROWS], [[0.0; L]; ROWS]);
+                for k0 in (0..half).step_by(ROWS) {
+                    let rows = ROWS.min(half - k0);
+                    for w in words.iter_mut().take(rows) {
+                        *w = streams.take();
+                    }
+                    for ((w, c), s) in words.as_flattened()[..rows * L]
+                        .iter()
+                        .zip(c.as_flattened_mut())
+                        .zip(s.as_flattened_mut())
+                    {
+                        (*c, *s) = turn(*w);
+                    }
+                    for (i, k) in (k0..k0 + rows).enumerate() {
+                        re.push(std::array::from_fn(|l| scale[k] * c[i][l]));
+                        im.push(std::array::from_fn(|l| scale[k] * s[i][l]));
                     }
                 }
+                // X_0 is real.
+                im[0] = [0.0; L];
                 // Y_k = E_k + i O_k, E_k = X_k + conj X_(M/2-k), O_k = (X_k - conj
-                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs.
+                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs (k, M/2 - k)
+                // for 0 < k < M/4, the ends apart so that the middle runs without branches.
                 let pack = |xr: f64, xi: f64, cr: f64, ci: f64, (wr, wi): (f64, f64)| {
                     let (er, ei) = (xr + cr, xi - ci);
                     let (dr, di) = (xr - cr, xi + ci);
                     let (or, oi) = (dr * wr - di * wi, dr * wi + di * wr);
                     (er - oi, ei + or)
                 };
-                for k in 0..=half / 2 {
+                for l in 0..L {
+                    let y0 = pack(re[0][l], im[0][l], 0.0, 0.0, rotation[0]);
+                    re[0][l] = y0.0;
+                    im[0][l] = y0.1;
+                }
+                for k in 1..half / 2 {
                     let j = half - k;
+                    let (wk, wj) = (rotation[k], rotation[j]);
+                    let (xr, xi, cr, ci) = (re[k], im[k], re[j], im[j]);
+                    let (mut ykr, mut yki, mut yjr, mut yji) =
+                        ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
                     for l in 0..L {
-                        let (xr, xi) = (re[k][l], im[k][l]);
-                        let (cr, ci) = if j < half {
-                            (re[j][l], im[j][l])
-                        } else {
-                            (0.0, 0.0)
-                        };
-                        let yk = pack(xr, xi, cr, ci, rotation[k]);
-                        if j < half && j != k {
-                            let yj = pack(cr, ci, xr, xi, rotation[j]);
-                            re[j][l] = yj.0;
-                            im[j][l] = yj.1;
-                        }
-                        re[k][l] = yk.0;
-                        im[k][l] = yk.1;
+                        (ykr[l], yki[l]) = pack(xr[l], xi[l], cr[l], ci[l], wk);
+                        (yjr[l], yji[l]) = pack(cr[l], ci[l], xr[l], xi[l], wj);
                     }
+                    (re[k], im[k], re[j], im[j]) = (ykr, yki, yjr, yji);
+                }
+                let m = half / 2;
+                for l in 0..L {
+                    let ym = pack(re[m][l], im[m][l], re[m][l], im[m][l], rotation[m]);
+                    re[m][l] = ym.0;
+                    im[m][l] = ym.1;
                 }
                 plan.transform(&mut re, &mut im);
                 let h0 = re[0];
@@ -259,22 +330,28 @@ impl<const L: usize> Lanes<L> {
                 let mut w = vec![[0.0; L]; n];
                 let mut theta = vec![[0.0; L]; n];
                 let mut h0 = [0.0; L];
-                for l in 0..L {
-                    let rng = &mut rngs[l];
-                    for t in theta.iter_mut() {
-                        t[l] = 2.0 * std::f64::consts::PI * unit(rng.next_u64());
+                // The phases, then the jitters (k >= 2, 1-based), one word of every lane's
+                // stream for each, in that order.
+                for t in theta.iter_mut() {
+                    let words = streams.take();
+                    for l in 0..L {
+                        t[l] = 2.0 * std::f64::consts::PI * unit(words[l]);
                     }
-                    let width = settings.jitter * dw;
-                    for (k, wk) in w.iter_mut().enumerate() {
-                        let centre = settings.lower + (k as f64 + 0.5) * dw;
-                        // Drawn for k >= 2 (1-based) only: the first harmonic keeps w_1.
-                        let jitter = if k == 0 {
-                            0.0
-                        } else {
-                            (unit(rng.next_u64()) - 0.5) * width
+                }
+                let width = settings.jitter * dw;
+                for (k, wk) in w.iter_mut().enumerate() {
+                    let centre = settings.lower + (k as f64 + 0.5) * dw;
+                    // The first harmonic keeps w_1.
+                    let words = if k == 0 { None } else { Some(streams.take()) };
+                    for l in 0..L {
+                        let jitter = match words {
+                            None => 0.0,
+                            Some(words) => (unit(words[l]) - 0.5) * width,
                         };
                         wk[l] = centre + jitter;
                     }
+                }
+                for l in 0..L {
                     for k in 0..n {
                         let wk = w[k][l];
                         b[k][l] = std::f64::consts::SQRT_2 * amplitude / wk.hypot(*pole);
@@ -304,7 +381,7 @@ impl<const L: usize> Lanes<L> {
 
     /// The next `out.len()` (at most [`BLOCK`]) half steps' road heights.
     #[inline(always)]
-    pub fn fill(&mut self, shared: &Shared, rngs: &mut [ChaCha8Rng; L], out: &mut [[f64; L]]) {
+    pub fn fill(&mut self, shared: &Shared, streams: &mut Streams<L>, out: &mut [[f64; L]]) {
         debug_assert!(out.len() <= BLOCK);
         match (self, shared) {
             (
@@ -315,8 +392,9 @@ impl<const L: usize> Lanes<L> {
             ) => {
                 let z = Ziggurat::get();
                 for o in out.iter_mut() {
+                    let xi = z.sample_lanes(streams);
                     for l in 0..L {
-                        h[l] = *rho * h[l] + *innovation * z.sample(&mut rngs[l]);
+                        h[l] = *rho * h[l] + *innovation * xi[l];
                     }
                     *o = *h;
                 }
@@ -373,5 +451,33 @@ impl<const L: usize> Lanes<L> {
             }
             _ => unreachable!("generator state and shared tables of different kinds"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_turn_is_libms_cosine_and_sine_of_two_pi_u_to_rounding() {
+        let mut worst = 0.0f64;
+        for i in 0..200_000u64 {
+            // Every quarter turn's ends and the points between.
+            let even = ((i as f64 / 200_000.0) * (1u64 << 53) as f64) as u64;
+            for word in [i.wrapping_mul(0x9e37_79b9_7f4a_7c15), even << 11] {
+                let (c, s) = turn(word);
+                let u = unit(word);
+                let angle = 2.0 * std::f64::consts::PI * u;
+                worst = worst
+                    .max((c - angle.cos()).abs())
+                    .max((s - angle.sin()).abs())
+                    .max((c * c + s * s - 1.0).abs());
+            }
+        }
+        // The angle 2 pi u itself is rounded to 4.4e-16 x 2 pi; the series to below 1e-19.
+        assert!(worst < 3e-15, "largest difference {worst:e}");
+        assert_eq!(turn(0), (1.0, 0.0));
+        let quarter = turn(1 << 62);
+        assert!(quarter.0.abs() < 1e-16 && quarter.1 == 1.0);
     }
 }
