@@ -482,7 +482,7 @@ pub fn evaluate_constrained(
             } else {
                 (ratio - 1.0).max(0.0)
             };
-            if !(off <= KKT_CHECK) {
+            if off.is_nan() || off > KKT_CHECK {
                 return Err(ModelError::DualNotConverged {
                     iteration: evaluation.report.iterations,
                     residual: off,
