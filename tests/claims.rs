@@ -2,9 +2,11 @@
 //! crossover of docs/model.md section 11, found independently by `ridelab eval`), and bad
 //! claims named.
 
+mod common;
+
 use std::fs;
-use std::path::Path;
-use std::process::Command;
+
+use common::s;
 
 const STUDY: &str = r#"
 name = "claims"
@@ -29,14 +31,7 @@ compare = ["active nonlinear", "passive nonlinear"]
 "#;
 
 fn ridelab(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ridelab"))
-        .args(args)
-        .output()
-        .expect("ridelab runs")
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    common::ridelab(args, None)
 }
 
 /// RMS tyre deflection of `eval --json` at V = 20 m/s and the given rho3.

@@ -2,10 +2,13 @@
 //! agreement with equivalent linearization (the independent side), determinism across
 //! thread counts, shards and their merge, resume, the report's section, and bad input.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::fs;
 use std::path::Path;
-use std::process::{Command, Output};
+
+use common::{files, ridelab, s};
 
 const STUDY: &str = r#"
 name = "mc"
@@ -32,15 +35,6 @@ x = "road.velocity"
 y = "rms_acceleration"
 "#;
 
-fn ridelab(args: &[&str], threads: Option<usize>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ridelab"));
-    cmd.args(args);
-    if let Some(n) = threads {
-        cmd.env("RAYON_NUM_THREADS", n.to_string());
-    }
-    cmd.output().expect("ridelab runs")
-}
-
 fn ok(args: &[&str], threads: Option<usize>) {
     let out = ridelab(args, threads);
     assert!(
@@ -48,24 +42,6 @@ fn ok(args: &[&str], threads: Option<usize>) {
         "{args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .map(|e| {
-            (
-                e.file_name().into_string().unwrap(),
-                fs::read(e.path()).unwrap(),
-            )
-        })
-        .filter(|(n, _)| n != "timing.json")
-        .collect()
 }
 
 /// results.csv as maps from column name to cell.

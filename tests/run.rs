@@ -2,21 +2,15 @@
 //! reference values of docs/model.md, determinism across thread counts, shards and their merge,
 //! resume after an interruption, Pareto tables against the definition, and bad input.
 
-use std::collections::BTreeMap;
+mod common;
+
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use sha2::{Digest, Sha256};
+use common::{files, ridelab, s};
 
-fn ridelab(args: &[&str], threads: Option<usize>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ridelab"));
-    cmd.args(args);
-    if let Some(n) = threads {
-        cmd.env("RAYON_NUM_THREADS", n.to_string());
-    }
-    cmd.output().expect("ridelab runs")
-}
+use sha2::{Digest, Sha256};
 
 fn ok(args: &[&str]) -> Output {
     let out = ridelab(args, None);
@@ -32,25 +26,6 @@ fn fails(args: &[&str]) -> String {
     let out = ridelab(args, None);
     assert_eq!(out.status.code(), Some(1), "{args:?} should fail");
     String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-/// Every file of a directory by name, except timing.json (the run's duration).
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .map(|e| {
-            (
-                e.file_name().into_string().unwrap(),
-                fs::read(e.path()).unwrap(),
-            )
-        })
-        .filter(|(n, _)| n != "timing.json")
-        .collect()
 }
 
 /// A checkpoint line: the CRC-32 of a results.csv line, a space, the line.

@@ -1288,6 +1288,18 @@ fn solve_pass_algebraic(
         Control::Active => {
             let a5 = t.transpose() * &sys.a * &t;
             let n5 = t.transpose() * &sys.n;
+            // Weights that overflowed in the full system (inf) turn into NaN in the
+            // projection (inf times the zeros of T): say so, rather than hand the solver a
+            // NaN to report.
+            if !(a5.iter().chain(n5.iter()).all(|v| v.is_finite())) {
+                return Err(ModelError::Solver {
+                    stage: "Riccati equation (gamma = 0: z = -c_h q eliminated)",
+                    iteration,
+                    source: SolverError::Overflow {
+                        what: "the performance index's weights A and N",
+                    },
+                });
+            }
             let start = riccati.map(|s| t.transpose() * s * &t);
             let (sol, cov) = care_lyap(
                 &f5,

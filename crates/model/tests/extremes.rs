@@ -428,3 +428,24 @@ fn the_ranges_admit_their_edges() {
         }
     }
 }
+
+#[test]
+fn a_quadratic_damper_of_1e233_at_gamma_0_is_refused_without_a_nan() {
+    // Found by the property test: with gamma = 0 (z = -c_h q eliminated), weights that
+    // overflowed to inf became NaN in the projection onto five states, and the message
+    // quoted the solver's "Q = NaN".
+    let mut p = with("hysteresis.gamma", 0.0);
+    p.set("vehicle.quadratic_damping", 1.169_385_981_675_297_5e233)
+        .expect("a valid value");
+    for (control, model, res) in four(&p) {
+        let tag = format!("{control:?} {model:?}");
+        if let Err(err) = &res {
+            let message = err.to_string();
+            assert!(!message.contains("NaN"), "{tag}: {message}");
+            assert!(
+                matches!(err, ModelError::OutOfScale { key, .. } if *key == "vehicle.quadratic_damping"),
+                "{tag}: {message}"
+            );
+        }
+    }
+}
