@@ -48,6 +48,10 @@ pub struct EvalArgs {
     /// Forward speed in m/s: short for `--set road.velocity=V`.
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub velocity: Option<String>,
+    /// ISO 8608 road class A-H: sets road.variance so that the first-order road of
+    /// road.roughness matches the class's spatial PSD (docs/model.md section 4).
+    #[arg(long, value_name = "CLASS")]
+    pub road_class: Option<String>,
     #[arg(long, value_enum, default_value = "active")]
     pub control: ControlArg,
     #[arg(long, value_enum, default_value = "nonlinear")]
@@ -110,6 +114,26 @@ pub fn apply_assignment(params: &mut Params, assignment: &str) -> Result<()> {
     Ok(())
 }
 
+/// Sets road.variance from an ISO 8608 class, at the parameters' roughness; giving the
+/// variance too is an error.
+pub fn apply_road_class(params: &mut Params, class: Option<&str>, sets: &[String]) -> Result<()> {
+    let Some(class) = class else {
+        return Ok(());
+    };
+    if sets.iter().any(|a| {
+        a.split_once('=')
+            .is_some_and(|(k, _)| k.trim() == "road.variance")
+    }) {
+        bail!("`--road-class {class}` sets road.variance: give one of the two, not both");
+    }
+    let variance = ridelab_model::road::iso_8608_variance(class, params.road.roughness)
+        .with_context(|| {
+            format!("`--road-class {class}`: expected an ISO 8608 class, A, B, C, D, E, F, G or H")
+        })?;
+    params.set("road.variance", variance)?;
+    Ok(())
+}
+
 /// The finite number `value` of `key`.
 fn finite(key: &str, value: &str) -> Result<f64> {
     let value = value.trim();
@@ -131,6 +155,7 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
     if let Some(v) = &args.velocity {
         params.set("road.velocity", finite("road.velocity", v)?)?;
     }
+    apply_road_class(&mut params, args.road_class.as_deref(), &args.set)?;
     if let Some(t) = args.tolerance {
         settings.tolerance = t;
     }

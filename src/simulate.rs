@@ -34,6 +34,9 @@ pub struct SimulateArgs {
     /// Forward speed in m/s: short for `--set road.velocity=V`.
     #[arg(long, value_name = "V", allow_negative_numbers = true)]
     pub velocity: Option<String>,
+    /// ISO 8608 road class A-H (sets road.variance; see `ridelab eval --help`).
+    #[arg(long, value_name = "CLASS")]
+    pub road_class: Option<String>,
     #[arg(long, value_enum, default_value = "active")]
     pub control: SimControlArg,
     #[arg(long, value_enum, default_value = "nonlinear")]
@@ -117,6 +120,7 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
     if let Some(v) = &args.velocity {
         params.set("road.velocity", number("velocity", v)?)?;
     }
+    crate::eval::apply_road_class(&mut params, args.road_class.as_deref(), &args.set)?;
     let control = match args.control {
         SimControlArg::Passive => Control::Passive,
         SimControlArg::Active => Control::Active,

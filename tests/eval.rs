@@ -260,3 +260,55 @@ fn a_loose_tolerance_converges_in_time() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON result");
     assert_eq!(v["converged"], true);
 }
+
+#[test]
+fn an_iso_8608_class_sets_the_road_variance() {
+    // The linear model's RMS values scale with sigma, and each class has 4 times the PSD
+    // of the one before: class B doubles class A's RMS values exactly.
+    let run = |class: &str| {
+        json(&[
+            "eval",
+            "--json",
+            "--model",
+            "linear",
+            "--control",
+            "passive",
+            "--road-class",
+            class,
+        ])
+    };
+    let (a, b) = (run("A"), run("b"));
+    for key in [
+        "rms_acceleration",
+        "rms_stroke",
+        "rms_tyre_deflection",
+        "rms_weighted_acceleration",
+    ] {
+        let ratio = b[key].as_f64().unwrap() / a[key].as_f64().unwrap();
+        assert!((ratio - 2.0).abs() < 1e-9, "{key}: {ratio}");
+    }
+    // Class A at the paper's roughness: sigma^2 = pi^2 16e-6 0.01 / 0.15 (docs/model.md).
+    let paper = json(&[
+        "eval",
+        "--json",
+        "--model",
+        "linear",
+        "--control",
+        "passive",
+    ]);
+    let sigma2 = std::f64::consts::PI.powi(2) * 16e-6 * 0.01 / 0.15;
+    let ratio = a["rms_stroke"].as_f64().unwrap() / paper["rms_stroke"].as_f64().unwrap();
+    assert!((ratio - (sigma2 / 9e-6).sqrt()).abs() < 1e-9, "{ratio}");
+    for (args, needle) in [
+        (vec!["eval", "--road-class", "J"], "ISO 8608 class"),
+        (
+            vec!["eval", "--road-class", "C", "--set", "road.variance=1e-5"],
+            "not both",
+        ),
+    ] {
+        let out = ridelab(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}

@@ -17,7 +17,7 @@ pub mod iso;
 pub mod linearization;
 mod params;
 pub mod response;
-mod road;
+pub mod road;
 pub mod scale;
 mod sdp;
 pub mod system;
