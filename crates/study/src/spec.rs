@@ -72,6 +72,8 @@ struct BaseSpec {
     /// In key-table order, so that the first invalid value reported does not depend on
     /// the order of the file.
     values: Vec<(&'static str, Spanned<f64>)>,
+    /// `class` in `[base.road]`: an ISO 8608 road class, which sets road.variance.
+    road_class: Option<Spanned<String>>,
 }
 
 impl BaseSpec {
@@ -136,6 +138,7 @@ impl<'de> Deserialize<'de> for BaseSpec {
         struct Group<'a> {
             group: &'static str,
             out: &'a mut Vec<(&'static str, Spanned<f64>)>,
+            road_class: &'a mut Option<Spanned<String>>,
         }
         impl<'de> DeserializeSeed<'de> for Group<'_> {
             type Value = ();
@@ -159,11 +162,18 @@ impl<'de> Deserialize<'de> for BaseSpec {
             }
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
                 // `vehicle.sprung_mass` is `sprung_mass` in `[base.vehicle]`.
-                let fields: Vec<(&'static str, &'static str)> = KEYS
+                let mut fields: Vec<(&'static str, &'static str)> = KEYS
                     .iter()
                     .filter_map(|&k| Some((k.strip_prefix(self.group)?.strip_prefix('.')?, k)))
                     .collect();
+                if self.group == "road" {
+                    fields.push(("class", "road.class"));
+                }
                 while let Some(key) = map.next_key_seed(Name(&fields))? {
+                    if key == "road.class" {
+                        *self.road_class = Some(map.next_value()?);
+                        continue;
+                    }
                     let value: Spanned<f64> = map.next_value()?;
                     self.out.push((key, value));
                 }
@@ -179,15 +189,17 @@ impl<'de> Deserialize<'de> for BaseSpec {
             }
             fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<BaseSpec, A::Error> {
                 let mut values = Vec::new();
+                let mut road_class = None;
                 let groups: Vec<_> = base_groups().into_iter().map(|g| (g, g)).collect();
                 while let Some(group) = map.next_key_seed(Name(&groups))? {
                     map.next_value_seed(Group {
                         group,
                         out: &mut values,
+                        road_class: &mut road_class,
                     })?;
                 }
                 values.sort_by_key(|(key, _): &(&str, _)| KEYS.iter().position(|k| k == key));
-                Ok(BaseSpec { values })
+                Ok(BaseSpec { values, road_class })
             }
         }
 
@@ -374,6 +386,47 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
     for (key, v) in spec.base.entries() {
         base.set(key, *v.get_ref())
             .map_err(|e| src.error(v.span().start, format!("`base.{key}`: {e}")))?;
+    }
+    if let Some(class) = &spec.base.road_class {
+        let at = class.span().start;
+        if spec
+            .base
+            .entries()
+            .iter()
+            .any(|(k, _)| *k == "road.variance")
+        {
+            return Err(src.error(
+                at,
+                "`base.road.class` sets road.variance: give one of the two, not both",
+            ));
+        }
+        let swept = spec.sweep.as_ref().and_then(|s| {
+            s.axis
+                .iter()
+                .find(|a| matches!(a.key.get_ref().as_str(), "road.variance" | "road.roughness"))
+        });
+        if let Some(axis) = swept {
+            return Err(src.error(
+                axis.key.span().start,
+                format!(
+                    "`{}` is swept, but `base.road.class` fixes road.variance from the base \
+                     roughness: sweep one or give the class",
+                    axis.key.get_ref()
+                ),
+            ));
+        }
+        let variance = ridelab_model::road::iso_8608_variance(class.get_ref(), base.road.roughness)
+            .ok_or_else(|| {
+                src.error(
+                    at,
+                    format!(
+                        "`base.road.class` = {:?}: expected an ISO 8608 class, \"A\" to \"H\"",
+                        class.get_ref()
+                    ),
+                )
+            })?;
+        base.set("road.variance", variance)
+            .map_err(|e| src.error(at, format!("`base.road.class`: {e}")))?;
     }
     let settings = convert_settings(src, &spec.settings)?;
 

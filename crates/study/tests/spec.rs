@@ -580,3 +580,25 @@ fn a_planned_point_out_of_the_solvers_scales_is_refused_at_its_axis_or_base_valu
     let text = "name = \"x\"\ncases = [\"passive linear\"]\n[base.hysteresis]\nn = 1000\n";
     assert!(parse("s.toml", text).is_ok());
 }
+
+#[test]
+fn an_iso_8608_class_in_base_road_sets_the_variance() {
+    let study = parse(
+        "c.toml",
+        "name = \"c\"\n[base.road]\nroughness = 0.2\nclass = \"C\"\n",
+    )
+    .unwrap();
+    let expected = std::f64::consts::PI.powi(2) * 256e-6 * 0.01 / 0.2;
+    assert!((study.base.road.variance / expected - 1.0).abs() < 1e-15);
+    for (text, needle) in [
+        ("class = \"C\"\nvariance = 1e-5\n", "not both"),
+        ("class = \"K\"\n", "ISO 8608"),
+    ] {
+        let (_, message) = error_at(&format!("name = \"c\"\n[base.road]\n{text}"));
+        assert!(message.contains(needle), "{message}");
+    }
+    let (_, message) = error_at(
+        "name = \"c\"\n[base.road]\nclass = \"A\"\n[sweep]\nmode = \"grid\"\n[[sweep.axis]]\nkey = \"road.roughness\"\nvalues = [0.1, 0.2]\n",
+    );
+    assert!(message.contains("is swept"), "{message}");
+}
