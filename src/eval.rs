@@ -36,8 +36,10 @@ pub enum ModelArg {
     Nonlinear,
 }
 
+/// The design point of `eval` and `simulate`: a study file's base, parameters set on top,
+/// the speed and the road class.
 #[derive(Debug, Args)]
-pub struct EvalArgs {
+pub struct PointArgs {
     /// Take the base parameters (and solver settings) from a study file.
     #[arg(long, value_name = "FILE")]
     pub study: Option<PathBuf>,
@@ -52,6 +54,30 @@ pub struct EvalArgs {
     /// road.roughness matches the class's spatial PSD (docs/model.md section 4).
     #[arg(long, value_name = "CLASS")]
     pub road_class: Option<String>,
+}
+
+impl PointArgs {
+    /// The parameters and equivalent-linearization settings of the point.
+    pub fn params(&self) -> Result<(Params, Settings)> {
+        let (mut params, settings) = match &self.study {
+            Some(path) => crate::study_base(path)?,
+            None => (Params::default(), Settings::default()),
+        };
+        for a in &self.set {
+            apply_assignment(&mut params, a)?;
+        }
+        if let Some(v) = &self.velocity {
+            params.set("road.velocity", finite("road.velocity", v)?)?;
+        }
+        apply_road_class(&mut params, self.road_class.as_deref(), &self.set)?;
+        Ok((params, settings))
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub point: PointArgs,
     #[arg(long, value_enum, default_value = "active")]
     pub control: ControlArg,
     #[arg(long, value_enum, default_value = "nonlinear")]
@@ -116,7 +142,7 @@ pub fn apply_assignment(params: &mut Params, assignment: &str) -> Result<()> {
 
 /// Sets road.variance from an ISO 8608 class, at the parameters' roughness; giving the
 /// variance too is an error.
-pub fn apply_road_class(params: &mut Params, class: Option<&str>, sets: &[String]) -> Result<()> {
+fn apply_road_class(params: &mut Params, class: Option<&str>, sets: &[String]) -> Result<()> {
     let Some(class) = class else {
         return Ok(());
     };
@@ -145,17 +171,7 @@ fn finite(key: &str, value: &str) -> Result<f64> {
 }
 
 pub fn run(args: &EvalArgs) -> Result<ExitCode> {
-    let (mut params, mut settings) = match &args.study {
-        Some(path) => crate::study_base(path)?,
-        None => (Params::default(), Settings::default()),
-    };
-    for a in &args.set {
-        apply_assignment(&mut params, a)?;
-    }
-    if let Some(v) = &args.velocity {
-        params.set("road.velocity", finite("road.velocity", v)?)?;
-    }
-    apply_road_class(&mut params, args.road_class.as_deref(), &args.set)?;
+    let (params, mut settings) = args.point.params()?;
     if let Some(t) = args.tolerance {
         settings.tolerance = t;
     }

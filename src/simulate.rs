@@ -3,17 +3,16 @@
 //! `ridelab_sim`'s; this file parses, shows progress and prints.
 
 use std::io::IsTerminal;
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use ridelab_model::{Control, Evaluation, ModelKind, Params, Settings as ElSettings};
+use ridelab_model::{Control, Evaluation, ModelKind};
 use ridelab_sim::{relative_difference, simulate_point, Generator, Settings, Simulation};
 use serde_json::{json, Map, Value};
 
-use crate::eval::{apply_assignment, ModelArg};
+use crate::eval::{ModelArg, PointArgs};
 
 /// The controls a simulation runs: the passive suspension, or the equivalent-linear
 /// optimal controller's gain of the same point.
@@ -25,18 +24,8 @@ pub enum SimControlArg {
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
-    /// Take the base parameters (and linearization settings) from a study file.
-    #[arg(long, value_name = "FILE")]
-    pub study: Option<PathBuf>,
-    /// Set a parameter, e.g. `--set vehicle.sprung_mass=1200` (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Forward speed in m/s: short for `--set road.velocity=V`.
-    #[arg(long, value_name = "V", allow_negative_numbers = true)]
-    pub velocity: Option<String>,
-    /// ISO 8608 road class A-H (sets road.variance; see `ridelab eval --help`).
-    #[arg(long, value_name = "CLASS")]
-    pub road_class: Option<String>,
+    #[command(flatten)]
+    pub point: PointArgs,
     #[arg(long, value_enum, default_value = "active")]
     pub control: SimControlArg,
     #[arg(long, value_enum, default_value = "nonlinear")]
@@ -110,17 +99,7 @@ fn settings(args: &SimulateArgs) -> Result<Settings> {
 }
 
 pub fn run(args: &SimulateArgs) -> Result<ExitCode> {
-    let (mut params, el_settings) = match &args.study {
-        Some(path) => crate::study_base(path)?,
-        None => (Params::default(), ElSettings::default()),
-    };
-    for a in &args.set {
-        apply_assignment(&mut params, a)?;
-    }
-    if let Some(v) = &args.velocity {
-        params.set("road.velocity", number("velocity", v)?)?;
-    }
-    crate::eval::apply_road_class(&mut params, args.road_class.as_deref(), &args.set)?;
+    let (params, el_settings) = args.point.params()?;
     let control = match args.control {
         SimControlArg::Passive => Control::Passive,
         SimControlArg::Active => Control::Active,

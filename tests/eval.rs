@@ -1,22 +1,13 @@
 //! End-to-end tests of `ridelab eval`: the JSON contract, bad input and exit codes.
 
+mod common;
+
 use std::process::Command;
 
-fn ridelab(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ridelab"))
-        .args(args)
-        .output()
-        .expect("ridelab runs")
-}
+use common::json;
 
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = ridelab(args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+fn ridelab(args: &[&str]) -> std::process::Output {
+    common::ridelab(args, None)
 }
 
 #[test]

@@ -1,27 +1,16 @@
 //! End-to-end tests of `ridelab optimize-passive` and `ridelab fit-hysteresis`: the JSON
 //! contracts, the figure, bad input and exit codes.
 
+mod common;
+
+use common::json;
 use std::path::Path;
-use std::process::Command;
 
 use ridelab_model::hysteresis::advance;
 use ridelab_model::Params;
 
 fn ridelab(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ridelab"))
-        .args(args)
-        .output()
-        .expect("ridelab runs")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = ridelab(args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+    common::ridelab(args, None)
 }
 
 /// Fails with exit code 1 and one line on stderr that contains `needle`.

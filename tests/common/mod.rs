@@ -37,3 +37,14 @@ pub fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         .filter(|(n, _)| n != "timing.json")
         .collect()
 }
+
+/// The one JSON object `ridelab ARGS` prints, which must succeed.
+pub fn json(args: &[&str]) -> serde_json::Value {
+    let out = ridelab(args, None);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
