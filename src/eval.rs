@@ -7,8 +7,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use ridelab_model::constrained::{Limits, Method, LIMITED};
 use ridelab_model::{
-    evaluate, evaluate_constrained, ConstrainedEvaluation, Control, Evaluation, ModelKind, Params,
-    Settings,
+    evaluate, evaluate_constrained, Comfort, ConstrainedEvaluation, Control, Evaluation, ModelKind,
+    Params, Settings,
 };
 use serde_json::{json, Map, Value};
 
@@ -54,6 +54,11 @@ pub struct PointArgs {
     /// road.roughness matches the class's spatial PSD (docs/model.md section 4).
     #[arg(long, value_name = "CLASS")]
     pub road_class: Option<String>,
+    /// The comfort measure rho1 weights: raw (E[y1''^2], the paper's) or iso2631 (the ISO
+    /// 2631-1 Wk-weighted acceleration: frequency-shaped optimal control, whose controller
+    /// runs the Wk filter); short for `--set weights.comfort=...`.
+    #[arg(long, value_name = "MEASURE")]
+    pub comfort: Option<String>,
 }
 
 impl PointArgs {
@@ -70,6 +75,9 @@ impl PointArgs {
             params.set("road.velocity", finite("road.velocity", v)?)?;
         }
         apply_road_class(&mut params, self.road_class.as_deref(), &self.set)?;
+        if let Some(c) = &self.comfort {
+            params.weights.comfort = comfort(c)?;
+        }
         Ok((params, settings))
     }
 }
@@ -136,8 +144,23 @@ pub fn apply_assignment(params: &mut Params, assignment: &str) -> Result<()> {
         bail!("`--set {assignment}`: expected KEY=VALUE, e.g. vehicle.sprung_mass=1000");
     };
     let key = key.trim();
+    if key == "weights.comfort" {
+        params.weights.comfort = comfort(value)?;
+        return Ok(());
+    }
     params.set(key, finite(key, value)?)?;
     Ok(())
+}
+
+/// The comfort measure named `value` (`raw` or `iso2631`).
+fn comfort(value: &str) -> Result<Comfort> {
+    Comfort::parse(value.trim()).with_context(|| {
+        format!(
+            "`weights.comfort`: `{}` is not a comfort measure; expected raw (the paper's \
+             E[y1''^2]) or iso2631 (ISO 2631-1 Wk-weighted)",
+            value.trim()
+        )
+    })
 }
 
 /// Sets road.variance from an ISO 8608 class, at the parameters' roughness; giving the
@@ -336,6 +359,11 @@ pub fn to_json(e: &Evaluation) -> Value {
         }
     }
     o.insert("gain".into(), json!(e.gain.to_vec()));
+    o.insert("comfort".into(), json!(e.params.weights.comfort.name()));
+    if let Some(f) = &e.filter_gain {
+        // A frequency-shaped design: u = -gain . x - filter_gain . x_f.
+        o.insert("filter_gain".into(), json!(f.to_vec()));
+    }
     o.insert(
         "equivalent".into(),
         json!({ "c_eq": number(get("c_eq")), "c_h": number(get("c_h")), "k_h": number(get("k_h")) }),
@@ -379,6 +407,12 @@ fn table(e: &Evaluation) -> String {
         ("RMS suspension stroke", 1e3 * m.rms_stroke(), "mm"),
         ("RMS tyre deflection", 1e3 * m.rms_tyre_deflection(), "mm"),
         ("RMS control force", m.rms_control_force(), "N"),
+        (
+            "RMS weighted acceleration",
+            e.iso.rms_weighted_acceleration(),
+            "m/s^2",
+        ),
+        ("dynamic load ratio", e.iso.dynamic_load_ratio, "-"),
     ];
     for (name, v, unit) in rms {
         s.push_str(&format!("  {name:<30} {v:>14.6}  {unit}\n"));

@@ -8,8 +8,9 @@ use ridelab_solver::{
 
 use crate::anderson::Anderson;
 use crate::constrained::{self, DualFailure, Limits, Method, Multipliers};
+use crate::iso::FILTER_STATES;
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
-use crate::params::{Control, ModelKind, Params};
+use crate::params::{Comfort, Control, ModelKind, Params};
 use crate::system::{state, System, STATES};
 use crate::ModelError;
 
@@ -206,11 +207,17 @@ pub struct Evaluation {
     pub equivalent: Equivalent,
     /// The equivalent-linear system at the fixed point.
     pub system: System,
-    /// `u = -gain . x` (zero for passive control).
+    /// `u = -gain . x` (zero for passive control); a frequency-shaped design adds
+    /// `- filter_gain . x_f`.
     pub gain: [f64; STATES],
-    /// The Riccati solution S (active control only).
+    /// The gain on the Wk filter's states `x_f` of a frequency-shaped design
+    /// (`weights.comfort = iso2631`), which runs the filter itself; `None` otherwise.
+    pub filter_gain: Option<[f64; FILTER_STATES]>,
+    /// The Riccati solution S (active control only; for a frequency-shaped design over
+    /// `[x, x_f]`).
     pub riccati: Option<DMatrix<f64>>,
-    /// The stationary state covariance P.
+    /// The stationary state covariance P (for a frequency-shaped design over `[x, x_f]`:
+    /// the six vehicle states first, then the filter's eight).
     pub covariance: DMatrix<f64>,
     pub metrics: Metrics,
     /// The outputs ride engineers report ([`crate::iso`]).
@@ -243,18 +250,17 @@ fn iso_outputs(
     p: &Params,
     regime: Regime,
     eq: &Equivalent,
-    sys: &System,
-    k: &[f64; STATES],
-    cov: &DMatrix<f64>,
-    j3: f64,
+    e: &Evaluation,
+    weighted: Option<f64>,
 ) -> Result<Iso, ModelError> {
+    let (sys, k, cov, j3) = (&e.system, &e.gain, &e.covariance, e.metrics.j3);
     let m = p.vehicle.sprung_mass;
     let acc: Vec<f64> = (0..STATES).map(|i| sys.f_row[i] - k[i] / m).collect();
-    let kr = DMatrix::from_row_slice(1, STATES, k);
-    let closed = &sys.f - &sys.g * kr;
-    let variance = match reduction(regime, eq) {
+    let closed = e.closed_loop();
+    let variance = match (weighted, reduction(regime, eq)) {
+        (Some(v), _) => Ok(v),
         // x = T x_r holds the response: P = T P_r T' with P_r = L P L'.
-        Some((t, l)) => {
+        (None, Some((t, l))) => {
             let a = &l * &closed * &t;
             let pr = &l * cov * l.transpose();
             let c: Vec<f64> = (0..t.ncols())
@@ -262,7 +268,7 @@ fn iso_outputs(
                 .collect();
             crate::iso::weighted_variance(&a, &pr, &c)
         }
-        None => crate::iso::weighted_variance(&closed, cov, &acc),
+        (None, None) => crate::iso::weighted_variance(&closed, cov, &acc),
     }
     .map_err(|source| ModelError::Solver {
         stage: "Lyapunov equation of the closed loop with the ISO 2631 weighting",
@@ -284,11 +290,109 @@ fn iso_outputs(
 }
 
 impl Evaluation {
-    /// `F - G K`.
+    /// `F - G K`: the closed loop whose stationary covariance is [`Evaluation::covariance`]
+    /// (for a frequency-shaped design the loop of `[x, x_f]`, plant and filter).
     pub fn closed_loop(&self) -> DMatrix<f64> {
-        let k = DMatrix::from_row_slice(1, STATES, &self.gain);
-        &self.system.f - &self.system.g * k
+        match &self.filter_gain {
+            None => {
+                let k = DMatrix::from_row_slice(1, STATES, &self.gain);
+                &self.system.f - &self.system.g * k
+            }
+            Some(_) => {
+                let (a, g, _) = self.shaped_plant();
+                let k = DMatrix::from_row_slice(1, a.nrows(), &self.full_gain());
+                a - g * k
+            }
+        }
     }
+
+    /// The gain over the state of [`Evaluation::covariance`] (`u = -K x`).
+    pub fn full_gain(&self) -> Vec<f64> {
+        let mut k = self.gain.to_vec();
+        if let Some(f) = &self.filter_gain {
+            k.extend_from_slice(f);
+        }
+        k
+    }
+
+    /// The plant augmented with Wk driven by the acceleration `f x + u / M`.
+    fn shaped_plant(&self) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+        crate::iso::shaped_plant(
+            &self.system.f,
+            &self.system.g,
+            self.system.f_row.as_slice(),
+            1.0 / self.params.vehicle.sprung_mass,
+        )
+    }
+
+    /// The closed loop augmented with Wk (for a design that does not run the filter, the
+    /// filter driven by the loop's acceleration): the matrix, the noise intensity and the
+    /// output rows over its state, `[x, x_f]`. Every second-order output of the design
+    /// (covariance, PSD, transient) is a quadratic form of this loop.
+    pub fn weighted_loop(&self) -> WeightedLoop {
+        let m = self.params.vehicle.sprung_mass;
+        let n = STATES + FILTER_STATES;
+        let k = self.full_gain();
+        let (a, weighted) = match &self.filter_gain {
+            Some(_) => {
+                let (a, g, weighted) = self.shaped_plant();
+                let kr = DMatrix::from_row_slice(1, n, &k);
+                (a - g * kr, weighted)
+            }
+            None => {
+                let acc: Vec<f64> = (0..STATES)
+                    .map(|i| self.system.f_row[i] - self.gain[i] / m)
+                    .collect();
+                let (a, _, weighted) = crate::iso::shaped_plant(
+                    &self.closed_loop(),
+                    &DMatrix::zeros(STATES, 1),
+                    &acc,
+                    0.0,
+                );
+                (a, weighted)
+            }
+        };
+        let padded = |row: &[f64]| {
+            let mut v = row.to_vec();
+            v.resize(n, 0.0);
+            v
+        };
+        let mut control = padded(&k);
+        control.iter_mut().for_each(|v| *v = -*v);
+        let acceleration: Vec<f64> = (0..n)
+            .map(|i| if i < STATES { self.system.f_row[i] } else { 0.0 } + control[i] / m)
+            .collect();
+        let mut noise = DMatrix::zeros(n, n);
+        noise[(state::H, state::H)] = self.system.q_w;
+        WeightedLoop {
+            a,
+            noise,
+            acceleration,
+            stroke: padded(self.system.e_q.as_slice()),
+            tyre_deflection: padded(self.system.e_t.as_slice()),
+            control,
+            weighted_acceleration: weighted,
+        }
+    }
+}
+
+/// A closed loop augmented with the Wk filter ([`Evaluation::weighted_loop`]):
+/// `x' = a x + noise` on `[x, x_f]`, and its outputs as rows over that state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WeightedLoop {
+    pub a: DMatrix<f64>,
+    /// The noise intensity (the road state's `Q_w`).
+    pub noise: DMatrix<f64>,
+    /// `y1''`, m/s^2.
+    pub acceleration: Vec<f64>,
+    /// `q`, m.
+    pub stroke: Vec<f64>,
+    /// `y2 - h`, m.
+    pub tyre_deflection: Vec<f64>,
+    /// `u`, N.
+    pub control: Vec<f64>,
+    /// `a_w`, m/s^2.
+    pub weighted_acceleration: Vec<f64>,
 }
 
 /// Which form of the equivalent-linear system a design point iterates (docs/model.md
@@ -453,6 +557,14 @@ pub fn evaluate_constrained(
     method: Method,
     settings: &Settings,
 ) -> Result<ConstrainedEvaluation, ModelError> {
+    if params.weights.comfort != Comfort::Raw {
+        return Err(ModelError::InvalidLimit {
+            name: "weights.comfort".to_string(),
+            value: f64::NAN,
+            expected: "comfort = raw for a constrained design (it minimizes rho1 E[y1''^2] + \
+                       rho4 E[u^2]; frequency-shaped comfort is a weight of the LQR design)",
+        });
+    }
     if limits.is_empty() {
         return Err(ModelError::InvalidLimit {
             name: "limits".to_string(),
@@ -836,6 +948,8 @@ fn iterate(
         }
         let solved = if let Some(pass) = sdp_solved {
             Ok(pass)
+        } else if control == Control::Active && p.weights.comfort == Comfort::Iso2631 {
+            solve_pass_shaped(&p, &eq, regime, care_settings, riccati.as_ref(), iteration)
         } else if regime == Regime::Algebraic {
             solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
         } else {
@@ -954,37 +1068,64 @@ fn finish(
 ) -> Result<Evaluation, ModelError> {
     let sys = pass.sys.unwrap_or_else(|| System::new(p, &eq));
     let mut k = [0.0; STATES];
+    let mut filter_gain = None;
     if let Some(gain) = &pass.gain {
-        k.copy_from_slice(gain.as_slice());
+        k.copy_from_slice(&gain.as_slice()[..STATES]);
+        if gain.len() == STATES + FILTER_STATES {
+            let mut f = [0.0; FILTER_STATES];
+            f.copy_from_slice(&gain.as_slice()[STATES..]);
+            filter_gain = Some(f);
+        }
     }
     if matches!(regime, Regime::Linear | Regime::Decoupled) {
         // z is decoupled from the dynamics and the cost: its gain is zero by structure,
         // not by rounding.
         k[state::Z] = 0.0;
     }
-    let metrics = metrics(&sys, p, &k, &pass.cov);
-    check_outputs(
-        p,
-        &metrics,
-        &k,
-        &pass.cov,
-        pass.riccati.as_ref(),
-        report.iterations,
-    )?;
-    let iso = iso_outputs(p, regime, &eq, &sys, &k, &pass.cov, metrics.j3)?;
-    Ok(Evaluation {
+    let mut e = Evaluation {
         control,
         model,
         params: *p,
         equivalent: eq,
         system: sys,
         gain: k,
+        filter_gain,
         riccati: pass.riccati,
         covariance: pass.cov,
-        metrics,
-        iso,
+        metrics: Metrics {
+            j1: 0.0,
+            j2: 0.0,
+            j3: 0.0,
+            j4: 0.0,
+            j: 0.0,
+        },
+        iso: Iso {
+            weighted_acceleration_variance: 0.0,
+            dynamic_load_ratio: 0.0,
+            lift_off_probability: 0.0,
+        },
         report,
-    })
+    };
+    let weighted = if e.filter_gain.is_some() {
+        // The design's own loop holds a_w: its variance is a quadratic form of the
+        // covariance, and it is what rho1 weights.
+        let l = e.weighted_loop();
+        e.metrics = loop_metrics(&l, &e.covariance, p);
+        Some(quadratic(&l.weighted_acceleration, &e.covariance))
+    } else {
+        e.metrics = metrics(&e.system, p, &k, &e.covariance);
+        None
+    };
+    check_outputs(
+        p,
+        &e.metrics,
+        &e.full_gain(),
+        &e.covariance,
+        e.riccati.as_ref(),
+        e.report.iterations,
+    )?;
+    e.iso = iso_outputs(p, regime, &eq, &e, weighted)?;
+    Ok(e)
 }
 
 /// `Diverged` naming the first equivalent coefficient that is not a finite number.
@@ -1025,7 +1166,7 @@ fn out_of_scale_or(e: ModelError, p: &Params, eq: &Equivalent, control: Control)
 fn check_outputs(
     p: &Params,
     m: &Metrics,
-    gain: &[f64; STATES],
+    gain: &[f64],
     cov: &DMatrix<f64>,
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
@@ -1335,6 +1476,115 @@ fn solve_pass_algebraic(
     })
 }
 
+/// One pass of frequency-shaped optimal control (`weights.comfort = iso2631`,
+/// docs/model.md section 7): the plant, on the states of [`reduction`] where z is
+/// decoupled or algebraic, augmented with Wk driven by the acceleration `f x + u / M`; the
+/// index `rho1 a_w^2 + rho2 q^2 + rho3 (y2 - h)^2 + rho4 u^2` (no cross term: `a_w` does
+/// not see `u`); the Riccati solution and the covariance of the closed loop on the
+/// augmented state. Returned over `[x, x_f]` (`x = T x_r`, `x_r = L x`): `K = K_r L`, `P =
+/// T P_r T'`, `S = L' S_r L`, warm-started by `T' S T`.
+fn solve_pass_shaped(
+    p: &Params,
+    eq: &Equivalent,
+    regime: Regime,
+    care_settings: &CareSettings,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+) -> Result<Pass, ModelError> {
+    let sys = System::new(p, eq);
+    let (t, l) = reduction(regime, eq).unwrap_or_else(|| {
+        (
+            DMatrix::identity(STATES, STATES),
+            DMatrix::identity(STATES, STATES),
+        )
+    });
+    let r = t.ncols();
+    let (n, na) = (STATES + FILTER_STATES, r + FILTER_STATES);
+    // T and L of the augmented state: the filter's states are kept as they are.
+    let mut ta = DMatrix::<f64>::zeros(n, na);
+    ta.view_mut((0, 0), (STATES, r)).copy_from(&t);
+    let mut la = DMatrix::<f64>::zeros(na, n);
+    la.view_mut((0, 0), (r, STATES)).copy_from(&l);
+    for i in 0..FILTER_STATES {
+        ta[(STATES + i, r + i)] = 1.0;
+        la[(r + i, STATES + i)] = 1.0;
+    }
+    let project = |v: &[f64]| -> Vec<f64> {
+        (0..r)
+            .map(|j| (0..STATES).map(|i| v[i] * t[(i, j)]).sum())
+            .collect()
+    };
+    let m = p.vehicle.sprung_mass;
+    let (a, g, weighted) = crate::iso::shaped_plant(
+        &(&l * &sys.f * &t),
+        &(&l * &sys.g),
+        &project(sys.f_row.as_slice()),
+        1.0 / m,
+    );
+    let pad = |v: Vec<f64>| {
+        let mut v = v;
+        v.resize(na, 0.0);
+        v
+    };
+    let (e_q, e_t) = (
+        pad(project(sys.e_q.as_slice())),
+        pad(project(sys.e_t.as_slice())),
+    );
+    let w = &p.weights;
+    // As in System::new, a weight of zero leaves its term out (0 * inf is NaN).
+    let term = |product: f64, weight: f64| if weight == 0.0 { 0.0 } else { product * weight };
+    let q = DMatrix::from_fn(na, na, |i, j| {
+        term(weighted[i] * weighted[j], w.rho1)
+            + term(e_q[i] * e_q[j], w.rho2)
+            + term(e_t[i] * e_t[j], w.rho3)
+    });
+    if !q.iter().all(|v| v.is_finite()) {
+        return Err(ModelError::Solver {
+            stage: "Riccati equation of the plant with the ISO 2631 weighting",
+            iteration,
+            source: SolverError::Overflow {
+                what: "the performance index's weights A",
+            },
+        });
+    }
+    let b = DMatrix::from_element(1, 1, w.rho4);
+    let mut noise = DMatrix::<f64>::zeros(na, na);
+    noise
+        .view_mut((0, 0), (r, r))
+        .copy_from(&(&l * sys.noise() * l.transpose()));
+    let start = riccati.map(|s| ta.transpose() * s * &ta);
+    let (sol, cov) = care_lyap(
+        &a,
+        &g,
+        &q,
+        &b,
+        None,
+        &noise,
+        &CareSettings {
+            warm_start: start,
+            ..care_settings.clone()
+        },
+    )
+    .map_err(|source| {
+        solver_error(
+            "Riccati equation and closed-loop covariance with the ISO 2631 weighting",
+            iteration,
+            p,
+            eq,
+            source,
+        )
+    })?;
+    let mut full = &ta * &cov.p * ta.transpose();
+    full = (&full + full.transpose()) * 0.5;
+    Ok(Pass {
+        sys: Some(sys),
+        solver: SolverReport::of_care(&sol).worst(SolverReport::of_lyap(&cov)),
+        gain: Some(&sol.k * &la),
+        riccati: Some(la.transpose() * &sol.x * &la),
+        cov: full,
+    })
+}
+
 /// sigma_q'^2 = P22 - 2 P24 + P44.
 fn rate_variance(p: &DMatrix<f64>) -> f64 {
     use state::{Y1_RATE, Y2_RATE};
@@ -1390,6 +1640,37 @@ fn relative_change(old: &Equivalent, new: &Equivalent) -> f64 {
             }
         })
         .fold(0.0, f64::max)
+}
+
+/// `v' P v`, at least zero.
+fn quadratic(v: &[f64], p: &DMatrix<f64>) -> f64 {
+    let mut s = 0.0;
+    for (i, vi) in v.iter().enumerate() {
+        for (j, vj) in v.iter().enumerate() {
+            s += vi * p[(i, j)] * vj;
+        }
+    }
+    s.max(0.0)
+}
+
+/// J1-J4 and J of a frequency-shaped design from the covariance of its loop, with
+/// `J = rho1 E[a_w^2] + rho2 J2 + rho3 J3 + rho4 J4`, the index it minimizes.
+fn loop_metrics(l: &WeightedLoop, cov: &DMatrix<f64>, p: &Params) -> Metrics {
+    let (j1, j2, j3, j4) = (
+        quadratic(&l.acceleration, cov),
+        quadratic(&l.stroke, cov),
+        quadratic(&l.tyre_deflection, cov),
+        quadratic(&l.control, cov),
+    );
+    let w = &p.weights;
+    let aw = quadratic(&l.weighted_acceleration, cov);
+    Metrics {
+        j1,
+        j2,
+        j3,
+        j4,
+        j: w.rho1 * aw + w.rho2 * j2 + w.rho3 * j3 + w.rho4 * j4,
+    }
 }
 
 /// J1-J4 and J from the covariance (docs/model.md section 9).

@@ -77,33 +77,78 @@ pub fn wk_magnitude(f: f64) -> f64 {
 /// `x' = A x + noise` augmented with the Wk cascade driven by `c x`: the augmented matrix
 /// (the state first, then each section's two states) and the output row of the cascade.
 fn augmented(a: &DMatrix<f64>, c: &[f64]) -> (DMatrix<f64>, Vec<f64>) {
+    let (big, _, out) = cascade(a, None, c, 0.0);
+    (big, out)
+}
+
+/// The plant `x' = A x + G u` augmented with the Wk cascade driven by the output
+/// `c x + d u` (frequency-shaped control, docs/model.md section 7): the augmented
+/// `A`, `G` and the row of the weighted output over the augmented state. The weighted
+/// output has no feedthrough from `u`: Wk's low-pass section is strictly proper.
+///
+/// # Panics
+///
+/// If `g` is not a column of `a`'s order.
+pub fn shaped_plant(
+    a: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    c: &[f64],
+    d: f64,
+) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+    assert_eq!(
+        (g.nrows(), g.ncols()),
+        (a.nrows(), 1),
+        "G is a column of A's order"
+    );
+    cascade(a, Some(g), c, d)
+}
+
+/// The order of the Wk cascade's realization.
+pub const FILTER_STATES: usize = 8;
+
+/// [`augmented`] and [`shaped_plant`]: the cascade's input and output tracked as rows over
+/// the augmented state and a coefficient of `u` (zero without an input).
+fn cascade(
+    a: &DMatrix<f64>,
+    g: Option<&DMatrix<f64>>,
+    c: &[f64],
+    d: f64,
+) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
     let n = a.nrows();
     let sections = wk_sections();
     let m = n + 2 * sections.len();
     let mut big = DMatrix::<f64>::zeros(m, m);
     big.view_mut((0, 0), (n, n)).copy_from(a);
-    // The input of each section as a row over the augmented state: first the
-    // acceleration `c x`, then each section's output `C z + D u`.
+    let mut big_g = DMatrix::<f64>::zeros(m, 1);
+    if let Some(g) = g {
+        big_g.view_mut((0, 0), (n, 1)).copy_from(g);
+    }
+    // The input of each section as a row over the augmented state and a coefficient of u:
+    // first the acceleration `c x + d u`, then each section's output `C z + D input`.
     let mut input = vec![0.0; m];
     input[..n].copy_from_slice(c);
+    let mut input_u = d;
     for (k, sec) in sections.iter().enumerate() {
         let z = n + 2 * k;
         let [b2, b1, b0] = sec.b;
         let [a1, a0] = sec.a;
-        // z1' = z2; z2' = -a0 z1 - a1 z2 + u.
+        // z1' = z2; z2' = -a0 z1 - a1 z2 + input.
         big[(z, z + 1)] = 1.0;
         big[(z + 1, z)] = -a0;
         big[(z + 1, z + 1)] = -a1;
         for (j, &v) in input.iter().enumerate() {
             big[(z + 1, j)] += v;
         }
-        // y = (b0 - b2 a0) z1 + (b1 - b2 a1) z2 + b2 u.
+        big_g[(z + 1, 0)] += input_u;
+        // y = (b0 - b2 a0) z1 + (b1 - b2 a1) z2 + b2 input.
         let mut output: Vec<f64> = input.iter().map(|v| b2 * v).collect();
         output[z] += b0 - b2 * a0;
         output[z + 1] += b1 - b2 * a1;
         input = output;
+        input_u *= b2;
     }
-    (big, input)
+    debug_assert_eq!(input_u, 0.0, "Wk is strictly proper");
+    (big, big_g, input)
 }
 
 /// The stationary variance of the output `c x` of `x' = A x + noise` (whose covariance

@@ -29,8 +29,8 @@ pub use evaluate::{
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{
-    parameter, Control, Hysteresis, ModelKind, Parameter, Params, Road, ValidRange, Vehicle,
-    Weights, KEYS, PARAMETERS,
+    parameter, Comfort, Control, Hysteresis, ModelKind, Parameter, Params, Road, ValidRange,
+    Vehicle, Weights, KEYS, PARAMETERS,
 };
 pub use scale::check_scales;
 pub use system::{System, STATES};

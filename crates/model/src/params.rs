@@ -62,6 +62,41 @@ pub struct Weights {
     pub rho2: f64,
     pub rho3: f64,
     pub rho4: f64,
+    /// Which acceleration rho1 weights: the raw `y1''` (the paper's index) or its ISO
+    /// 2631-1 Wk-weighted value `a_w` (frequency-shaped optimal control, docs/model.md
+    /// section 7). Not a number, so not in [`PARAMETERS`]: study files write it
+    /// `comfort = "iso2631"` in `[base.weights]`, `ridelab eval` takes `--comfort`.
+    pub comfort: Comfort,
+}
+
+/// The comfort measure of the performance index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+pub enum Comfort {
+    /// `rho1 E[y1''^2]`: the unweighted sprung-mass acceleration.
+    #[default]
+    Raw,
+    /// `rho1 E[a_w^2]`: the acceleration weighted by ISO 2631-1 Wk; the controller runs the
+    /// filter itself and its gain acts on the vehicle, road and filter states.
+    Iso2631,
+}
+
+impl Comfort {
+    /// `"raw"` or `"iso2631"`, as the study files and the command line spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Raw => "raw",
+            Self::Iso2631 => "iso2631",
+        }
+    }
+
+    /// The inverse of [`Comfort::name`].
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "raw" => Some(Self::Raw),
+            "iso2631" => Some(Self::Iso2631),
+            _ => None,
+        }
+    }
 }
 
 /// Everything that defines one design point.
@@ -102,6 +137,7 @@ impl Params {
             rho2: f64::NAN,
             rho3: f64::NAN,
             rho4: f64::NAN,
+            comfort: Comfort::Raw,
         },
     };
 }
@@ -501,7 +537,18 @@ impl Params {
         for parameter in &PARAMETERS {
             parameter.check(parameter.get(self))?;
         }
-        if control == Control::Active {
+        if control == Control::Active && self.weights.comfort == Comfort::Iso2631 {
+            // The weighted acceleration has no feedthrough from u (Wk's low-pass section
+            // is strictly proper): rho4 alone weights the control.
+            if self.weights.rho4 <= 0.0 {
+                return Err(ModelError::InvalidParameter {
+                    key: "weights.rho4",
+                    value: self.weights.rho4,
+                    expected: "rho4 > 0 for active control with weights.comfort = iso2631 (the \
+                               Wk-weighted acceleration does not weight u directly)",
+                });
+            }
+        } else if control == Control::Active {
             let m = self.vehicle.sprung_mass;
             let b = self.weights.rho1 / (m * m) + self.weights.rho4;
             if b <= 0.0 {
@@ -558,6 +605,7 @@ mod tests {
                 rho2: 1e3,
                 rho3: 1e4,
                 rho4: 1e-6,
+                comfort: Comfort::Raw,
             },
         };
         assert_eq!(Params::default(), paper);

@@ -17,18 +17,24 @@ pub struct TransientPoint {
     pub rms_stroke: f64,
     pub rms_tyre_deflection: f64,
     pub rms_control_force: f64,
+    /// ISO 2631-1 Wk-weighted, m/s^2.
+    pub rms_weighted_acceleration: f64,
+    /// The covariance of the loop of [`Evaluation::weighted_loop`]: the six vehicle states,
+    /// then the Wk filter's eight.
     pub covariance: DMatrix<f64>,
 }
 
-/// The default initial covariance: the vehicle at rest on a stationary road, i.e. zero
-/// but for the road state's variance sigma^2.
+/// The default initial covariance: the vehicle at rest (and the Wk filter's states at
+/// zero) on a stationary road, i.e. zero but for the road state's variance sigma^2.
 pub fn at_rest_on_stationary_road(e: &Evaluation) -> DMatrix<f64> {
-    let mut p0 = DMatrix::zeros(STATES, STATES);
+    let n = STATES + crate::iso::FILTER_STATES;
+    let mut p0 = DMatrix::zeros(n, n);
     p0[(state::H, state::H)] = e.params.road.variance;
     p0
 }
 
-/// `P(t)` under the stationary gains from `p0` (default: [`at_rest_on_stationary_road`]).
+/// `P(t)` of the loop of [`Evaluation::weighted_loop`] under the stationary gains from
+/// `p0` (default: [`at_rest_on_stationary_road`]; of the loop's order, 14).
 ///
 /// # Errors
 ///
@@ -46,27 +52,32 @@ pub fn transient(
             &default_p0
         }
     };
-    let closed = e.closed_loop();
-    let ps = lyap_transient(&closed, &e.system.noise(), p0, times).map_err(|source| {
-        ModelError::Solver {
-            stage: "transient Lyapunov equation",
-            iteration: e.report.iterations,
-            source,
-        }
+    let l = e.weighted_loop();
+    let ps = lyap_transient(&l.a, &l.noise, p0, times).map_err(|source| ModelError::Solver {
+        stage: "transient Lyapunov equation",
+        iteration: e.report.iterations,
+        source,
     })?;
+    let rms = |v: &[f64], p: &DMatrix<f64>| -> f64 {
+        let mut s = 0.0;
+        for (i, vi) in v.iter().enumerate() {
+            for (j, vj) in v.iter().enumerate() {
+                s += vi * p[(i, j)] * vj;
+            }
+        }
+        s.max(0.0).sqrt()
+    };
     Ok(times
         .iter()
         .zip(ps)
-        .map(|(&time, p)| {
-            let m = crate::evaluate::metrics(&e.system, &e.params, &e.gain, &p);
-            TransientPoint {
-                time,
-                rms_acceleration: m.rms_acceleration(),
-                rms_stroke: m.rms_stroke(),
-                rms_tyre_deflection: m.rms_tyre_deflection(),
-                rms_control_force: m.rms_control_force(),
-                covariance: p,
-            }
+        .map(|(&time, p)| TransientPoint {
+            time,
+            rms_acceleration: rms(&l.acceleration, &p),
+            rms_stroke: rms(&l.stroke, &p),
+            rms_tyre_deflection: rms(&l.tyre_deflection, &p),
+            rms_control_force: rms(&l.control, &p),
+            rms_weighted_acceleration: rms(&l.weighted_acceleration, &p),
+            covariance: p,
         })
         .collect())
 }
@@ -78,43 +89,41 @@ pub struct PsdPoint {
     pub frequency: f64,
     /// (m/s^2)^2/Hz.
     pub acceleration: f64,
+    /// ISO 2631-1 Wk-weighted acceleration, (m/s^2)^2/Hz.
+    pub weighted_acceleration: f64,
     /// m^2/Hz.
     pub stroke: f64,
     /// m^2/Hz.
     pub tyre_deflection: f64,
+    /// N^2/Hz.
+    pub control_force: f64,
 }
 
-/// The one-sided PSDs `G(f) = 2 |H(j 2 pi f)|^2 Q_w` of the closed loop's outputs, whose
-/// integrals over `f` in `[0, inf)` are the variances J1, J2 and J3. (The white noise `W`
-/// of intensity `Q_w` has the two-sided PSD `Q_w / 2 pi` per rad/s.)
+/// The one-sided PSDs `G(f) = 2 |H(j 2 pi f)|^2 Q_w` of the closed loop's outputs (of
+/// [`Evaluation::weighted_loop`]), whose integrals over `f` in `[0, inf)` are the
+/// variances J1, E[a_w^2], J2, J3 and J4. (The white noise `W` of intensity `Q_w` has the
+/// two-sided PSD `Q_w / 2 pi` per rad/s.)
 ///
 /// # Errors
 ///
-/// [`ModelError::SingularResponse`] at a frequency where `j w I - (F - G K)` is singular
-/// (the closed loop has an undamped mode there, which a converged evaluation never has).
+/// [`ModelError::SingularResponse`] at a frequency where `j w I - A` is singular (the
+/// closed loop has an undamped mode there, which a converged evaluation never has but at
+/// f = 0 for the unexcited mode z + c_h q of gamma = 0).
 pub fn psd(e: &Evaluation, frequencies_hz: &[f64]) -> Result<Vec<PsdPoint>, ModelError> {
-    let closed = e.closed_loop();
-    let m = e.params.vehicle.sprung_mass;
-    let acc: Vec<f64> = (0..STATES)
-        .map(|i| e.system.f_row[i] - e.gain[i] / m)
-        .collect();
-    let outputs = [
-        acc.as_slice(),
-        e.system.e_q.as_slice(),
-        e.system.e_t.as_slice(),
-    ];
+    let l = e.weighted_loop();
+    let n = l.a.nrows();
+    let q_w = l.noise[(state::H, state::H)];
     frequencies_hz
         .iter()
         .map(|&f| {
             let w = 2.0 * std::f64::consts::PI * f;
-            // (j w I - A_c) x = D, D = e_h.
-            let mut lhs = DMatrix::<Complex<f64>>::from_fn(STATES, STATES, |r, c| {
-                Complex::new(-closed[(r, c)], 0.0)
-            });
-            for i in 0..STATES {
+            // (j w I - A) x = D, D = e_h.
+            let mut lhs =
+                DMatrix::<Complex<f64>>::from_fn(n, n, |r, c| Complex::new(-l.a[(r, c)], 0.0));
+            for i in 0..n {
                 lhs[(i, i)] += Complex::new(0.0, w);
             }
-            let mut rhs = DMatrix::<Complex<f64>>::zeros(STATES, 1);
+            let mut rhs = DMatrix::<Complex<f64>>::zeros(n, 1);
             rhs[(state::H, 0)] = Complex::new(1.0, 0.0);
             let x = lhs
                 .lu()
@@ -122,14 +131,16 @@ pub fn psd(e: &Evaluation, frequencies_hz: &[f64]) -> Result<Vec<PsdPoint>, Mode
                 .filter(|x| x.iter().all(|v| v.re.is_finite() && v.im.is_finite()))
                 .ok_or(ModelError::SingularResponse { frequency: f })?;
             let g = |c: &[f64]| -> f64 {
-                let h: Complex<f64> = (0..STATES).map(|i| x[(i, 0)] * c[i]).sum();
-                2.0 * h.norm_sqr() * e.system.q_w
+                let h: Complex<f64> = (0..n).map(|i| x[(i, 0)] * c[i]).sum();
+                2.0 * h.norm_sqr() * q_w
             };
             Ok(PsdPoint {
                 frequency: f,
-                acceleration: g(outputs[0]),
-                stroke: g(outputs[1]),
-                tyre_deflection: g(outputs[2]),
+                acceleration: g(&l.acceleration),
+                weighted_acceleration: g(&l.weighted_acceleration),
+                stroke: g(&l.stroke),
+                tyre_deflection: g(&l.tyre_deflection),
+                control_force: g(&l.control),
             })
         })
         .collect()

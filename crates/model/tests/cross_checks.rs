@@ -174,7 +174,9 @@ fn transient_covariance_tends_to_the_stationary_one() {
     // not: the active force reacts to the road state from the start).
     assert_eq!(pts[0].rms_stroke, 0.0, "vehicle starts at rest");
     let last = pts.last().expect("points");
-    let rel = (&last.covariance - &e.covariance).norm() / e.covariance.norm();
+    // The loop carries the Wk filter's states after the vehicle's six.
+    let vehicle = last.covariance.view((0, 0), (6, 6));
+    let rel = (vehicle - &e.covariance).norm() / e.covariance.norm();
     assert!(rel < 1e-9, "P(2000 s) vs stationary: {rel:e}");
     assert!((last.rms_acceleration - e.metrics.rms_acceleration()).abs() < 1e-9);
 }

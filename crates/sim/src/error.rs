@@ -20,6 +20,9 @@ pub enum SimError {
          (the fastest mode of the closed loop): expected dt <= {limit:.6} s"
     )]
     StepTooLarge { dt: f64, frequency: f64, limit: f64 },
+    /// A design the simulation cannot run.
+    #[error("{0}")]
+    Unsupported(&'static str),
     /// The equivalent-linear evaluation of the point (its gain and covariance) failed.
     #[error("equivalent linearization of the point failed: {0}")]
     Model(#[from] ModelError),

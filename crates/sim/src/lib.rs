@@ -25,5 +25,7 @@ pub use road::{BLOCK, RESYNC};
 pub use settings::{
     Generator, Kernel, PsdSettings, Settings, Shinozuka, Start, MAX_HARMONICS, MAX_STEPS,
 };
-pub use simulate::{simulate, simulate_point, Drift, RoadPsd, Simulation, Window, MAX_STEP_RATE};
+pub use simulate::{
+    simulate, simulate_point, Drift, RoadPsd, Simulation, Window, MAX_STEP_RATE, UNSUPPORTED_SHAPED,
+};
 pub use stats::{relative_difference, student_975, Estimate, Statistics, QUANTITIES};

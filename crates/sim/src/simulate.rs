@@ -99,6 +99,11 @@ pub struct Simulation {
     pub fastest_mode: f64,
 }
 
+/// Why a frequency-shaped design is not simulated.
+pub const UNSUPPORTED_SHAPED: &str = "Monte Carlo of a frequency-shaped controller \
+    (weights.comfort = iso2631) is not supported: the simulation does not run the \
+    controller's Wk filter; simulate the raw-comfort design (weights.comfort = raw)";
+
 /// Evaluates the point by equivalent linearization (for its gain and covariance) and
 /// simulates it: see [`simulate`].
 ///
@@ -133,6 +138,9 @@ pub fn simulate(
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Simulation, SimError> {
     settings.validate()?;
+    if evaluation.filter_gain.is_some() {
+        return Err(SimError::Unsupported(UNSUPPORTED_SHAPED));
+    }
     let p = &evaluation.params;
     let fastest_mode = fastest_mode(&evaluation.closed_loop());
     if settings.dt * fastest_mode > MAX_STEP_RATE {

@@ -156,7 +156,12 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
                 Vec::new()
             };
             let mut mc_error = None;
-            let error = match evaluate(&params, case.control, case.model, &study.settings) {
+            let error = match evaluate(
+                &case.params(&params),
+                case.control,
+                case.model,
+                &study.settings,
+            ) {
                 Ok(e) => {
                     if let Some(m) = study.monte_carlo.as_ref().filter(|m| m.covers(i, case)) {
                         if e.report.converged() {
@@ -290,7 +295,7 @@ pub fn record(row: &Row) -> Vec<String> {
     let mut r = Vec::with_capacity(row.swept.len() + METRICS.len() + 4);
     r.push(row.point.to_string());
     r.extend(row.swept.iter().map(|&v| format_number(v)));
-    r.push(row.case.control.name().to_string());
+    r.push(row.case.control_name().to_string());
     r.push(row.case.model.name().to_string());
     for (i, m) in row.metrics.iter().enumerate() {
         r.push(match m {

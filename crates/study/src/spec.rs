@@ -494,7 +494,7 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
     // combination of values, so every planned point is checked.
     for case in cases.iter().filter(|c| c.control == Control::Active) {
         for i in 0..plan.len() {
-            let p = plan.params(&base, &sweep.axes, i);
+            let p = case.params(&plan.params(&base, &sweep.axes, i));
             if let Err(e) = p.validate(case.control) {
                 // Point at what sets the offending weight: its axis, its base value, or
                 // the cases.
@@ -689,9 +689,28 @@ fn convert_monte_carlo(
                     ),
                 ));
             }
+            if let Some(c) = cases
+                .iter()
+                .find(|c| c.comfort != ridelab_model::Comfort::Raw)
+            {
+                return Err(src.error(
+                    list.span().start,
+                    format!(
+                        "`monte_carlo.cases`: case {:?}: {}",
+                        c.name(),
+                        ridelab_sim::UNSUPPORTED_SHAPED
+                    ),
+                ));
+            }
             cases
         }
-        None => study_cases.to_vec(),
+        // Frequency-shaped designs are not simulated: by default the section covers the
+        // study's other cases.
+        None => study_cases
+            .iter()
+            .copied()
+            .filter(|c| c.comfort == ridelab_model::Comfort::Raw)
+            .collect(),
     };
     settings
         .validate()
@@ -893,7 +912,8 @@ fn parse_cases(
                 item.span().start,
                 format!(
                     "`{field}`: unknown case {:?}; expected one of \"passive nonlinear\", \
-                     \"active nonlinear\", \"passive linear\", \"active linear\"",
+                     \"active nonlinear\", \"passive linear\", \"active linear\", \
+                     \"active-iso2631 nonlinear\", \"active-iso2631 linear\"",
                     item.get_ref()
                 ),
             )

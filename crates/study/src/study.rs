@@ -3,7 +3,7 @@
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
-use ridelab_model::{Control, ModelKind, Params, Settings};
+use ridelab_model::{Comfort, Control, ModelKind, Params, Settings};
 
 /// The most evaluations (points x cases) one study may plan. A run streams its rows to
 /// disk and keeps only what its figures draw, so this bounds the size of results.csv
@@ -15,40 +15,51 @@ pub const MAX_EVALUATIONS: usize = 5_000_000;
 pub struct Case {
     pub control: Control,
     pub model: ModelKind,
+    /// The comfort measure of an active design's index: `Raw` for the paper's LQR,
+    /// `Iso2631` for frequency-shaped control (the case's control is then written
+    /// `active-iso2631`). Always `Raw` for passive cases.
+    pub comfort: Comfort,
 }
 
 impl Case {
     /// The four cases in their default order.
     pub const ALL: [Case; 4] = [
-        Case {
-            control: Control::Passive,
-            model: ModelKind::Nonlinear,
-        },
-        Case {
-            control: Control::Active,
-            model: ModelKind::Nonlinear,
-        },
-        Case {
-            control: Control::Passive,
-            model: ModelKind::Linear,
-        },
-        Case {
-            control: Control::Active,
-            model: ModelKind::Linear,
-        },
+        Case::new(Control::Passive, ModelKind::Nonlinear),
+        Case::new(Control::Active, ModelKind::Nonlinear),
+        Case::new(Control::Passive, ModelKind::Linear),
+        Case::new(Control::Active, ModelKind::Linear),
     ];
+
+    /// A case with the paper's (raw) comfort measure.
+    pub const fn new(control: Control, model: ModelKind) -> Self {
+        Self {
+            control,
+            model,
+            comfort: Comfort::Raw,
+        }
+    }
+
+    /// `"passive"`, `"active"` or `"active-iso2631"`: the `control` column of
+    /// results.csv.
+    pub fn control_name(&self) -> &'static str {
+        match (self.control, self.comfort) {
+            (Control::Active, Comfort::Iso2631) => "active-iso2631",
+            (control, _) => control.name(),
+        }
+    }
 
     /// `"active nonlinear"` and so on: the control and the model, as in results.csv.
     pub fn name(&self) -> String {
-        format!("{} {}", self.control.name(), self.model.name())
+        format!("{} {}", self.control_name(), self.model.name())
     }
 
     /// The inverse of [`Case::name`].
     pub fn parse(s: &str) -> Option<Case> {
         let mut words = s.split_whitespace();
-        let control = match words.next()? {
-            "passive" => Control::Passive,
-            "active" => Control::Active,
+        let (control, comfort) = match words.next()? {
+            "passive" => (Control::Passive, Comfort::Raw),
+            "active" => (Control::Active, Comfort::Raw),
+            "active-iso2631" => (Control::Active, Comfort::Iso2631),
             _ => return None,
         };
         let model = match words.next()? {
@@ -56,7 +67,18 @@ impl Case {
             "linear" => ModelKind::Linear,
             _ => return None,
         };
-        words.next().is_none().then_some(Case { control, model })
+        words.next().is_none().then_some(Case {
+            control,
+            model,
+            comfort,
+        })
+    }
+
+    /// The parameters of a point under this case (its comfort measure set).
+    pub fn params(&self, point: &Params) -> Params {
+        let mut p = *point;
+        p.weights.comfort = self.comfort;
+        p
     }
 }
 

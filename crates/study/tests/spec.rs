@@ -174,14 +174,8 @@ fn cases_are_checked() {
     assert_eq!(
         s.cases,
         vec![
-            Case {
-                control: Control::Active,
-                model: ModelKind::Linear
-            },
-            Case {
-                control: Control::Passive,
-                model: ModelKind::Nonlinear
-            }
+            Case::new(Control::Active, ModelKind::Linear),
+            Case::new(Control::Passive, ModelKind::Nonlinear)
         ]
     );
 }
@@ -245,17 +239,11 @@ fn figure_defaults() {
     };
     assert_eq!(
         cases,
-        &vec![Case {
-            control: Control::Active,
-            model: ModelKind::Nonlinear
-        }]
+        &vec![Case::new(Control::Active, ModelKind::Nonlinear)]
     );
     assert_eq!(
         mark,
-        &vec![Case {
-            control: Control::Passive,
-            model: ModelKind::Nonlinear
-        }]
+        &vec![Case::new(Control::Passive, ModelKind::Nonlinear)]
     );
 }
 
