@@ -172,6 +172,9 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
             ridelab_study::FigureKind::RoadPsd { .. } => "road-psd",
             ridelab_study::FigureKind::RoadStd { .. } => "road-std",
             ridelab_study::FigureKind::Frontier { .. } => "frontier",
+            ridelab_study::FigureKind::Psd { .. } => "psd",
+            ridelab_study::FigureKind::Transient { .. } => "transient",
+            ridelab_study::FigureKind::RoadClass { .. } => "road-class",
         };
         s.push_str(&format!("  {:<26} {kind}: {}\n", f.name, f.title));
     }

@@ -33,6 +33,13 @@ pub fn at_rest_on_stationary_road(e: &Evaluation) -> DMatrix<f64> {
     p0
 }
 
+/// The vehicle at rest driving onto a rough road from a smooth one: every state, the
+/// road's too, zero (the response to white noise switched on at t = 0).
+pub fn at_rest_on_smooth_road(_: &Evaluation) -> DMatrix<f64> {
+    let n = STATES + crate::iso::FILTER_STATES;
+    DMatrix::zeros(n, n)
+}
+
 /// `P(t)` of the loop of [`Evaluation::weighted_loop`] under the stationary gains from
 /// `p0` (default: [`at_rest_on_stationary_road`]; of the loop's order, 14).
 ///

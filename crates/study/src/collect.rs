@@ -520,6 +520,9 @@ impl<'a> Collector<'a> {
                     drawn: Vec::new(),
                 },
                 FigureKind::Hysteresis { .. }
+                | FigureKind::Psd { .. }
+                | FigureKind::Transient { .. }
+                | FigureKind::RoadClass { .. }
                 | FigureKind::RoadPsd { .. }
                 | FigureKind::RoadStd { .. } => Acc::Hysteresis,
                 FigureKind::Frontier { cases, filter, .. } => Acc::Frontier {
@@ -836,7 +839,12 @@ impl<'a> Collector<'a> {
             let drawn = match (&spec.kind, acc) {
                 (
                     FigureKind::Line {
-                        x, y, log_x, log_y, ..
+                        x,
+                        y,
+                        log_x,
+                        log_y,
+                        bands,
+                        ..
                     },
                     Acc::Line {
                         groups,
@@ -889,6 +897,22 @@ impl<'a> Collector<'a> {
                             });
                         }
                     }
+                    if *bands {
+                        let (lo, hi) = series
+                            .iter()
+                            .flat_map(|c| c.points.iter().map(|p| p.0))
+                            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                                (a.min(v), b.max(v))
+                            });
+                        if lo <= hi {
+                            series.extend(comfort_bands(lo, hi));
+                            note_push(
+                                &mut note,
+                                "the horizontal lines are where ISO 2631-1 Annex C's comfort \
+                                 bands begin (overlapping bands: 0.315, 0.5, 0.8, 1.25, 2 m/s²)",
+                            );
+                        }
+                    }
                     Drawn::Line {
                         x_label: column_label(x),
                         y_label: column_label(y),
@@ -896,6 +920,30 @@ impl<'a> Collector<'a> {
                         log_x: *log_x,
                         log_y: *log_y,
                     }
+                }
+                (FigureKind::Psd { params, y, cases }, _) => {
+                    let (drawn, text) = psd_figure(&spec.name, study, params, y, cases)?;
+                    note = text;
+                    drawn
+                }
+                (
+                    FigureKind::Transient {
+                        params,
+                        y,
+                        cases,
+                        duration,
+                    },
+                    _,
+                ) => {
+                    let (drawn, text) =
+                        transient_figure(&spec.name, study, params, y, cases, *duration)?;
+                    note = text;
+                    drawn
+                }
+                (FigureKind::RoadClass { params, classes }, _) => {
+                    let (drawn, text) = road_class_figure(params, classes);
+                    note = text;
+                    drawn
                 }
                 (
                     FigureKind::Pareto {
@@ -1458,4 +1506,325 @@ fn frontier(
         ));
     }
     (series, note)
+}
+
+/// Appends `text` to a caption note, separated by "; ".
+fn note_push(note: &mut String, text: &str) {
+    if !note.is_empty() {
+        note.push_str("; ");
+    }
+    note.push_str(text);
+}
+
+/// The lower limits of ISO 2631-1 Annex C's comfort bands (m/s^2), with their names.
+const COMFORT_BANDS: [(f64, &str); 5] = [
+    (0.315, "a little uncomfortable"),
+    (0.5, "fairly uncomfortable"),
+    (0.8, "uncomfortable"),
+    (1.25, "very uncomfortable"),
+    (2.0, "extremely uncomfortable"),
+];
+
+/// Horizontal lines from `lo` to `hi` at the comfort bands' lower limits.
+fn comfort_bands(lo: f64, hi: f64) -> Vec<Curve> {
+    COMFORT_BANDS
+        .iter()
+        .map(|&(a, name)| Curve {
+            name: format!("ISO 2631: {name} from {} m/s²", format_number(a)),
+            points: vec![(lo, a), (hi, a)],
+            style: CurveStyle::Line,
+            errors: Vec::new(),
+        })
+        .collect()
+}
+
+/// The designs of `cases` at `params`, each evaluated once (failures named in the note).
+fn figure_designs(
+    study: &Study,
+    params: &ridelab_model::Params,
+    cases: &[Case],
+    note: &mut String,
+) -> Vec<(Case, ridelab_model::Evaluation)> {
+    let mut out = Vec::new();
+    for case in cases {
+        match ridelab_model::evaluate(
+            &case.params(params),
+            case.control,
+            case.model,
+            &study.settings,
+        ) {
+            Ok(e) if e.report.converged() => out.push((*case, e)),
+            Ok(_) => note_push(note, &format!("{} left out: not converged", case.name())),
+            Err(e) => note_push(note, &format!("{} left out: {e}", case.name())),
+        }
+    }
+    out
+}
+
+/// How a response column is drawn: its scale to display units, the unit, and the label.
+fn response_axis(y: &str) -> (f64, &'static str, &'static str) {
+    match y {
+        "rms_weighted_acceleration" => (1.0, "m/s²", "Wk-weighted acceleration"),
+        "rms_stroke" => (1e3, "mm", "suspension stroke"),
+        "rms_tyre_deflection" => (1e3, "mm", "tyre deflection"),
+        "rms_control_force" => (1.0, "N", "control force"),
+        _ => (1.0, "m/s²", "sprung-mass acceleration"),
+    }
+}
+
+fn psd_figure(
+    figure: &str,
+    study: &Study,
+    params: &ridelab_model::Params,
+    y: &str,
+    cases: &[Case],
+) -> Result<(Drawn, String), StudyError> {
+    let mut note = format!(
+        "one-sided PSDs of the equivalent-linear closed loop at V = {} m/s (its transfer \
+         function from the road noise, docs/model.md section 9; each curve's integral is the \
+         variance)",
+        format_number(params.road.velocity)
+    );
+    let designs = figure_designs(study, params, cases, &mut note);
+    // 0.1 to 100 Hz, 60 points per decade.
+    let freqs: Vec<f64> = (0..=180)
+        .map(|i| 0.1 * 10f64.powf(i as f64 / 60.0))
+        .collect();
+    let (scale, unit, noun) = response_axis(y);
+    let mut series = Vec::new();
+    let mut peak: f64 = 0.0;
+    for (case, e) in &designs {
+        let spectrum =
+            ridelab_model::response::psd(e, &freqs).map_err(|source| StudyError::Figure {
+                figure: figure.to_string(),
+                source: Box::new(source),
+            })?;
+        let pick = |p: &ridelab_model::response::PsdPoint| match y {
+            "rms_weighted_acceleration" => p.weighted_acceleration,
+            "rms_stroke" => p.stroke,
+            "rms_tyre_deflection" => p.tyre_deflection,
+            "rms_control_force" => p.control_force,
+            _ => p.acceleration,
+        };
+        let points: Vec<(f64, f64)> = spectrum
+            .iter()
+            .map(|p| (p.frequency, scale * scale * pick(p)))
+            .collect();
+        peak = points.iter().fold(peak, |m, p| m.max(p.1));
+        series.push(Curve {
+            name: case.name(),
+            points,
+            style: CurveStyle::Line,
+            errors: Vec::new(),
+        });
+        if y == "rms_acceleration" {
+            series.push(Curve {
+                name: format!("{}, Wk-weighted", case.name()),
+                points: spectrum
+                    .iter()
+                    .map(|p| (p.frequency, p.weighted_acceleration))
+                    .collect(),
+                style: CurveStyle::Line,
+                errors: Vec::new(),
+            });
+        }
+    }
+    if matches!(y, "rms_acceleration" | "rms_weighted_acceleration") && peak > 0.0 {
+        // The weighting's shape on the same axes: |Wk|^2 scaled to the largest PSD.
+        series.push(Curve {
+            name: "|Wk|² (ISO 2631-1), scaled to the largest PSD".into(),
+            points: freqs
+                .iter()
+                .map(|&f| (f, peak * ridelab_model::iso::wk_magnitude(f).powi(2)))
+                .collect(),
+            style: CurveStyle::Line,
+            errors: Vec::new(),
+        });
+        note_push(
+            &mut note,
+            "the weighted PSD is |Wk|² times the raw one; |Wk|² is drawn scaled so that its \
+             largest value meets the largest PSD",
+        );
+    }
+    Ok((
+        Drawn::Line {
+            x_label: "Frequency f [Hz]".into(),
+            y_label: format!("PSD of the {noun} [{unit}²/Hz]"),
+            series,
+            log_x: true,
+            log_y: true,
+        },
+        note,
+    ))
+}
+
+fn transient_figure(
+    figure: &str,
+    study: &Study,
+    params: &ridelab_model::Params,
+    y: &str,
+    cases: &[Case],
+    duration: f64,
+) -> Result<(Drawn, String), StudyError> {
+    let mut note = format!(
+        "RMS values of the equivalent-linear closed loop at V = {} m/s driving from a smooth \
+         road onto the rough one at t = 0 (vehicle, Wk filter and road states all zero; the \
+         transient covariance under the stationary gains and coefficients); the flat lines \
+         are the stationary values",
+        format_number(params.road.velocity)
+    );
+    let designs = figure_designs(study, params, cases, &mut note);
+    let times: Vec<f64> = (0..=1000).map(|i| duration * i as f64 / 1000.0).collect();
+    let (scale, unit, noun) = response_axis(y);
+    let mut series = Vec::new();
+    let mut reached = Vec::new();
+    for (case, e) in &designs {
+        let zero = ridelab_model::response::at_rest_on_smooth_road(e);
+        let points =
+            ridelab_model::response::transient(e, Some(&zero), &times).map_err(|source| {
+                StudyError::Figure {
+                    figure: figure.to_string(),
+                    source: Box::new(source),
+                }
+            })?;
+        let pick = |p: &ridelab_model::response::TransientPoint| match y {
+            "rms_weighted_acceleration" => p.rms_weighted_acceleration,
+            "rms_stroke" => p.rms_stroke,
+            "rms_tyre_deflection" => p.rms_tyre_deflection,
+            "rms_control_force" => p.rms_control_force,
+            _ => p.rms_acceleration,
+        };
+        let stationary = e
+            .named_values()
+            .into_iter()
+            .find(|(n, _)| *n == y)
+            .and_then(|(_, v)| v)
+            .unwrap_or(f64::NAN);
+        let curve: Vec<(f64, f64)> = points.iter().map(|p| (p.time, scale * pick(p))).collect();
+        // The first time the value reaches 95% of the stationary one, interpolated.
+        let target = 0.95 * scale * stationary;
+        let t95 = curve.windows(2).find_map(|w| {
+            (w[0].1 < target && w[1].1 >= target)
+                .then(|| w[0].0 + (target - w[0].1) / (w[1].1 - w[0].1) * (w[1].0 - w[0].0))
+        });
+        let t95 = if curve.first().is_some_and(|p| p.1 >= target) {
+            Some(0.0)
+        } else {
+            t95
+        };
+        reached.push(match t95 {
+            Some(t) => format!(
+                "{} reaches 95% at {} s",
+                case.name(),
+                format_number(round3(t))
+            ),
+            None => format!(
+                "{} does not reach 95% within {} s",
+                case.name(),
+                format_number(duration)
+            ),
+        });
+        series.push(Curve {
+            name: case.name(),
+            points: curve,
+            style: CurveStyle::Line,
+            errors: Vec::new(),
+        });
+        series.push(Curve {
+            name: format!("{}, stationary", case.name()),
+            points: vec![(0.0, scale * stationary), (duration, scale * stationary)],
+            style: CurveStyle::Line,
+            errors: Vec::new(),
+        });
+    }
+    if !reached.is_empty() {
+        note_push(&mut note, &reached.join(", "));
+    }
+    Ok((
+        Drawn::Line {
+            x_label: "Time t [s]".into(),
+            y_label: format!("RMS {noun} [{unit}]"),
+            series,
+            log_x: false,
+            log_y: false,
+        },
+        note,
+    ))
+}
+
+/// `x` to three significant digits.
+fn round3(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let e = 10f64.powi(2 - x.abs().log10().floor() as i32);
+    (x * e).round() / e
+}
+
+fn road_class_figure(params: &ridelab_model::Params, classes: &[String]) -> (Drawn, String) {
+    use ridelab_model::road::{iso_8608_variance, ISO_8608, ISO_8608_N0};
+    let a = params.road.roughness;
+    // 0.01 to 10 cycle/m, 40 points per decade.
+    let n: Vec<f64> = (0..=120)
+        .map(|i| 0.01 * 10f64.powf(i as f64 / 40.0))
+        .collect();
+    let mut series = Vec::new();
+    for class in classes {
+        let gd = ISO_8608
+            .iter()
+            .find(|(c, _)| c == class)
+            .map_or(f64::NAN, |c| c.1);
+        let variance = iso_8608_variance(class, a).unwrap_or(f64::NAN);
+        series.push(Curve {
+            name: format!(
+                "class {class}: Gd(n0) = {} × 10⁻⁶ m³",
+                format_number(gd * 1e6)
+            ),
+            points: n
+                .iter()
+                .map(|&x| (x, gd * (x / ISO_8608_N0).powi(-2)))
+                .collect(),
+            style: CurveStyle::Line,
+            errors: Vec::new(),
+        });
+        let pi2 = 4.0 * std::f64::consts::PI * std::f64::consts::PI;
+        series.push(Curve {
+            name: format!(
+                "first-order road fitted to {class}: σ = {} mm",
+                format_number(round3(1e3 * variance.sqrt()))
+            ),
+            points: n
+                .iter()
+                .map(|&x| (x, 4.0 * variance * a / (a * a + pi2 * x * x)))
+                .collect(),
+            style: CurveStyle::LineMarkers,
+            errors: Vec::new(),
+        });
+    }
+    let ratio = |x: f64| {
+        let pi2 = 4.0 * std::f64::consts::PI * std::f64::consts::PI;
+        pi2 * x * x / (a * a + pi2 * x * x)
+    };
+    let note = format!(
+        "one-sided displacement PSDs in spatial frequency; the first-order road of roughness \
+         a = {} 1/m has σ² = π² Gd(n0) n0² / a, which matches each class asymptotically \
+         (docs/model.md section 4): its PSD is {} of the class's at 0.05 cycle/m, {} at n0 = \
+         0.1 and {} at 0.5 cycle/m, and flat below a / 2π = {} cycle/m where the class keeps \
+         rising",
+        format_number(a),
+        format_number(round3(ratio(0.05))),
+        format_number(round3(ratio(0.1))),
+        format_number(round3(ratio(0.5))),
+        format_number(round3(a / (2.0 * std::f64::consts::PI)))
+    );
+    (
+        Drawn::Line {
+            x_label: "Spatial frequency n [cycle/m]".into(),
+            y_label: "Displacement PSD Gd(n) [m³]".into(),
+            series,
+            log_x: true,
+            log_y: true,
+        },
+        note,
+    )
 }

@@ -289,6 +289,9 @@ struct FigureSpecRaw {
     model: Option<Spanned<String>>,
     log_x: Option<Spanned<bool>>,
     log_y: Option<Spanned<bool>>,
+    duration: Option<Spanned<f64>>,
+    classes: Option<Spanned<Vec<Spanned<String>>>>,
+    bands: Option<Spanned<String>>,
 }
 
 /// Where the study file sets `key`: its sweep axis, else its base value.
@@ -1287,7 +1290,7 @@ fn convert_filter(
 }
 
 /// The fields that only some kinds of figure take, where given.
-fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 18] {
+fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 21] {
     [
         ("x", span_of(&f.x)),
         ("y", span_of(&f.y)),
@@ -1307,13 +1310,19 @@ fn kind_specific_fields(f: &FigureSpecRaw) -> [(&'static str, Option<usize>); 18
         ("model", span_of(&f.model)),
         ("log_x", span_of(&f.log_x)),
         ("log_y", span_of(&f.log_y)),
+        ("duration", span_of(&f.duration)),
+        ("classes", span_of(&f.classes)),
+        ("bands", span_of(&f.bands)),
     ]
 }
 
 /// The kind-specific fields each kind of figure takes.
 fn fields_of_kind(kind: &str) -> &'static [&'static str] {
     match kind {
-        "line" => &["x", "y", "cases", "where", "log_x", "log_y"],
+        "line" => &["x", "y", "cases", "where", "log_x", "log_y", "bands"],
+        "psd" => &["set", "y", "cases"],
+        "transient" => &["set", "y", "cases", "duration"],
+        "road-class" => &["set", "classes"],
         "pareto" => &["objectives", "cases", "mark", "where", "log_x", "log_y"],
         "parallel" => &["columns", "colour", "cases", "where"],
         "hysteresis" => &["amplitudes", "set"],
@@ -1405,6 +1414,30 @@ fn convert_figure(
                 filter: convert_filter(src, study, plan, &f.filter)?,
                 log_x: log(&f.log_x),
                 log_y: log(&f.log_y),
+                bands: match &f.bands {
+                    None => false,
+                    Some(b)
+                        if b.get_ref() == "iso2631"
+                            && matches!(
+                                y.get_ref().as_str(),
+                                "rms_weighted_acceleration"
+                                    | "mc_rms_acceleration"
+                                    | "rms_acceleration"
+                            ) =>
+                    {
+                        true
+                    }
+                    Some(b) => {
+                        return Err(src.error(
+                            b.span().start,
+                            format!(
+                                "figure `bands` = {:?}: expected \"iso2631\" (the ISO 2631-1 \
+                                 comfort bands) on a figure whose `y` is an RMS acceleration",
+                                b.get_ref()
+                            ),
+                        ))
+                    }
+                },
             }
         }
         "pareto" => {
@@ -1571,6 +1604,79 @@ fn convert_figure(
                 }
             }
         }
+        "psd" | "transient" => {
+            let params = figure_params(src, study, &f.set)?;
+            let y = match &f.y {
+                None => "rms_acceleration".to_string(),
+                Some(y) => {
+                    if !RESPONSES.contains(&y.get_ref().as_str()) {
+                        return Err(src.error(
+                            y.span().start,
+                            format!(
+                                "figure `y` = {:?}: expected one of {}",
+                                y.get_ref(),
+                                RESPONSES.join(", ")
+                            ),
+                        ));
+                    }
+                    y.get_ref().clone()
+                }
+            };
+            let cases = cases_of(&f.cases, study.cases.clone(), "cases")?;
+            if kind_name == "psd" {
+                FigureKind::Psd { params, y, cases }
+            } else {
+                let duration = match &f.duration {
+                    None => 10.0,
+                    Some(d) => {
+                        let v = *d.get_ref();
+                        if !(v > 0.0 && v <= 1e4) {
+                            return Err(src.error(
+                                d.span().start,
+                                format!("figure `duration` = {v}: expected a time in (0, 1e4] s"),
+                            ));
+                        }
+                        v
+                    }
+                };
+                FigureKind::Transient {
+                    params,
+                    y,
+                    cases,
+                    duration,
+                }
+            }
+        }
+        "road-class" => {
+            let params = figure_params(src, study, &f.set)?;
+            let classes = match &f.classes {
+                None => ["A", "B", "C", "D", "E"].map(String::from).to_vec(),
+                Some(list) => {
+                    let mut out = Vec::new();
+                    for c in list.get_ref() {
+                        if ridelab_model::road::iso_8608_variance(c.get_ref(), 1.0).is_none() {
+                            return Err(src.error(
+                                c.span().start,
+                                format!(
+                                    "figure `classes`: {:?} is not an ISO 8608 class; expected \
+                                     \"A\" to \"H\"",
+                                    c.get_ref()
+                                ),
+                            ));
+                        }
+                        out.push(c.get_ref().clone());
+                    }
+                    if out.is_empty() {
+                        return Err(src.error(
+                            list.span().start,
+                            "figure `classes`: expected one or more ISO 8608 classes",
+                        ));
+                    }
+                    out
+                }
+            };
+            FigureKind::RoadClass { params, classes }
+        }
         "hysteresis" => {
             let params = figure_params(src, study, &f.set)?;
             let amplitudes = match &f.amplitudes {
@@ -1593,7 +1699,8 @@ fn convert_figure(
                 at,
                 format!(
                     "figure `kind` = {other:?}: expected \"line\", \"pareto\", \"parallel\", \
-                     \"hysteresis\", \"road-psd\", \"road-std\" or \"frontier\""
+                     \"hysteresis\", \"road-psd\", \"road-std\", \"frontier\", \"psd\", \
+                     \"transient\" or \"road-class\""
                 ),
             ))
         }
@@ -1609,6 +1716,26 @@ fn convert_figure(
 const ROAD_FIGURE_SAMPLES: usize = 64;
 
 /// The parameters of a figure: the study's base with the figure's `set`.
+/// The outputs a `psd` or `transient` figure draws: result columns.
+pub const RESPONSES: [&str; 5] = [
+    "rms_acceleration",
+    "rms_weighted_acceleration",
+    "rms_stroke",
+    "rms_tyre_deflection",
+    "rms_control_force",
+];
+
+/// What a response column measures, in words.
+pub fn response_noun(y: &str) -> &'static str {
+    match y {
+        "rms_weighted_acceleration" => "ISO 2631 weighted sprung-mass acceleration",
+        "rms_stroke" => "suspension stroke",
+        "rms_tyre_deflection" => "tyre deflection",
+        "rms_control_force" => "control force",
+        _ => "sprung-mass acceleration",
+    }
+}
+
 fn figure_params(
     src: &Source<'_>,
     study: &Study,
@@ -1639,5 +1766,12 @@ fn default_title(kind: &FigureKind) -> String {
             "Least RMS acceleration under stroke and tyre-deflection limits".into()
         }
         FigureKind::RoadStd { .. } => "Road standard deviation vs speed".into(),
+        FigureKind::Psd { y, .. } => format!("PSD of the {}", response_noun(y)),
+        FigureKind::Transient { y, .. } => {
+            format!("Build-up of the {} from rest", response_noun(y))
+        }
+        FigureKind::RoadClass { .. } => {
+            "ISO 8608 road classes and the first-order road fitted to each".into()
+        }
     }
 }

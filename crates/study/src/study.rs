@@ -525,6 +525,8 @@ pub enum FigureKind {
         filter: Vec<(String, f64)>,
         log_x: bool,
         log_y: bool,
+        /// Mark the ISO 2631-1 Annex C comfort bands on the (acceleration) y axis.
+        bands: bool,
     },
     /// The non-dominated set of 2 or 3 minimized objectives over the rows of `cases`,
     /// with the rows of `mark` marked (deduplicated).
@@ -560,6 +562,31 @@ pub enum FigureKind {
         tyres: Vec<f64>,
         cases: Vec<Case>,
         filter: Vec<(String, f64)>,
+    },
+    /// Response PSDs of the designs of `cases` at `params` against frequency (the
+    /// closed loop's transfer functions, docs/model.md section 9), one output `y` (a
+    /// result column: rms_acceleration, rms_weighted_acceleration, rms_stroke,
+    /// rms_tyre_deflection or rms_control_force); the acceleration's figure also draws
+    /// each design's Wk-weighted PSD.
+    Psd {
+        params: Params,
+        y: String,
+        cases: Vec<Case>,
+    },
+    /// The build-up of the RMS value `y` from rest onto the road over `duration` s (the
+    /// transient covariance under the stationary gains), with the time to 95% of the
+    /// stationary value.
+    Transient {
+        params: Params,
+        y: String,
+        cases: Vec<Case>,
+        duration: f64,
+    },
+    /// The ISO 8608 classes' displacement PSD against the first-order road of `params`'
+    /// roughness fitted to each (docs/model.md section 4).
+    RoadClass {
+        params: Params,
+        classes: Vec<String>,
     },
     /// The paper's Fig. 3: the Welch PSD of `samples` simulated road samples of `generator`
     /// at `params`' speed against the target S_h (docs/model.md sections 4 and 10).
