@@ -97,7 +97,9 @@ pub struct EvalArgs {
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<usize>,
     /// With `--control constrained`: an upper limit on an RMS value in SI units
-    /// (repeatable): rms_stroke [m], rms_tyre_deflection [m], rms_control_force [N].
+    /// (repeatable): rms_stroke [m], rms_tyre_deflection [m], rms_control_force [N];
+    /// dynamic_load_ratio [-] and lift_off_probability [-] limit the tyre deflection they
+    /// correspond to (ratio = k_t sigma_t / ((M + m) g), lift-off = Phi(-1 / ratio)).
     #[arg(long = "limit", value_name = "METRIC=VALUE")]
     pub limit: Vec<String>,
     /// With `--control constrained`: how the constrained optimum is found.
@@ -109,7 +111,7 @@ pub struct EvalArgs {
 }
 
 /// The `--limit`s, checked against the control they need.
-fn limits(args: &EvalArgs) -> Result<Option<Limits>> {
+fn limits(args: &EvalArgs, params: &Params) -> Result<Option<Limits>> {
     let constrained = matches!(args.control, ControlArg::Constrained);
     if !constrained {
         if let Some(l) = args.limit.first() {
@@ -133,7 +135,31 @@ fn limits(args: &EvalArgs) -> Result<Option<Limits>> {
             bail!("`--limit {a}`: expected METRIC=VALUE, e.g. rms_stroke=0.0025");
         };
         let name = name.trim();
-        limits.set(name, finite(name, value)?)?;
+        let value = finite(name, value)?;
+        match name {
+            // Road holding as the engineers state it, in the tyre deflection it limits:
+            // ratio = k_t sigma_t / ((M + m) g), lift-off = Phi(-1 / ratio).
+            "dynamic_load_ratio" | "lift_off_probability" => {
+                let ratio = if name == "lift_off_probability" {
+                    ridelab_model::iso::load_ratio_of_lift_off(value).with_context(|| {
+                        format!("`--limit {a}`: expected a lift-off probability in (0, 0.5)")
+                    })?
+                } else {
+                    value
+                };
+                let v = &params.vehicle;
+                let load = (v.sprung_mass + v.unsprung_mass) * ridelab_model::iso::GRAVITY;
+                limits.set("rms_tyre_deflection", ratio * load / v.tyre_stiffness)?;
+            }
+            "rms_weighted_acceleration" => bail!(
+                "`--limit {a}`: the constrained design limits second moments of the vehicle's \
+                 state (rms_stroke, rms_tyre_deflection, rms_control_force, and through them \
+                 dynamic_load_ratio and lift_off_probability); the Wk-weighted acceleration \
+                 is a limit of `ridelab optimize-passive`, or an objective of \
+                 `--comfort iso2631`"
+            ),
+            _ => limits.set(name, value)?,
+        }
     }
     Ok(Some(limits))
 }
@@ -209,7 +235,7 @@ pub fn run(args: &EvalArgs) -> Result<ExitCode> {
         ModelArg::Linear => ModelKind::Linear,
         ModelArg::Nonlinear => ModelKind::Nonlinear,
     };
-    if let Some(limits) = limits(args)? {
+    if let Some(limits) = limits(args, &params)? {
         return run_constrained(args, &params, model, &limits, &settings);
     }
     let e = evaluate(&params, control, model, &settings)?;

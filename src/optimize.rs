@@ -26,6 +26,12 @@ pub enum ObjectiveArg {
     /// The RMS sprung-mass acceleration.
     #[value(name = "rms_acceleration")]
     RmsAcceleration,
+    /// The ISO 2631-1 Wk-weighted RMS acceleration.
+    #[value(name = "rms_weighted_acceleration")]
+    RmsWeightedAcceleration,
+    /// The RMS dynamic tyre load over the static wheel load.
+    #[value(name = "dynamic_load_ratio")]
+    DynamicLoadRatio,
 }
 
 #[derive(Debug, Args)]
@@ -43,8 +49,10 @@ pub struct OptimizePassiveArgs {
     pub vary: Vec<String>,
     #[arg(long, value_enum, default_value = "J")]
     pub objective: ObjectiveArg,
-    /// Limit an RMS response, e.g. `--limit rms_stroke=0.01` (m; rms_stroke or
-    /// rms_tyre_deflection; repeatable), met by an augmented Lagrangian.
+    /// Limit a response, e.g. `--limit rms_stroke=0.01` (SI: rms_stroke [m],
+    /// rms_tyre_deflection [m], rms_weighted_acceleration [m/s^2], dynamic_load_ratio [-],
+    /// lift_off_probability [-], which limits the load ratio Phi(-1 / ratio) equals;
+    /// repeatable), met by an augmented Lagrangian.
     #[arg(long = "limit", value_name = "METRIC=VALUE")]
     pub limit: Vec<String>,
     #[arg(long, value_enum, default_value = "nonlinear")]
@@ -157,9 +165,21 @@ pub fn optimize(args: &OptimizePassiveArgs) -> Result<ExitCode> {
     problem.objective = match args.objective {
         ObjectiveArg::J => Objective::J,
         ObjectiveArg::RmsAcceleration => Objective::RmsAcceleration,
+        ObjectiveArg::RmsWeightedAcceleration => Objective::RmsWeightedAcceleration,
+        ObjectiveArg::DynamicLoadRatio => Objective::DynamicLoadRatio,
     };
     for l in &args.limit {
         let (name, value) = key_value("--limit", l, "METRIC=VALUE, e.g. rms_stroke=0.01")?;
+        // A lift-off probability is a load ratio (Phi(-1 / ratio)), which is what the
+        // augmented Lagrangian limits: it is smooth where the probability spans decades.
+        let (name, value) = if name == "lift_off_probability" {
+            let ratio = ridelab_model::iso::load_ratio_of_lift_off(value).with_context(|| {
+                format!("`--limit {l}`: expected a lift-off probability in (0, 0.5)")
+            })?;
+            ("dynamic_load_ratio", ratio)
+        } else {
+            (name, value)
+        };
         let Some(metric) = Metric::from_name(name) else {
             bail!(
                 "`--limit {l}`: `{name}` is not a metric that can be limited (expected one of: {})",

@@ -303,3 +303,79 @@ fn an_iso_8608_class_sets_the_road_variance() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// `--comfort iso2631` designs the frequency-shaped controller: its JSON says so and
+/// carries the filter's gain, and its J is the weighted index it minimizes, below the
+/// value of that index for the paper's LQR.
+#[test]
+fn comfort_iso2631_designs_the_frequency_shaped_controller() {
+    let raw = json(&["eval", "--json"]);
+    let shaped = json(&["eval", "--comfort", "iso2631", "--json"]);
+    assert_eq!(raw["comfort"], "raw");
+    assert_eq!(shaped["comfort"], "iso2631");
+    assert!(raw.get("filter_gain").is_none());
+    assert_eq!(shaped["filter_gain"].as_array().unwrap().len(), 8);
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    // rho1 = 1, rho2 = 1e3, rho3 = 1e4, rho4 = 1e-6 (the defaults).
+    let index = |v: &serde_json::Value| {
+        f(v, "rms_weighted_acceleration").powi(2)
+            + 1e3 * f(v, "J2")
+            + 1e4 * f(v, "J3")
+            + 1e-6 * f(v, "J4")
+    };
+    assert!((f(&shaped, "J") / index(&shaped) - 1.0).abs() < 1e-12);
+    assert!(f(&shaped, "J") < index(&raw));
+    let same = json(&["eval", "--set", "weights.comfort=iso2631", "--json"]);
+    assert_eq!(same["J"], shaped["J"]);
+    let out = ridelab(&["eval", "--comfort", "smooth"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("`weights.comfort`: `smooth`"), "{err}");
+}
+
+/// Road-holding limits as engineers state them: a dynamic load ratio (or lift-off
+/// probability) is the tyre-deflection limit k_t sigma_t / ((M + m) g) it corresponds to;
+/// at a design's own ratio the limit comes back active and met.
+#[test]
+fn load_ratio_and_lift_off_limits_are_tyre_deflection_limits() {
+    let lqr = json(&["eval", "--json"]);
+    let ratio = lqr["dynamic_load_ratio"].as_f64().unwrap();
+    let stroke = lqr["rms_stroke"].as_f64().unwrap();
+    let tyre = lqr["rms_tyre_deflection"].as_f64().unwrap();
+    let limit = |k: &str, v: f64| format!("{k}={v:e}");
+    let c = json(&[
+        "eval",
+        "--control",
+        "constrained",
+        "--limit",
+        &limit("rms_stroke", stroke),
+        "--limit",
+        &limit("dynamic_load_ratio", ratio),
+        "--json",
+    ]);
+    let t = &c["limits"]["rms_tyre_deflection"];
+    assert!((t["value"].as_f64().unwrap() / tyre - 1.0).abs() < 1e-12);
+    assert!((c["dynamic_load_ratio"].as_f64().unwrap() / ratio - 1.0).abs() < 1e-5);
+    let p = lqr["lift_off_probability"].as_f64().unwrap();
+    let c = json(&[
+        "eval",
+        "--control",
+        "constrained",
+        "--limit",
+        &limit("rms_stroke", stroke),
+        "--limit",
+        &limit("lift_off_probability", p),
+        "--json",
+    ]);
+    let t = &c["limits"]["rms_tyre_deflection"];
+    assert!((t["value"].as_f64().unwrap() / tyre - 1.0).abs() < 1e-9);
+    let out = ridelab(&[
+        "eval",
+        "--control",
+        "constrained",
+        "--limit",
+        "rms_weighted_acceleration=0.1",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("optimize-passive"));
+}

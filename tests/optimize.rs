@@ -215,3 +215,45 @@ fn fit_hysteresis_bad_input_fails_with_one_line_naming_it() {
         "hysteresis.alpha",
     );
 }
+
+/// The ISO outputs as objective and limit of the best passive design: the optimum meets
+/// its load-ratio limit and no corner of the bounds that meets it rides better.
+#[test]
+fn optimize_passive_takes_weighted_comfort_and_load_ratio() {
+    let v = common::json(&[
+        "optimize-passive",
+        "--objective",
+        "rms_weighted_acceleration",
+        "--limit",
+        "dynamic_load_ratio=0.045",
+        "--json",
+    ]);
+    let m = &v["metrics"];
+    let aw = m["rms_weighted_acceleration"].as_f64().unwrap();
+    let ratio = m["dynamic_load_ratio"].as_f64().unwrap();
+    assert!(ratio <= 0.045 * (1.0 + 1e-6), "{ratio}");
+    for (c, k) in [
+        ("139.8", "3600"),
+        ("13980", "3600"),
+        ("139.8", "360000"),
+        ("13980", "360000"),
+    ] {
+        let e = common::json(&[
+            "eval",
+            "--control",
+            "passive",
+            "--set",
+            &format!("vehicle.damping={c}"),
+            "--set",
+            &format!("vehicle.stiffness={k}"),
+            "--json",
+        ]);
+        if e["dynamic_load_ratio"].as_f64().unwrap() <= 0.045 {
+            assert!(e["rms_weighted_acceleration"].as_f64().unwrap() >= aw * (1.0 - 1e-6));
+        }
+    }
+    fails_naming(
+        &["optimize-passive", "--limit", "lift_off_probability=0.7"],
+        "lift-off probability in (0, 0.5)",
+    );
+}

@@ -324,6 +324,29 @@ pub fn normal_cdf(x: f64) -> f64 {
     0.5 * erfc(-x / std::f64::consts::SQRT_2)
 }
 
+/// The dynamic load ratio at which a Gaussian dynamic tyre load lifts the tyre off with
+/// probability `p` (the inverse of `Phi(-1 / ratio)`), by bisection on [`normal_cdf`] to
+/// rounding level; `None` unless `0 < p < 1/2` (a ratio must be positive and finite).
+pub fn load_ratio_of_lift_off(p: f64) -> Option<f64> {
+    if !(p > 0.0 && p < 0.5) {
+        return None;
+    }
+    // Phi(x) = p for x in [-40, 0]: Phi(-40) is below every positive double's cdf.
+    let (mut lo, mut hi) = (-40.0_f64, 0.0_f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid == lo || mid == hi {
+            break;
+        }
+        if normal_cdf(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(-1.0 / (0.5 * (lo + hi)))
+}
+
 /// The complementary error function.
 fn erfc(x: f64) -> f64 {
     if x < 0.0 {
@@ -394,6 +417,19 @@ mod tests {
             let unit = if printed < 100.0 { 0.1 } else { 1.0 };
             assert!((got - printed).abs() <= unit, "{f} Hz: {got} vs {printed}");
         }
+    }
+
+    /// The lift-off limit's load ratio inverts the lift-off probability.
+    #[test]
+    fn load_ratio_of_lift_off_inverts_phi() {
+        for r in [0.1, 0.25, 0.5, 1.0, 3.0] {
+            let p = normal_cdf(-1.0 / r);
+            let back = load_ratio_of_lift_off(p).unwrap();
+            assert!((back / r - 1.0).abs() < 1e-12, "{r}: {back}");
+        }
+        assert_eq!(load_ratio_of_lift_off(0.0), None);
+        assert_eq!(load_ratio_of_lift_off(0.5), None);
+        assert_eq!(load_ratio_of_lift_off(f64::NAN), None);
     }
 
     /// Phi against values of the standard normal distribution (Abramowitz & Stegun,

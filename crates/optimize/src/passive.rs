@@ -104,6 +104,10 @@ pub enum Objective {
     J,
     /// The RMS sprung-mass acceleration, sqrt(J1).
     RmsAcceleration,
+    /// The ISO 2631-1 Wk-weighted RMS acceleration.
+    RmsWeightedAcceleration,
+    /// The RMS dynamic tyre load over the static wheel load.
+    DynamicLoadRatio,
 }
 
 impl Objective {
@@ -112,6 +116,8 @@ impl Objective {
         match self {
             Self::J => "J",
             Self::RmsAcceleration => "rms_acceleration",
+            Self::RmsWeightedAcceleration => "rms_weighted_acceleration",
+            Self::DynamicLoadRatio => "dynamic_load_ratio",
         }
     }
 
@@ -119,6 +125,8 @@ impl Objective {
         match self {
             Self::J => e.metrics.j,
             Self::RmsAcceleration => e.metrics.rms_acceleration(),
+            Self::RmsWeightedAcceleration => e.iso.rms_weighted_acceleration(),
+            Self::DynamicLoadRatio => e.iso.dynamic_load_ratio,
         }
     }
 }
@@ -128,17 +136,26 @@ impl Objective {
 pub enum Metric {
     RmsStroke,
     RmsTyreDeflection,
+    RmsWeightedAcceleration,
+    DynamicLoadRatio,
 }
 
 impl Metric {
     /// Every metric that can be limited.
-    pub const ALL: [Metric; 2] = [Metric::RmsStroke, Metric::RmsTyreDeflection];
+    pub const ALL: [Metric; 4] = [
+        Metric::RmsStroke,
+        Metric::RmsTyreDeflection,
+        Metric::RmsWeightedAcceleration,
+        Metric::DynamicLoadRatio,
+    ];
 
     /// The output name of `ridelab eval --json`.
     pub fn name(self) -> &'static str {
         match self {
             Self::RmsStroke => "rms_stroke",
             Self::RmsTyreDeflection => "rms_tyre_deflection",
+            Self::RmsWeightedAcceleration => "rms_weighted_acceleration",
+            Self::DynamicLoadRatio => "dynamic_load_ratio",
         }
     }
 
@@ -151,6 +168,8 @@ impl Metric {
         match self {
             Self::RmsStroke => e.metrics.rms_stroke(),
             Self::RmsTyreDeflection => e.metrics.rms_tyre_deflection(),
+            Self::RmsWeightedAcceleration => e.iso.rms_weighted_acceleration(),
+            Self::DynamicLoadRatio => e.iso.dynamic_load_ratio,
         }
     }
 }
