@@ -131,6 +131,10 @@ pub struct Settings {
     pub kernel: Kernel,
     /// Worker threads: 0 for rayon's global pool (default), else a pool of that size.
     pub threads: usize,
+    /// Record the sprung-mass acceleration of the first `traces` samples at every measured
+    /// step ([`crate::Simulation::traces`]: for filtering outside, e.g. by ISO 2631 Wk);
+    /// default 0.
+    pub traces: usize,
 }
 
 impl Default for Settings {
@@ -147,6 +151,7 @@ impl Default for Settings {
             psd: PsdSettings::default(),
             kernel: Kernel::Auto,
             threads: 0,
+            traces: 0,
         }
     }
 }

@@ -97,6 +97,9 @@ pub struct Simulation {
     pub sample_steps: u64,
     /// |lambda| of the fastest mode of the equivalent-linear closed loop, rad/s.
     pub fastest_mode: f64,
+    /// The sprung-mass acceleration y1'' (m/s^2) of the first [`Settings::traces`]
+    /// samples at each measured step (at the step's start), in sample order.
+    pub traces: Vec<Vec<f64>>,
 }
 
 /// Why a frequency-shaped design is not simulated.
@@ -175,6 +178,7 @@ pub fn simulate(
         psd_samples: if psd.is_some() { psd_samples } else { 0 },
         psd,
         samples: settings.samples,
+        traces: settings.traces.min(settings.samples),
     };
     let lanes = lanes(settings.kernel);
     let blocks = settings.samples.div_ceil(lanes);
@@ -295,6 +299,7 @@ fn reduce(ctx: &Context, settings: &Settings, samples: Vec<SampleOut>, fastest: 
         burn_in_steps: ctx.burn,
         sample_steps: settings.samples as u64 * ctx.steps,
         fastest_mode: fastest,
+        traces: samples.into_iter().filter_map(|s| s.trace).collect(),
     }
 }
 
@@ -421,6 +426,7 @@ struct Context {
     psd_samples: usize,
     psd: Option<Plan>,
     samples: usize,
+    traces: usize,
 }
 
 /// What one sample hands to the reduction.
@@ -428,6 +434,7 @@ struct SampleOut {
     /// Sums of the squares of the five quantities over each window's steps.
     windows: Vec<[f64; 5]>,
     psd: Option<Vec<f64>>,
+    trace: Option<Vec<f64>>,
 }
 
 type Block = Result<Vec<SampleOut>, SimError>;
@@ -581,6 +588,8 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut window = 0;
     let recorded = ctx.psd_samples.saturating_sub(first).min(L);
     let mut series = vec![Vec::with_capacity((ctx.steps - ctx.burn) as usize); recorded];
+    let traced = ctx.traces.saturating_sub(first).min(L);
+    let mut traces = vec![Vec::with_capacity((ctx.steps - ctx.burn) as usize); traced];
     let mut h = [[0.0; L]; BLOCK + 1];
     h[0] = h0;
     let (mut k1, mut k2, mut k3, mut k4) =
@@ -609,6 +618,9 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
                 acc[4] = lanes!(l, acc[4][l] + road_h[l] * road_h[l]);
                 for (l, record) in series.iter_mut().enumerate() {
                     record.push(road_h[l]);
+                }
+                for (l, record) in traces.iter_mut().enumerate() {
+                    record.push(k1[1][l]);
                 }
             }
             axpy(&s, 0.5 * dt, &k1, &mut stage);
@@ -642,8 +654,10 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
         }
     }
     let mut psd = psd.into_iter();
+    let mut traces = traces.into_iter();
     Ok((0..count)
         .map(|l| SampleOut {
+            trace: traces.next(),
             windows: sums
                 .iter()
                 .map(|w| std::array::from_fn(|q| w[q][l]))

@@ -371,3 +371,71 @@ fn bad_settings_are_refused_naming_the_setting() {
         "upper"
     );
 }
+
+/// The Wk-weighted acceleration of equivalent linearization (the covariance of the loop
+/// augmented with the filter's state-space cascade) against Monte Carlo samples filtered
+/// as measured accelerations are: each section of ISO 2631-1's Wk as a digital biquad by
+/// the bilinear transform, run over the simulated acceleration. Linear model: the two
+/// agree within the sampling error; non-linear: within 1% plus it.
+#[test]
+fn weighted_acceleration_agrees_with_filtered_monte_carlo_samples() {
+    let dt = 0.0025;
+    // One biquad per section: H(s) = (b2 s^2 + b1 s + b0) / (s^2 + a1 s + a0), s = K (z - 1)
+    // / (z + 1), K = 2 / dt.
+    let k = 2.0 / dt;
+    let biquads: Vec<([f64; 3], [f64; 2])> = ridelab_model::iso::wk_sections()
+        .iter()
+        .map(|sec| {
+            let [b2, b1, b0] = sec.b;
+            let [a1, a0] = sec.a;
+            let d0 = k * k + a1 * k + a0;
+            (
+                [
+                    (b2 * k * k + b1 * k + b0) / d0,
+                    (2.0 * b0 - 2.0 * b2 * k * k) / d0,
+                    (b2 * k * k - b1 * k + b0) / d0,
+                ],
+                [(2.0 * a0 - 2.0 * k * k) / d0, (k * k - a1 * k + a0) / d0],
+            )
+        })
+        .collect();
+    let weighted_mean_square = |trace: &[f64]| -> f64 {
+        let mut x: Vec<f64> = trace.to_vec();
+        for (b, a) in &biquads {
+            // Direct form II transposed.
+            let (mut s1, mut s2) = (0.0, 0.0);
+            for v in x.iter_mut() {
+                let y = b[0] * *v + s1;
+                s1 = b[1] * *v - a[0] * y + s2;
+                s2 = b[2] * *v - a[1] * y;
+                *v = y;
+            }
+        }
+        // The filters start at rest: their slowest pole (0.4 Hz, Q = 0.71) has settled to
+        // rounding level after 10 s.
+        let settle = (10.0 / dt) as usize;
+        let tail = &x[settle..];
+        tail.iter().map(|v| v * v).sum::<f64>() / tail.len() as f64
+    };
+    for (model, tolerance) in [(ModelKind::Linear, 0.0), (ModelKind::Nonlinear, 0.01)] {
+        let e = point(Control::Active, model);
+        let mut s = settings(Generator::Exact, 192, 60.0, dt);
+        s.traces = s.samples;
+        let sim = simulate(&e, &s, &|_| {}).unwrap();
+        assert_eq!(sim.traces.len(), 192);
+        let per: Vec<f64> = sim.traces.iter().map(|t| weighted_mean_square(t)).collect();
+        let n = per.len() as f64;
+        let mean = per.iter().sum::<f64>() / n;
+        let var = per.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let ci95 = 1.97 * (var / n).sqrt();
+        let el = e.iso.weighted_acceleration_variance;
+        assert!(
+            (mean - el).abs() <= tolerance * el + 3.0 * ci95,
+            "{model:?}: filtered MC {mean:e} +- {ci95:e}, EL {el:e}"
+        );
+        // A check that can fail: the interval is under 2% of the mean square, and the
+        // unweighted value is far outside it.
+        assert!(ci95 < 0.02 * mean, "{ci95:e} vs {mean:e}");
+        assert!((e.metrics.j1 - mean).abs() > 10.0 * ci95);
+    }
+}
