@@ -7,8 +7,8 @@ use std::error::Error;
 use std::path::PathBuf;
 
 use ridelab_report::{
-    render_html, render_png, render_svg, Figure, LinePlot, Page, ParallelPlot, ScatterPlot,
-    Section, Series, Style, Table,
+    render_html, render_page_svg, render_png, render_svg, Figure, LinePlot, Marked, Page,
+    PageFigure, ParallelPlot, ScatterPlot, Section, Series, Style, Table, Tip,
 };
 
 /// A deterministic stream of uniform numbers in [0, 1), so that the gallery is the same on
@@ -46,6 +46,7 @@ fn line_plot() -> Figure {
                 .collect(),
             style: Style::Line,
             errors: Vec::new(),
+            ..Default::default()
         })
         .collect();
     Figure::Line(LinePlot {
@@ -55,6 +56,7 @@ fn line_plot() -> Figure {
         series,
         log_x: true,
         log_y: true,
+        ..Default::default()
     })
 }
 
@@ -85,12 +87,28 @@ fn scatter_plot() -> Figure {
         points,
         front,
         marked: vec![
-            ("passive".into(), 1.45, 16.5),
-            ("LQR".into(), 0.95, 13.0),
-            ("skyhook".into(), 1.9, 11.2),
+            Marked {
+                name: "passive".into(),
+                x: 1.45,
+                y: 16.5,
+                tip: Tip::new("passive"),
+            },
+            Marked {
+                name: "LQR".into(),
+                x: 0.95,
+                y: 13.0,
+                tip: Tip::new("LQR"),
+            },
+            Marked {
+                name: "skyhook".into(),
+                x: 1.9,
+                y: 11.2,
+                tip: Tip::new("skyhook"),
+            },
         ],
         log_x: false,
         log_y: false,
+        ..Default::default()
     })
 }
 
@@ -117,6 +135,7 @@ fn parallel_plot() -> Figure {
         lines,
         colour,
         colour_label: "RMS acceleration [m/s²]".into(),
+        ..Default::default()
     })
 }
 
@@ -138,7 +157,14 @@ fn main() -> Result<(), Box<dyn Error>> {
         )?;
         let svg = render_svg(figure, 900, 560)?;
         std::fs::write(dir.join(format!("{name}.svg")), &svg)?;
-        section_figures.push((figure.title().to_string(), svg));
+        section_figures.push(PageFigure {
+            caption: figure.title().to_string(),
+            svg: render_page_svg(figure, 900, 560)?,
+            files: vec![
+                ("SVG".into(), format!("{name}.svg")),
+                ("PNG".into(), format!("{name}.png")),
+            ],
+        });
     }
     let page = Page {
         title: "ridelab gallery <sample>".into(),
@@ -160,6 +186,7 @@ fn main() -> Result<(), Box<dyn Error>> {
                         vec!["passive".into(), "1.45".into()],
                         vec!["LQR".into(), "0.95".into()],
                     ],
+                    ..Table::default()
                 }),
             },
         ],

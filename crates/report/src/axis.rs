@@ -198,14 +198,29 @@ const SIGNIFICANT: i32 = 4;
 /// A single value with [`SIGNIFICANT`] digits and no trailing zeros, in m×10ᵏ form outside
 /// the plain range; a dash for a value that is not finite.
 pub(crate) fn format_value(v: f64) -> String {
+    format_styled(v, needs_power(v))
+}
+
+/// Whether `v` is outside the range written as plain decimals.
+pub(crate) fn needs_power(v: f64) -> bool {
+    v.is_finite() && v != 0.0 && !(PLAIN_MIN_EXP..=PLAIN_MAX_EXP).contains(&exponent(v))
+}
+
+fn exponent(v: f64) -> i32 {
+    v.abs().log10().floor() as i32
+}
+
+/// [`format_value`] in the style of the axis it labels: plain decimals, or m×10ᵏ when
+/// `power` (so that all labels of one axis read alike).
+pub(crate) fn format_styled(v: f64, power: bool) -> String {
     if !v.is_finite() {
         return "–".to_string();
     }
     if v == 0.0 {
         return "0".to_string();
     }
-    let exp = v.abs().log10().floor() as i32;
-    if (PLAIN_MIN_EXP..=PLAIN_MAX_EXP).contains(&exp) {
+    let exp = exponent(v);
+    if !power {
         let decimals = (SIGNIFICANT - 1 - exp).max(0) as usize;
         trim_zeros(format!("{v:.decimals$}"))
     } else {
@@ -272,11 +287,17 @@ fn log_ticks(lo: f64, hi: f64) -> (Vec<(f64, String)>, Vec<f64>) {
     let k_lo = lo.ceil() as i64;
     let k_hi = hi.floor() as i64;
     let decades = k_hi - k_lo + 1;
+    // One style per axis: powers of ten for all ticks as soon as one needs it.
+    let plain = |k: i64| (i64::from(PLAIN_MIN_EXP)..=i64::from(PLAIN_MAX_EXP)).contains(&k);
     if decades >= 3 {
         let stride = (decades + MAX_DECADE_TICKS - 1) / MAX_DECADE_TICKS;
-        let ticks = (k_lo..=k_hi)
+        let kept: Vec<i64> = (k_lo..=k_hi)
             .filter(|k| k.rem_euclid(stride) == 0)
-            .map(|k| (k as f64, format_power(1, k as i32)))
+            .collect();
+        let power = !kept.iter().all(|&k| plain(k));
+        let ticks = kept
+            .into_iter()
+            .map(|k| (k as f64, format_power(1, k as i32, power)))
             .collect();
         let minor = if stride == 1 && hi - lo <= MAX_MINOR_DECADES {
             multiples(lo, hi, &[2, 3, 4, 5, 6, 7, 8, 9])
@@ -288,9 +309,11 @@ fn log_ticks(lo: f64, hi: f64) -> (Vec<(f64, String)>, Vec<f64>) {
         };
         return (ticks, minor);
     }
-    let ticks: Vec<(f64, String)> = multiples(lo, hi, &[1, 2, 5])
+    let found = multiples(lo, hi, &[1, 2, 5]);
+    let power = !found.iter().all(|&(_, _, k)| plain(i64::from(k)));
+    let ticks: Vec<(f64, String)> = found
         .into_iter()
-        .map(|(t, m, k)| (t, format_power(m, k)))
+        .map(|(t, m, k)| (t, format_power(m, k, power)))
         .collect();
     if ticks.len() >= 3 {
         let minor = multiples(lo, hi, &[3, 4, 6, 7, 8, 9])
@@ -342,9 +365,9 @@ fn format_linear(t: f64, step: f64, magnitude: f64) -> String {
     format!("{t:.decimals$}")
 }
 
-/// `m × 10^k` written plainly when short, else as "m×10ᵏ" (just "10ᵏ" for m = 1).
-fn format_power(m: u8, k: i32) -> String {
-    if (PLAIN_MIN_EXP..=PLAIN_MAX_EXP).contains(&k) {
+/// `m × 10^k` written plainly, or with `power` as "m×10ᵏ" (just "10ᵏ" for m = 1).
+fn format_power(m: u8, k: i32, power: bool) -> String {
+    if !power {
         let decimals = (-k).max(0) as usize;
         format!("{:.decimals$}", f64::from(m) * 10f64.powi(k))
     } else if m == 1 {
@@ -416,10 +439,13 @@ mod tests {
         assert!(!axis.minor.is_empty());
         let axis = Axis::fit("x", Scale::Log, [1e-9, 1e9], false).unwrap();
         assert!(axis.ticks.len() <= MAX_DECADE_TICKS as usize + 1);
+        // One style for the whole axis, not "0.001, 1, 1000, 10⁶".
         assert_eq!(
             labels(&axis),
-            ["10⁻⁹", "10⁻⁶", "0.001", "1", "1000", "10⁶", "10⁹"]
+            ["10⁻⁹", "10⁻⁶", "10⁻³", "10⁰", "10³", "10⁶", "10⁹"]
         );
+        let axis = Axis::fit("x", Scale::Log, [100.0, 1e6], false).unwrap();
+        assert_eq!(labels(&axis), ["10²", "10³", "10⁴", "10⁵", "10⁶"]);
     }
 
     #[test]

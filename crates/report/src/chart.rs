@@ -67,23 +67,88 @@ pub(crate) fn fit_text<DB: DrawingBackend>(
     shortened(fits)
 }
 
-/// Draws the title across the top of `root` and returns the area below it.
+/// `text` in at most two lines of at most `max_width` pixels in `style`: one line if it
+/// fits, else split at the space that balances the two lines best. A line that still does
+/// not fit is shortened with an ellipsis, but a trailing unit in brackets (`[m/s²]`) is
+/// kept whole: a label may lose words, never its unit.
+pub(crate) fn wrap_text<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+    max_width: u32,
+) -> Vec<String> {
+    let width = |s: &str| text_size(area, s, style).0;
+    if width(text) <= max_width || !text.contains(' ') {
+        return vec![shorten(area, text, style, max_width)];
+    }
+    let spaces: Vec<usize> = text.match_indices(' ').map(|(i, _)| i).collect();
+    let (first, second) = spaces
+        .iter()
+        .map(|&i| (text[..i].trim_end(), text[i + 1..].trim_start()))
+        .min_by_key(|(a, b)| width(a).max(width(b)))
+        .unwrap_or((text, ""));
+    [first, second]
+        .iter()
+        .filter(|l| !l.is_empty())
+        .map(|l| shorten(area, l, style, max_width))
+        .collect()
+}
+
+/// `text` shortened to `max_width` with an ellipsis before its trailing `[unit]`, if any.
+fn shorten<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    text: &str,
+    style: &TextStyle,
+    max_width: u32,
+) -> String {
+    if text_size(area, text, style).0 <= max_width {
+        return text.to_string();
+    }
+    match text.rfind(" [").filter(|_| text.ends_with(']')) {
+        Some(i) => {
+            let unit = &text[i..];
+            let room = max_width.saturating_sub(text_size(area, unit, style).0);
+            format!("{}{unit}", fit_text(area, &text[..i], style, room))
+        }
+        None => fit_text(area, text, style, max_width),
+    }
+}
+
+/// Draws the title across the top of `root` (in up to two lines) and returns the area
+/// below it; the area itself when the theme has no title (a page's heading says it).
 pub(crate) fn titled<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
     theme: &Theme,
 ) -> Result<DrawingArea<DB, Shift>, ReportError> {
-    if title.trim().is_empty() {
+    if title.trim().is_empty() || !theme.title {
         return Ok(root.clone());
     }
-    let width = root.dim_in_pixel().0.saturating_sub(theme.upx(20.0));
-    let title = fit_text(root, title, &theme.title(), width);
-    root.titled(&title, theme.title()).map_err(drawing_error)
+    let style = theme.title();
+    let (width, _) = root.dim_in_pixel();
+    let lines = wrap_text(root, title, &style, width.saturating_sub(theme.upx(20.0)));
+    let line_h = text_size(root, "Xg", &style).1 as i32;
+    let gap = theme.px(8.0);
+    let centred = style.pos(Pos::new(HPos::Center, VPos::Top));
+    for (k, line) in lines.iter().enumerate() {
+        root.draw_text(
+            line,
+            &centred,
+            (
+                (width / 2) as i32,
+                gap + k as i32 * (line_h + theme.px(2.0)),
+            ),
+        )
+        .map_err(drawing_error)?;
+    }
+    let used = gap + lines.len() as i32 * (line_h + theme.px(2.0)) + gap;
+    Ok(root.split_vertically(used).1)
 }
 
 /// Builds a Cartesian chart over two fitted axes and draws its frame, grid, tick labels and
 /// axis labels. The label areas are sized from the actual tick label text, so long labels
-/// are never clipped and short ones waste no space.
+/// are never clipped and short ones waste no space; an axis label too long for its side
+/// is set on two lines.
 pub(crate) fn cartesian<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     theme: &Theme,
@@ -103,17 +168,33 @@ pub(crate) fn cartesian<'a, DB: DrawingBackend>(
     let tick_h = text_size(area, "0", &tick).1;
     let desc_h = text_size(area, "Xg", &desc).1;
     let gap = theme.upx(8.0);
-    let has = |label: &str| !label.trim().is_empty();
-    let y_area = widest_y + 2 * gap + if has(y_label) { desc_h + gap } else { 0 };
-    let x_area = tick_h + 2 * gap + if has(x_label) { desc_h + gap } else { 0 };
+    let mark = theme.px(5.0);
 
     let (width, height) = area.dim_in_pixel();
     let (margin, margin_right) = (theme.upx(12.0), theme.upx(20.0));
-    // Axis labels are centred on the plotting area, so that is the room they have.
-    let plot_w = width.saturating_sub(y_area + margin + margin_right);
-    let plot_h = height.saturating_sub(x_area + 2 * margin);
-    let x_label = fit_text(area, x_label, &desc, plot_w);
-    let y_label = fit_text(area, y_label, &desc, plot_h);
+    // Axis labels are centred on the plotting area, so that is the room they have; the
+    // room depends on the label areas, which depend on the lines: one line is assumed to
+    // find the room, which two lines barely change.
+    let lines_of = |label: &str, room: u32| {
+        if label.trim().is_empty() {
+            Vec::new()
+        } else {
+            wrap_text(area, label, &desc, room)
+        }
+    };
+    let y_one = widest_y + 2 * gap + desc_h + gap;
+    let x_one = tick_h + 2 * gap + desc_h + gap;
+    let x_lines = lines_of(x_label, width.saturating_sub(y_one + margin + margin_right));
+    let y_lines = lines_of(y_label, height.saturating_sub(x_one + 2 * margin));
+    let block = |lines: &[String]| {
+        if lines.is_empty() {
+            0
+        } else {
+            lines.len() as u32 * desc_h + gap
+        }
+    };
+    let y_area = widest_y + 2 * gap + block(&y_lines);
+    let x_area = tick_h + 2 * gap + block(&x_lines);
     let mut chart = ChartBuilder::on(area)
         .margin(margin)
         .margin_right(margin_right)
@@ -124,16 +205,36 @@ pub(crate) fn cartesian<'a, DB: DrawingBackend>(
 
     chart
         .configure_mesh()
-        .x_desc(x_label)
-        .y_desc(y_label)
-        .label_style(tick)
-        .axis_desc_style(desc)
+        .label_style(tick.clone())
         .axis_style(INK.stroke_width(1))
         .bold_line_style(RGBColor(210, 210, 210).stroke_width(1))
         .light_line_style(RGBColor(238, 238, 238).stroke_width(1))
-        .set_all_tick_mark_size(theme.px(5.0))
+        .set_all_tick_mark_size(mark)
         .draw()
         .map_err(drawing_error)?;
+
+    // The axis labels, drawn here rather than by the mesh, which has one line only.
+    let (base_x, base_y) = area.get_base_pixel();
+    let (cols, rows) = chart.plotting_area().get_pixel_range();
+    let centre_x = (cols.start + cols.end) / 2 - base_x;
+    let centre_y = (rows.start + rows.end) / 2 - base_y;
+    let line = desc_h as i32;
+    let x_top = rows.end - base_y + gap as i32 + tick_h as i32 + gap as i32;
+    let style = desc.pos(Pos::new(HPos::Center, VPos::Top));
+    for (k, text) in x_lines.iter().enumerate() {
+        area.draw_text(text, &style, (centre_x, x_top + k as i32 * line))
+            .map_err(drawing_error)?;
+    }
+    // Rotated a quarter turn counter-clockwise, a line's top faces left: the first line
+    // is the leftmost.
+    let y_left = cols.start - base_x - (y_area as i32) + (gap as i32) / 2;
+    let rotated = desc
+        .transform(FontTransform::Rotate270)
+        .pos(Pos::new(HPos::Center, VPos::Top));
+    for (k, text) in y_lines.iter().enumerate() {
+        area.draw_text(text, &rotated, (y_left.max(0) + k as i32 * line, centre_y))
+            .map_err(drawing_error)?;
+    }
     Ok(chart)
 }
 
@@ -264,7 +365,7 @@ pub(crate) fn colour_bar<DB: DrawingBackend>(
     } else {
         text_size(area, "Xg", &theme.axis_label()).1 + theme.upx(8.0)
     };
-    let label = fit_text(
+    let label = shorten(
         area,
         label,
         &theme.axis_label(),

@@ -14,6 +14,27 @@ pub enum Style {
     LineMarkers,
 }
 
+/// What a marker says when pointed at, and the table row it pairs with.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Tip {
+    /// The tooltip (an SVG `<title>`): e.g. the design's swept keys and objectives with
+    /// their units, one per line. Empty for none.
+    pub text: String,
+    /// The key of a table row of the page that shows the same design
+    /// ([`Table::links`](crate::Table::links)): on the page the marker and the row link
+    /// to each other. Keys are unique within a page.
+    pub link: Option<String>,
+}
+
+impl Tip {
+    pub fn new(text: impl Into<String>) -> Self {
+        Tip {
+            text: text.into(),
+            link: None,
+        }
+    }
+}
+
 /// One named curve of a [`LinePlot`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Series {
@@ -27,6 +48,22 @@ pub struct Series {
     /// drawn from `y - e` to `y + e`; empty for none. A bar that is not finite and
     /// positive is not drawn.
     pub errors: Vec<f64>,
+    /// The palette colour, so that curves of one group share it (e.g. one colour per
+    /// speed); `None`: the series' own position in the plot.
+    pub colour: Option<usize>,
+    /// The dash pattern, so that curves of one case share it: 0 solid, 1, 2, ... dashes.
+    pub dash: usize,
+}
+
+/// A point that a curve of a [`LinePlot`] lacks, and why: e.g. an evaluation that failed
+/// or did not converge. It is marked on the x axis in the curve's colour.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Gap {
+    /// The index of the curve in [`LinePlot::series`].
+    pub series: usize,
+    pub x: f64,
+    /// Why, for the marker's tooltip.
+    pub reason: String,
 }
 
 /// Curves over a common x axis, e.g. a frequency response or a sweep of one parameter.
@@ -38,6 +75,17 @@ pub struct LinePlot {
     pub series: Vec<Series>,
     pub log_x: bool,
     pub log_y: bool,
+    /// Points the curves lack; see [`Gap`].
+    pub gaps: Vec<Gap>,
+}
+
+/// A reference design of a [`ScatterPlot`], drawn as a large labelled marker.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Marked {
+    pub name: String,
+    pub x: f64,
+    pub y: f64,
+    pub tip: Tip,
 }
 
 /// A cloud of designs in two objectives, the third objective as colour, with the
@@ -52,29 +100,39 @@ pub struct ScatterPlot {
     /// `(x, y, colour)`. Points without a finite colour value are drawn grey; when no point
     /// has one, all points share one colour and no colour bar is drawn.
     pub points: Vec<(f64, f64, Option<f64>)>,
+    /// One tip per point (or none at all): its tooltip and the table row it pairs with.
+    pub tips: Vec<Tip>,
     /// The front, drawn as a line joining its points in order of increasing x.
     pub front: Vec<(f64, f64)>,
-    /// Reference designs, e.g. `("passive", x, y)`: each drawn as a large distinct marker
-    /// with its name beside it and a legend entry.
-    pub marked: Vec<(String, f64, f64)>,
+    /// Reference designs, e.g. the passive suspension: each drawn as a large distinct
+    /// marker with its name beside it and a legend entry.
+    pub marked: Vec<Marked>,
     pub log_x: bool,
     pub log_y: bool,
 }
 
 /// Parallel coordinates: one vertical axis per design variable or objective, one polyline
-/// per design. Each axis is scaled to its own finite minimum and maximum, which are printed
-/// at its ends.
+/// per design. Each axis is scaled to its own finite minimum and maximum (logarithmically
+/// where [`log`](Self::log) says so), with ticks between its labelled ends.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ParallelPlot {
     pub title: String,
     /// The axis names, left to right (with units).
     pub axes: Vec<String>,
+    /// Per axis, whether it is logarithmic (values that are not positive are then not
+    /// shown); empty: all linear.
+    pub log: Vec<bool>,
     /// One row per design, one value per axis. A non-finite value breaks the polyline.
     pub lines: Vec<Vec<f64>>,
     /// One colour value per line, or empty for a single colour and no colour bar.
     pub colour: Vec<f64>,
     /// The name of the colour scale (with units).
     pub colour_label: String,
+    /// Per line, whether it is one of the designs to see (e.g. the Pareto-optimal ones):
+    /// those are drawn strong and on top, the others faded. Empty: all alike.
+    pub highlight: Vec<bool>,
+    /// One tooltip per line (or none at all).
+    pub tips: Vec<Tip>,
 }
 
 /// Any figure the crate draws. More kinds may come, hence `non_exhaustive`.

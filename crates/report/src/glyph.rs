@@ -2,10 +2,72 @@
 //! markers, and the samples in legends. Plotters composes such shapes with `EmptyElement`,
 //! but that type carries the backend in its type and so cannot be stored in a legend, which
 //! needs a `'static` element while our backends borrow their output buffers.
+//!
+//! A glyph, or any element wrapped in [`Annotated`], can carry an [`Annotation`]: a
+//! tooltip, an id and an in-page link, which the SVG backend writes as a group around the
+//! shapes and the PNG backend ignores.
 
 use plotters::element::{Drawable, PointCollection};
 use plotters::prelude::*;
 use plotters_backend::{BackendCoord, DrawingErrorKind};
+
+/// What a reader learns from, and can do with, one drawn thing: a tooltip (SVG `<title>`),
+/// an `id` a link can point at, and where the thing itself links to.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct Annotation {
+    pub(crate) title: String,
+    pub(crate) id: Option<String>,
+    pub(crate) href: Option<String>,
+}
+
+impl Annotation {
+    pub(crate) fn is_empty(&self) -> bool {
+        self.title.is_empty() && self.id.is_none() && self.href.is_none()
+    }
+}
+
+/// A backend that can group what is drawn between [`begin`](Annotate::begin) and
+/// [`end`](Annotate::end) under an annotation. Backends without the notion (PNG) do nothing.
+pub(crate) trait Annotate {
+    fn begin(&mut self, annotation: &Annotation);
+    fn end(&mut self, annotation: &Annotation);
+}
+
+/// A polyline through points in the chart's coordinates `C`, with an annotation: a design
+/// of a parallel-coordinates plot with its tooltip.
+pub(crate) struct AnnotatedPath<C> {
+    pub(crate) points: Vec<C>,
+    pub(crate) style: ShapeStyle,
+    pub(crate) annotation: Annotation,
+}
+
+impl<'a, C: 'a> PointCollection<'a, C> for &'a AnnotatedPath<C> {
+    type Point = &'a C;
+    type IntoIter = std::slice::Iter<'a, C>;
+
+    fn point_iter(self) -> Self::IntoIter {
+        self.points.iter()
+    }
+}
+
+impl<C, DB: DrawingBackend + Annotate> Drawable<DB> for AnnotatedPath<C> {
+    fn draw<I: Iterator<Item = BackendCoord>>(
+        &self,
+        points: I,
+        backend: &mut DB,
+        _parent_dim: (u32, u32),
+    ) -> Result<(), DrawingErrorKind<DB::ErrorType>> {
+        let annotate = !self.annotation.is_empty();
+        if annotate {
+            backend.begin(&self.annotation);
+        }
+        backend.draw_path(points, &self.style)?;
+        if annotate {
+            backend.end(&self.annotation);
+        }
+        Ok(())
+    }
+}
 
 #[derive(Debug, Clone)]
 enum Part {
@@ -31,6 +93,7 @@ enum Part {
 pub(crate) struct Glyph<C> {
     at: C,
     parts: Vec<Part>,
+    annotation: Annotation,
 }
 
 impl<C> Glyph<C> {
@@ -38,7 +101,14 @@ impl<C> Glyph<C> {
         Glyph {
             at,
             parts: Vec::new(),
+            annotation: Annotation::default(),
         }
+    }
+
+    /// The glyph with a tooltip, id and link (see [`Annotation`]).
+    pub(crate) fn annotated(mut self, annotation: Annotation) -> Self {
+        self.annotation = annotation;
+        self
     }
 
     pub(crate) fn line(mut self, from: BackendCoord, to: BackendCoord, style: ShapeStyle) -> Self {
@@ -81,7 +151,7 @@ impl<'a, C: 'a> PointCollection<'a, C> for &'a Glyph<C> {
     }
 }
 
-impl<C, DB: DrawingBackend> Drawable<DB> for Glyph<C> {
+impl<C, DB: DrawingBackend + Annotate> Drawable<DB> for Glyph<C> {
     fn draw<I: Iterator<Item = BackendCoord>>(
         &self,
         mut points: I,
@@ -92,6 +162,10 @@ impl<C, DB: DrawingBackend> Drawable<DB> for Glyph<C> {
             return Ok(());
         };
         let shift = |(dx, dy): BackendCoord| (x + dx, y + dy);
+        let annotate = !self.annotation.is_empty();
+        if annotate {
+            backend.begin(&self.annotation);
+        }
         for part in &self.parts {
             match part {
                 Part::Line { from, to, style } => {
@@ -114,6 +188,9 @@ impl<C, DB: DrawingBackend> Drawable<DB> for Glyph<C> {
                     backend.draw_path(ring, outline)?;
                 }
             }
+        }
+        if annotate {
+            backend.end(&self.annotation);
         }
         Ok(())
     }

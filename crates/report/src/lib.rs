@@ -5,7 +5,9 @@
 //! [`Page`]) and knows nothing of vehicles, studies or solvers; callers convert their
 //! results. Text is drawn from DejaVu Sans embedded in the binary (through the `dejavu`
 //! crate; the font's licence is in `LICENSE-DejaVu-fonts` beside this crate's manifest), so
-//! PNG output needs no system font, fontconfig or freetype. Output is deterministic: the
+//! PNG output needs no system font, fontconfig or freetype; SVGs name the same face, which
+//! the HTML page embeds. Markers carry tooltips, and on a page the markers of designs that
+//! a table lists link to their rows and back, without script. Output is deterministic: the
 //! same input gives the same bytes.
 //!
 //! Data that cannot be shown (NaN, infinities, non-positive values on a log axis) are
@@ -27,9 +29,13 @@ mod parallel;
 mod raster;
 mod render;
 mod scatter;
+mod svg;
 mod theme;
 
 pub use error::ReportError;
-pub use figure::{Figure, LinePlot, ParallelPlot, ScatterPlot, Series, Style};
-pub use html::{escape_html, render_html, Page, Section, Table};
-pub use render::{render_png, render_svg, MAX_SIDE, MIN_SIDE};
+pub use figure::{Figure, Gap, LinePlot, Marked, ParallelPlot, ScatterPlot, Series, Style, Tip};
+pub use html::{
+    escape_html, marker_id, render_html, row_id, Page, PageFigure, Section, Table, MIN_TEXT_PX,
+};
+pub use line::coinciding;
+pub use render::{render_page_svg, render_png, render_svg, MAX_SIDE, MIN_SIDE};

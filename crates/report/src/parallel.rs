@@ -1,15 +1,18 @@
 //! Parallel-coordinates plots: one vertical axis per variable, each scaled to its own
-//! finite range, one polyline per design coloured by a chosen objective. It shows at once
-//! which regions of the design space the good designs come from.
+//! finite range (logarithmic where asked), one polyline per design coloured by a chosen
+//! objective. It shows at once which regions of the design space the good designs come
+//! from; highlighted designs (the Pareto-optimal ones) are drawn strong over the faded
+//! rest, which is otherwise a tangle.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::axis::{format_value, Axis};
+use crate::axis::{format_styled, needs_power, Axis, Scale};
 use crate::chart::{
-    colour_axis, colour_bar, colour_bar_width, drawing_error, fit_text, text_size, titled,
+    colour_axis, colour_bar, colour_bar_width, drawing_error, text_size, titled, wrap_text,
 };
+use crate::glyph::{Annotate, AnnotatedPath, Annotation};
 use crate::theme::{colour_scale, palette, Theme, INK, MISSING};
 use crate::{ParallelPlot, ReportError};
 
@@ -26,24 +29,25 @@ fn opacity(lines: usize) -> f64 {
     }
 }
 
-/// The finite minimum and maximum of column `j`, if it has a finite value.
-fn column_range(lines: &[Vec<f64>], j: usize) -> Option<(f64, f64)> {
+/// Opacity and width factor of the lines that are not highlighted when some are.
+const FADED_OPACITY: f64 = 0.12;
+
+/// The plot-space minimum and maximum of column `j` on `scale`, if it has a value the
+/// scale can show.
+fn column_range(lines: &[Vec<f64>], j: usize, scale: Scale) -> Option<(f64, f64)> {
     lines
         .iter()
-        .map(|line| line[j])
-        .filter(|v| v.is_finite())
+        .filter_map(|line| scale.forward(line[j]))
         .fold(None, |acc, v| match acc {
             None => Some((v, v)),
             Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
         })
 }
 
-/// `v` as a fraction of its axis range; the middle for a constant axis.
-fn normalise(v: f64, range: Option<(f64, f64)>) -> Option<f64> {
+/// `v` (in plot space) as a fraction of its axis range; the middle for a constant axis.
+fn normalise(v: Option<f64>, range: Option<(f64, f64)>) -> Option<f64> {
     let (lo, hi) = range?;
-    if !v.is_finite() {
-        return None;
-    }
+    let v = v?;
     let span = hi - lo;
     Some(if span == 0.0 {
         0.5
@@ -68,24 +72,77 @@ fn validate(plot: &ParallelPlot) -> Result<(), ReportError> {
             expected: n,
         });
     }
-    if !plot.colour.is_empty() && plot.colour.len() != plot.lines.len() {
+    for (field, len) in [
+        ("colour", plot.colour.len()),
+        ("highlight", plot.highlight.len()),
+        ("tips", plot.tips.len()),
+    ] {
+        if len != 0 && len != plot.lines.len() {
+            return Err(ReportError::LengthMismatch {
+                field,
+                len,
+                expected: plot.lines.len(),
+            });
+        }
+    }
+    if !plot.log.is_empty() && plot.log.len() != n {
         return Err(ReportError::LengthMismatch {
-            field: "colour",
-            len: plot.colour.len(),
-            expected: plot.lines.len(),
+            field: "log",
+            len: plot.log.len(),
+            expected: n,
         });
     }
     Ok(())
 }
 
-pub(crate) fn draw<DB: DrawingBackend>(
+pub(crate) fn draw<DB: DrawingBackend + Annotate>(
     root: &DrawingArea<DB, Shift>,
     plot: &ParallelPlot,
     theme: &Theme,
 ) -> Result<(), ReportError> {
     validate(plot)?;
     let n = plot.axes.len();
-    let ranges: Vec<Option<(f64, f64)>> = (0..n).map(|j| column_range(&plot.lines, j)).collect();
+    let scales: Vec<Scale> = (0..n)
+        .map(|j| Scale::from_log(plot.log.get(j).copied().unwrap_or(false)))
+        .collect();
+    let ranges: Vec<Option<(f64, f64)>> = (0..n)
+        .map(|j| column_range(&plot.lines, j, scales[j]))
+        .collect();
+    // The ticks between the labelled ends, and one label style per axis for both.
+    let mut inner_ticks: Vec<Vec<(f64, String)>> = Vec::with_capacity(n);
+    let mut ends: Vec<(String, String)> = Vec::with_capacity(n);
+    for j in 0..n {
+        let Some((lo, hi)) = ranges[j] else {
+            inner_ticks.push(Vec::new());
+            ends.push(("–".to_string(), "–".to_string()));
+            continue;
+        };
+        let value = |t: f64| match scales[j] {
+            Scale::Linear => t,
+            Scale::Log => 10f64.powf(t),
+        };
+        let axis = Axis::fit_plot_space("parallel", scales[j], [lo, hi], false)?;
+        let power = axis
+            .ticks
+            .iter()
+            .any(|(_, l)| l.contains('×') || l.starts_with("10"))
+            && scales[j] == Scale::Log
+            || needs_power(value(lo))
+            || needs_power(value(hi));
+        let span = hi - lo;
+        // Ticks too close to a labelled end would collide with its label.
+        let inner = axis
+            .ticks
+            .iter()
+            .filter(|(t, _)| span > 0.0 && (t - lo) / span > 0.12 && (hi - t) / span > 0.12)
+            .cloned()
+            .collect();
+        inner_ticks.push(inner);
+        ends.push((
+            format_styled(value(lo), power),
+            format_styled(value(hi), power),
+        ));
+    }
     let finite_colours: Vec<f64> = plot
         .colour
         .iter()
@@ -114,13 +171,6 @@ pub(crate) fn draw<DB: DrawingBackend>(
     let tick = theme.tick();
     let gap = theme.px(6.0);
     let margin = theme.px(12.0);
-    let ends: Vec<(String, String)> = ranges
-        .iter()
-        .map(|r| match r {
-            Some((lo, hi)) => (format_value(*lo), format_value(*hi)),
-            None => ("–".to_string(), "–".to_string()),
-        })
-        .collect();
     let widest_end = ends
         .iter()
         .flat_map(|(lo, hi)| [lo, hi])
@@ -172,7 +222,12 @@ pub(crate) fn draw<DB: DrawingBackend>(
     let names: Vec<String> = plot
         .axes
         .iter()
-        .map(|a| fit_text(&main, a, &name_style, (0.95 * room) as u32))
+        .map(|a| {
+            wrap_text(&main, a, &name_style, (0.95 * room) as u32)
+                .into_iter()
+                .next()
+                .unwrap_or_default()
+        })
         .collect();
     let tick_h = text_size(&main, "0", &tick).1 as i32;
     let name_h = text_size(&main, "Xg", &theme.text(name_size)).1 as i32;
@@ -193,29 +248,74 @@ pub(crate) fn draw<DB: DrawingBackend>(
         .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)
         .map_err(drawing_error)?;
 
-    let alpha = opacity(plot.lines.len());
+    let highlighted = plot.highlight.iter().filter(|h| **h).count();
+    let alpha = opacity(if highlighted > 0 {
+        highlighted
+    } else {
+        plot.lines.len()
+    });
     let width = theme.stroke(1.5);
-    for (i, line) in plot.lines.iter().enumerate() {
+    let strong = theme.stroke(2.2);
+    let faded = INK.mix(FADED_OPACITY).stroke_width(theme.stroke(1.0));
+    // The faded designs first, so that the highlighted ones lie on top.
+    let order = (0..plot.lines.len())
+        .filter(|&i| highlighted > 0 && !plot.highlight[i])
+        .chain((0..plot.lines.len()).filter(|&i| highlighted == 0 || plot.highlight[i]));
+    for i in order {
+        let line = &plot.lines[i];
         let base = match (&colour, plot.colour.get(i)) {
             (Some(scale), Some(c)) if c.is_finite() => colour_scale(*c, scale.lo, scale.hi),
             (Some(_), _) => MISSING,
             (None, _) => palette(0),
         };
-        let style = base.mix(alpha).stroke_width(width);
+        let style = if highlighted == 0 {
+            base.mix(alpha).stroke_width(width)
+        } else if plot.highlight[i] {
+            base.mix(alpha.max(0.6)).stroke_width(strong)
+        } else {
+            faded
+        };
         // A value that cannot be shown breaks the polyline, as in the line plot.
         let mut run: Vec<(f64, f64)> = Vec::new();
         let mut runs: Vec<Vec<(f64, f64)>> = Vec::new();
         for (j, &v) in line.iter().enumerate() {
-            match normalise(v, ranges[j]) {
+            match normalise(scales[j].forward(v), ranges[j]) {
                 Some(t) => run.push((j as f64, t)),
                 None if !run.is_empty() => runs.push(std::mem::take(&mut run)),
                 None => {}
             }
         }
         runs.push(run);
+        let title = plot.tips.get(i).map(|t| t.text.clone()).unwrap_or_default();
         for run in runs.into_iter().filter(|r| r.len() > 1) {
             chart
-                .draw_series(std::iter::once(PathElement::new(run, style)))
+                .draw_series(std::iter::once(AnnotatedPath {
+                    points: run,
+                    style,
+                    annotation: Annotation {
+                        title: title.clone(),
+                        ..Annotation::default()
+                    },
+                }))
+                .map_err(drawing_error)?;
+        }
+    }
+
+    // Ticks inside each axis's range, labelled to its right.
+    let mark = theme.px(4.0);
+    let right = tick.pos(Pos::new(HPos::Left, VPos::Center));
+    for (j, ticks) in inner_ticks.iter().enumerate() {
+        let Some(range) = ranges[j] else { continue };
+        for (t, label) in ticks {
+            let Some(f) = normalise(Some(*t), Some(range)) else {
+                continue;
+            };
+            chart
+                .draw_series(std::iter::once(
+                    EmptyElement::at((j as f64, f))
+                        + PathElement::new(vec![(-mark, 0), (mark, 0)], INK.stroke_width(1))
+                        + Text::new(label.clone(), (mark + 2, 0), right.clone()),
+                ))
                 .map_err(drawing_error)?;
         }
     }

@@ -12,6 +12,8 @@ use std::sync::OnceLock;
 
 use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
 use plotters::prelude::*;
+
+use crate::glyph::{Annotate, Annotation};
 use plotters_backend::text_anchor::{HPos, VPos};
 use plotters_backend::{
     BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingErrorKind,
@@ -58,6 +60,12 @@ impl<'a> Raster<'a> {
             inner: BitMapBackend::with_buffer(buffer, size),
         }
     }
+}
+
+/// A PNG has no tooltips or links: what an annotation groups is drawn as it is.
+impl Annotate for Raster<'_> {
+    fn begin(&mut self, _: &Annotation) {}
+    fn end(&mut self, _: &Annotation) {}
 }
 
 impl DrawingBackend for Raster<'_> {

@@ -1,11 +1,14 @@
-//! The two entry points that turn a [`Figure`] into an image: SVG text and PNG bytes. Both
-//! go through the same drawing code, so a figure looks the same in either format.
+//! The entry points that turn a [`Figure`] into an image: SVG text (a standalone file, or
+//! the form an HTML page inlines) and PNG bytes. All go through the same drawing code, so
+//! a figure looks the same in every format.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::chart::drawing_error;
+use crate::glyph::Annotate;
 use crate::raster::Raster;
+use crate::svg::Svg;
 use crate::theme::{ensure_font, Theme};
 use crate::{line, parallel, scatter, Figure, ReportError};
 
@@ -29,7 +32,7 @@ fn check_size(width: u32, height: u32) -> Result<(), ReportError> {
     }
 }
 
-fn draw<DB: DrawingBackend>(
+fn draw<DB: DrawingBackend + Annotate>(
     root: &DrawingArea<DB, Shift>,
     figure: &Figure,
     theme: &Theme,
@@ -44,17 +47,29 @@ fn draw<DB: DrawingBackend>(
 }
 
 /// Renders `figure` as a standalone SVG document of `width` x `height` pixels (it scales,
-/// having a `viewBox`). Text is written as `<text>` elements in the viewer's sans-serif
-/// font, laid out with the metrics of the embedded DejaVu Sans.
+/// having a `viewBox`), with its title. Text is written as `<text>` elements in DejaVu
+/// Sans (falling back to the viewer's sans-serif where it is not installed), laid out with
+/// the metrics of the embedded DejaVu Sans. Markers carry their tooltips (`<title>`); the
+/// links to a page's table rows are left out, there being no page.
 ///
 /// The output depends on the input only: the same figure gives the same bytes.
 pub fn render_svg(figure: &Figure, width: u32, height: u32) -> Result<String, ReportError> {
+    render(figure, Theme::new(width, height), width, height)
+}
+
+/// Renders `figure` as an SVG for an HTML page made by [`render_html`](crate::render_html):
+/// as [`render_svg`], but without the title (the page's heading says it) and with the
+/// markers that pair with a table row (see [`Tip::link`](crate::Tip::link)) linked to it.
+pub fn render_page_svg(figure: &Figure, width: u32, height: u32) -> Result<String, ReportError> {
+    render(figure, Theme::new(width, height).for_page(), width, height)
+}
+
+fn render(figure: &Figure, theme: Theme, width: u32, height: u32) -> Result<String, ReportError> {
     check_size(width, height)?;
     ensure_font()?;
-    let theme = Theme::new(width, height);
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (width, height)).into_drawing_area();
+        let root = Svg::new(&mut svg, (width, height)).into_drawing_area();
         draw(&root, figure, &theme)?;
     }
     Ok(svg)

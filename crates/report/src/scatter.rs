@@ -10,9 +10,10 @@ use crate::chart::{
     cartesian, colour_axis, colour_bar, colour_bar_width, draw_legend, drawing_error,
     legend_corner, no_data, text_size, titled,
 };
-use crate::glyph::Glyph;
+use crate::glyph::{Annotate, Annotation, Glyph};
+use crate::html::{marker_id, row_id};
 use crate::theme::{colour_scale, palette, Theme, INK, MISSING};
-use crate::{ReportError, ScatterPlot};
+use crate::{ReportError, ScatterPlot, Tip};
 
 /// Colours of the marked designs: saturated hues that the viridis cloud does not contain.
 const MARK_COLOURS: [RGBColor; 5] = [
@@ -53,36 +54,56 @@ fn polygon(shape: &[(f64, f64)], radius: i32, at: (i32, i32)) -> Vec<(i32, i32)>
         .collect()
 }
 
-pub(crate) fn draw<DB: DrawingBackend>(
+/// The annotation of a marker with `tip`: its tooltip, and on a page its link to the
+/// table row it pairs with (and the id the row links to).
+pub(crate) fn annotation(tip: Option<&Tip>, theme: &Theme) -> Annotation {
+    let Some(tip) = tip else {
+        return Annotation::default();
+    };
+    Annotation {
+        title: tip.text.clone(),
+        id: tip.link.as_deref().map(marker_id),
+        href: tip
+            .link
+            .as_deref()
+            .filter(|_| theme.links)
+            .map(|l| format!("#{}", row_id(l))),
+    }
+}
+
+pub(crate) fn draw<DB: DrawingBackend + Annotate>(
     root: &DrawingArea<DB, Shift>,
     plot: &ScatterPlot,
     theme: &Theme,
 ) -> Result<(), ReportError> {
     let (xs, ys) = (Scale::from_log(plot.log_x), Scale::from_log(plot.log_y));
     let show = |x: f64, y: f64| Some((xs.forward(x)?, ys.forward(y)?));
-    let points: Vec<((f64, f64), Option<f64>)> = plot
+    let points: Vec<((f64, f64), Option<f64>, Option<&Tip>)> = plot
         .points
         .iter()
-        .filter_map(|&(x, y, c)| Some((show(x, y)?, c.filter(|c| c.is_finite()))))
+        .enumerate()
+        .filter_map(|(i, &(x, y, c))| {
+            Some((show(x, y)?, c.filter(|c| c.is_finite()), plot.tips.get(i)))
+        })
         .collect();
     let mut front: Vec<(f64, f64)> = plot.front.iter().filter_map(|&(x, y)| show(x, y)).collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let marked: Vec<(&str, (f64, f64))> = plot
+    let marked: Vec<(&str, (f64, f64), &Tip)> = plot
         .marked
         .iter()
-        .filter_map(|(name, x, y)| Some((name.as_str(), show(*x, *y)?)))
+        .filter_map(|m| Some((m.name.as_str(), show(m.x, m.y)?, &m.tip)))
         .collect();
 
     let all = || {
         points
             .iter()
-            .map(|(p, _)| *p)
+            .map(|(p, _, _)| *p)
             .chain(front.iter().copied())
-            .chain(marked.iter().map(|(_, p)| *p))
+            .chain(marked.iter().map(|(_, p, _)| *p))
     };
     let x = Axis::fit_plot_space("x", xs, all().map(|p| p.0), true)?;
     let y = Axis::fit_plot_space("y", ys, all().map(|p| p.1), true)?;
-    let colours: Vec<f64> = points.iter().filter_map(|(_, c)| *c).collect();
+    let colours: Vec<f64> = points.iter().filter_map(|(_, c, _)| *c).collect();
     let colour = if colours.is_empty() {
         None
     } else {
@@ -113,13 +134,14 @@ pub(crate) fn draw<DB: DrawingBackend>(
     // Points without a colour go first, so that the informative ones stay on top.
     let ordered = points
         .iter()
-        .filter(|(_, c)| c.is_none())
-        .chain(points.iter().filter(|(_, c)| c.is_some()));
+        .filter(|(_, c, _)| c.is_none())
+        .chain(points.iter().filter(|(_, c, _)| c.is_some()));
     chart
-        .draw_series(ordered.map(|&(p, c)| {
+        .draw_series(ordered.map(|&(p, c, tip)| {
             Glyph::at(p)
                 .circle((0, 0), radius, fill(c).filled())
                 .circle((0, 0), radius, outline)
+                .annotated(annotation(tip, theme))
         }))
         .map_err(drawing_error)?;
 
@@ -163,7 +185,7 @@ pub(crate) fn draw<DB: DrawingBackend>(
     let mark_r = theme.px(9.0);
     let gap = theme.px(4.0);
     let label_style = theme.tick();
-    for (i, &(name, p)) in marked.iter().enumerate() {
+    for (i, &(name, p, tip)) in marked.iter().enumerate() {
         let colour = MARK_COLOURS[i % MARK_COLOURS.len()];
         let shape = mark_shape(i);
         // Names of designs near the right edge go to the left of their marker.
@@ -174,11 +196,13 @@ pub(crate) fn draw<DB: DrawingBackend>(
             (HPos::Left, mark_r + gap)
         };
         let text_style = label_style.pos(Pos::new(anchor, VPos::Bottom));
-        let marker = Glyph::at(p).polygon(
-            polygon(shape, mark_r, (0, 0)),
-            colour.filled(),
-            INK.stroke_width(1),
-        );
+        let marker = Glyph::at(p)
+            .polygon(
+                polygon(shape, mark_r, (0, 0)),
+                colour.filled(),
+                INK.stroke_width(1),
+            )
+            .annotated(annotation(Some(tip), theme));
         let series = chart
             .draw_series(std::iter::once(marker))
             .map_err(drawing_error)?;

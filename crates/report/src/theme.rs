@@ -9,8 +9,8 @@ use plotters::style::colors::colormaps::ViridisRGB;
 
 use crate::ReportError;
 
-/// The family name under which the embedded font is registered. The SVG backend writes it
-/// into `font-family`, where every viewer resolves it to its own sans-serif face.
+/// The family name under which the embedded font is registered with plotters, which lays
+/// text out with it; the SVG backend names DejaVu Sans itself ([`crate::svg::FONT_FAMILY`]).
 pub(crate) const FONT: &str = "sans-serif";
 
 /// Image size at which the base text sizes below are used; other sizes scale them.
@@ -56,10 +56,14 @@ pub(crate) fn ensure_font() -> Result<(), ReportError> {
         .clone()
 }
 
-/// Text sizes and strokes for one image size.
+/// Text sizes and strokes for one image size, and what the image is for.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Theme {
     scale: f64,
+    /// Whether the title is drawn: a page's heading says it, a standalone file must.
+    pub(crate) title: bool,
+    /// Whether markers paired with a table row link to it (only a page has the rows).
+    pub(crate) links: bool,
 }
 
 impl Theme {
@@ -67,6 +71,17 @@ impl Theme {
         let side = f64::from(width.min(height));
         Theme {
             scale: (side / REFERENCE_SIDE).clamp(0.7, 3.0),
+            title: true,
+            links: false,
+        }
+    }
+
+    /// The theme of a figure inlined in an HTML page: no title, links to the page's rows.
+    pub(crate) fn for_page(self) -> Self {
+        Theme {
+            title: false,
+            links: true,
+            ..self
         }
     }
 

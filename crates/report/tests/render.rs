@@ -4,9 +4,18 @@
 
 use proptest::prelude::*;
 use ridelab_report::{
-    render_html, render_png, render_svg, Figure, LinePlot, Page, ParallelPlot, ReportError,
-    ScatterPlot, Section, Series, Style, Table,
+    render_html, render_page_svg, render_png, render_svg, Figure, LinePlot, Marked, Page,
+    PageFigure, ParallelPlot, ReportError, ScatterPlot, Section, Series, Style, Table, Tip,
 };
+
+fn mark(name: &str, x: f64, y: f64) -> Marked {
+    Marked {
+        name: name.into(),
+        x,
+        y,
+        tip: Tip::new(format!("{name} design")),
+    }
+}
 
 const W: u32 = 640;
 const H: u32 = 400;
@@ -24,6 +33,7 @@ fn line() -> Figure {
                     .collect(),
                 style: Style::Line,
                 errors: Vec::new(),
+                ..Default::default()
             },
             Series {
                 name: "active".into(),
@@ -32,10 +42,12 @@ fn line() -> Figure {
                     .collect(),
                 style: Style::LineMarkers,
                 errors: Vec::new(),
+                ..Default::default()
             },
         ],
         log_x: true,
         log_y: true,
+        ..Default::default()
     })
 }
 
@@ -52,9 +64,10 @@ fn scatter() -> Figure {
             })
             .collect(),
         front: vec![(0.5, 20.0), (1.0, 10.0), (2.0, 5.0)],
-        marked: vec![("passive".into(), 1.2, 12.0), ("LQR".into(), 0.8, 9.0)],
+        marked: vec![mark("passive", 1.2, 12.0), mark("LQR", 0.8, 9.0)],
         log_x: false,
         log_y: false,
+        ..Default::default()
     })
 }
 
@@ -74,6 +87,7 @@ fn parallel() -> Figure {
             .collect(),
         colour: (0..30).map(f64::from).collect(),
         colour_label: "cost [-]".into(),
+        ..Default::default()
     })
 }
 
@@ -199,6 +213,7 @@ fn non_finite_values_are_skipped() {
             points: points.clone(),
             style: Style::LineMarkers,
             errors: Vec::new(),
+            ..Default::default()
         }],
         ..Default::default()
     });
@@ -211,7 +226,7 @@ fn non_finite_values_are_skipped() {
             .chain([(2.5, 3.0, None), (2.6, 3.1, Some(1.0))])
             .collect(),
         front: points.clone(),
-        marked: vec![("nan".into(), f64::NAN, 1.0), ("ok".into(), 2.0, 2.0)],
+        marked: vec![mark("nan", f64::NAN, 1.0), mark("ok", 2.0, 2.0)],
         ..Default::default()
     });
     let parallel = Figure::Parallel(ParallelPlot {
@@ -225,6 +240,7 @@ fn non_finite_values_are_skipped() {
         ],
         colour: vec![f64::NAN, 1.0, 2.0, f64::INFINITY],
         colour_label: "c".into(),
+        ..Default::default()
     });
     for figure in [line, scatter, parallel] {
         let svg = render_svg(&figure, W, H).unwrap();
@@ -252,6 +268,7 @@ fn log_axes_skip_non_positive_values() {
             ],
             style: Style::Line,
             errors: Vec::new(),
+            ..Default::default()
         }],
         log_x: true,
         log_y: true,
@@ -259,7 +276,7 @@ fn log_axes_skip_non_positive_values() {
     });
     let svg = render_svg(&figure, W, H).unwrap();
     assert!(
-        svg.contains(">\n1000\n</text>") || svg.contains(">\n100\n</text>"),
+        svg.contains(">1000</text>") || svg.contains(">100</text>"),
         "{svg}"
     );
 }
@@ -351,6 +368,7 @@ fn long_text_and_many_series_fit_the_smallest_image() {
                 points: vec![(0.0, f64::from(i)), (1.0, f64::from(i) * 2.0)],
                 style: Style::Markers,
                 errors: Vec::new(),
+                ..Default::default()
             })
             .collect(),
         ..Default::default()
@@ -361,6 +379,7 @@ fn long_text_and_many_series_fit_the_smallest_image() {
         lines: vec![(0..12).map(f64::from).collect()],
         colour: vec![1.0],
         colour_label: long.clone(),
+        ..Default::default()
     });
     for f in [&figure, &parallel] {
         let png = render_png(f, 200, 200).unwrap();
@@ -382,7 +401,15 @@ fn long_text_and_many_series_fit_the_smallest_image() {
                 );
             }
         }
-        assert!(!svg.contains(long.trim()), "a label drawn whole");
+        // (Tooltips may say it whole: they are not drawn.)
+        assert!(
+            !svg.split("<text ").skip(1).any(|t| t
+                .split("</text>")
+                .next()
+                .unwrap()
+                .contains(long.trim())),
+            "a label drawn whole"
+        );
     }
     // The 25 series do not all fit a legend 200 px high: the last entry sums up the rest;
     // at 900 x 1800 every series has its own entry.
@@ -397,13 +424,12 @@ fn long_text_and_many_series_fit_the_smallest_image() {
 
 #[test]
 fn html_is_self_contained_and_escaped() {
-    let figures: Vec<(String, String)> = all()
+    let figures: Vec<PageFigure> = all()
         .iter()
-        .map(|f| {
-            (
-                format!("{} <caption>", f.title()),
-                render_svg(f, W, H).unwrap(),
-            )
+        .map(|f| PageFigure {
+            caption: format!("{} <caption>", f.title()),
+            svg: render_page_svg(f, W, H).unwrap(),
+            files: vec![("PNG".into(), "a b.png".into())],
         })
         .collect();
     let page = Page {
@@ -419,19 +445,27 @@ fn html_is_self_contained_and_escaped() {
             Section {
                 heading: "Table".into(),
                 text: String::new(),
-                figures: vec![("bad".into(), "<svg><script>alert(1)</script></svg>".into())],
+                figures: vec![PageFigure {
+                    caption: "bad".into(),
+                    svg: "<svg><script>alert(1)</script></svg>".into(),
+                    files: Vec::new(),
+                }],
                 table: Some(Table {
                     columns: vec!["design".into(), "value <unit>".into()],
                     rows: vec![vec!["<passive>".into(), "1.5".into()]],
+                    ..Table::default()
                 }),
             },
         ],
     };
     let html = render_html(&page);
     assert!(html.starts_with("<!DOCTYPE html>"));
-    for (_, svg) in &figures {
-        assert!(html.contains(svg.trim()), "figure not inlined");
+    for figure in &figures {
+        // Inlined whole, with a width range on its root element.
+        let body = &figure.svg[figure.svg.find(' ').unwrap()..];
+        assert!(html.contains(body.trim()), "figure not inlined");
     }
+    assert!(html.contains("<a href=\"a b.png\">PNG</a>"));
     for escaped in [
         "Study &lt;1&gt; &amp; co",
         "First &lt;b&gt;paragraph&lt;/b&gt;.",
@@ -480,7 +514,7 @@ proptest! {
         let figures = [
             Figure::Line(LinePlot {
                 title: "t".into(),
-                series: vec![Series { name: "a".into(), points: points.clone(), style: Style::LineMarkers, errors: Vec::new() }],
+                series: vec![Series { name: "a".into(), points: points.clone(), style: Style::LineMarkers, errors: Vec::new(), ..Default::default() }],
                 log_x,
                 log_y,
                 ..Default::default()
@@ -490,7 +524,7 @@ proptest! {
                 colour_label: Some("c".into()),
                 points: xy.iter().map(|&(x, y, c)| (x, y, Some(c))).collect(),
                 front: points.clone(),
-                marked: points.iter().take(2).map(|&(x, y)| ("m".to_string(), x, y)).collect(),
+                marked: points.iter().take(2).map(|&(x, y)| mark("m", x, y)).collect(),
                 log_x,
                 log_y,
                 ..Default::default()
@@ -501,6 +535,7 @@ proptest! {
                 lines: xy.iter().map(|&(a, b, c)| vec![a, b, c]).collect(),
                 colour: xy.iter().map(|&(a, _, _)| a).collect(),
                 colour_label: "a".into(),
+                ..Default::default()
             }),
         ];
         for figure in figures {
