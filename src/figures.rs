@@ -1,19 +1,110 @@
 //! Maps what a study's figures draw ([`ridelab_study::Collected`]) onto the report crate's
 //! figures and page. Which rows a figure shows, how curves are grouped, the thinning and
-//! the Pareto fronts are decided in `ridelab-study`; this is only the translation.
+//! the Pareto fronts are decided in `ridelab-study`; this is only the translation: the
+//! units a reader sees (stroke and tyre deflection in mm; the data stay SI), tooltips
+//! and table cells in engineering notation with units, the links between a Pareto
+//! table's rows and its figure's markers, and captions that say what a figure does not.
 
 use anyhow::Result;
 use ridelab_report::{
-    render_svg, Figure, LinePlot, Page, ParallelPlot, ScatterPlot, Section, Series, Style, Table,
+    coinciding, format_column, format_value, render_page_svg, render_svg, Figure, Gap, LinePlot,
+    Marked, Page, PageFigure, ParallelPlot, ScatterPlot, Section, Series, Style, Table, Tip,
 };
 use ridelab_study::{
-    format_number, thin, Case, CaseCounts, Collected, CurveStyle, Drawn, FigureData, FigureKind,
-    Row, Study,
+    column_header, column_label, describe_value, display_label, display_scale, format_number, thin,
+    Case, CaseCounts, Collected, CurveStyle, Design, Drawn, FigureData, FigureKind, Row, Study,
 };
 
-/// The report crate's figure of one figure's data.
-pub fn figure(data: &FigureData) -> Figure {
+/// Most rows of a Pareto table on the page (pareto-<figure>.csv has them all).
+const TABLE_ROWS: usize = 25;
+
+/// The quantities a figure's axes show, by column name, where they are columns of
+/// results.csv: `(x, y, colour)`.
+fn quantities(kind: &FigureKind) -> (Option<&str>, Option<&str>, Option<&str>) {
+    match kind {
+        FigureKind::Line { x, y, .. } => (Some(x), Some(y), None),
+        FigureKind::Pareto { objectives, .. } => (
+            objectives.first().map(String::as_str),
+            objectives.get(1).map(String::as_str),
+            objectives.get(2).map(String::as_str),
+        ),
+        FigureKind::Frontier { .. } => (Some("rms_stroke"), Some("rms_acceleration"), None),
+        _ => (None, None, None),
+    }
+}
+
+/// The factor to the shown unit and the label of an axis showing column `name` (or the
+/// collector's label for an axis that is not a column).
+fn shown(name: Option<&str>, label: &str) -> (f64, String) {
+    match name {
+        Some(n) if display_scale(n) != 1.0 => (display_scale(n), display_label(n)),
+        _ => (1.0, label.to_string()),
+    }
+}
+
+/// `a_rms = 0.1427 m/s²`: a result with its short name, in its shown unit.
+fn quantity(name: &str, si: f64) -> String {
+    let header = column_header(name);
+    let value = format_value(si * display_scale(name));
+    match header.rsplit_once(" [") {
+        Some((short, unit)) => {
+            let unit = unit.trim_end_matches(']');
+            if unit == "–" {
+                format!("{short} = {value}")
+            } else {
+                format!("{short} = {value} {unit}")
+            }
+        }
+        None => format!("{header} = {value}"),
+    }
+}
+
+/// The tooltip of a design: its case and point, the swept keys and the given results,
+/// with units, one per line.
+fn design_tip(study: &Study, design: &Design, results: &[(&str, f64)]) -> String {
+    let keys = study.swept_keys();
+    let mut lines = vec![format!(
+        "{}, point {} of results.csv",
+        design.case.name(),
+        design.point
+    )];
+    lines.push(
+        keys.iter()
+            .zip(&design.swept)
+            .map(|(k, v)| describe_value(k, *v))
+            .collect::<Vec<_>>()
+            .join(", "),
+    );
+    lines.extend(results.iter().map(|(n, v)| quantity(n, *v)));
+    lines.join("\n")
+}
+
+/// The link key of a design of figure `figure`: unique within a page.
+fn link_key(study: &Study, figure: &str, point: usize, case: Case) -> String {
+    let c = study.cases.iter().position(|k| *k == case).unwrap_or(0);
+    format!("{figure}-{point}-{c}")
+}
+
+/// The rows of a Pareto figure's table: up to [`TABLE_ROWS`] of its front, by increasing
+/// first objective.
+fn table_rows<'a>(study: &Study, data: &'a FigureData) -> Vec<&'a Row> {
+    let (Some(front), FigureKind::Pareto { objectives, .. }) = (&data.front, &data.spec.kind)
+    else {
+        return Vec::new();
+    };
+    let keys = study.swept_keys();
+    let mut sorted: Vec<&Row> = front.iter().collect();
+    sorted.sort_by(|a, c| {
+        let x = |r: &Row| r.get(&keys, &objectives[0]).unwrap_or(f64::NAN);
+        x(a).total_cmp(&x(c)).then(a.point.cmp(&c.point))
+    });
+    thin(sorted.len(), TABLE_ROWS).map(|i| sorted[i]).collect()
+}
+
+/// The report crate's figure of one figure's data, in the units a reader sees.
+pub fn figure(study: &Study, data: &FigureData) -> Figure {
     let title = data.spec.title.clone();
+    let (xq, yq, cq) = quantities(&data.spec.kind);
     match &data.drawn {
         Drawn::Line {
             x_label,
@@ -21,27 +112,51 @@ pub fn figure(data: &FigureData) -> Figure {
             series,
             log_x,
             log_y,
-        } => LinePlot {
-            title,
-            x_label: x_label.clone(),
-            y_label: y_label.clone(),
-            series: series
+        } => {
+            let (sx, x_label) = shown(xq, x_label);
+            let (sy, y_label) = shown(yq, y_label);
+            let series: Vec<Series> = series
                 .iter()
-                .map(|c| Series {
-                    name: c.name.clone(),
-                    points: c.points.clone(),
-                    style: match c.style {
-                        CurveStyle::Line => Style::Line,
-                        CurveStyle::Markers => Style::Markers,
-                        CurveStyle::LineMarkers => Style::LineMarkers,
-                    },
-                    errors: c.errors.clone(),
+                .enumerate()
+                .map(|(i, c)| {
+                    let (colour, dash) = data.looks.get(i).copied().unwrap_or((i, 0));
+                    Series {
+                        name: c.name.clone(),
+                        points: c.points.iter().map(|&(x, y)| (x * sx, y * sy)).collect(),
+                        style: match c.style {
+                            CurveStyle::Line => Style::Line,
+                            CurveStyle::Markers => Style::Markers,
+                            CurveStyle::LineMarkers => Style::LineMarkers,
+                        },
+                        errors: c.errors.iter().map(|e| e * sy).collect(),
+                        colour: (!data.looks.is_empty()).then_some(colour),
+                        dash,
+                    }
                 })
-                .collect(),
-            log_x: *log_x,
-            log_y: *log_y,
+                .collect();
+            let gaps = data
+                .gaps
+                .iter()
+                .filter_map(|g| {
+                    let s = series.iter().position(|s| s.name == g.curve)?;
+                    Some(Gap {
+                        series: s,
+                        x: g.x * sx,
+                        reason: g.reason.clone(),
+                    })
+                })
+                .collect();
+            LinePlot {
+                title,
+                x_label,
+                y_label,
+                series,
+                log_x: *log_x,
+                log_y: *log_y,
+                gaps,
+            }
+            .into()
         }
-        .into(),
         Drawn::Scatter {
             x_label,
             y_label,
@@ -51,31 +166,383 @@ pub fn figure(data: &FigureData) -> Figure {
             marked,
             log_x,
             log_y,
-        } => ScatterPlot {
-            title,
-            x_label: x_label.clone(),
-            y_label: y_label.clone(),
-            colour_label: colour_label.clone(),
-            points: points.clone(),
-            front: front.clone(),
-            marked: marked.clone(),
-            log_x: *log_x,
-            log_y: *log_y,
+            designs,
+            marked_designs,
+        } => {
+            let (sx, x_label) = shown(xq, x_label);
+            let (sy, y_label) = shown(yq, y_label);
+            let (sc, colour_label) = match colour_label {
+                Some(l) => {
+                    let (s, l) = shown(cq, l);
+                    (s, Some(l))
+                }
+                None => (1.0, None),
+            };
+            let objectives: Vec<&str> = [xq, yq, cq].into_iter().flatten().collect();
+            let in_table: Vec<String> = table_rows(study, data)
+                .iter()
+                .map(|r| link_key(study, &data.spec.name, r.point, r.case))
+                .collect();
+            // A design drawn twice (in the thinned cloud and on the front) links once.
+            let mut linked: Vec<&str> = Vec::new();
+            let mut tips = Vec::with_capacity(points.len());
+            for (i, &(x, y, c)) in points.iter().enumerate().rev() {
+                let Some(d) = designs.get(i) else {
+                    tips.push(Tip::default());
+                    continue;
+                };
+                let values = [x, y, c.unwrap_or(f64::NAN)];
+                let results: Vec<(&str, f64)> = objectives.iter().copied().zip(values).collect();
+                let key = link_key(study, &data.spec.name, d.point, d.case);
+                let link =
+                    (in_table.contains(&key) && !linked.contains(&key.as_str())).then_some(key);
+                if let Some(k) = &link {
+                    linked.push(in_table.iter().find(|t| *t == k).map_or("", String::as_str));
+                }
+                tips.push(Tip {
+                    text: design_tip(study, d, &results),
+                    link,
+                });
+            }
+            tips.reverse();
+            let marked = marked
+                .iter()
+                .enumerate()
+                .map(|(i, (name, x, y))| Marked {
+                    name: name.clone(),
+                    x: x * sx,
+                    y: y * sy,
+                    tip: Tip::new(marked_designs.get(i).map_or_else(
+                        || name.clone(),
+                        |d| {
+                            let results: Vec<(&str, f64)> =
+                                objectives.iter().copied().zip([*x, *y]).collect();
+                            design_tip(study, d, &results)
+                        },
+                    )),
+                })
+                .collect();
+            ScatterPlot {
+                title,
+                x_label,
+                y_label,
+                colour_label,
+                points: points
+                    .iter()
+                    .map(|&(x, y, c)| (x * sx, y * sy, c.map(|c| c * sc)))
+                    .collect(),
+                tips,
+                front: front.iter().map(|&(x, y)| (x * sx, y * sy)).collect(),
+                marked,
+                log_x: *log_x,
+                log_y: *log_y,
+            }
+            .into()
         }
-        .into(),
         Drawn::Parallel {
             axes,
+            log,
             lines,
             colour,
             colour_label,
-        } => ParallelPlot {
-            title,
-            axes: axes.clone(),
-            lines: lines.clone(),
-            colour: colour.clone(),
-            colour_label: colour_label.clone(),
+            designs,
+            pareto,
+        } => {
+            let FigureKind::Parallel {
+                columns,
+                colour: colour_column,
+                ..
+            } = &data.spec.kind
+            else {
+                unreachable!("parallel data come from a parallel figure")
+            };
+            let scales: Vec<f64> = columns.iter().map(|c| display_scale(c)).collect();
+            let sc = colour_column.as_deref().map_or(1.0, display_scale);
+            let tips = lines
+                .iter()
+                .zip(designs)
+                .map(|(line, d)| {
+                    let results: Vec<(&str, f64)> = columns
+                        .iter()
+                        .zip(line)
+                        .filter(|(c, _)| !study.swept_keys().contains(&c.as_str()))
+                        .map(|(c, v)| (c.as_str(), *v))
+                        .collect();
+                    Tip::new(design_tip(study, d, &results))
+                })
+                .collect();
+            ParallelPlot {
+                title,
+                axes: columns
+                    .iter()
+                    .zip(axes)
+                    .map(|(c, a)| {
+                        if display_scale(c) != 1.0 {
+                            display_label(c)
+                        } else {
+                            a.clone()
+                        }
+                    })
+                    .collect(),
+                log: log.clone(),
+                lines: lines
+                    .iter()
+                    .map(|l| l.iter().zip(&scales).map(|(v, s)| v * s).collect())
+                    .collect(),
+                colour: colour.iter().map(|c| c * sc).collect(),
+                colour_label: match colour_column {
+                    Some(c) if sc != 1.0 => display_label(c),
+                    _ => colour_label.clone(),
+                },
+                highlight: if pareto.iter().any(|p| *p) {
+                    pareto.clone()
+                } else {
+                    Vec::new()
+                },
+                tips,
+            }
+            .into()
         }
-        .into(),
+    }
+}
+
+/// What a figure's caption says beyond the figure: what is plotted against what, at which
+/// values of the keys it holds fixed, what it leaves out and why.
+fn caption(study: &Study, data: &FigureData, figure: &Figure) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let filter_of = |filter: &[(String, f64)]| {
+        filter
+            .iter()
+            .map(|(k, v)| describe_value(k, *v))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let cases_of = |cases: &[Case]| cases.iter().map(Case::name).collect::<Vec<_>>().join(", ");
+    match (&data.spec.kind, figure) {
+        (
+            FigureKind::Line {
+                cases, filter, x, ..
+            },
+            Figure::Line(p),
+        ) => {
+            let mut s = format!("{} against {}", p.y_label, p.x_label);
+            if p.log_x && study.log_swept(x) {
+                s.push_str(" (log axis: swept over decades)");
+            }
+            if !filter.is_empty() {
+                s.push_str(&format!(", at {}", filter_of(filter)));
+            }
+            s.push_str(&format!("; cases: {}", cases_of(cases)));
+            let groups = data.looks.iter().map(|l| l.0).max().unwrap_or(0) + 1;
+            if data.looks.iter().any(|l| l.1 > 0) {
+                s.push_str(&format!(
+                    "; {groups} colours for the other swept values, a dash pattern per case"
+                ));
+            }
+            parts.push(s);
+            for group in coinciding(p) {
+                let names: Vec<&str> = group.iter().map(|&i| p.series[i].name.as_str()).collect();
+                parts.push(format!(
+                    "the curves of {} coincide (within 0.3% of the axis): they are drawn on top \
+                     of each other",
+                    names.join("; ")
+                ));
+            }
+        }
+        (
+            FigureKind::Pareto {
+                cases,
+                filter,
+                objectives,
+                ..
+            },
+            _,
+        ) => {
+            let label = |o: &str| display_label(o);
+            let mut s = format!(
+                "{} against {}",
+                label(&objectives[1]),
+                label(&objectives[0])
+            );
+            if let Some(c) = objectives.get(2) {
+                s.push_str(&format!(", colour {}", label(c)));
+            }
+            if !filter.is_empty() {
+                s.push_str(&format!(", at {}", filter_of(filter)));
+            }
+            s.push_str(&format!(" ({})", cases_of(cases)));
+            parts.push(s);
+            parts.push(
+                "each marker's tooltip gives its design; the markers of the designs in the \
+                 table below link to their rows, which link back"
+                    .into(),
+            );
+        }
+        (FigureKind::Parallel { cases, filter, .. }, Figure::Parallel(p)) => {
+            let mut s = format!("one line per design ({})", cases_of(cases));
+            if !filter.is_empty() {
+                s.push_str(&format!(", at {}", filter_of(filter)));
+            }
+            parts.push(s);
+            let strong = p.highlight.iter().filter(|h| **h).count();
+            if strong > 0 {
+                let objectives: Vec<String> = p
+                    .axes
+                    .iter()
+                    .zip(match &data.spec.kind {
+                        FigureKind::Parallel { columns, .. } => columns.clone(),
+                        _ => Vec::new(),
+                    })
+                    .filter(|(_, c)| {
+                        ridelab_study::is_metric(c) && !c.starts_with('c') && !c.starts_with('k')
+                    })
+                    .map(|(a, _)| a.clone())
+                    .collect();
+                parts.push(format!(
+                    "the {strong} of {} designs that are Pareto-optimal in {} are drawn strong, \
+                     the others faded",
+                    p.lines.len(),
+                    objectives.join(", ")
+                ));
+            }
+            let logs: Vec<&str> = p
+                .axes
+                .iter()
+                .zip(&p.log)
+                .filter(|(_, l)| **l)
+                .map(|(a, _)| a.as_str())
+                .collect();
+            if !logs.is_empty() {
+                parts.push(format!(
+                    "logarithmic axes for the keys swept over decades: {}",
+                    logs.join(", ")
+                ));
+            }
+            parts.push("each line's tooltip gives its design".into());
+        }
+        _ => {}
+    }
+    if !data.note.is_empty() {
+        parts.push(data.note.clone());
+    }
+    let left = data.left_out;
+    if left.failed + left.not_converged > 0 {
+        let mut s = String::new();
+        if left.not_converged > 0 {
+            s.push_str(&format!(
+                "{} evaluation{} that did not converge",
+                left.not_converged,
+                if left.not_converged == 1 { "" } else { "s" }
+            ));
+        }
+        if left.failed > 0 {
+            if !s.is_empty() {
+                s.push_str(" and ");
+            }
+            s.push_str(&format!("{} that failed", left.failed));
+        }
+        s.push_str(" are left out (results.csv has them, with converged = 0 and the error)");
+        if !data.gaps.is_empty() {
+            s.push_str(
+                "; a × on the x axis marks where a curve lacks a point, its tooltip says why",
+            );
+        }
+        parts.push(s);
+    }
+    let mut text = parts.join(". ");
+    if !text.is_empty() {
+        text.push('.');
+    }
+    // The first letter up.
+    let mut chars = text.chars();
+    match chars.next() {
+        Some(c) => c.to_uppercase().chain(chars).collect(),
+        None => text,
+    }
+}
+
+/// The files of figure `data` beside the page.
+fn files(data: &FigureData) -> Vec<(String, String)> {
+    let name = &data.spec.name;
+    let mut files = vec![
+        ("SVG".to_string(), format!("{name}.svg")),
+        ("PNG".to_string(), format!("{name}.png")),
+        ("data drawn (CSV)".to_string(), format!("{name}.data.csv")),
+    ];
+    if data.front.is_some() {
+        files.push(("the whole front (CSV)".into(), format!("pareto-{name}.csv")));
+    }
+    files
+}
+
+/// A table of rows of results.csv: a linked point column, the case and swept keys that
+/// differ between rows (those that do not go into the caption), and `results` in their
+/// shown units, each column in one notation.
+fn rows_table(
+    study: &Study,
+    rows: &[&Row],
+    results: &[&str],
+    links: Option<&str>,
+    caption: &str,
+) -> Table {
+    let keys = study.swept_keys();
+    let mut shared: Vec<String> = Vec::new();
+    let mut columns: Vec<String> = vec!["point".into()];
+    let mut cells: Vec<Vec<String>> = rows.iter().map(|r| vec![r.point.to_string()]).collect();
+    let same_case = rows.windows(2).all(|w| w[0].case == w[1].case);
+    if same_case {
+        if let Some(r) = rows.first() {
+            shared.push(r.case.name());
+        }
+    } else {
+        columns.push("case".into());
+        for (c, r) in cells.iter_mut().zip(rows) {
+            c.push(r.case.name());
+        }
+    }
+    let mut column = |name: &str, values: Vec<f64>, shared: &mut Vec<String>| {
+        let constant = values
+            .windows(2)
+            .all(|w| w[0] == w[1] || (w[0].is_nan() && w[1].is_nan()));
+        if constant && keys.contains(&name) && !values.is_empty() {
+            shared.push(describe_value(name, values[0]));
+            return;
+        }
+        columns.push(column_header(name));
+        let scale = display_scale(name);
+        let shown: Vec<f64> = values.iter().map(|v| v * scale).collect();
+        for (c, text) in cells.iter_mut().zip(format_column(&shown)) {
+            c.push(text);
+        }
+    };
+    for (i, k) in keys.iter().enumerate() {
+        column(k, rows.iter().map(|r| r.swept[i]).collect(), &mut shared);
+    }
+    for name in results {
+        column(
+            name,
+            rows.iter()
+                .map(|r| r.get(&keys, name).unwrap_or(f64::NAN))
+                .collect(),
+            &mut shared,
+        );
+    }
+    let mut text = String::new();
+    if !shared.is_empty() {
+        text.push_str(&format!("All rows: {}. ", shared.join(", ")));
+    }
+    text.push_str(caption);
+    Table {
+        caption: text,
+        columns,
+        links: match links {
+            Some(figure) => rows
+                .iter()
+                .map(|r| Some(link_key(study, figure, r.point, r.case)))
+                .collect(),
+            None => Vec::new(),
+        },
+        rows: cells,
     }
 }
 
@@ -87,8 +554,15 @@ pub struct Provenance<'a> {
 }
 
 /// The HTML page: provenance, the plan, a convergence table, then each figure with its
-/// caption (and, for a Pareto figure, the front's first rows).
-pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Provenance) -> Page {
+/// caption and files (and, for a Pareto figure, the front's first rows, linked to the
+/// figure's markers). `svgs` are the figures' page SVGs ([`page_svgs`]).
+pub fn page(
+    study: &Study,
+    collected: &Collected,
+    figures: &[Figure],
+    svgs: &[String],
+    prov: &Provenance,
+) -> Page {
     let mut intro = String::new();
     if !study.description.is_empty() {
         intro.push_str(study.description.trim());
@@ -132,6 +606,7 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
                     .map(String::from)
                     .to_vec(),
                 rows,
+                ..Table::default()
             }),
         });
     }
@@ -165,7 +640,7 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
                     format_number(*to)
                 ),
             };
-            vec![a.key.to_string(), desc]
+            vec![a.key.to_string(), column_label(a.key), desc]
         })
         .collect();
     let mut conv_rows = Vec::new();
@@ -200,8 +675,9 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
         ),
         figures: Vec::new(),
         table: Some(Table {
-            columns: vec!["key".into(), "values".into()],
+            columns: vec!["key".into(), "quantity".into(), "values".into()],
             rows: plan_rows,
+            ..Table::default()
         }),
     });
     sections.push(Section {
@@ -219,61 +695,39 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
             .map(String::from)
             .to_vec(),
             rows: conv_rows,
+            ..Table::default()
         }),
     });
     if let (Some(mc), Some(settings)) = (&collected.monte_carlo, &study.monte_carlo) {
         sections.push(monte_carlo_section(study, settings, mc));
     }
-    let keys = study.swept_keys();
-    for (b, svg) in collected.figures.iter().zip(svgs) {
-        let caption = if b.note.is_empty() {
-            b.spec.title.clone()
-        } else {
-            format!("{}: {}", b.spec.title, b.note)
-        };
-        let table = b.front.as_ref().map(|front| {
-            let FigureKind::Pareto { objectives, .. } = &b.spec.kind else {
-                unreachable!("only Pareto figures have a front")
-            };
-            let mut columns = vec!["case".to_string()];
-            columns.extend(keys.iter().map(|k| k.to_string()));
-            columns.extend(objectives.iter().cloned());
-            let mut sorted: Vec<&Row> = front.iter().collect();
-            sorted.sort_by(|a, c| {
-                let x = |r: &Row| r.get(&keys, &objectives[0]).unwrap_or(f64::NAN);
-                x(a).total_cmp(&x(c)).then(a.point.cmp(&c.point))
-            });
-            let rows = thin(sorted.len(), 25)
-                .map(|i| {
-                    let r = sorted[i];
-                    let mut cells = vec![r.case.name()];
-                    cells.extend(r.swept.iter().map(|v| format!("{v:.4e}")));
-                    cells.extend(objectives.iter().map(|o| {
-                        r.get(&keys, o)
-                            .map_or_else(String::new, |v| format!("{v:.4e}"))
-                    }));
-                    cells
-                })
-                .collect();
-            Table { columns, rows }
-        });
-        let text = match &b.front {
-            Some(front) => format!(
-                "{} designs on the front (pareto-{}.csv lists them all; below, up to 25 of them \
-                 by increasing {}).",
-                front.len(),
-                b.spec.name,
-                match &b.spec.kind {
-                    FigureKind::Pareto { objectives, .. } => objectives[0].as_str(),
-                    _ => "",
-                }
-            ),
-            None => String::new(),
+    for ((data, figure), svg) in collected.figures.iter().zip(figures).zip(svgs) {
+        let (table, text) = match (&data.front, &data.spec.kind) {
+            (Some(front), FigureKind::Pareto { objectives, .. }) => {
+                let rows = table_rows(study, data);
+                let results: Vec<&str> = objectives.iter().map(String::as_str).collect();
+                let caption = format!(
+                    "{} of the {} designs on the front, by increasing {}; a point links to its \
+                     marker in the figure. pareto-{}.csv lists them all, in SI units.",
+                    rows.len(),
+                    front.len(),
+                    column_header(&objectives[0]),
+                    data.spec.name
+                );
+                let table = rows_table(study, &rows, &results, Some(&data.spec.name), &caption);
+                let text = format!("{} designs on the front.", front.len());
+                (Some(table), text)
+            }
+            _ => (None, String::new()),
         };
         sections.push(Section {
-            heading: b.spec.title.clone(),
+            heading: data.spec.title.clone(),
             text,
-            figures: vec![(caption, svg.clone())],
+            figures: vec![PageFigure {
+                svg: svg.clone(),
+                caption: caption(study, data, figure),
+                files: files(data),
+            }],
             table,
         });
     }
@@ -288,11 +742,20 @@ pub fn page(study: &Study, collected: &Collected, svgs: &[String], prov: &Proven
     }
 }
 
-/// The SVG of each figure.
+/// The SVG file of each figure.
 pub fn svgs(figures: &[Figure], width: u32, height: u32) -> Result<Vec<String>> {
     figures
         .iter()
         .map(|f| Ok(render_svg(f, width, height)?))
+        .collect()
+}
+
+/// The SVG of each figure for the page: no title (the section's heading), markers linked
+/// to their table rows.
+pub fn page_svgs(figures: &[Figure], width: u32, height: u32) -> Result<Vec<String>> {
+    figures
+        .iter()
+        .map(|f| Ok(render_page_svg(f, width, height)?))
         .collect()
 }
 
@@ -367,29 +830,58 @@ fn monte_carlo_section(
         ));
     }
     let keys = study.swept_keys();
-    let mut columns = vec!["case".to_string()];
-    columns.extend(keys.iter().map(|k| k.to_string()));
-    for name in MC_METRICS {
-        columns.push(format!("{name} EL"));
-        columns.push(format!("{name} MC ± 95% CI"));
-    }
-    let rows = mc
+    let mut columns = vec!["point".to_string(), "case".to_string()];
+    let mut cells: Vec<Vec<String>> = mc
         .rows
         .iter()
-        .map(|r| {
-            let mut cells = vec![r.case.name()];
-            cells.extend(r.swept.iter().map(|v| format_number(*v)));
-            for i in 0..MC_METRICS.len() {
-                cells.push(format!("{:.4e}", r.el[i]));
-                cells.push(format!("{:.4e} ± {:.1e}", r.mc[i], r.ci95[i]));
-            }
-            cells
-        })
+        .map(|r| vec![r.point.to_string(), r.case.name()])
         .collect();
+    let mut shared: Vec<String> = Vec::new();
+    for (i, k) in keys.iter().enumerate() {
+        let values: Vec<f64> = mc.rows.iter().map(|r| r.swept[i]).collect();
+        if values.windows(2).all(|w| w[0] == w[1]) && !values.is_empty() {
+            shared.push(describe_value(k, values[0]));
+            continue;
+        }
+        columns.push(column_header(k));
+        for (c, text) in cells.iter_mut().zip(format_column(&values)) {
+            c.push(text);
+        }
+    }
+    for (m, name) in MC_METRICS.iter().enumerate() {
+        let header = column_header(name);
+        let (short, unit) = header.rsplit_once(" [").unwrap_or((&header, "–]"));
+        columns.push(format!("{short} EL [{unit}"));
+        columns.push(format!("{short} MC ± 95% CI [{unit}"));
+        let scale = display_scale(name);
+        let el: Vec<f64> = mc.rows.iter().map(|r| r.el[m] * scale).collect();
+        let sim: Vec<f64> = mc.rows.iter().map(|r| r.mc[m] * scale).collect();
+        // EL and MC in one notation, so that they compare digit by digit.
+        let both = format_column(&[el.clone(), sim.clone()].concat());
+        let (el_text, mc_text) = both.split_at(el.len());
+        for (r, c) in cells.iter_mut().enumerate() {
+            c.push(el_text[r].clone());
+            c.push(format!(
+                "{} ± {}",
+                mc_text[r],
+                format_value(mc.rows[r].ci95[m] * scale)
+            ));
+        }
+    }
+    let table_caption = if shared.is_empty() {
+        String::new()
+    } else {
+        format!("All rows: {}.", shared.join(", "))
+    };
     Section {
         heading: "Equivalent linearization against Monte Carlo".into(),
         text,
         figures: Vec::new(),
-        table: Some(Table { columns, rows }),
+        table: Some(Table {
+            caption: table_caption,
+            columns,
+            rows: cells,
+            links: Vec::new(),
+        }),
     }
 }

@@ -384,7 +384,7 @@ fn write_figure(dir: &std::path::Path, problem: &FitProblem, fit: &FitResult) ->
                     .zip(problem.record.force.iter().copied())
                     .collect(),
                 style: Style::Markers,
-                errors: Vec::new(),
+                ..Series::default()
             },
             Series {
                 name: "fitted".into(),
@@ -394,11 +394,10 @@ fn write_figure(dir: &std::path::Path, problem: &FitProblem, fit: &FitResult) ->
                     .zip(fit.fitted_force.iter().copied())
                     .collect(),
                 style: Style::Line,
-                errors: Vec::new(),
+                ..Series::default()
             },
         ],
-        log_x: false,
-        log_y: false,
+        ..LinePlot::default()
     };
     let figure = Figure::from(plot);
     let (w, h) = crate::run::SVG_SIZE;

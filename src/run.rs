@@ -19,8 +19,8 @@ use clap::Args;
 use rayon::prelude::*;
 use ridelab_report::{render_html, render_png};
 use ridelab_study::{
-    checkpoint, evaluate_point, parse, write_rows, write_table, AxisValues, Collected, Collector,
-    Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
+    checkpoint, evaluate_point, figure_data_csv, parse, write_rows, write_table, AxisValues,
+    Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
 };
 use sha2::{Digest, Sha256};
 
@@ -557,9 +557,13 @@ fn write_report(
     dir: &Path,
 ) -> Result<Vec<String>> {
     let study = &loaded.study;
-    let report: Vec<ridelab_report::Figure> =
-        collected.figures.iter().map(figures::figure).collect();
+    let report: Vec<ridelab_report::Figure> = collected
+        .figures
+        .iter()
+        .map(|f| figures::figure(study, f))
+        .collect();
     let svgs = figures::svgs(&report, SVG_SIZE.0, SVG_SIZE.1)?;
+    let page_svgs = figures::page_svgs(&report, SVG_SIZE.0, SVG_SIZE.1)?;
     let pngs: Vec<Vec<u8>> = report
         .par_iter()
         .map(|f| render_png(f, PNG_SIZE.0, PNG_SIZE.1))
@@ -569,7 +573,7 @@ fn write_report(
         sha256: &loaded.sha256,
         points: plan.len(),
     };
-    let html = render_html(&figures::page(study, collected, &svgs, &prov));
+    let html = render_html(&figures::page(study, collected, &report, &page_svgs, &prov));
     let mut files = vec!["results.csv".to_string()];
     for ((data, svg), png) in collected.figures.iter().zip(&svgs).zip(&pngs) {
         if let Some(front) = &data.front {
@@ -577,6 +581,9 @@ fn write_report(
             outdir::write_atomic(dir, &name, &write_table(study, front))?;
             files.push(name);
         }
+        let data_name = format!("{}.data.csv", data.spec.name);
+        outdir::write_atomic(dir, &data_name, &figure_data_csv(study, data))?;
+        files.push(data_name);
         let svg_name = format!("{}.svg", data.spec.name);
         outdir::write_atomic(dir, &svg_name, svg.as_bytes())?;
         let png_name = format!("{}.png", data.spec.name);

@@ -195,9 +195,9 @@ impl ValueFormatter<f64> for Axis {
 /// Significant digits of values printed on their own, such as the ends of a parallel axis.
 const SIGNIFICANT: i32 = 4;
 
-/// A single value with [`SIGNIFICANT`] digits and no trailing zeros, in m×10ᵏ form outside
-/// the plain range; a dash for a value that is not finite.
-pub(crate) fn format_value(v: f64) -> String {
+/// A single value with four significant digits and no trailing zeros, in m×10ᵏ form
+/// outside 10⁻³ ..= 10⁶; a dash for a value that is not finite. For tooltips and text.
+pub fn format_value(v: f64) -> String {
     format_styled(v, needs_power(v))
 }
 
@@ -228,6 +228,37 @@ pub(crate) fn format_styled(v: f64, power: bool) -> String {
         let mantissa = trim_zeros(format!("{:.decimals$}", v / 10f64.powi(exp)));
         format!("{mantissa}×10{}", superscript(exp))
     }
+}
+
+/// The values of one table column, written alike: whole numbers as such; values within
+/// three decades of each other (and in 10⁻³ ..= 10⁵) with the decimals that give the
+/// largest four significant digits; others with four significant digits in m×10ᵏ form. A
+/// value that is not finite is a dash.
+pub fn format_column(values: &[f64]) -> Vec<String> {
+    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    let largest = finite.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let smallest = finite
+        .iter()
+        .filter(|v| **v != 0.0)
+        .fold(f64::INFINITY, |m, v| m.min(v.abs()));
+    let whole = finite.iter().all(|v| v.fract() == 0.0) && largest < 1e6;
+    let fixed =
+        largest < 1e5 && largest >= 1e-3 && (smallest.is_infinite() || largest / smallest < 1e3);
+    values
+        .iter()
+        .map(|&v| {
+            if !v.is_finite() {
+                "–".to_string()
+            } else if whole {
+                format!("{v:.0}")
+            } else if fixed {
+                let decimals = (SIGNIFICANT - 1 - exponent(largest)).max(0) as usize;
+                format!("{v:.decimals$}")
+            } else {
+                format_styled(v, v != 0.0)
+            }
+        })
+        .collect()
 }
 
 fn trim_zeros(text: String) -> String {
@@ -495,6 +526,22 @@ mod tests {
         assert_eq!(format_value(2.5), "2.5");
         assert_eq!(format_value(-3.0e-7), "-3×10⁻⁷");
         assert_eq!(format_value(f64::NAN), "–");
+    }
+
+    #[test]
+    fn table_columns_read_alike() {
+        assert_eq!(format_column(&[10.0, 20.0, 30.0]), ["10", "20", "30"]);
+        // Stroke in mm: the decimals of the largest value's four digits, for all.
+        assert_eq!(
+            format_column(&[1.2345, 2.5, 12.0]),
+            ["1.23", "2.50", "12.00"]
+        );
+        // Decades apart: four significant digits with powers of ten, for all.
+        assert_eq!(
+            format_column(&[1e2, 1778.279, 1e6]),
+            ["1×10²", "1.778×10³", "1×10⁶"]
+        );
+        assert_eq!(format_column(&[f64::NAN, 1.0]), ["–", "1"]);
     }
 
     #[test]

@@ -32,6 +32,7 @@ mod scatter;
 mod svg;
 mod theme;
 
+pub use axis::{format_column, format_value};
 pub use error::ReportError;
 pub use figure::{Figure, Gap, LinePlot, Marked, ParallelPlot, ScatterPlot, Series, Style, Tip};
 pub use html::{

@@ -14,10 +14,8 @@ use std::collections::BTreeMap;
 use ridelab_model::hysteresis::hysteresis_loop;
 
 use crate::pareto;
-use crate::results::{column_label, format_number, Row};
-use crate::study::{
-    same_value, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, Plan, Study,
-};
+use crate::results::{column_label, describe_value, format_number, Row};
+use crate::study::{same_value, Case, Claim, Expect, FigureKind, FigureSpec, Mode, Plan, Study};
 use crate::StudyError;
 
 /// Most designs drawn as individual markers in one figure; beyond this a deterministic
@@ -55,6 +53,62 @@ pub struct Curve {
     pub errors: Vec<f64>,
 }
 
+/// A design drawn in a figure: the row of results.csv it comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Design {
+    pub point: usize,
+    pub case: Case,
+    /// The swept values, in axis order.
+    pub swept: Vec<f64>,
+}
+
+impl Design {
+    fn of(row: &Row) -> Self {
+        Design {
+            point: row.point,
+            case: row.case,
+            swept: row.swept.clone(),
+        }
+    }
+}
+
+/// A point a curve of a line figure lacks because its evaluation failed or did not
+/// converge: the curve's name, the x it lacks and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gap {
+    pub curve: String,
+    pub x: f64,
+    pub reason: String,
+}
+
+/// Rows a figure would show (of its cases, matching its filter) that it leaves out
+/// because their evaluation failed or did not converge.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LeftOut {
+    pub failed: usize,
+    pub not_converged: usize,
+}
+
+/// Most gaps of one line figure that are kept (the count of left-out rows is exact).
+const MAX_GAPS: usize = 2000;
+
+/// Results that are minimized wherever they appear: the objectives whose Pareto-optimal
+/// designs a parallel-coordinates figure highlights.
+const MINIMIZED: [&str; 12] = [
+    "rms_acceleration",
+    "rms_stroke",
+    "rms_tyre_deflection",
+    "rms_control_force",
+    "rms_weighted_acceleration",
+    "dynamic_load_ratio",
+    "lift_off_probability",
+    "J1",
+    "J2",
+    "J3",
+    "J4",
+    "J",
+];
+
 /// What one figure draws, with its axis labels.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Drawn {
@@ -77,23 +131,39 @@ pub enum Drawn {
         marked: Vec<(String, f64, f64)>,
         log_x: bool,
         log_y: bool,
+        /// The design of each point, and of each marked design.
+        designs: Vec<Design>,
+        marked_designs: Vec<Design>,
     },
     Parallel {
         axes: Vec<String>,
+        /// Per axis, whether its key is swept on a log scale (the axis is then logarithmic).
+        log: Vec<bool>,
         lines: Vec<Vec<f64>>,
         colour: Vec<f64>,
         colour_label: String,
+        /// The design of each line, and whether it is Pareto-optimal among the lines drawn
+        /// in the minimized results among the columns (all false with fewer than two).
+        designs: Vec<Design>,
+        pareto: Vec<bool>,
     },
 }
 
 /// One figure ready to render: its spec, what it draws, the rows on its Pareto front (for
-/// a Pareto figure, by point and case) and a note for its caption.
+/// a Pareto figure, by point and case) and a note for its caption; the rows it leaves out,
+/// the points its curves lack, and for a line figure each series' colour and dash group.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FigureData {
     pub spec: FigureSpec,
     pub drawn: Drawn,
     pub front: Option<Vec<Row>>,
     pub note: String,
+    pub left_out: LeftOut,
+    pub gaps: Vec<Gap>,
+    /// Per series of a line figure (or empty): `(colour, dash)`, so that curves of one
+    /// combination of the other swept keys share a colour and curves of one case a dash
+    /// pattern (a single combination: a colour per case, no dashes).
+    pub looks: Vec<(usize, usize)>,
 }
 
 /// How the evaluations of one case ended.
@@ -400,16 +470,17 @@ enum Acc {
         chosen: usize,
         front: Vec<Row>,
         pending: Vec<Row>,
-        /// Two objectives only: the thinned cloud (key, x, y).
-        cloud: Vec<(RowKey, f64, f64)>,
+        /// Two objectives only: the thinned cloud (key, x, y, swept).
+        cloud: Vec<(RowKey, f64, f64, Vec<f64>)>,
         stride: u64,
-        /// The first distinct marked designs by key (key, x, y), at most [`MAX_MARKED`].
-        marked: Vec<(RowKey, f64, f64)>,
+        /// The first distinct marked designs by key (key, x, y, swept), at most
+        /// [`MAX_MARKED`].
+        marked: Vec<(RowKey, f64, f64, Vec<f64>)>,
     },
     Parallel {
         chosen: usize,
         stride: u64,
-        drawn: Vec<(RowKey, Vec<f64>, f64)>,
+        drawn: Vec<(RowKey, Vec<f64>, f64, Vec<f64>)>,
     },
     Hysteresis,
     Frontier {
@@ -424,6 +495,9 @@ pub struct Collector<'a> {
     study: &'a Study,
     keys: Vec<&'static str>,
     accs: Vec<Acc>,
+    /// Per figure: the rows it leaves out, and for a line figure the x values its curves
+    /// lack by curve (case, other swept values) with the reason.
+    left: Vec<(LeftOut, BTreeMap<(usize, String), Vec<(f64, String)>>)>,
     counts: Vec<CaseCounts>,
     mc: Option<(McSummary, BTreeMap<RowKey, McRow>)>,
     claims: Vec<ClaimAcc>,
@@ -470,19 +544,64 @@ fn stride(study: &Study, plan: &Plan, cases: &[Case], filter: &[(String, f64)], 
     (points * n_cases).div_ceil(max).max(1) as u64
 }
 
+/// The swept values but those of `skip`, with their symbols and units: `V = 10 m/s, ρ3 =
+/// 10000`.
 fn describe(keys: &[&str], swept: &[f64], skip: &[&str]) -> String {
     keys.iter()
         .zip(swept)
         .filter(|(k, _)| !skip.contains(k))
-        .map(|(k, v)| {
-            format!(
-                "{} = {}",
-                k.rsplit('.').next().unwrap_or(k),
-                format_number(*v)
-            )
-        })
+        .map(|(k, v)| describe_value(k, *v))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// The name of a line figure's curve and whether a row belongs to a drawn curve: the other
+/// swept values (on a grid), and whether the curve survives thinning by `stride`.
+fn curve_of(
+    study: &Study,
+    keys: &[&str],
+    row: &Row,
+    x: &str,
+    filter: &[(String, f64)],
+    case_index: usize,
+    stride: u64,
+) -> Option<String> {
+    let grid = study.sweep.mode == Mode::Grid;
+    if !grid && mix(row.point) % stride != 0 {
+        return None;
+    }
+    // Curves follow x along the other swept keys only on a grid: zipped keys move
+    // together with x, sampled ones are all different.
+    let rest = if grid {
+        let mut skip: Vec<&str> = filter.iter().map(|(k, _)| k.as_str()).collect();
+        skip.push(x);
+        describe(keys, &row.swept, &skip)
+    } else {
+        String::new()
+    };
+    // Whole curves are left out, chosen by a hash of what names them.
+    let curve = u64::from(crc32fast::hash(rest.as_bytes())) ^ case_index as u64;
+    if grid && mix(curve as usize) % stride != 0 {
+        return None;
+    }
+    Some(rest)
+}
+
+/// Per line, whether no other line is at least as good in every objective column and
+/// better in one (non-finite values never dominate); all false with fewer than two
+/// objectives. O(n² k), for the few thousand lines a figure draws.
+fn non_dominated(lines: &[Vec<f64>], objectives: &[usize]) -> Vec<bool> {
+    if objectives.len() < 2 {
+        return vec![false; lines.len()];
+    }
+    let finite = |l: &Vec<f64>| objectives.iter().all(|&j| l[j].is_finite());
+    let dominates = |a: &Vec<f64>, b: &Vec<f64>| {
+        objectives.iter().all(|&j| a[j] <= b[j]) && objectives.iter().any(|&j| a[j] < b[j])
+    };
+    lines
+        .iter()
+        .map(|b| finite(b) && !lines.iter().any(|a| finite(a) && dominates(a, b)))
+        .collect()
 }
 
 impl<'a> Collector<'a> {
@@ -530,7 +649,68 @@ impl<'a> Collector<'a> {
             .collect();
         Self {
             accs,
+            left: study
+                .figures
+                .iter()
+                .map(|_| (LeftOut::default(), BTreeMap::new()))
+                .collect(),
             ..Self::counts_only(study)
+        }
+    }
+
+    /// Takes a row that did not converge into the counts of the figures that would show
+    /// it, and into the gaps of the line figures' curves.
+    fn push_left_out(&mut self, row: &Row, case_index: usize) {
+        let keys = &self.keys;
+        for ((spec, acc), (left, gaps)) in self
+            .study
+            .figures
+            .iter()
+            .zip(&self.accs)
+            .zip(&mut self.left)
+        {
+            let (cases, filter) = match &spec.kind {
+                FigureKind::Line { cases, filter, .. }
+                | FigureKind::Pareto { cases, filter, .. }
+                | FigureKind::Parallel { cases, filter, .. }
+                | FigureKind::Frontier { cases, filter, .. } => (cases, filter),
+                _ => continue,
+            };
+            if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
+                continue;
+            }
+            if row.error.is_some() {
+                left.failed += 1;
+            } else {
+                left.not_converged += 1;
+            }
+            let (FigureKind::Line { x, .. }, Acc::Line { stride, .. }) = (&spec.kind, acc) else {
+                continue;
+            };
+            // A curve lacks an x only if x is swept (a result has no value here).
+            let Some(i) = keys.iter().position(|k| k == x) else {
+                continue;
+            };
+            let Some(rest) = curve_of(self.study, keys, row, x, filter, case_index, *stride) else {
+                continue;
+            };
+            let reason = match &row.error {
+                Some(e) => format!("failed: {e}"),
+                None => {
+                    let get = |n: &str| row.get(keys, n).map_or("?".into(), format_number);
+                    format!(
+                        "did not converge (relative change {} after {} iterations)",
+                        get("last_change"),
+                        get("iterations")
+                    )
+                }
+            };
+            let kept: usize = gaps.values().map(Vec::len).sum();
+            if kept < MAX_GAPS {
+                gaps.entry((case_index, rest))
+                    .or_default()
+                    .push((row.swept[i], reason));
+            }
         }
     }
 
@@ -541,6 +721,7 @@ impl<'a> Collector<'a> {
             study,
             keys: study.swept_keys(),
             accs: Vec::new(),
+            left: Vec::new(),
             counts: study
                 .cases
                 .iter()
@@ -684,6 +865,7 @@ impl<'a> Collector<'a> {
         counts.failed += usize::from(row.error.is_some());
         self.push_claims(row);
         if !row.converged() {
+            self.push_left_out(row, case_index);
             return;
         }
         if row.mc.iter().any(Option::is_some) || row.mc_error.is_some() {
@@ -707,27 +889,14 @@ impl<'a> Collector<'a> {
                     if !cases.contains(&row.case) || !matches_filter(keys, &row.swept, filter) {
                         continue;
                     }
-                    let grid = self.study.sweep.mode == Mode::Grid;
-                    if !grid && mix(row.point) % *stride != 0 {
+                    let Some(rest) =
+                        curve_of(self.study, keys, row, x, filter, case_index, *stride)
+                    else {
                         continue;
-                    }
+                    };
                     let (Some(xv), Some(yv)) = (value(x), value(y)) else {
                         continue;
                     };
-                    // Curves follow x along the other swept keys only on a grid: zipped
-                    // keys move together with x, sampled ones are all different.
-                    let rest = if grid {
-                        let mut skip: Vec<&str> = filter.iter().map(|(k, _)| k.as_str()).collect();
-                        skip.push(x.as_str());
-                        describe(keys, &row.swept, &skip)
-                    } else {
-                        String::new()
-                    };
-                    // Whole curves are left out, chosen by a hash of what names them.
-                    let curve = u64::from(crc32fast::hash(rest.as_bytes())) ^ case_index as u64;
-                    if grid && mix(curve as usize) % *stride != 0 {
-                        continue;
-                    }
                     if let Some((estimate, ci)) = mc_columns_of(y) {
                         if let (Some(m), Some(c)) = (value(&estimate), value(&ci)) {
                             mc.entry((case_index, rest.clone()))
@@ -763,14 +932,14 @@ impl<'a> Collector<'a> {
                     let x = value(&objectives[0]).unwrap_or(f64::NAN);
                     let y = value(&objectives[1]).unwrap_or(f64::NAN);
                     if mark.contains(&row.case) {
-                        mark_design(marked, key, x, y);
+                        mark_design(marked, key, x, y, &row.swept);
                     }
                     if !cases.contains(&row.case) {
                         continue;
                     }
                     *chosen += 1;
                     if objectives.len() == 2 && mix(row.point) % *stride == 0 {
-                        cloud.push((key, x, y));
+                        cloud.push((key, x, y, row.swept.clone()));
                     }
                     pending.push(row.clone());
                     if pending.len() >= PARETO_BATCH.max(front.len()) {
@@ -802,7 +971,7 @@ impl<'a> Collector<'a> {
                         let c = colour
                             .as_ref()
                             .map_or(f64::NAN, |c| value(c).unwrap_or(f64::NAN));
-                        drawn.push((key, line, c));
+                        drawn.push((key, line, c, row.swept.clone()));
                     }
                 }
                 (FigureKind::Frontier { cases, filter, .. }, Acc::Frontier { cloud, stride }) => {
@@ -830,9 +999,15 @@ impl<'a> Collector<'a> {
         let study = self.study;
         let keys = &self.keys;
         let mut figures = Vec::with_capacity(study.figures.len());
-        for (spec, acc) in study.figures.iter().zip(self.accs) {
+        let lefts = self.left.into_iter().chain(std::iter::repeat_with(|| {
+            (LeftOut::default(), BTreeMap::new())
+        }));
+        for ((spec, acc), (left_out, mut lacking)) in study.figures.iter().zip(self.accs).zip(lefts)
+        {
             let mut note = String::new();
             let mut front_rows = None;
+            let mut gaps = Vec::new();
+            let mut looks = Vec::new();
             let drawn = match (&spec.kind, acc) {
                 (
                     FigureKind::Line {
@@ -856,7 +1031,42 @@ impl<'a> Collector<'a> {
                     }
                     let sampled = matches!(study.sweep.mode, Mode::LatinHypercube | Mode::Random);
                     let mut series: Vec<Curve> = Vec::new();
+                    // Colour by the other swept values, dash by case; with one combination,
+                    // colour by case.
+                    let mut rests: Vec<&str> = Vec::new();
+                    let mut curve_cases: Vec<usize> = Vec::new();
+                    for (c, rest) in groups.keys() {
+                        if !rests.contains(&rest.as_str()) {
+                            rests.push(rest);
+                        }
+                        if !curve_cases.contains(c) {
+                            curve_cases.push(*c);
+                        }
+                    }
+                    rests.sort_by(|a, b| natural_order(a, b));
+                    let look = |c: usize, rest: &str| {
+                        let case = curve_cases.iter().position(|&k| k == c).unwrap_or(0);
+                        if rests.len() > 1 {
+                            (rests.iter().position(|r| *r == rest).unwrap_or(0), case)
+                        } else {
+                            (case, 0)
+                        }
+                    };
+                    let looks_of: Vec<((usize, String), (usize, usize))> = groups
+                        .keys()
+                        .map(|(c, rest)| ((*c, rest.clone()), look(*c, rest)))
+                        .collect();
+                    let mut groups: Vec<((usize, String), Vec<(f64, f64, usize)>)> =
+                        groups.into_iter().collect();
+                    // Curves in legend order: by case, then by the other values as numbers.
+                    groups.sort_by(|((c1, r1), _), ((c2, r2), _)| {
+                        c1.cmp(c2).then_with(|| natural_order(r1, r2))
+                    });
                     for ((c, rest), mut points) in groups {
+                        let this_look = looks_of
+                            .iter()
+                            .find(|(k, _)| k.0 == c && k.1 == rest)
+                            .map_or((0, 0), |(_, l)| *l);
                         let key = (c, rest.clone());
                         points.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.2.cmp(&b.2)));
                         let name = if rest.is_empty() {
@@ -871,12 +1081,20 @@ impl<'a> Collector<'a> {
                         } else {
                             CurveStyle::Line
                         };
+                        if let Some(lacks) = lacking.remove(&key) {
+                            gaps.extend(lacks.into_iter().map(|(x, reason)| Gap {
+                                curve: name.clone(),
+                                x,
+                                reason,
+                            }));
+                        }
                         series.push(Curve {
                             name: name.clone(),
                             points: points.into_iter().map(|(x, y, _)| (x, y)).collect(),
                             style,
                             errors: Vec::new(),
                         });
+                        looks.push(this_look);
                         // Monte Carlo estimates of the same rows, with their 95%
                         // confidence intervals, right after their curve.
                         if let Some(mut m) = mc.remove(&key) {
@@ -887,13 +1105,16 @@ impl<'a> Collector<'a> {
                                 style: CurveStyle::Markers,
                                 errors: m.iter().map(|&(_, _, e, _)| e).collect(),
                             });
+                            looks.push(this_look);
                         }
                     }
+                    gaps.sort_by(|a, b| a.curve.cmp(&b.curve).then(a.x.total_cmp(&b.x)));
                     Drawn::Line {
                         x_label: column_label(x),
                         y_label: column_label(y),
                         series,
-                        log_x: *log_x,
+                        // A key swept over decades gets a log axis, whatever the figure says.
+                        log_x: *log_x || study.log_swept(x),
                         log_y: *log_y,
                     }
                 }
@@ -928,10 +1149,14 @@ impl<'a> Collector<'a> {
                     let three = objectives.len() == 3;
                     let colour = |r: &Row| three.then(|| value(r, 2));
                     let mut points: Vec<(f64, f64, Option<f64>)>;
+                    let mut designs: Vec<Design>;
                     let thinned;
                     if three {
                         points = thin(front.len(), MAX_DRAWN)
                             .map(|i| (value(&front[i], 0), value(&front[i], 1), colour(&front[i])))
+                            .collect();
+                        designs = thin(front.len(), MAX_DRAWN)
+                            .map(|i| Design::of(&front[i]))
                             .collect();
                         thinned = front.len() > MAX_DRAWN;
                         if thinned {
@@ -939,7 +1164,15 @@ impl<'a> Collector<'a> {
                         }
                     } else {
                         cloud.sort_by_key(|c| c.0);
-                        points = cloud.iter().map(|&(_, x, y)| (x, y, None)).collect();
+                        points = cloud.iter().map(|&(_, x, y, _)| (x, y, None)).collect();
+                        designs = cloud
+                            .iter()
+                            .map(|((point, c), _, _, swept)| Design {
+                                point: *point,
+                                case: study.cases[*c],
+                                swept: swept.clone(),
+                            })
+                            .collect();
                         thinned = stride > 1;
                         if thinned {
                             note = format!("{} of {} designs drawn; ", points.len(), chosen);
@@ -947,6 +1180,7 @@ impl<'a> Collector<'a> {
                     }
                     if thinned {
                         points.extend(front.iter().map(|r| (value(r, 0), value(r, 1), colour(r))));
+                        designs.extend(front.iter().map(Design::of));
                     }
                     note.push_str(&format!(
                         "{} of {} designs ({}) on the front",
@@ -961,9 +1195,17 @@ impl<'a> Collector<'a> {
                             objectives[2]
                         ));
                     }
+                    let marked_designs = marked
+                        .iter()
+                        .map(|((point, c), _, _, swept)| Design {
+                            point: *point,
+                            case: study.cases[*c],
+                            swept: swept.clone(),
+                        })
+                        .collect();
                     let marked = marked
                         .into_iter()
-                        .map(|((_, c), x, y)| (study.cases[c].name(), x, y))
+                        .map(|((_, c), x, y, _)| (study.cases[c].name(), x, y))
                         .collect();
                     let drawn = Drawn::Scatter {
                         x_label: column_label(&objectives[0]),
@@ -974,6 +1216,8 @@ impl<'a> Collector<'a> {
                         marked,
                         log_x: *log_x,
                         log_y: *log_y,
+                        designs,
+                        marked_designs,
                     };
                     front_rows = Some(front);
                     drawn
@@ -990,47 +1234,35 @@ impl<'a> Collector<'a> {
                     if drawn.len() < chosen {
                         note = format!("{} of {} designs drawn", drawn.len(), chosen);
                     }
-                    // Keys swept on a log scale get a log axis: log10 of the value.
-                    let log_axis: Vec<bool> = columns
+                    // Keys swept on a log scale get a log axis.
+                    let log: Vec<bool> = columns.iter().map(|c| study.log_swept(c)).collect();
+                    let objectives: Vec<usize> = columns
                         .iter()
-                        .map(|c| {
-                            study.sweep.axes.iter().any(|a| {
-                                a.key == c
-                                    && matches!(
-                                        a.values,
-                                        AxisValues::Range { log: true, .. }
-                                            | AxisValues::Bounds { log: true, .. }
-                                    )
-                            })
-                        })
+                        .enumerate()
+                        .filter(|(_, c)| MINIMIZED.contains(&c.as_str()))
+                        .map(|(j, _)| j)
                         .collect();
+                    let lines: Vec<Vec<f64>> = drawn.iter().map(|d| d.1.clone()).collect();
+                    let pareto = non_dominated(&lines, &objectives);
                     Drawn::Parallel {
-                        axes: columns
-                            .iter()
-                            .zip(&log_axis)
-                            .map(|(c, &log)| {
-                                if log {
-                                    format!("log₁₀ {}", column_label(c))
-                                } else {
-                                    column_label(c)
-                                }
-                            })
-                            .collect(),
+                        axes: columns.iter().map(|c| column_label(c)).collect(),
+                        log,
                         colour: if colour.is_some() {
                             drawn.iter().map(|d| d.2).collect()
                         } else {
                             Vec::new()
                         },
-                        lines: drawn
-                            .into_iter()
-                            .map(|(_, line, _)| {
-                                line.into_iter()
-                                    .zip(&log_axis)
-                                    .map(|(v, &log)| if log { v.log10() } else { v })
-                                    .collect()
+                        designs: drawn
+                            .iter()
+                            .map(|((point, c), _, _, swept)| Design {
+                                point: *point,
+                                case: study.cases[*c],
+                                swept: swept.clone(),
                             })
                             .collect(),
+                        lines,
                         colour_label: colour.as_ref().map(|c| column_label(c)).unwrap_or_default(),
+                        pareto,
                     }
                 }
                 (FigureKind::Hysteresis { amplitudes, params }, _) => {
@@ -1226,6 +1458,9 @@ impl<'a> Collector<'a> {
                 drawn,
                 front: front_rows,
                 note,
+                left_out,
+                gaps,
+                looks,
             });
         }
         Ok(Collected {
@@ -1256,18 +1491,63 @@ impl<'a> Collector<'a> {
     }
 }
 
+/// Orders texts with numbers in them by the numbers: "V = 9 m/s" before "V = 10 m/s".
+fn natural_order(a: &str, b: &str) -> std::cmp::Ordering {
+    fn parts(s: &str) -> Vec<Result<f64, &str>> {
+        let mut out = Vec::new();
+        let mut rest = s;
+        while !rest.is_empty() {
+            let numeric = |c: char| c.is_ascii_digit() || matches!(c, '.' | 'e' | '-' | '+');
+            let starts_number = rest.starts_with(|c: char| c.is_ascii_digit());
+            let end = if starts_number {
+                rest.find(|c: char| !numeric(c)).unwrap_or(rest.len())
+            } else {
+                rest.find(|c: char| c.is_ascii_digit())
+                    .unwrap_or(rest.len())
+            };
+            let (head, tail) = rest.split_at(end);
+            out.push(if starts_number {
+                head.parse::<f64>().map_err(|_| head)
+            } else {
+                Err(head)
+            });
+            rest = tail;
+        }
+        out
+    }
+    let (pa, pb) = (parts(a), parts(b));
+    for (x, y) in pa.iter().zip(&pb) {
+        let o = match (x, y) {
+            (Ok(x), Ok(y)) => x.total_cmp(y),
+            (Err(x), Err(y)) => x.cmp(y),
+            (Ok(_), Err(_)) => std::cmp::Ordering::Less,
+            (Err(_), Ok(_)) => std::cmp::Ordering::Greater,
+        };
+        if o.is_ne() {
+            return o;
+        }
+    }
+    pa.len().cmp(&pb.len())
+}
+
 /// Keeps the first [`MAX_MARKED`] distinct designs by key, whatever the order they come in:
 /// a design already marked keeps its smallest key, and the largest key drops out.
-fn mark_design(marked: &mut Vec<(RowKey, f64, f64)>, key: RowKey, x: f64, y: f64) {
+fn mark_design(
+    marked: &mut Vec<(RowKey, f64, f64, Vec<f64>)>,
+    key: RowKey,
+    x: f64,
+    y: f64,
+    swept: &[f64],
+) {
     if let Some(m) = marked
         .iter_mut()
-        .find(|(_, a, b)| same_value(*a, x) && same_value(*b, y))
+        .find(|(_, a, b, _)| same_value(*a, x) && same_value(*b, y))
     {
         if key < m.0 {
-            *m = (key, x, y);
+            *m = (key, x, y, swept.to_vec());
         }
     } else {
-        marked.push((key, x, y));
+        marked.push((key, x, y, swept.to_vec()));
     }
     marked.sort_by_key(|m| m.0);
     marked.truncate(MAX_MARKED);

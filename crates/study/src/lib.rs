@@ -9,6 +9,7 @@
 
 pub mod checkpoint;
 mod collect;
+mod drawn_csv;
 mod error;
 mod manifest;
 pub mod pareto;
@@ -17,17 +18,19 @@ mod spec;
 mod study;
 
 pub use collect::{
-    thin, CaseCounts, Collected, Collector, Curve, CurveStyle, Drawn, FigureData, McRow, McSummary,
-    MAX_DRAWN, MAX_MC_ROWS, MC_METRICS,
+    thin, CaseCounts, Collected, Collector, Curve, CurveStyle, Design, Drawn, FigureData, Gap,
+    LeftOut, McRow, McSummary, MAX_DRAWN, MAX_MC_ROWS, MC_METRICS,
 };
+pub use drawn_csv::figure_data_csv;
 pub use error::{Location, StudyError};
 pub use manifest::{Manifest, ShardTag, VERSION};
 pub use results::{
-    column_label, evaluate_point, evaluate_points, format_number, header, is_metric, read_rows,
-    record, write_rows, write_table, Row, MC_COLUMNS, METRICS,
+    column_header, column_label, describe_value, display_label, display_scale, evaluate_point,
+    evaluate_points, format_number, header, is_metric, read_rows, record, write_rows, write_table,
+    Row, MC_COLUMNS, METRICS,
 };
 pub use spec::parse;
 pub use study::{
     same_value, Axis, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, MonteCarlo,
-    Plan, Shard, ShardSetError, Study, Sweep, MAX_EVALUATIONS,
+    Plan, Shard, ShardSetError, Study, Sweep, LOG_LIST_RATIO, MAX_EVALUATIONS,
 };

@@ -101,6 +101,98 @@ pub fn column_label(name: &str) -> String {
     label.to_string()
 }
 
+/// Columns shown in another unit than their SI one, for reading: `(column, unit, factor
+/// from the SI value)`. Stroke and tyre deflection are millimetres; results.csv, the
+/// Pareto tables and the JSON stay in SI.
+const DISPLAY_UNITS: [(&str, &str, f64); 6] = [
+    ("rms_stroke", "mm", 1e3),
+    ("rms_tyre_deflection", "mm", 1e3),
+    ("mc_rms_stroke", "mm", 1e3),
+    ("mc_rms_tyre_deflection", "mm", 1e3),
+    ("mc_rms_stroke_ci95", "mm", 1e3),
+    ("mc_rms_tyre_deflection_ci95", "mm", 1e3),
+];
+
+/// The factor from a column's SI value to the unit figures and tables show it in (1 for
+/// most).
+pub fn display_scale(name: &str) -> f64 {
+    DISPLAY_UNITS
+        .iter()
+        .find(|(c, _, _)| *c == name)
+        .map_or(1.0, |&(_, _, f)| f)
+}
+
+/// [`column_label`] with the unit figures show the column in ([`display_scale`]):
+/// `RMS suspension stroke [mm]`.
+pub fn display_label(name: &str) -> String {
+    let label = column_label(name);
+    match DISPLAY_UNITS.iter().find(|(c, _, _)| *c == name) {
+        Some((_, unit, _)) => match label.rfind(" [") {
+            Some(i) => format!("{} [{unit}]", &label[..i]),
+            None => format!("{label} [{unit}]"),
+        },
+        None => label,
+    }
+}
+
+/// A short table header with the displayed unit: `V [m/s]`, `ρ2 [–]`, `a_rms [m/s²]`,
+/// `stroke [mm]`.
+pub fn column_header(name: &str) -> String {
+    if let Some(p) = ridelab_model::parameter(name) {
+        return format!("{} [{}]", symbol(p.label), unit_text(p.unit));
+    }
+    let short = match name {
+        "velocity" => "V [m/s]",
+        "rms_acceleration" => "a_rms [m/s²]",
+        "rms_stroke" => "stroke [mm]",
+        "rms_tyre_deflection" => "tyre defl. [mm]",
+        "rms_control_force" => "force [N]",
+        "rms_weighted_acceleration" => "a_w [m/s²]",
+        "dynamic_load_ratio" => "load ratio [–]",
+        "lift_off_probability" => "P(lift-off) [–]",
+        "J1" => "J1 [(m/s²)²]",
+        "J2" => "J2 [m²]",
+        "J3" => "J3 [m²]",
+        "J4" => "J4 [N²]",
+        "J" => "J [–]",
+        "c_eq" => "c_eq [N s/m]",
+        "c_h" => "c_h [–]",
+        "k_h" => "k_h [1/s]",
+        other => return other.to_string(),
+    };
+    short.to_string()
+}
+
+/// The symbol of a parameter from its figure label: the label's last word before any
+/// parenthesis (`Weight ρ3 (road holding)` gives `ρ3`, `Speed V` gives `V`).
+fn symbol(label: &str) -> &str {
+    let label = label.split(" (").next().unwrap_or(label).trim();
+    label.rsplit(' ').next().unwrap_or(label)
+}
+
+/// A unit as figures write it: `N s²/m²`, `1/mⁿ`, `–` for a dimensionless number.
+fn unit_text(unit: &str) -> String {
+    match unit {
+        "-" => "–".to_string(),
+        unit => unit.replace("^2", "²").replace("^n", "ⁿ"),
+    }
+}
+
+/// `key = value unit` with the parameter's symbol, for legends and captions: `V = 10
+/// m/s`, `ρ3 = 10000`, `γ = 100 1/mⁿ`. A key that is not a parameter is written as is.
+pub fn describe_value(key: &str, value: f64) -> String {
+    match ridelab_model::parameter(key) {
+        Some(p) if p.unit == "-" => format!("{} = {}", symbol(p.label), format_number(value)),
+        Some(p) => format!(
+            "{} = {} {}",
+            symbol(p.label),
+            format_number(value),
+            unit_text(p.unit)
+        ),
+        None => format!("{key} = {}", format_number(value)),
+    }
+}
+
 /// One evaluation: a point of the plan under one case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {

@@ -111,6 +111,10 @@ pub enum AxisValues {
     Bounds { from: f64, to: f64, log: bool },
 }
 
+/// A list of swept values counts as logarithmic from this ratio of its largest to its
+/// smallest value on: two decades.
+pub const LOG_LIST_RATIO: f64 = 100.0;
+
 impl AxisValues {
     /// The number of values (0 for sampled bounds).
     pub fn len(&self) -> usize {
@@ -123,6 +127,23 @@ impl AxisValues {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Whether the values are swept on a logarithmic scale: a log range or bounds, or a
+    /// list of positive values spanning at least [`LOG_LIST_RATIO`] (0.5, 10, 100, 1e4 is
+    /// a sweep over decades, whatever the file calls it). Figures give such keys log axes.
+    pub fn is_log(&self) -> bool {
+        match self {
+            AxisValues::Range { log, .. } | AxisValues::Bounds { log, .. } => *log,
+            AxisValues::List(v) => {
+                let (lo, hi) = v
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                        (lo.min(x), hi.max(x))
+                    });
+                v.len() >= 3 && lo > 0.0 && hi / lo >= LOG_LIST_RATIO
+            }
+        }
     }
 
     /// The `i`-th value of a list or range.
@@ -640,5 +661,13 @@ impl Study {
     /// The swept keys, in axis order (the first columns of results.csv after `point`).
     pub fn swept_keys(&self) -> Vec<&'static str> {
         self.sweep.axes.iter().map(|a| a.key).collect()
+    }
+
+    /// Whether `key` is swept on a logarithmic scale ([`AxisValues::is_log`]).
+    pub fn log_swept(&self, key: &str) -> bool {
+        self.sweep
+            .axes
+            .iter()
+            .any(|a| a.key == key && a.values.is_log())
     }
 }
