@@ -247,6 +247,7 @@ pub fn figure(study: &Study, data: &FigureData) -> Figure {
             colour_label,
             designs,
             pareto,
+            ..
         } => {
             let FigureKind::Parallel {
                 columns,
@@ -271,19 +272,12 @@ pub fn figure(study: &Study, data: &FigureData) -> Figure {
                     Tip::new(design_tip(study, d, &results))
                 })
                 .collect();
+            // Short names (`a_rms [m/s²]`) fit between the axes; the caption and the
+            // tooltips give the long ones.
+            let _ = axes;
             ParallelPlot {
                 title,
-                axes: columns
-                    .iter()
-                    .zip(axes)
-                    .map(|(c, a)| {
-                        if display_scale(c) != 1.0 {
-                            display_label(c)
-                        } else {
-                            a.clone()
-                        }
-                    })
-                    .collect(),
+                axes: columns.iter().map(|c| column_header(c)).collect(),
                 log: log.clone(),
                 lines: lines
                     .iter()
@@ -384,25 +378,28 @@ fn caption(study: &Study, data: &FigureData, figure: &Figure) -> String {
                 s.push_str(&format!(", at {}", filter_of(filter)));
             }
             parts.push(s);
-            let strong = p.highlight.iter().filter(|h| **h).count();
-            if strong > 0 {
-                let objectives: Vec<String> = p
-                    .axes
-                    .iter()
-                    .zip(match &data.spec.kind {
-                        FigureKind::Parallel { columns, .. } => columns.clone(),
-                        _ => Vec::new(),
-                    })
-                    .filter(|(_, c)| {
-                        ridelab_study::is_metric(c) && !c.starts_with('c') && !c.starts_with('k')
-                    })
-                    .map(|(a, _)| a.clone())
-                    .collect();
+            if let FigureKind::Parallel { columns, .. } = &data.spec.kind {
                 parts.push(format!(
-                    "the {strong} of {} designs that are Pareto-optimal in {} are drawn strong, \
-                     the others faded",
+                    "the axes, left to right: {}",
+                    columns
+                        .iter()
+                        .map(|c| format!("{} ({})", column_header(c), display_label(c)))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ));
+            }
+            let strong = p.highlight.iter().filter(|h| **h).count();
+            if let (true, Drawn::Parallel { pareto_columns, .. }) = (strong > 0, &data.drawn) {
+                parts.push(format!(
+                    "the {strong} of {} designs that are Pareto-optimal in {} (no other design \
+                     drawn is at least as good in all and better in one) are drawn strong, the \
+                     others faded",
                     p.lines.len(),
-                    objectives.join(", ")
+                    pareto_columns
+                        .iter()
+                        .map(|c| column_header(c))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 ));
             }
             let logs: Vec<&str> = p

@@ -225,8 +225,18 @@ pub(crate) fn format_styled(v: f64, power: bool) -> String {
         trim_zeros(format!("{v:.decimals$}"))
     } else {
         let decimals = (SIGNIFICANT - 1) as usize;
-        let mantissa = trim_zeros(format!("{:.decimals$}", v / 10f64.powi(exp)));
-        format!("{mantissa}×10{}", superscript(exp))
+        let mut mantissa = trim_zeros(format!("{:.decimals$}", v / 10f64.powi(exp)));
+        let mut exp = exp;
+        // 9.99996 rounds up to 10: one decade more.
+        if mantissa.trim_start_matches('-') == "10" {
+            mantissa = mantissa.replace("10", "1");
+            exp += 1;
+        }
+        match mantissa.as_str() {
+            "1" => format!("10{}", superscript(exp)),
+            "-1" => format!("-10{}", superscript(exp)),
+            _ => format!("{mantissa}×10{}", superscript(exp)),
+        }
     }
 }
 
@@ -539,7 +549,7 @@ mod tests {
         // Decades apart: four significant digits with powers of ten, for all.
         assert_eq!(
             format_column(&[1e2, 1778.279, 1e6]),
-            ["1×10²", "1.778×10³", "1×10⁶"]
+            ["10²", "1.778×10³", "10⁶"]
         );
         assert_eq!(format_column(&[f64::NAN, 1.0]), ["–", "1"]);
     }

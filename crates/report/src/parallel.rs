@@ -29,8 +29,10 @@ fn opacity(lines: usize) -> f64 {
     }
 }
 
-/// Opacity and width factor of the lines that are not highlighted when some are.
-const FADED_OPACITY: f64 = 0.12;
+/// Colour and opacity of the lines that are not highlighted when some are: light enough
+/// that hundreds of them on top of each other stay grey.
+const FADED: RGBColor = RGBColor(150, 150, 150);
+const FADED_OPACITY: f64 = 0.1;
 
 /// The plot-space minimum and maximum of column `j` on `scale`, if it has a value the
 /// scale can show.
@@ -122,20 +124,19 @@ pub(crate) fn draw<DB: DrawingBackend + Annotate>(
             Scale::Log => 10f64.powf(t),
         };
         let axis = Axis::fit_plot_space("parallel", scales[j], [lo, hi], false)?;
-        let power = axis
-            .ticks
-            .iter()
-            .any(|(_, l)| l.contains('×') || l.starts_with("10"))
-            && scales[j] == Scale::Log
-            || needs_power(value(lo))
-            || needs_power(value(hi));
         let span = hi - lo;
         // Ticks too close to a labelled end would collide with its label.
-        let inner = axis
+        let kept: Vec<f64> = axis
             .ticks
             .iter()
-            .filter(|(t, _)| span > 0.0 && (t - lo) / span > 0.12 && (hi - t) / span > 0.12)
-            .cloned()
+            .map(|(t, _)| *t)
+            .filter(|t| span > 0.0 && (t - lo) / span > 0.12 && (hi - t) / span > 0.12)
+            .collect();
+        // One label style for the axis: powers of ten for all as soon as one needs them.
+        let power = [lo, hi].iter().chain(&kept).any(|&t| needs_power(value(t)));
+        let inner: Vec<(f64, String)> = kept
+            .iter()
+            .map(|&t| (t, format_styled(value(t), power)))
             .collect();
         inner_ticks.push(inner);
         ends.push((
@@ -256,7 +257,7 @@ pub(crate) fn draw<DB: DrawingBackend + Annotate>(
     });
     let width = theme.stroke(1.5);
     let strong = theme.stroke(2.2);
-    let faded = INK.mix(FADED_OPACITY).stroke_width(theme.stroke(1.0));
+    let faded = FADED.mix(FADED_OPACITY).stroke_width(theme.stroke(1.0));
     // The faded designs first, so that the highlighted ones lie on top.
     let order = (0..plot.lines.len())
         .filter(|&i| highlighted > 0 && !plot.highlight[i])
@@ -301,18 +302,26 @@ pub(crate) fn draw<DB: DrawingBackend + Annotate>(
         }
     }
 
-    // Ticks inside each axis's range, labelled to its right.
+    // Ticks inside each axis's range, labelled to its right on a white halo that keeps
+    // them legible over the lines.
     let mark = theme.px(4.0);
     let right = tick.pos(Pos::new(HPos::Left, VPos::Center));
+    let halo = WHITE.mix(0.8).filled();
     for (j, ticks) in inner_ticks.iter().enumerate() {
         let Some(range) = ranges[j] else { continue };
         for (t, label) in ticks {
             let Some(f) = normalise(Some(*t), Some(range)) else {
                 continue;
             };
+            let (tw, th) = text_size(&main, label, &tick);
+            let (tw, th) = (tw as i32, th as i32);
             chart
                 .draw_series(std::iter::once(
                     EmptyElement::at((j as f64, f))
+                        + Rectangle::new(
+                            [(mark + 1, -th / 2 - 1), (mark + 3 + tw, th / 2 + 1)],
+                            halo,
+                        )
                         + PathElement::new(vec![(-mark, 0), (mark, 0)], INK.stroke_width(1))
                         + Text::new(label.clone(), (mark + 2, 0), right.clone()),
                 ))

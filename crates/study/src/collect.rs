@@ -143,9 +143,12 @@ pub enum Drawn {
         colour: Vec<f64>,
         colour_label: String,
         /// The design of each line, and whether it is Pareto-optimal among the lines drawn
-        /// in the minimized results among the columns (all false with fewer than two).
+        /// in `pareto_columns` (all false with fewer than two): the minimized results among
+        /// the columns, or their first two where more than a quarter of the lines would be
+        /// optimal in all (LQR designs all are, each for its own weights).
         designs: Vec<Design>,
         pareto: Vec<bool>,
+        pareto_columns: Vec<String>,
     },
 }
 
@@ -1243,7 +1246,15 @@ impl<'a> Collector<'a> {
                         .map(|(j, _)| j)
                         .collect();
                     let lines: Vec<Vec<f64>> = drawn.iter().map(|d| d.1.clone()).collect();
-                    let pareto = non_dominated(&lines, &objectives);
+                    let mut objectives = objectives;
+                    let mut pareto = non_dominated(&lines, &objectives);
+                    if objectives.len() > 2
+                        && 4 * pareto.iter().filter(|p| **p).count() > lines.len()
+                    {
+                        objectives.truncate(2);
+                        pareto = non_dominated(&lines, &objectives);
+                    }
+                    let pareto_columns = objectives.iter().map(|&j| columns[j].clone()).collect();
                     Drawn::Parallel {
                         axes: columns.iter().map(|c| column_label(c)).collect(),
                         log,
@@ -1263,6 +1274,7 @@ impl<'a> Collector<'a> {
                         lines,
                         colour_label: colour.as_ref().map(|c| column_label(c)).unwrap_or_default(),
                         pareto,
+                        pareto_columns,
                     }
                 }
                 (FigureKind::Hysteresis { amplitudes, params }, _) => {
