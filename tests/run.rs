@@ -539,6 +539,178 @@ fn pareto_tables_are_the_non_dominated_rows() {
     }
 }
 
+/// The `id`s of `html` (attribute values).
+fn ids(html: &str) -> Vec<&str> {
+    html.match_indices(" id=\"")
+        .map(|(i, m)| {
+            let rest = &html[i + m.len()..];
+            &rest[..rest.find('"').unwrap()]
+        })
+        .collect()
+}
+
+#[test]
+fn report_pages_link_rows_to_markers_and_say_what_the_designs_are() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = small_study(tmp.path());
+    let out = tmp.path().join("out");
+    ok(&["run", s(&study), "--out", s(&out)]);
+    let html = fs::read_to_string(out.join("index.html")).unwrap();
+    let ids = ids(&html);
+
+    // Every Pareto table row links to a marker of its figure, which links back.
+    let rows: Vec<&str> = ids
+        .iter()
+        .copied()
+        .filter(|i| i.starts_with("row-"))
+        .collect();
+    assert!(rows.len() >= 4, "{rows:?}");
+    for row in &rows {
+        let key = row.trim_start_matches("row-");
+        assert!(
+            html.contains(&format!("<a href=\"#mark-{key}\"")),
+            "row {key} links to its marker"
+        );
+        assert!(
+            ids.contains(&format!("mark-{key}").as_str()),
+            "marker {key} exists"
+        );
+        assert!(
+            html.contains(&format!("<a href=\"#row-{key}\">\n<g id=\"mark-{key}\">")),
+            "marker {key} links back"
+        );
+    }
+    assert_eq!(
+        ids.len(),
+        ids.iter().collect::<std::collections::BTreeSet<_>>().len(),
+        "ids are unique"
+    );
+
+    // A marker's tooltip names its design: the swept keys and the objectives, with units.
+    let marker = rows[0].replace("row-", "mark-");
+    let at = html.find(&format!("<g id=\"{marker}\">")).unwrap();
+    let tip = &html[at..at + html[at..].find("</title>").unwrap()];
+    for part in [
+        "active nonlinear, point ",
+        "V = ",
+        " m/s",
+        "ρ3 = ",
+        "ρ2 = ",
+        "a_rms = ",
+        " m/s²",
+        "tyre defl. = ",
+        " mm",
+    ] {
+        assert!(
+            tip.contains(part),
+            "{part:?} missing from the tooltip {tip}"
+        );
+    }
+
+    // Tables: units in the headers, one notation per column, constant columns said once.
+    for header in [
+        "<th>a_rms [m/s²]</th>",
+        "<th>tyre defl. [mm]</th>",
+        "<th>ρ3 [–]</th>",
+    ] {
+        assert!(html.contains(header), "{header}");
+    }
+    assert!(html.contains("All rows: active nonlinear, V = 20 m/s."));
+    assert!(
+        !html.contains("e1<") && !html.contains("0000e"),
+        "no 1.0000e1 cells"
+    );
+
+    // One face everywhere: DejaVu Sans embedded once (regular and bold) with its licence,
+    // named by the SVGs; each figure's files linked; no title inside the page's figures.
+    assert_eq!(html.matches("@font-face").count(), 2);
+    assert!(html.contains("Bitstream Vera Fonts Copyright"));
+    assert!(html.contains("font-family=\"DejaVu Sans, sans-serif\""));
+    for file in [
+        "two.svg",
+        "two.png",
+        "two.data.csv",
+        "pareto-two.csv",
+        "parallel.data.csv",
+    ] {
+        assert!(html.contains(&format!("href=\"{file}\"")), "{file} linked");
+        assert!(out.join(file).is_file(), "{file} written");
+    }
+
+    // The standalone SVG keeps its title and tooltips but has no page to link to.
+    let svg = fs::read_to_string(out.join("two.svg")).unwrap();
+    assert!(svg.contains("<title>active nonlinear, point "));
+    assert!(!svg.contains("href="));
+
+    // Parallel coordinates: rho2 and rho3 are swept over decades, so their axes are
+    // logarithmic (decade ticks, no "log₁₀" of the values).
+    let parallel = fs::read_to_string(out.join("parallel.svg")).unwrap();
+    assert!(!parallel.contains("log₁₀"));
+    assert!(parallel.contains(">10⁴</text>") || parallel.contains(">10000</text>"));
+    assert!(html.contains("logarithmic axes for the keys swept over decades: ρ2 [–], ρ3 [–]"));
+
+    // The data a figure draws, in SI: the front's designs with their results.csv values.
+    let (header, results) = table(&out.join("results.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let data = fs::read_to_string(out.join("three.data.csv")).unwrap();
+    let mut lines = data.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "point,control,model,road.velocity,weights.rho3,weights.rho2,rms_acceleration,\
+         rms_tyre_deflection,rms_stroke,drawn as"
+    );
+    for line in lines.filter(|l| l.ends_with(",design")) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let row = results
+            .iter()
+            .find(|r| r[0] == cells[0] && r[col("control")] == cells[1])
+            .unwrap();
+        assert_eq!(cells[8], row[col("rms_stroke")], "SI, as in results.csv");
+    }
+}
+
+#[test]
+fn a_curve_that_lacks_points_shows_where_and_why() {
+    // eta far above gamma: no stationary response at the largest eta (docs/model.md
+    // section 2), so the passive curve stops there.
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("gap.toml");
+    fs::write(
+        &path,
+        "name = \"gap\"\ncases = [\"passive nonlinear\"]\n[base.hysteresis]\ngamma = 100.0\n\
+         [sweep]\nmode = \"grid\"\n[[sweep.axis]]\nkey = \"hysteresis.eta\"\n\
+         values = [0.5, 10.0, 100.0, 1000.0, 10000.0]\n\
+         [[figure]]\nkind = \"line\"\nname = \"l\"\nx = \"hysteresis.eta\"\n\
+         y = \"rms_tyre_deflection\"\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    ok(&["run", s(&path), "--out", s(&out)]);
+    let (header, rows) = table(&out.join("results.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let lacking = rows.iter().filter(|r| r[col("converged")] == "0").count();
+    assert!(lacking >= 1, "the study has a point without a result");
+    let svg = fs::read_to_string(out.join("l.svg")).unwrap();
+    // A cross on the x axis per lacking point, with why, and a legend entry; the axis is
+    // logarithmic (eta is swept over decades), in mm.
+    assert_eq!(
+        svg.matches("no result at Bouc-Wen η").count(),
+        lacking,
+        "{svg}"
+    );
+    assert!(svg.contains("no result there (failed or not converged)"));
+    assert!(svg.contains("RMS tyre deflection [mm]"));
+    let html = fs::read_to_string(out.join("index.html")).unwrap();
+    assert!(html.contains("are left out (results.csv has them"));
+    assert!(html.contains("a × on the x axis marks where a curve lacks a point"));
+    let data = fs::read_to_string(out.join("l.data.csv")).unwrap();
+    assert_eq!(
+        data.lines().filter(|l| !l.ends_with(',')).count() - 1,
+        lacking,
+        "the data say why too: {data}"
+    );
+}
+
 #[test]
 fn check_prints_the_plan_and_runs_nothing() {
     let out = ok(&["check", "studies/narayanan1998.toml"]);
@@ -809,7 +981,7 @@ fn zipped_line_figures_are_one_curve_per_case() {
     let out = tmp.path().join("out");
     ok(&["run", s(&path), "--out", s(&out)]);
     let svg = fs::read_to_string(out.join("l.svg")).unwrap();
-    assert!(!svg.contains("damping ="), "one curve, not one per point");
+    assert!(!svg.contains("c = 1500"), "one curve, not one per point");
     // On a grid, the same axes do make one curve per damping value.
     let grid = tmp.path().join("grid.toml");
     let text = fs::read_to_string(&path).unwrap();
@@ -817,8 +989,9 @@ fn zipped_line_figures_are_one_curve_per_case() {
     let out = tmp.path().join("grid");
     ok(&["run", s(&grid), "--out", s(&out)]);
     let svg = fs::read_to_string(out.join("l.svg")).unwrap();
+    // Named with the key's symbol and unit.
     assert!(
-        svg.contains("damping = 1500"),
+        svg.contains("c = 1500 N s/m"),
         "a curve per other swept value"
     );
 }

@@ -429,7 +429,15 @@ y = "rms_acceleration"
     assert!(series.len() < 200 && !series.is_empty());
     // Whole curves: each has every converged point of its speed.
     for s in series {
-        let v: f64 = s.name.rsplit("= ").next().unwrap().parse().unwrap();
+        // Named with the symbol and unit: "passive linear, V = 12.5 m/s".
+        let v: f64 = s
+            .name
+            .rsplit("= ")
+            .next()
+            .unwrap()
+            .trim_end_matches(" m/s")
+            .parse()
+            .unwrap();
         let expected = rows
             .iter()
             .filter(|r| r.converged() && r.swept[0] == v)
