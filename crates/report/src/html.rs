@@ -85,7 +85,8 @@ body{margin:0;background:#fff;color:#1e1e1e;\
 font-family:\"DejaVu Sans\",sans-serif;line-height:1.5}\
 main{max-width:62rem;margin:0 auto;padding:1.5rem}\
 @media (max-width:40rem){main{padding:.8rem}}\
-p,li,figcaption,td{overflow-wrap:anywhere}\
+p,li,figcaption{overflow-wrap:anywhere}td{overflow-wrap:break-word}\
+td.long{min-width:16em}\
 h1{font-size:1.8rem;margin:0 0 1rem;line-height:1.25}\
 h2{font-size:1.35rem;margin:2.2rem 0 .6rem;border-bottom:1px solid #ccc;padding-bottom:.2rem;\
 line-height:1.3}\
@@ -326,8 +327,14 @@ fn render_table(out: &mut String, table: &Table) {
         let width = row.len().max(table.columns.len());
         for i in 0..width {
             let cell = row.get(i).map_or("", String::as_str);
-            let numeric = is_number(cell);
-            let class = if numeric { " class=\"num\"" } else { "" };
+            // Long text keeps a readable column width: the table scrolls in its box.
+            let class = if is_number(cell) {
+                " class=\"num\""
+            } else if cell.chars().count() > LONG_CELL {
+                " class=\"long\""
+            } else {
+                ""
+            };
             let text = escape_html(cell);
             match link.filter(|_| i == 0) {
                 Some(key) => {
@@ -346,6 +353,9 @@ fn render_table(out: &mut String, table: &Table) {
     }
     out.push_str("</tbody>\n</table>\n</div>\n");
 }
+
+/// Cells of more characters than this are set in a column at least 16 em wide.
+const LONG_CELL: usize = 40;
 
 /// Whether a cell reads as a number: a decimal, possibly in m×10ᵏ form, possibly with a
 /// ± interval.
