@@ -253,7 +253,7 @@ pub fn format_column(values: &[f64]) -> Vec<String> {
         .fold(f64::INFINITY, |m, v| m.min(v.abs()));
     let whole = finite.iter().all(|v| v.fract() == 0.0) && largest < 1e6;
     let fixed =
-        largest < 1e5 && largest >= 1e-3 && (smallest.is_infinite() || largest / smallest < 1e3);
+        (1e-3..1e5).contains(&largest) && (smallest.is_infinite() || largest / smallest < 1e3);
     values
         .iter()
         .map(|&v| {

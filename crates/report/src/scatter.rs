@@ -71,6 +71,9 @@ pub(crate) fn annotation(tip: Option<&Tip>, theme: &Theme) -> Annotation {
     }
 }
 
+/// A point both axes show: its plot-space position, its colour value and its tip.
+type Shown<'a> = ((f64, f64), Option<f64>, Option<&'a Tip>);
+
 pub(crate) fn draw<DB: DrawingBackend + Annotate>(
     root: &DrawingArea<DB, Shift>,
     plot: &ScatterPlot,
@@ -78,7 +81,7 @@ pub(crate) fn draw<DB: DrawingBackend + Annotate>(
 ) -> Result<(), ReportError> {
     let (xs, ys) = (Scale::from_log(plot.log_x), Scale::from_log(plot.log_y));
     let show = |x: f64, y: f64| Some((xs.forward(x)?, ys.forward(y)?));
-    let points: Vec<((f64, f64), Option<f64>, Option<&Tip>)> = plot
+    let points: Vec<Shown> = plot
         .points
         .iter()
         .enumerate()

@@ -451,6 +451,9 @@ type RowKey = (usize, usize);
 /// A line figure's curves: by case and the other swept values, the points (x, y, point).
 type Groups = BTreeMap<(usize, String), Vec<(f64, f64, usize)>>;
 
+/// The x values a line figure's curves lack, by curve (case, other swept values), with why.
+type Lacking = BTreeMap<(usize, String), Vec<(f64, String)>>;
+
 /// A line figure's Monte Carlo markers, grouped as its curves: (x, estimate, ci95, point).
 type McGroups = BTreeMap<(usize, String), Vec<(f64, f64, f64, usize)>>;
 
@@ -500,7 +503,7 @@ pub struct Collector<'a> {
     accs: Vec<Acc>,
     /// Per figure: the rows it leaves out, and for a line figure the x values its curves
     /// lack by curve (case, other swept values) with the reason.
-    left: Vec<(LeftOut, BTreeMap<(usize, String), Vec<(f64, String)>>)>,
+    left: Vec<(LeftOut, Lacking)>,
     counts: Vec<CaseCounts>,
     mc: Option<(McSummary, BTreeMap<RowKey, McRow>)>,
     claims: Vec<ClaimAcc>,
@@ -1059,8 +1062,7 @@ impl<'a> Collector<'a> {
                         .keys()
                         .map(|(c, rest)| ((*c, rest.clone()), look(*c, rest)))
                         .collect();
-                    let mut groups: Vec<((usize, String), Vec<(f64, f64, usize)>)> =
-                        groups.into_iter().collect();
+                    let mut groups: Vec<_> = groups.into_iter().collect();
                     // Curves in legend order: by case, then by the other values as numbers.
                     groups.sort_by(|((c1, r1), _), ((c2, r2), _)| {
                         c1.cmp(c2).then_with(|| natural_order(r1, r2))
