@@ -4,7 +4,7 @@
 
 use proptest::prelude::*;
 use ridelab_report::{
-    render_html, render_page_svg, render_png, render_svg, Figure, LinePlot, Marked, Page,
+    render_html, render_page_svg, render_png, render_svg, Figure, Gap, LinePlot, Marked, Page,
     PageFigure, ParallelPlot, ReportError, ScatterPlot, Section, Series, Style, Table, Tip,
 };
 
@@ -550,4 +550,193 @@ proptest! {
             }
         }
     }
+}
+
+/// A line plot of two curves of one group in two cases (one dashed), a point the first
+/// lacks, and a third curve on top of the first.
+fn grouped_line() -> LinePlot {
+    let curve = |name: &str, k: f64, colour: usize, dash: usize| Series {
+        name: name.into(),
+        points: (1..6).map(|i| (f64::from(i), k * f64::from(i))).collect(),
+        style: Style::LineMarkers,
+        colour: Some(colour),
+        dash,
+        ..Default::default()
+    };
+    LinePlot {
+        title: "groups".into(),
+        x_label: "speed V [m/s]".into(),
+        y_label: "stroke [mm]".into(),
+        series: vec![
+            curve("passive, V = 10 m/s", 1.0, 0, 0),
+            curve("active, V = 10 m/s", 2.0, 0, 1),
+            curve("passive, copy", 1.0, 1, 0),
+        ],
+        gaps: vec![Gap {
+            series: 0,
+            x: 6.0,
+            reason: "did not converge".into(),
+        }],
+        ..Default::default()
+    }
+}
+
+#[test]
+fn curves_share_colours_by_group_dash_by_case_and_say_when_they_coincide() {
+    let plot = grouped_line();
+    assert_eq!(ridelab_report::coinciding(&plot), vec![vec![0, 2]]);
+    let svg = render_svg(&Figure::Line(plot.clone()), W, H).unwrap();
+    // Group colour 0 for both cases (palette blue), the active one dashed: many short
+    // segments of that colour rather than one polyline.
+    let blue = "stroke=\"#1F77B4\"";
+    assert!(svg.matches(blue).count() > 6, "dashes drawn as segments");
+    assert!(svg.contains("passive, V = 10 m/s (coincides)"));
+    assert!(svg.contains("passive, copy (coincides)"));
+    assert!(!svg.contains("active, V = 10 m/s (coincides)"));
+    // The lacking point: a cross with its reason, and a legend entry for such crosses.
+    assert!(svg.contains(
+        "<title>passive, V = 10 m/s: no result at speed V [m/s] = 6: did not converge</title>"
+    ));
+    assert!(svg.contains("no result there (failed or not converged)"));
+    // Each marker tells its values.
+    assert!(svg.contains("<title>active, V = 10 m/s\nspeed V [m/s] = 3\nstroke [mm] = 6</title>"));
+    let shifted = LinePlot {
+        series: vec![plot.series[0].clone(), {
+            let mut s = plot.series[2].clone();
+            s.points.iter_mut().for_each(|p| p.1 += 0.5);
+            s
+        }],
+        ..plot
+    };
+    assert!(ridelab_report::coinciding(&shifted).is_empty());
+}
+
+#[test]
+fn scatter_markers_carry_their_design_and_link_to_table_rows_on_a_page() {
+    let plot = ScatterPlot {
+        title: "front".into(),
+        x_label: "a_rms [m/s²]".into(),
+        y_label: "stroke [mm]".into(),
+        points: vec![(1.0, 2.0, None), (2.0, 1.0, None)],
+        tips: vec![
+            Tip {
+                text: "design 7: ρ3 = 1000".into(),
+                link: Some("f-7-1".into()),
+            },
+            Tip::new("design 8"),
+        ],
+        marked: vec![mark("passive", 1.5, 1.5)],
+        ..Default::default()
+    };
+    let figure = Figure::Scatter(plot);
+    let page = render_page_svg(&figure, W, H).unwrap();
+    assert!(page.contains(
+        "<a href=\"#row-f-7-1\">\n<g id=\"mark-f-7-1\">\n<title>design 7: ρ3 = 1000</title>"
+    ));
+    assert!(page.contains("<g>\n<title>design 8</title>"));
+    assert!(page.contains("<title>passive design</title>"));
+    // The page's figure has no title (the page's heading has it); the file has.
+    assert!(!page.contains(">front</text>"));
+    let file = render_svg(&figure, W, H).unwrap();
+    assert!(file.contains(">front</text>"));
+    assert!(file.contains("<g id=\"mark-f-7-1\">") && !file.contains("href"));
+    // The PNG ignores what it cannot show.
+    render_png(&figure, W, H).unwrap();
+
+    // The table row of the same key links back, and the page inlines the links.
+    let html = render_html(&Page {
+        title: "p".into(),
+        sections: vec![Section {
+            heading: "s".into(),
+            figures: vec![PageFigure {
+                svg: page.clone(),
+                ..Default::default()
+            }],
+            table: Some(Table {
+                columns: vec!["point".into()],
+                rows: vec![vec!["7".into()], vec!["8".into()]],
+                links: vec![Some("f-7-1".into()), None],
+                ..Default::default()
+            }),
+            ..Default::default()
+        }],
+        ..Default::default()
+    });
+    assert!(html.contains(
+        "<tr id=\"row-f-7-1\"><td class=\"num\"><a href=\"#mark-f-7-1\" title=\"show in the figure\">7</a></td></tr>"
+    ));
+    assert!(html.contains("<tr><td class=\"num\">8</td></tr>"));
+    assert!(
+        html.contains("<a href=\"#row-f-7-1\">"),
+        "the marker's link survives inlining"
+    );
+}
+
+#[test]
+fn page_figures_keep_their_text_readable_and_tables_scroll_in_a_box() {
+    let svg = render_page_svg(&line(), 900, 600).unwrap();
+    let smallest = svg
+        .match_indices(" font-size=\"")
+        .map(|(i, m)| {
+            let rest = &svg[i + m.len()..];
+            rest[..rest.find('"').unwrap()].parse::<f64>().unwrap()
+        })
+        .fold(f64::INFINITY, f64::min);
+    let html = render_html(&Page {
+        sections: vec![Section {
+            figures: vec![PageFigure {
+                svg,
+                ..Default::default()
+            }],
+            ..Default::default()
+        }],
+        ..Default::default()
+    });
+    // The figure is never narrower than keeps its smallest text at MIN_TEXT_PX.
+    let min_width = (900.0 * ridelab_report::MIN_TEXT_PX / smallest).ceil();
+    assert!(html.contains(&format!(
+        "<svg style=\"max-width:900px;min-width:{min_width}px\""
+    )));
+    assert!(smallest * min_width / 900.0 >= 9.0);
+    assert!(html.contains(".plot{overflow-x:auto}") && html.contains(".table-box{overflow-x:auto"));
+    // One face, embedded once: the page and its figures name it.
+    assert_eq!(html.matches("@font-face").count(), 2);
+    assert!(html.contains("font-family:\"DejaVu Sans\""));
+    assert!(html.contains("font-family=\"DejaVu Sans, sans-serif\""));
+}
+
+#[test]
+fn parallel_axes_can_be_logarithmic_and_designs_highlighted() {
+    let plot = ParallelPlot {
+        title: "p".into(),
+        axes: vec!["γ [1/m]".into(), "a [m/s²]".into()],
+        log: vec![true, false],
+        lines: vec![
+            vec![0.5, 1.0],
+            vec![10.0, 2.0],
+            vec![100.0, 3.0],
+            vec![1e4, 4.0],
+        ],
+        highlight: vec![true, false, false, false],
+        tips: (0..4).map(|i| Tip::new(format!("design {i}"))).collect(),
+        ..Default::default()
+    };
+    let svg = render_svg(&Figure::Parallel(plot.clone()), W, H).unwrap();
+    // Decade ticks between the ends 0.5 and 10⁴, in one style.
+    for label in [">0.5</text>", ">10000</text>", ">10</text>", ">100</text>"] {
+        assert!(svg.contains(label), "{label}");
+    }
+    assert!(svg.contains("<title>design 3</title>"));
+    // The highlighted design is drawn last (on top), the others faded.
+    let last = svg.rfind("<title>design").unwrap();
+    assert!(svg[last..].starts_with("<title>design 0</title>"));
+    assert!(svg.contains("stroke=\"#969696\" stroke-width=\"1\" opacity=\"0.1\""));
+    let bad = ParallelPlot {
+        log: vec![true],
+        ..plot
+    };
+    assert!(matches!(
+        render_svg(&Figure::Parallel(bad), W, H),
+        Err(ReportError::LengthMismatch { field: "log", .. })
+    ));
 }
