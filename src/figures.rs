@@ -423,22 +423,20 @@ fn caption(study: &Study, data: &FigureData, figure: &Figure) -> String {
         parts.push(data.note.clone());
     }
     let left = data.left_out;
-    if left.failed + left.not_converged > 0 {
-        let mut s = String::new();
-        if left.not_converged > 0 {
-            s.push_str(&format!(
-                "{} evaluation{} that did not converge",
-                left.not_converged,
-                if left.not_converged == 1 { "" } else { "s" }
-            ));
-        }
-        if left.failed > 0 {
-            if !s.is_empty() {
-                s.push_str(" and ");
-            }
-            s.push_str(&format!("{} that failed", left.failed));
-        }
-        s.push_str(" are left out (results.csv has them, with converged = 0 and the error)");
+    let total = left.failed + left.not_converged;
+    if total > 0 {
+        let plural = |n: usize| if n == 1 { "" } else { "s" };
+        let mut s = format!("{total} evaluation{} of the figure's rows ", plural(total));
+        s.push_str(&match (left.not_converged, left.failed) {
+            (_, 0) => "did not converge".to_string(),
+            (0, _) => "failed".to_string(),
+            (n, f) => format!("did not converge ({n}) or failed ({f})"),
+        });
+        s.push_str(&format!(
+            " and {} left out (results.csv has {}, with converged = 0 and the error)",
+            if total == 1 { "is" } else { "are" },
+            if total == 1 { "it" } else { "them" }
+        ));
         if !data.gaps.is_empty() {
             s.push_str(
                 "; a × on the x axis marks where a curve lacks a point, its tooltip says why",
@@ -446,16 +444,22 @@ fn caption(study: &Study, data: &FigureData, figure: &Figure) -> String {
         }
         parts.push(s);
     }
-    let mut text = parts.join(". ");
-    if !text.is_empty() {
+    // Sentences, each from a capital letter.
+    let sentences: Vec<String> = parts
+        .iter()
+        .map(|p| {
+            let mut chars = p.chars();
+            match chars.next() {
+                Some(c) => c.to_uppercase().chain(chars).collect(),
+                None => String::new(),
+            }
+        })
+        .collect();
+    let mut text = sentences.join(". ");
+    if !text.is_empty() && !text.ends_with('.') {
         text.push('.');
     }
-    // The first letter up.
-    let mut chars = text.chars();
-    match chars.next() {
-        Some(c) => c.to_uppercase().chain(chars).collect(),
-        None => text,
-    }
+    text
 }
 
 /// The files of figure `data` beside the page.
@@ -526,7 +530,7 @@ fn rows_table(
     }
     let mut text = String::new();
     if !shared.is_empty() {
-        text.push_str(&format!("All rows: {}. ", shared.join(", ")));
+        text.push_str(&format!("All rows listed: {}. ", shared.join(", ")));
     }
     text.push_str(caption);
     Table {
@@ -868,7 +872,7 @@ fn monte_carlo_section(
     let table_caption = if shared.is_empty() {
         String::new()
     } else {
-        format!("All rows: {}.", shared.join(", "))
+        format!("All rows listed: {}.", shared.join(", "))
     };
     Section {
         heading: "Equivalent linearization against Monte Carlo".into(),

@@ -615,7 +615,7 @@ fn report_pages_link_rows_to_markers_and_say_what_the_designs_are() {
     ] {
         assert!(html.contains(header), "{header}");
     }
-    assert!(html.contains("All rows: active nonlinear, V = 20 m/s."));
+    assert!(html.contains("All rows listed: active nonlinear, V = 20 m/s."));
     assert!(
         !html.contains("e1<") && !html.contains("0000e"),
         "no 1.0000e1 cells"
@@ -647,7 +647,7 @@ fn report_pages_link_rows_to_markers_and_say_what_the_designs_are() {
     let parallel = fs::read_to_string(out.join("parallel.svg")).unwrap();
     assert!(!parallel.contains("log₁₀"));
     assert!(parallel.contains(">10⁴</text>") || parallel.contains(">10000</text>"));
-    assert!(html.contains("logarithmic axes for the keys swept over decades: ρ2 [–], ρ3 [–]"));
+    assert!(html.contains("Logarithmic axes for the keys swept over decades: ρ2 [–], ρ3 [–]"));
 
     // The data a figure draws, in SI: the front's designs with their results.csv values.
     let (header, results) = table(&out.join("results.csv"));
@@ -701,7 +701,7 @@ fn a_curve_that_lacks_points_shows_where_and_why() {
     assert!(svg.contains("no result there (failed or not converged)"));
     assert!(svg.contains("RMS tyre deflection [mm]"));
     let html = fs::read_to_string(out.join("index.html")).unwrap();
-    assert!(html.contains("are left out (results.csv has them"));
+    assert!(html.contains("left out (results.csv has"));
     assert!(html.contains("a × on the x axis marks where a curve lacks a point"));
     let data = fs::read_to_string(out.join("l.data.csv")).unwrap();
     assert_eq!(
