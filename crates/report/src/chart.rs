@@ -81,8 +81,21 @@ pub(crate) fn wrap_text<DB: DrawingBackend>(
     if width(text) <= max_width || !text.contains(' ') {
         return vec![shorten(area, text, style, max_width)];
     }
+    // A number and its unit ("20 m/s", "0.5 1/m") stay on one line where another split
+    // exists.
+    let keeps_unit = |i: usize| {
+        let before = text[..i].ends_with(|c: char| c.is_ascii_digit());
+        let after = text[i + 1..].starts_with(|c: char| c.is_lowercase() || c == '1' || c == '[');
+        !(before && after)
+    };
     let spaces: Vec<usize> = text.match_indices(' ').map(|(i, _)| i).collect();
-    let (first, second) = spaces
+    let preferred: Vec<usize> = spaces.iter().copied().filter(|&i| keeps_unit(i)).collect();
+    let candidates = if preferred.is_empty() {
+        &spaces
+    } else {
+        &preferred
+    };
+    let (first, second) = candidates
         .iter()
         .map(|&i| (text[..i].trim_end(), text[i + 1..].trim_start()))
         .min_by_key(|(a, b)| width(a).max(width(b)))

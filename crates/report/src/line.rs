@@ -122,7 +122,8 @@ fn legend_line(
     match pattern {
         None => glyph.line((0, 0), (2 * half, 0), style),
         Some((on, off)) => {
-            let mut x = 0;
+            // From just after the marker at the start.
+            let mut x = off;
             while x < 2 * half {
                 glyph = glyph.line((x, 0), ((x + on).min(2 * half), 0), style);
                 x += on + off;
@@ -271,8 +272,11 @@ pub(crate) fn draw<DB: DrawingBackend + Annotate>(
                     if line {
                         glyph = legend_line(glyph, half, pattern, style);
                     }
+                    // A dashed sample keeps its marker at its start, clear of the dashes
+                    // that tell it from a solid one.
                     if markers {
-                        glyph = glyph.circle((half, 0), radius, colour.filled());
+                        let at = if pattern.is_some() && line { 0 } else { half };
+                        glyph = glyph.circle((at, 0), radius, colour.filled());
                     }
                     glyph
                 });
