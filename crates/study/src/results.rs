@@ -180,16 +180,37 @@ fn unit_text(unit: &str) -> String {
 
 /// `key = value unit` with the parameter's symbol, for legends and captions: `V = 10
 /// m/s`, `ρ3 = 10000`, `γ = 100 1/mⁿ`. A key that is not a parameter is written as is.
+/// Values are written as in results.csv unless that takes more than
+/// [`LONG_DIGITS`] significant digits (a value derived rather than typed, such as the
+/// variance of a road class), which are rounded to four: curves are named, and told apart,
+/// by these texts, and values typed into a sweep are exact at six digits.
 pub fn describe_value(key: &str, value: f64) -> String {
+    let v = short_number(value);
     match ridelab_model::parameter(key) {
-        Some(p) if p.unit == "-" => format!("{} = {}", symbol(p.label), format_number(value)),
-        Some(p) => format!(
-            "{} = {} {}",
-            symbol(p.label),
-            format_number(value),
-            unit_text(p.unit)
-        ),
-        None => format!("{key} = {}", format_number(value)),
+        Some(p) if p.unit == "-" => format!("{} = {v}", symbol(p.label)),
+        Some(p) => format!("{} = {v} {}", symbol(p.label), unit_text(p.unit)),
+        None => format!("{key} = {v}"),
+    }
+}
+
+/// Significant digits beyond which [`describe_value`] rounds a value to four.
+const LONG_DIGITS: usize = 6;
+
+/// [`format_number`], or four significant digits for a value it writes with more than
+/// [`LONG_DIGITS`].
+fn short_number(x: f64) -> String {
+    let exact = format_number(x);
+    let mantissa = exact.split('e').next().unwrap_or(&exact);
+    let digits = mantissa
+        .chars()
+        .filter(char::is_ascii_digit)
+        .collect::<String>()
+        .trim_start_matches('0')
+        .len();
+    if digits <= LONG_DIGITS {
+        exact
+    } else {
+        format_number(format!("{x:.3e}").parse().unwrap_or(x))
     }
 }
 
@@ -565,4 +586,33 @@ pub(crate) fn read_rows_from_line(
         });
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+
+    #[test]
+    fn values_in_legends_have_symbols_units_and_few_digits() {
+        assert_eq!(describe_value("road.velocity", 10.0), "V = 10 m/s");
+        assert_eq!(describe_value("weights.rho3", 1e4), "ρ3 = 10000");
+        assert_eq!(describe_value("hysteresis.gamma", 0.5), "γ = 0.5 1/mⁿ");
+        // A derived value is rounded; a typed one is kept whole.
+        assert_eq!(
+            describe_value("road.variance", 1.0527578027828651e-5),
+            "σ² = 1.053e-5 m²"
+        );
+        assert_eq!(
+            describe_value("vehicle.damping", 1398.25),
+            "c = 1398.25 N s/m"
+        );
+        assert_eq!(column_header("rms_stroke"), "stroke [mm]");
+        assert_eq!(column_header("weights.rho2"), "ρ2 [–]");
+        assert_eq!(
+            display_label("rms_tyre_deflection"),
+            "RMS tyre deflection [mm]"
+        );
+        assert_eq!(display_scale("mc_rms_stroke_ci95"), 1e3);
+        assert_eq!(display_scale("rms_acceleration"), 1.0);
+    }
 }
