@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use ridelab_model::hysteresis::hysteresis_loop;
 
 use crate::pareto;
-use crate::results::{column_label, describe_value, format_number, Row};
+use crate::results::{column_label, describe_value, format_number, shorten_values, Row};
 use crate::study::{same_value, Case, Claim, Expect, FigureKind, FigureSpec, Mode, Plan, Study};
 use crate::StudyError;
 
@@ -1039,11 +1039,11 @@ impl<'a> Collector<'a> {
                     let mut series: Vec<Curve> = Vec::new();
                     // Colour by the other swept values, dash by case; with one combination,
                     // colour by case.
-                    let mut rests: Vec<&str> = Vec::new();
+                    let mut rests: Vec<String> = Vec::new();
                     let mut curve_cases: Vec<usize> = Vec::new();
                     for (c, rest) in groups.keys() {
-                        if !rests.contains(&rest.as_str()) {
-                            rests.push(rest);
+                        if !rests.contains(rest) {
+                            rests.push(rest.clone());
                         }
                         if !curve_cases.contains(c) {
                             curve_cases.push(*c);
@@ -1053,7 +1053,7 @@ impl<'a> Collector<'a> {
                     let look = |c: usize, rest: &str| {
                         let case = curve_cases.iter().position(|&k| k == c).unwrap_or(0);
                         if rests.len() > 1 {
-                            (rests.iter().position(|r| *r == rest).unwrap_or(0), case)
+                            (rests.iter().position(|r| r == rest).unwrap_or(0), case)
                         } else {
                             (case, 0)
                         }
@@ -1067,6 +1067,20 @@ impl<'a> Collector<'a> {
                     groups.sort_by(|((c1, r1), _), ((c2, r2), _)| {
                         c1.cmp(c2).then_with(|| natural_order(r1, r2))
                     });
+                    // Curve names for reading (long values rounded), unless that would give
+                    // two curves one name.
+                    let mut shown: Vec<(&str, String)> = rests
+                        .iter()
+                        .map(|r| (r.as_str(), shorten_values(r)))
+                        .collect();
+                    let mut names: Vec<&String> = shown.iter().map(|(_, s)| s).collect();
+                    names.sort();
+                    names.dedup();
+                    if names.len() < shown.len() {
+                        shown = rests.iter().map(|r| (r.as_str(), r.clone())).collect();
+                    }
+                    let shown: BTreeMap<String, String> =
+                        shown.into_iter().map(|(r, s)| (r.to_string(), s)).collect();
                     for ((c, rest), mut points) in groups {
                         let this_look = looks_of
                             .iter()
@@ -1077,7 +1091,7 @@ impl<'a> Collector<'a> {
                         let name = if rest.is_empty() {
                             study.cases[c].name()
                         } else {
-                            format!("{}, {rest}", study.cases[c].name())
+                            format!("{}, {}", study.cases[c].name(), shown[&rest])
                         };
                         let style = if sampled {
                             CurveStyle::Markers

@@ -26,8 +26,8 @@ pub use error::{Location, StudyError};
 pub use manifest::{Manifest, ShardTag, VERSION};
 pub use results::{
     column_header, column_label, describe_value, display_label, display_scale, evaluate_point,
-    evaluate_points, format_number, header, is_metric, read_rows, record, write_rows, write_table,
-    Row, MC_COLUMNS, METRICS,
+    evaluate_points, format_number, header, is_metric, read_rows, record, shorten_values,
+    write_rows, write_table, Row, MC_COLUMNS, METRICS,
 };
 pub use spec::parse;
 pub use study::{

@@ -179,13 +179,10 @@ fn unit_text(unit: &str) -> String {
 }
 
 /// `key = value unit` with the parameter's symbol, for legends and captions: `V = 10
-/// m/s`, `ρ3 = 10000`, `γ = 100 1/mⁿ`. A key that is not a parameter is written as is.
-/// Values are written as in results.csv unless that takes more than
-/// [`LONG_DIGITS`] significant digits (a value derived rather than typed, such as the
-/// variance of a road class), which are rounded to four: curves are named, and told apart,
-/// by these texts, and values typed into a sweep are exact at six digits.
+/// m/s`, `ρ3 = 10000`, `γ = 100 1/mⁿ`, the value as in results.csv. A key that is not a
+/// parameter is written as is.
 pub fn describe_value(key: &str, value: f64) -> String {
-    let v = short_number(value);
+    let v = format_number(value);
     match ridelab_model::parameter(key) {
         Some(p) if p.unit == "-" => format!("{} = {v}", symbol(p.label)),
         Some(p) => format!("{} = {v} {}", symbol(p.label), unit_text(p.unit)),
@@ -193,8 +190,32 @@ pub fn describe_value(key: &str, value: f64) -> String {
     }
 }
 
-/// Significant digits beyond which [`describe_value`] rounds a value to four.
+/// Significant digits beyond which [`shorten_values`] rounds a value to four.
 const LONG_DIGITS: usize = 6;
+
+/// A text of [`describe_value`]s joined by `", "` with each value of more than
+/// [`LONG_DIGITS`] significant digits (a value derived or stepped rather than typed, such
+/// as a road class's variance) rounded to four: `σ² = 1.0527578027828651e-5 m²` reads
+/// `σ² = 1.053e-5 m²`.
+pub fn shorten_values(text: &str) -> String {
+    text.split(", ")
+        .map(|part| match part.split_once(" = ") {
+            Some((name, rest)) => {
+                let (number, unit) = rest.split_once(' ').map_or((rest, ""), |(n, u)| (n, u));
+                let short = number
+                    .parse::<f64>()
+                    .map_or(number.to_string(), short_number);
+                if unit.is_empty() {
+                    format!("{name} = {short}")
+                } else {
+                    format!("{name} = {short} {unit}")
+                }
+            }
+            None => part.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
 
 /// [`format_number`], or four significant digits for a value it writes with more than
 /// [`LONG_DIGITS`].
@@ -597,10 +618,15 @@ mod display_tests {
         assert_eq!(describe_value("road.velocity", 10.0), "V = 10 m/s");
         assert_eq!(describe_value("weights.rho3", 1e4), "ρ3 = 10000");
         assert_eq!(describe_value("hysteresis.gamma", 0.5), "γ = 0.5 1/mⁿ");
-        // A derived value is rounded; a typed one is kept whole.
+        // For reading, a derived value is rounded; a typed one is kept whole.
+        let derived = describe_value("road.variance", 1.0527578027828651e-5);
+        assert_eq!(derived, "σ² = 1.0527578027828651e-5 m²");
         assert_eq!(
-            describe_value("road.variance", 1.0527578027828651e-5),
-            "σ² = 1.053e-5 m²"
+            shorten_values(&format!(
+                "{derived}, {}",
+                describe_value("weights.rho2", 1e3)
+            )),
+            "σ² = 1.053e-5 m², ρ2 = 1000"
         );
         assert_eq!(
             describe_value("vehicle.damping", 1398.25),

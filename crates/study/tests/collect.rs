@@ -438,11 +438,48 @@ y = "rms_acceleration"
             .trim_end_matches(" m/s")
             .parse()
             .unwrap();
+        // The name rounds a long value to four digits; the curve has that speed's points.
         let expected = rows
             .iter()
-            .filter(|r| r.converged() && r.swept[0] == v)
+            .filter(|r| r.converged() && (r.swept[0] / v - 1.0).abs() < 5e-4)
             .count();
         assert_eq!(s.points.len(), expected, "{}", s.name);
     }
     assert!(fig.note.contains("about one in 2 curve"), "{}", fig.note);
+}
+
+#[test]
+fn curve_names_round_long_values_unless_two_curves_would_share_a_name() {
+    let names = |to: f64| {
+        let text = format!(
+            "name = \"n\"\ncases = [\"passive linear\"]\n[[sweep.axis]]\nkey = \"road.velocity\"\n\
+             values = [10.0, 20.0]\n[[sweep.axis]]\nkey = \"vehicle.damping\"\nfrom = 1000.0\n\
+             to = {to}\nsteps = 3\n[[figure]]\nkind = \"line\"\nname = \"l\"\n\
+             x = \"road.velocity\"\ny = \"rms_acceleration\"\n"
+        );
+        let study = parse("n.toml", &text).unwrap();
+        let plan = study.plan();
+        let mut c = Collector::new(&study, &plan);
+        for r in &fake_rows(&study, 3) {
+            c.push(r);
+        }
+        let collected = c.finish().unwrap();
+        let Drawn::Line { series, .. } = &collected.figures[0].drawn else {
+            panic!("a line figure")
+        };
+        series.iter().map(|s| s.name.clone()).collect::<Vec<_>>()
+    };
+    // 1000, 1000.0000333..., 1000.0000666...: four digits would name all three "1000".
+    let close = names(1000.0001);
+    assert_eq!(close.len(), 3);
+    assert!(
+        close.iter().any(|n| n.contains("c = 1000.0000")),
+        "{close:?}"
+    );
+    // 1000, 1111.111..., 1222.222...: rounded for reading.
+    let apart = names(1222.2222222222222);
+    assert!(
+        apart.contains(&"passive linear, c = 1111 N s/m".to_string()),
+        "{apart:?}"
+    );
 }
