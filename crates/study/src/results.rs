@@ -101,6 +101,155 @@ pub fn column_label(name: &str) -> String {
     label.to_string()
 }
 
+/// Columns shown in another unit than their SI one, for reading: `(column, unit, factor
+/// from the SI value)`. Stroke and tyre deflection are millimetres; results.csv, the
+/// Pareto tables and the JSON stay in SI.
+const DISPLAY_UNITS: [(&str, &str, f64); 6] = [
+    ("rms_stroke", "mm", 1e3),
+    ("rms_tyre_deflection", "mm", 1e3),
+    ("mc_rms_stroke", "mm", 1e3),
+    ("mc_rms_tyre_deflection", "mm", 1e3),
+    ("mc_rms_stroke_ci95", "mm", 1e3),
+    ("mc_rms_tyre_deflection_ci95", "mm", 1e3),
+];
+
+/// The factor from a column's SI value to the unit figures and tables show it in (1 for
+/// most).
+pub fn display_scale(name: &str) -> f64 {
+    DISPLAY_UNITS
+        .iter()
+        .find(|(c, _, _)| *c == name)
+        .map_or(1.0, |&(_, _, f)| f)
+}
+
+/// [`column_label`] with the unit figures show the column in ([`display_scale`]):
+/// `RMS suspension stroke [mm]`.
+pub fn display_label(name: &str) -> String {
+    let label = column_label(name);
+    match DISPLAY_UNITS.iter().find(|(c, _, _)| *c == name) {
+        Some((_, unit, _)) => match label.rfind(" [") {
+            Some(i) => format!("{} [{unit}]", &label[..i]),
+            None => format!("{label} [{unit}]"),
+        },
+        None => label,
+    }
+}
+
+/// A short table header with the displayed unit: `V [m/s]`, `ρ2 [–]`, `a_rms [m/s²]`,
+/// `stroke [mm]`.
+pub fn column_header(name: &str) -> String {
+    if let Some(p) = ridelab_model::parameter(name) {
+        return format!("{} [{}]", symbol(p.label), unit_text(p.unit));
+    }
+    let short = match name {
+        "velocity" => "V [m/s]",
+        "rms_acceleration" => "a_rms [m/s²]",
+        "rms_stroke" => "stroke [mm]",
+        "rms_tyre_deflection" => "tyre defl. [mm]",
+        "rms_control_force" => "force [N]",
+        "rms_weighted_acceleration" => "a_w [m/s²]",
+        "dynamic_load_ratio" => "load ratio [–]",
+        "lift_off_probability" => "P(lift-off) [–]",
+        "J1" => "J1 [(m/s²)²]",
+        "J2" => "J2 [m²]",
+        "J3" => "J3 [m²]",
+        "J4" => "J4 [N²]",
+        "J" => "J [–]",
+        "c_eq" => "c_eq [N s/m]",
+        "c_h" => "c_h [–]",
+        "k_h" => "k_h [1/s]",
+        other => return other.to_string(),
+    };
+    short.to_string()
+}
+
+/// The symbol of a parameter from its figure label: the label's last word before any
+/// parenthesis (`Weight ρ3 (road holding)` gives `ρ3`, `Speed V` gives `V`).
+fn symbol(label: &str) -> &str {
+    let label = label.split(" (").next().unwrap_or(label).trim();
+    label.rsplit(' ').next().unwrap_or(label)
+}
+
+/// A unit as figures write it: `N s²/m²`, `1/mⁿ`, `–` for a dimensionless number.
+fn unit_text(unit: &str) -> String {
+    match unit {
+        "-" => "–".to_string(),
+        unit => unit.replace("^2", "²").replace("^n", "ⁿ"),
+    }
+}
+
+/// `key = value unit` with the parameter's symbol, for legends and captions: `V = 10
+/// m/s`, `ρ3 = 10000`, `γ = 100 1/mⁿ`, the value as in results.csv. A key that is not a
+/// parameter is written as is.
+pub fn describe_value(key: &str, value: f64) -> String {
+    let v = format_number(value);
+    if key == "road.variance" {
+        if let Some(class) = iso_8608_class_of(value) {
+            return format!("σ² = {v} m² (ISO 8608 {class})");
+        }
+    }
+    match ridelab_model::parameter(key) {
+        Some(p) if p.unit == "-" => format!("{} = {v}", symbol(p.label)),
+        Some(p) => format!("{} = {v} {}", symbol(p.label), unit_text(p.unit)),
+        None => format!("{key} = {v}"),
+    }
+}
+
+/// The ISO 8608 class whose road.variance at the default roughness `value` is (to 1e-12
+/// relative: the variance `road.class` or `ridelab eval --road-class` sets, written out).
+fn iso_8608_class_of(value: f64) -> Option<&'static str> {
+    let a = ridelab_model::Params::default().road.roughness;
+    ridelab_model::road::ISO_8608.iter().find_map(|(class, _)| {
+        let v = ridelab_model::road::iso_8608_variance(class, a)?;
+        ((value / v - 1.0).abs() < 1e-12).then_some(*class)
+    })
+}
+
+/// Significant digits beyond which [`shorten_values`] rounds a value to four.
+const LONG_DIGITS: usize = 6;
+
+/// A text of [`describe_value`]s joined by `", "` with each value of more than
+/// [`LONG_DIGITS`] significant digits (a value derived or stepped rather than typed, such
+/// as a road class's variance) rounded to four: `σ² = 1.0527578027828651e-5 m²` reads
+/// `σ² = 1.053e-5 m²`.
+pub fn shorten_values(text: &str) -> String {
+    text.split(", ")
+        .map(|part| match part.split_once(" = ") {
+            Some((name, rest)) => {
+                let (number, unit) = rest.split_once(' ').map_or((rest, ""), |(n, u)| (n, u));
+                let short = number
+                    .parse::<f64>()
+                    .map_or(number.to_string(), short_number);
+                if unit.is_empty() {
+                    format!("{name} = {short}")
+                } else {
+                    format!("{name} = {short} {unit}")
+                }
+            }
+            None => part.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// [`format_number`], or four significant digits for a value it writes with more than
+/// [`LONG_DIGITS`].
+fn short_number(x: f64) -> String {
+    let exact = format_number(x);
+    let mantissa = exact.split('e').next().unwrap_or(&exact);
+    let digits = mantissa
+        .chars()
+        .filter(char::is_ascii_digit)
+        .collect::<String>()
+        .trim_start_matches('0')
+        .len();
+    if digits <= LONG_DIGITS {
+        exact
+    } else {
+        format_number(format!("{x:.3e}").parse().unwrap_or(x))
+    }
+}
+
 /// One evaluation: a point of the plan under one case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
@@ -478,4 +627,42 @@ pub(crate) fn read_rows_from_line(
         });
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod display_tests {
+    use super::*;
+
+    #[test]
+    fn values_in_legends_have_symbols_units_and_few_digits() {
+        assert_eq!(describe_value("road.velocity", 10.0), "V = 10 m/s");
+        assert_eq!(describe_value("weights.rho3", 1e4), "ρ3 = 10000");
+        assert_eq!(describe_value("hysteresis.gamma", 0.5), "γ = 0.5 1/mⁿ");
+        // For reading, a derived value is rounded; a typed one is kept whole.
+        let derived = describe_value("road.variance", 1.0527578027828651e-5);
+        assert_eq!(derived, "σ² = 1.0527578027828651e-5 m² (ISO 8608 A)");
+        assert_eq!(
+            shorten_values(&format!(
+                "{derived}, {}",
+                describe_value("weights.rho2", 1e3)
+            )),
+            "σ² = 1.053e-5 m² (ISO 8608 A), ρ2 = 1000"
+        );
+        // The class a variance is (at the default roughness), and only that.
+        let c = ridelab_model::road::iso_8608_variance("C", 0.15).unwrap();
+        assert!(describe_value("road.variance", c).ends_with("(ISO 8608 C)"));
+        assert_eq!(describe_value("road.variance", 9e-6), "σ² = 9e-6 m²");
+        assert_eq!(
+            describe_value("vehicle.damping", 1398.25),
+            "c = 1398.25 N s/m"
+        );
+        assert_eq!(column_header("rms_stroke"), "stroke [mm]");
+        assert_eq!(column_header("weights.rho2"), "ρ2 [–]");
+        assert_eq!(
+            display_label("rms_tyre_deflection"),
+            "RMS tyre deflection [mm]"
+        );
+        assert_eq!(display_scale("mc_rms_stroke_ci95"), 1e3);
+        assert_eq!(display_scale("rms_acceleration"), 1.0);
+    }
 }
