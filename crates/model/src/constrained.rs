@@ -111,6 +111,12 @@ impl Multipliers {
 /// A multiplier below this fraction of its scale is zero: its limit is not active.
 pub const INACTIVE_BELOW: f64 = 1e-9;
 
+/// A multiplier that falls below this fraction of its scale with its limit met is tested
+/// for leaving the active set (the test is repeated at each further factor of
+/// [`DROP_TEST_STEP`] down to [`INACTIVE_BELOW`]).
+const DROP_TEST_BELOW: f64 = 1e-3;
+const DROP_TEST_STEP: f64 = 1e-3;
+
 /// A multiplier above this multiple of its scale means the limit cannot be met: the design
 /// would need an unbounded weight on it.
 const INFEASIBLE_ABOVE: f64 = 1e12;
@@ -147,73 +153,103 @@ impl From<ModelError> for DualFailure {
     }
 }
 
-/// The multipliers of `limits` from `start` (the previous pass's, or zero), with `scale`
-/// the natural size of each multiplier (the objective over the limit squared). The
-/// variances at the result are returned with it.
-pub(crate) fn solve(
-    limits: &Limits,
+/// How Newton's method on one active set ended.
+#[derive(Debug)]
+enum Newton {
+    /// The active limits are met with equality to [`TOLERANCE`].
+    Converged,
+    /// A multiplier heading for zero was set to zero: its limit holds without it (tested:
+    /// it holds at the multipliers with that one zero).
+    Dropped,
+    /// No step reduced the residual (or the Jacobian was singular, or the iteration limit
+    /// was reached), with this residual.
+    Stalled(f64),
+    /// The multipliers of these violated limits grow without bound.
+    Unbounded(Vec<usize>),
+}
+
+/// The search of [`solve`]: the targets (limits squared), the scales, and the oracle.
+struct Search<'o, 'a> {
+    target: [f64; 3],
     scale: [f64; 3],
-    start: Multipliers,
-    oracle: &mut Oracle<'_>,
-) -> Result<(Multipliers, [f64; 3]), DualFailure> {
-    let lim = limits.values();
-    let target: [f64; 3] = std::array::from_fn(|i| lim[i].map_or(f64::INFINITY, |v| v * v));
-    let mut l = start.as_array();
-    for i in 0..3 {
-        if lim[i].is_none() {
-            l[i] = 0.0;
+    oracle: &'o mut Oracle<'a>,
+}
+
+impl Search<'_, '_> {
+    fn eval(&mut self, l: [f64; 3]) -> Result<[f64; 3], ModelError> {
+        (self.oracle)(Multipliers::from_array(l))
+    }
+
+    /// The KKT residual of the active limits, `ln(E_i / limit_i^2)`.
+    fn residual(&self, active: &[usize], e: &[f64; 3]) -> Vec<f64> {
+        active
+            .iter()
+            .map(|&i| (e[i] / self.target[i]).ln())
+            .collect()
+    }
+
+    /// Whether multiplier `i` can leave the active set at `l`: its limit holds at `l` with
+    /// `l_i = 0` (and that design exists: with `rho4 = 0` a design whose stroke weight is
+    /// zero does not). The dual function is concave, so its slope in `l_i`, `E_i -
+    /// limit_i^2`, is non-positive on all of `[0, l_i]`: zero is the best `l_i` for the
+    /// others' current values. On success `l` and `e` are the dropped point.
+    fn try_drop(&mut self, i: usize, l: &mut [f64; 3], e: &mut [f64; 3]) -> bool {
+        let mut trial = *l;
+        trial[i] = 0.0;
+        match self.eval(trial) {
+            Ok(et) if et[i] <= self.target[i] => {
+                *l = trial;
+                *e = et;
+                true
+            }
+            _ => false,
         }
     }
-    let mut e = oracle(Multipliers::from_array(l))?;
-    for _ in 0..ACTIVE_SET_CHANGES {
-        // The active set: limits with a positive multiplier, and violated ones.
-        let active: Vec<usize> = (0..3)
-            .filter(|&i| lim[i].is_some() && (l[i] > 0.0 || e[i] > target[i]))
-            .collect();
-        if active.is_empty() {
-            return Ok((Multipliers::from_array(l), e));
-        }
-        for &i in &active {
-            if l[i] <= 0.0 {
-                l[i] = scale[i];
-            }
-        }
-        e = oracle(Multipliers::from_array(l))?;
-        let residual = |e: &[f64; 3]| -> Vec<f64> {
-            active.iter().map(|&i| (e[i] / target[i]).ln()).collect()
-        };
+
+    /// Newton's method in `ln l` on `ln E_i = ln limit_i^2` for `i` in `active` (the other
+    /// multipliers held), from `l` with variances `e`; both are left at the last accepted
+    /// point. With `drops`, a multiplier that falls towards zero with its limit met is
+    /// tested for leaving the set ([`Search::try_drop`]).
+    fn newton(
+        &mut self,
+        active: &[usize],
+        l: &mut [f64; 3],
+        e: &mut [f64; 3],
+        drops: bool,
+    ) -> Result<Newton, ModelError> {
         let norm = |r: &[f64]| r.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-        let mut r = residual(&e);
-        let mut converged = norm(&r) <= TOLERANCE;
-        let mut iterations = 0;
-        let mut dropped = false;
-        while !converged {
-            iterations += 1;
-            if iterations > NEWTON_LIMIT {
-                if drop_over_satisfied(&active, &mut l, &e, &target) {
-                    dropped = true;
-                    break;
-                }
-                return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
+        let k = active.len();
+        let mut r = self.residual(active, e);
+        let mut test_below = [DROP_TEST_BELOW; 3];
+        for iteration in 0.. {
+            if norm(&r) <= TOLERANCE {
+                return Ok(Newton::Converged);
             }
-            // Jacobian of ln E_active with respect to ln l_active, by forward differences.
-            let k = active.len();
+            if iteration >= NEWTON_LIMIT {
+                return Ok(Newton::Stalled(norm(&r)));
+            }
+            // Jacobian of ln E_active with respect to ln l_active, by forward differences
+            // (backward where the forward point has no design).
             let mut jac = vec![0.0; k * k];
             for (c, &j) in active.iter().enumerate() {
-                let mut lp = l;
-                lp[j] *= JACOBIAN_STEP.exp();
-                let ep = oracle(Multipliers::from_array(lp))?;
-                let rp = residual(&ep);
+                let mut column = None;
+                for h in [JACOBIAN_STEP, -JACOBIAN_STEP] {
+                    let mut lp = *l;
+                    lp[j] *= h.exp();
+                    if let Ok(ep) = self.eval(lp) {
+                        column = Some((self.residual(active, &ep), h));
+                        break;
+                    }
+                }
+                let Some((rp, h)) = column else {
+                    return Ok(Newton::Stalled(norm(&r)));
+                };
                 for row in 0..k {
-                    jac[row * k + c] = (rp[row] - r[row]) / JACOBIAN_STEP;
+                    jac[row * k + c] = (rp[row] - r[row]) / h;
                 }
             }
             let Some(step) = solve_dense(&jac, &r, k) else {
-                if drop_over_satisfied(&active, &mut l, &e, &target) {
-                    dropped = true;
-                    break;
-                }
-                return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
+                return Ok(Newton::Stalled(norm(&r)));
             };
             // Backtracking on the residual norm, from the full Newton step (capped at a
             // factor of e^4 per iteration in each multiplier).
@@ -221,16 +257,16 @@ pub(crate) fn solve(
             let mut t = if cap > 4.0 { 4.0 / cap } else { 1.0 };
             let mut accepted = false;
             for _ in 0..30 {
-                let mut lt = l;
+                let mut lt = *l;
                 for (c, &j) in active.iter().enumerate() {
                     lt[j] = l[j] * (-t * step[c]).exp();
                 }
                 // A design that fails at a trial point: a shorter step.
-                if let Ok(et) = oracle(Multipliers::from_array(lt)) {
-                    let rt = residual(&et);
+                if let Ok(et) = self.eval(lt) {
+                    let rt = self.residual(active, &et);
                     if norm(&rt) < norm(&r) || norm(&rt) <= TOLERANCE {
-                        l = lt;
-                        e = et;
+                        *l = lt;
+                        *e = et;
                         r = rt;
                         accepted = true;
                         break;
@@ -239,110 +275,230 @@ pub(crate) fn solve(
                 t *= 0.5;
             }
             if !accepted {
-                if drop_over_satisfied(&active, &mut l, &e, &target) {
-                    dropped = true;
-                    break;
-                }
-                return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
+                return Ok(Newton::Stalled(norm(&r)));
             }
             let unbounded: Vec<usize> = active
                 .iter()
                 .copied()
-                .filter(|&i| l[i] > INFEASIBLE_ABOVE * scale[i] && e[i] > target[i])
+                .filter(|&i| l[i] > INFEASIBLE_ABOVE * self.scale[i] && e[i] > self.target[i])
                 .collect();
             if !unbounded.is_empty() {
-                return Err(DualFailure::Infeasible(unbounded));
+                return Ok(Newton::Unbounded(unbounded));
             }
-            if active.iter().any(|&i| l[i] < INACTIVE_BELOW * scale[i]) {
-                break;
-            }
-            converged = norm(&r) <= TOLERANCE;
-        }
-        if dropped {
-            e = oracle(Multipliers::from_array(l))?;
-            continue;
-        }
-        // A multiplier driven to zero leaves the set: its limit holds without it.
-        let mut changed = false;
-        for &i in &active {
-            if l[i] < INACTIVE_BELOW * scale[i] {
-                l[i] = 0.0;
-                changed = true;
+            // A multiplier heading for zero with its limit met: ln l cannot reach zero, and
+            // as its weight stops mattering its column of the Jacobian vanishes and
+            // spoils the steps of the others. Test whether it can leave.
+            if drops && k > 1 {
+                for &i in active {
+                    let low = l[i] / self.scale[i];
+                    if low < test_below[i] && e[i] < self.target[i] {
+                        if self.try_drop(i, l, e) {
+                            return Ok(Newton::Dropped);
+                        }
+                        test_below[i] = (low * DROP_TEST_STEP).max(INACTIVE_BELOW);
+                    }
+                }
             }
         }
-        if changed {
-            e = oracle(Multipliers::from_array(l))?;
-            continue;
+        unreachable!("the loop returns")
+    }
+
+    /// Whether `l` (variances `e`) is a KKT point: the limits with a positive multiplier
+    /// met with equality to [`TOLERANCE`], the others met.
+    fn is_kkt(&self, set: &[usize], l: &[f64; 3], e: &[f64; 3]) -> bool {
+        set.iter().all(|&i| {
+            let ratio = e[i] / self.target[i];
+            if l[i] > 0.0 {
+                ratio.ln().abs() <= TOLERANCE
+            } else {
+                ratio <= 1.0
+            }
+        })
+    }
+}
+
+/// The multipliers of `limits` from `start` (the previous pass's, or zero), with `scale`
+/// the natural size of each multiplier (the objective over the limit squared). The
+/// variances at the result are returned with it.
+///
+/// The multipliers maximize the concave dual function over `l >= 0`, whose gradient is the
+/// constraint violation; the maximizer is its KKT point, and any KKT point is the
+/// maximizer. The search is an active-set method: Newton's method in `ln l` on the KKT
+/// equations of the active limits; a multiplier heading for zero leaves the set when its
+/// limit holds without it ([`Search::try_drop`]: a step that raises the dual function),
+/// a violated limit joins it. When that stalls, every active set is tried in turn, each
+/// by Newton's method from the best point so far, and the first KKT point found is the
+/// answer (a finite search, each candidate checked by the KKT conditions). A design that
+/// fails at some multipliers (with `rho4 = 0`, any design whose stroke weight is zero: its
+/// cheap-control limit does not exist) is a point the search does not step to.
+pub(crate) fn solve(
+    limits: &Limits,
+    scale: [f64; 3],
+    start: Multipliers,
+    oracle: &mut Oracle<'_>,
+) -> Result<(Multipliers, [f64; 3]), DualFailure> {
+    let lim = limits.values();
+    let target: [f64; 3] = std::array::from_fn(|i| lim[i].map_or(f64::INFINITY, |v| v * v));
+    let set: Vec<usize> = (0..3).filter(|&i| lim[i].is_some()).collect();
+    let mut search = Search {
+        target,
+        scale,
+        oracle,
+    };
+    let mut l = start.as_array();
+    for i in 0..3 {
+        if lim[i].is_none() {
+            l[i] = 0.0;
         }
-        let violated = (0..3).any(|i| lim[i].is_some() && l[i] == 0.0 && e[i] > target[i]);
-        if !violated {
+    }
+    // No design at the start (with rho4 = 0, zero multipliers): every limit at its scale.
+    let mut e = match search.eval(l) {
+        Ok(e) => e,
+        Err(err) => {
+            if set.iter().all(|&i| l[i] >= scale[i]) {
+                return Err(err.into());
+            }
+            for &i in &set {
+                l[i] = l[i].max(scale[i]);
+            }
+            search.eval(l)?
+        }
+    };
+    let mut stall = f64::INFINITY;
+    for _ in 0..ACTIVE_SET_CHANGES {
+        // The active set: limits with a positive multiplier, and violated ones.
+        let active: Vec<usize> = set
+            .iter()
+            .copied()
+            .filter(|&i| l[i] > 0.0 || e[i] > target[i])
+            .collect();
+        if active.is_empty() {
             return Ok((Multipliers::from_array(l), e));
         }
+        if active.iter().any(|&i| l[i] <= 0.0) {
+            for &i in &active {
+                if l[i] <= 0.0 {
+                    l[i] = scale[i];
+                }
+            }
+            e = search.eval(l)?;
+        }
+        match search.newton(&active, &mut l, &mut e, true)? {
+            Newton::Converged if search.is_kkt(&set, &l, &e) => {
+                return Ok((Multipliers::from_array(l), e));
+            }
+            // A violated limit joins the set.
+            Newton::Converged | Newton::Dropped => {}
+            Newton::Unbounded(which) => return Err(DualFailure::Infeasible(which)),
+            Newton::Stalled(residual) => {
+                stall = residual;
+                // A limit met with room to spare whose multiplier wants to be zero: the
+                // one with the smallest multiplier for its scale that can leave, leaves.
+                let mut over: Vec<usize> = active
+                    .iter()
+                    .copied()
+                    .filter(|&i| e[i] < target[i])
+                    .collect();
+                over.sort_by(|&a, &b| (l[a] / scale[a]).total_cmp(&(l[b] / scale[b])));
+                if active.len() < 2 || !over.into_iter().any(|i| search.try_drop(i, &mut l, &mut e))
+                {
+                    break;
+                }
+            }
+        }
     }
-    Err(DualFailure::NotConverged {
-        residual: f64::INFINITY,
-    })
+    every_active_set(&mut search, &set, l, e, stall)
 }
 
-/// When Newton's method stalls on an active set that holds a limit met with room to spare
-/// (its multiplier wants to be zero, which ln l cannot reach), those multipliers are set
-/// to zero and the active set changes; `false` if there is none.
-fn drop_over_satisfied(
-    active: &[usize],
-    l: &mut [f64; 3],
-    e: &[f64; 3],
-    target: &[f64; 3],
-) -> bool {
-    let over: Vec<usize> = active
-        .iter()
-        .copied()
-        .filter(|&i| e[i] < target[i])
-        .collect();
-    if over.is_empty() || over.len() == active.len() && active.len() == 1 {
-        return false;
-    }
-    for i in over {
-        l[i] = 0.0;
-    }
-    true
-}
-
-/// Why Newton's method stalled at `l` (variances `e`): the limits still violated are
-/// infeasible if even weights of [`INFEASIBLE_ABOVE`] times their scale (or a design that
-/// fails there) do not meet them; otherwise the search did not converge.
-fn stalled(
-    active: &[usize],
+/// The fallback of [`solve`]: Newton's method on each active set in turn (from `l`, the
+/// best point so far, with a multiplier that is zero there started at its scale); the
+/// first KKT point is the answer. Infeasible if an active set's multipliers grow without
+/// bound on limits that even weights of [`INFEASIBLE_ABOVE`] times their scale do not
+/// meet, and no active set has a KKT point.
+fn every_active_set(
+    search: &mut Search<'_, '_>,
+    set: &[usize],
     l: [f64; 3],
     e: [f64; 3],
-    target: &[f64; 3],
-    scale: [f64; 3],
-    residual: f64,
-    oracle: &mut Oracle<'_>,
-) -> DualFailure {
-    let violated: Vec<usize> = active
+    stall: f64,
+) -> Result<(Multipliers, [f64; 3]), DualFailure> {
+    if search.is_kkt(set, &l, &e) {
+        return Ok((Multipliers::from_array(l), e));
+    }
+    let mut best = stall;
+    let mut unbounded: Option<Vec<usize>> = None;
+    for mask in 0..(1_usize << set.len()) {
+        let active: Vec<usize> = (0..set.len())
+            .filter(|&b| mask & (1 << b) != 0)
+            .map(|b| set[b])
+            .collect();
+        let mut lw = [0.0; 3];
+        for &i in &active {
+            lw[i] = if l[i] > 0.0 { l[i] } else { search.scale[i] };
+        }
+        let Ok(mut ew) = search.eval(lw) else {
+            continue;
+        };
+        let outcome = if active.is_empty() {
+            Newton::Converged
+        } else {
+            search.newton(&active, &mut lw, &mut ew, false)?
+        };
+        match outcome {
+            Newton::Converged if search.is_kkt(set, &lw, &ew) => {
+                return Ok((Multipliers::from_array(lw), ew));
+            }
+            Newton::Unbounded(which) => {
+                if let Some(which) = confirm_unbounded(search, &which, lw) {
+                    unbounded = Some(which);
+                }
+            }
+            Newton::Stalled(residual) => best = best.min(residual),
+            Newton::Converged | Newton::Dropped => {}
+        }
+    }
+    if let Some(which) = unbounded {
+        return Err(DualFailure::Infeasible(which));
+    }
+    // The limits still violated where the search stalled are infeasible if even weights of
+    // INFEASIBLE_ABOVE times their scale do not meet them.
+    let violated: Vec<usize> = set
         .iter()
         .copied()
-        .filter(|&i| e[i] > target[i])
+        .filter(|&i| e[i] > search.target[i])
         .collect();
-    if violated.is_empty() {
-        return DualFailure::NotConverged { residual };
-    }
-    let mut probe = l;
-    for &i in &violated {
-        probe[i] = probe[i].max(INFEASIBLE_ABOVE * scale[i]);
-    }
-    match oracle(Multipliers::from_array(probe)) {
-        Ok(ep) if violated.iter().all(|&i| ep[i] <= target[i]) => {
-            DualFailure::NotConverged { residual }
-        }
-        Ok(ep) => DualFailure::Infeasible(
-            violated
-                .into_iter()
-                .filter(|&i| ep[i] > target[i])
+    // They conflict with the limits whose multipliers are held there: all are named.
+    match confirm_unbounded(search, &violated, l) {
+        Some(_) if !violated.is_empty() => Err(DualFailure::Infeasible(
+            set.iter()
+                .copied()
+                .filter(|&i| l[i] > 0.0 || e[i] > search.target[i])
                 .collect(),
-        ),
-        Err(_) => DualFailure::Infeasible(violated),
+        )),
+        _ => Err(DualFailure::NotConverged { residual: best }),
     }
+}
+
+/// The limits of `which` that even weights of [`INFEASIBLE_ABOVE`] times their scale (the
+/// others as in `l`) do not meet, or whose design fails there; `None` if they are all met.
+fn confirm_unbounded(
+    search: &mut Search<'_, '_>,
+    which: &[usize],
+    l: [f64; 3],
+) -> Option<Vec<usize>> {
+    let mut probe = l;
+    for &i in which {
+        probe[i] = probe[i].max(INFEASIBLE_ABOVE * search.scale[i]);
+    }
+    let unmet: Vec<usize> = match search.eval(probe) {
+        Ok(ep) => which
+            .iter()
+            .copied()
+            .filter(|&i| ep[i] > search.target[i])
+            .collect(),
+        Err(_) => which.to_vec(),
+    };
+    (!unmet.is_empty()).then_some(unmet)
 }
 
 /// `x` with `J x = r` for a dense `k x k` row-major `J` (Gaussian elimination with partial
@@ -404,6 +560,72 @@ mod tests {
         assert_eq!(m.rho3, 0.0);
         assert!((m.rho_u - 3.0).abs() < 1e-9, "{m:?}");
         assert!((e[0] / 1e-6 - 1.0).abs() < 1e-10);
+    }
+
+    /// The frontier's failure (docs/model.md section 7, rho4 = 0): the design at a zero
+    /// first multiplier does not exist (cheap control), and the second limit is met with
+    /// room to spare, so its multiplier must go to zero while the first stays positive.
+    /// `E_0 = (1 + l_1 / (1 + l_1)) / sqrt(l_0)`, `E_1 = 0.5 / (1 + l_1) + 0.3`: with
+    /// `E_1 <= 1` always, `l_1 = 0` and `l_0 = 1 / t_0^2`.
+    #[test]
+    fn a_multiplier_goes_to_zero_where_the_others_cannot() {
+        let mut calls = 0;
+        let mut oracle = |m: Multipliers| -> Result<[f64; 3], ModelError> {
+            calls += 1;
+            if m.rho2 <= 0.0 {
+                return Err(ModelError::DualNotConverged {
+                    iteration: 0,
+                    residual: f64::INFINITY,
+                });
+            }
+            // Rounded to 12 digits, as a Riccati design's variances are to about that: the
+            // second limit's influence vanishes into the rounding as its multiplier falls.
+            let round = |v: f64| format!("{v:.11e}").parse::<f64>().expect("a number");
+            let coupling = 1.0 + m.rho3 / (1.0 + m.rho3);
+            Ok([
+                round(coupling / m.rho2.sqrt()),
+                round(0.5 / (1.0 + m.rho3) + 0.3),
+                0.0,
+            ])
+        };
+        let limits = Limits {
+            stroke: Some(0.01_f64.sqrt()),
+            tyre_deflection: Some(1.0),
+            control_force: None,
+        };
+        let start = Multipliers {
+            rho2: 1.0,
+            rho3: 1.0,
+            rho_u: 0.0,
+        };
+        let (m, e) = solve(&limits, [1.0; 3], start, &mut oracle).unwrap();
+        assert_eq!(m.rho3, 0.0, "{m:?}");
+        assert!((m.rho2 / 1e4 - 1.0).abs() < 1e-9, "{m:?}");
+        assert!((e[0] / 0.01 - 1.0).abs() < 1e-10);
+        assert!(calls < 60, "{calls} designs");
+    }
+
+    /// The fallback tries every active set and takes the KKT point: from a start far off
+    /// (both multipliers at 1e6), the separable problem's answer.
+    #[test]
+    fn every_active_set_finds_the_kkt_point() {
+        let c = [4e-6, 2e-6, 1.0];
+        let mut oracle = |m: Multipliers| -> Result<[f64; 3], ModelError> {
+            let l = m.as_array();
+            Ok(std::array::from_fn(|i| c[i] / (1.0 + l[i])))
+        };
+        let target = [1e-6, 4e-6, f64::INFINITY];
+        let mut search = Search {
+            target,
+            scale: [1.0; 3],
+            oracle: &mut oracle,
+        };
+        let l = [1e6, 1e6, 0.0];
+        let e = search.eval(l).unwrap();
+        let set = [0, 1];
+        let (m, _) = every_active_set(&mut search, &set, l, e, 1.0).unwrap();
+        assert!((m.rho2 - 3.0).abs() < 1e-9, "{m:?}");
+        assert_eq!(m.rho3, 0.0);
     }
 
     #[test]
