@@ -95,11 +95,11 @@ pub struct Multipliers {
 }
 
 impl Multipliers {
-    fn as_array(self) -> [f64; 3] {
+    pub(crate) fn as_array(self) -> [f64; 3] {
         [self.rho2, self.rho3, self.rho_u]
     }
 
-    fn from_array(l: [f64; 3]) -> Self {
+    pub(crate) fn from_array(l: [f64; 3]) -> Self {
         Self {
             rho2: l[0],
             rho3: l[1],

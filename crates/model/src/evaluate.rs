@@ -569,10 +569,10 @@ fn multipliers_of(
         riccati,
         iteration,
     )?;
-    let objective =
-        (base.weights.rho1 * probe.j1 + base.weights.rho4 * probe.j4).max(f64::MIN_POSITIVE);
-    let lim = limits.values();
-    let scale: [f64; 3] = std::array::from_fn(|i| lim[i].map_or(1.0, |v| objective / (v * v)));
+    let scale = objective_scale(
+        limits,
+        base.weights.rho1 * probe.j1 + base.weights.rho4 * probe.j4,
+    );
     let mut oracle = |m: Multipliers| -> Result<[f64; 3], ModelError> {
         let q = with_multipliers(base, m);
         let mm = design_metrics(&q, eq, regime, noise, riccati, iteration)?;
@@ -587,6 +587,14 @@ fn multipliers_of(
             residual,
         }),
     }
+}
+
+/// The natural size of each multiplier: the objective over its limit squared (1 for a
+/// limit not set).
+fn objective_scale(limits: &Limits, objective: f64) -> [f64; 3] {
+    let objective = objective.max(f64::MIN_POSITIVE);
+    let lim = limits.values();
+    std::array::from_fn(|i| lim[i].map_or(1.0, |v| objective / (v * v)))
 }
 
 /// `Infeasible`, naming the limits `which` (indices of [`constrained::LIMITED`]).
@@ -628,8 +636,16 @@ fn reduction(regime: Regime, eq: &Equivalent) -> Option<(DMatrix<f64>, DMatrix<f
 /// One pass of the `sdp` method: the constrained optimum of the system at `eq` by the SDP
 /// of [`crate::sdp`], posed on the states of [`reduction`] and scaled by a reference: the
 /// LQR design at the multipliers `start` (the previous pass's, or none for the first, which
-/// starts from the parameters' own rho2 and rho3); and the covariance of its closed loop by
-/// a Lyapunov solve.
+/// starts from the parameters' own rho2 and rho3). The SDP's multipliers are then polished
+/// to the KKT point near them ([`multipliers_of`] from the SDP's multipliers: the LQR design
+/// at the multipliers is the exact optimum for them), and the pass's design is the LQR
+/// design at the polished multipliers, accepted only if the SDP's own design (its gain, its
+/// covariance by a Lyapunov solve of its closed loop, its multipliers) lies within the
+/// SDP's accuracy of it ([`crate::sdp::Check`]): the SDP decides the design, the polish
+/// removes the interior-point method's noise below its tolerance. A reference far from
+/// the SDP's solution (a multiplier off by more than [`REFERENCE_FAR`]) leaves the SDP's
+/// coordinates unbalanced at its solution and its accuracy poor: the SDP is then solved
+/// again in the coordinates of the polished design, and that solution is checked.
 #[allow(clippy::too_many_arguments)]
 fn sdp_pass(
     base: &Params,
@@ -646,31 +662,34 @@ fn sdp_pass(
         rho3: base.weights.rho3,
         rho_u: 0.0,
     });
-    let q = with_multipliers(base, start);
     let settings = CareSettings::default();
-    let lqr = if regime == Regime::Algebraic {
-        solve_pass_algebraic(&q, eq, Control::Active, &settings, riccati, iteration)?
-    } else {
-        solve_pass(
-            &q,
-            eq,
-            Control::Active,
-            noise,
-            &settings,
-            riccati,
-            iteration,
-        )?
+    let lqr = |m: Multipliers, riccati: Option<&DMatrix<f64>>| {
+        let q = with_multipliers(base, m);
+        if regime == Regime::Algebraic {
+            solve_pass_algebraic(&q, eq, Control::Active, &settings, riccati, iteration)
+        } else {
+            solve_pass(
+                &q,
+                eq,
+                Control::Active,
+                noise,
+                &settings,
+                riccati,
+                iteration,
+            )
+        }
     };
     let sys = System::new(base, eq);
-    let mut k_ref = [0.0; STATES];
-    if let Some(gain) = &lqr.gain {
-        k_ref.copy_from_slice(gain.as_slice());
-    }
-    if matches!(regime, Regime::Linear | Regime::Decoupled) {
-        k_ref[state::Z] = 0.0;
-    }
-    let ref_metrics = metrics(&sys, base, &k_ref, &lqr.cov);
-    let ref_riccati = lqr.riccati.expect("an active pass has a Riccati solution");
+    let gain_of = |pass: &Pass| {
+        let mut k = [0.0; STATES];
+        if let Some(gain) = &pass.gain {
+            k.copy_from_slice(gain.as_slice());
+        }
+        if matches!(regime, Regime::Linear | Regime::Decoupled) {
+            k[state::Z] = 0.0;
+        }
+        k
+    };
     let (t, l) = reduction(regime, eq).unwrap_or_else(|| {
         (
             DMatrix::identity(STATES, STATES),
@@ -683,39 +702,85 @@ fn sdp_pass(
     let acc = t.transpose() * &sys.f_row;
     let e_q = t.transpose() * &sys.e_q;
     let e_t = t.transpose() * &sys.e_t;
-    let reference = &l * &lqr.cov * l.transpose();
-    let reference = (&reference + reference.transpose()) * 0.5;
-    let reference_riccati = t.transpose() * &ref_riccati * &t;
-    let reference_riccati = (&reference_riccati + reference_riccati.transpose()) * 0.5;
-    let problem = crate::sdp::Problem {
-        f: &f,
-        g: &g,
-        w: &w,
-        acc: &acc,
-        acc_u: 1.0 / base.vehicle.sprung_mass,
-        e_q: &e_q,
-        e_t: &e_t,
-        rho1: base.weights.rho1,
-        rho4: base.weights.rho4,
-        limits: limits.values(),
-        reference: &reference,
-        reference_riccati: &reference_riccati,
-        reference_j1: ref_metrics.j1,
-        reference_j4: ref_metrics.j4,
+    // The SDP scaled by the LQR design `reference`.
+    let sdp = |reference: &Pass| -> Result<crate::sdp::Solution, ModelError> {
+        let ref_metrics = metrics(&sys, base, &gain_of(reference), &reference.cov);
+        let cov = &l * &reference.cov * l.transpose();
+        let cov = (&cov + cov.transpose()) * 0.5;
+        let s = reference
+            .riccati
+            .as_ref()
+            .expect("an active pass has a Riccati solution");
+        let s = t.transpose() * s * &t;
+        let s = (&s + s.transpose()) * 0.5;
+        let problem = crate::sdp::Problem {
+            f: &f,
+            g: &g,
+            w: &w,
+            acc: &acc,
+            acc_u: 1.0 / base.vehicle.sprung_mass,
+            e_q: &e_q,
+            e_t: &e_t,
+            rho1: base.weights.rho1,
+            rho4: base.weights.rho4,
+            limits: limits.values(),
+            reference: &cov,
+            reference_riccati: &s,
+            reference_j1: ref_metrics.j1,
+            reference_j4: ref_metrics.j4,
+        };
+        crate::sdp::solve(&problem).map_err(|failure| match failure {
+            crate::sdp::Failure::Infeasible(which) => infeasible(limits, &which, iteration),
+            crate::sdp::Failure::Reference => ModelError::SdpFailed {
+                iteration,
+                reason: "the reference design's covariance is not positive definite".to_string(),
+            },
+            crate::sdp::Failure::Solver(status) => ModelError::SdpFailed {
+                iteration,
+                reason: format!("Clarabel ended with status {status:?}"),
+            },
+        })
     };
-    let solution = crate::sdp::solve(&problem).map_err(|failure| match failure {
-        crate::sdp::Failure::Infeasible(which) => infeasible(limits, &which, iteration),
-        crate::sdp::Failure::Reference => ModelError::SdpFailed {
-            iteration,
-            reason: "the reference design's covariance is not positive definite".to_string(),
-        },
-        crate::sdp::Failure::Solver(status) => ModelError::SdpFailed {
-            iteration,
-            reason: format!("Clarabel ended with status {status:?}"),
-        },
+    let reference = lqr(start, riccati)?;
+    let mut solution = sdp(&reference)?;
+    let ref_riccati = reference.riccati.as_ref();
+    let raw = Multipliers::from_array(solution.multipliers);
+    let m = multipliers_of(
+        base,
+        eq,
+        regime,
+        noise,
+        ref_riccati,
+        iteration,
+        limits,
+        Some(raw),
+    )
+    .map_err(|e| match e {
+        ModelError::DualNotConverged { .. } | ModelError::Infeasible { .. } => {
+            ModelError::SdpFailed {
+                iteration,
+                reason: format!("its multipliers do not refine to a KKT point ({e})"),
+            }
+        }
+        e => e,
     })?;
-    let [rho2, rho3, rho_u] = solution.multipliers;
-    let m = Multipliers { rho2, rho3, rho_u };
+    let polished = lqr(m, ref_riccati)?;
+    let k = gain_of(&polished);
+    let best = metrics(&sys, base, &k, &polished.cov);
+    let objective = base.weights.rho1 * best.j1 + base.weights.rho4 * best.j4;
+    let scale = objective_scale(limits, objective);
+    let far = (0..3).any(|i| {
+        let floor = REFERENCE_FLOOR * scale[i];
+        let (a, b) = (start.as_array()[i].max(floor), raw.as_array()[i].max(floor));
+        a.max(b) > REFERENCE_FAR * a.min(b)
+    });
+    if far {
+        // Should the second solve fail, the first one's solution is checked.
+        if let Ok(again) = sdp(&polished) {
+            solution = again;
+        }
+    }
+    // The SDP's own design: its covariance by a Lyapunov solve of its closed loop.
     let closed = &f - &g * &solution.gain;
     let lyap = covariance(&closed, &w).map_err(|source| {
         solver_error(
@@ -726,8 +791,27 @@ fn sdp_pass(
             source,
         )
     })?;
-    let mut cov = &t * &lyap.p * t.transpose();
-    cov = (&cov + cov.transpose()) * 0.5;
+    let cov_sdp = &t * &lyap.p * t.transpose();
+    let cov_sdp = (&cov_sdp + cov_sdp.transpose()) * 0.5;
+    let mut k_sdp = [0.0; STATES];
+    k_sdp.copy_from_slice((&solution.gain * &l).as_slice());
+    let own = metrics(&sys, base, &k_sdp, &cov_sdp);
+    let design = |m: &Metrics, gain, multipliers: [f64; 3]| crate::sdp::Design {
+        objective: base.weights.rho1 * m.j1 + base.weights.rho4 * m.j4,
+        variances: [m.j2, m.j3, m.j4],
+        gain,
+        multipliers,
+    };
+    let check = crate::sdp::Check::of(
+        &design(&own, &k_sdp, solution.multipliers),
+        &design(&best, &k, m.as_array()),
+        &polished.cov,
+        limits.values(),
+        scale,
+    );
+    check
+        .accept()
+        .map_err(|reason| ModelError::SdpFailed { iteration, reason })?;
     let sdp_report = SolverReport {
         status: if solution.status == clarabel::solver::SolverStatus::Solved {
             ridelab_solver::Status::Converged
@@ -738,14 +822,19 @@ fn sdp_pass(
     };
     let pass = Pass {
         sys: Some(System::new(&with_multipliers(base, m), eq)),
-        gain: Some(&solution.gain * &l),
-        // The reference design's: the warm start of the next pass's reference.
-        riccati: Some(ref_riccati),
-        cov,
-        solver: SolverReport::of_lyap(&lyap).worst(sdp_report),
+        solver: polished.solver.worst(sdp_report),
+        gain: polished.gain,
+        riccati: polished.riccati,
+        cov: polished.cov,
     };
     Ok((pass, m))
 }
+
+/// A pass's reference design is far from the SDP's solution when a multiplier differs by
+/// more than this factor (each taken at least [`REFERENCE_FLOOR`] of its scale: a weight far
+/// below its scale barely moves the design).
+const REFERENCE_FAR: f64 = 2.0;
+const REFERENCE_FLOOR: f64 = 1e-2;
 
 /// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`].
 fn iterate(

@@ -52,13 +52,18 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 use ridelab_lapack as _;
 
-/// Clarabel's tolerances on the duality gap and the primal and dual residuals (of the
-/// scaled problem): tighter than its default 1e-8. The optimum is flat in the gain (the
-/// objective is stationary in K), so a gap of 1e-10 leaves the gain accurate to about 1e-6
-/// in the covariance-weighted norm, the variances and the objective to about 1e-9; at
-/// 1e-11 and below Clarabel's primal residual stalls near 1e-11 and it reports
-/// `AlmostSolved`.
+/// Clarabel's tolerance on the duality gap (absolute and relative, of the scaled problem):
+/// tighter than its default 1e-8. The optimum is flat in the gain (the objective is
+/// stationary in K), so a gap of 1e-10 leaves the gain accurate only to about 1e-6 in the
+/// covariance-weighted norm (up to 2e-5 where the optimum is flat), the objective and the
+/// variances to about 1e-9; the polish of `evaluate.rs` removes that noise ([`Check`]).
 pub const TOLERANCE: f64 = 1e-10;
+
+/// Clarabel's tolerance on the primal and dual residuals: its primal residual stalls between
+/// 1e-10 and 1e-8 on some limit pairs at rho4 = 0, where a tolerance of 1e-10 ended one
+/// solve in eight `AlmostSolved`; at 1e-9 one in three hundred does, each in a pass whose
+/// reference was far from the solution (which is solved again, `evaluate.rs`).
+pub const FEASIBILITY: f64 = 1e-9;
 
 /// Interior-point iteration limit (Clarabel's default; the scaled problem takes 15-20).
 pub const MAX_ITERATIONS: u32 = 200;
@@ -118,6 +123,112 @@ pub(crate) enum Failure {
     Reference,
     /// Clarabel ended without a solution or certificate.
     Solver(SolverStatus),
+}
+
+/// How far the SDP's own design (gain `K_sdp`, multipliers `l_sdp`) lies from the KKT
+/// point it is polished to (`K*`, `l*`): relative distances, each accepted within its window
+/// by [`Check::accept`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Check {
+    /// The SDP design's suboptimality in the Lagrangian at `l*`, `(L(K_sdp, l*) - L(K*,
+    /// l*)) / J0(K*)` with `L(K, l) = J0(K) + sum l_i (E_i(K) - limit_i^2)` and `J0 = rho1
+    /// E[y1''^2] + rho4 E[u^2]`: `K*` minimizes `L(., l*)`, so this is the SDP's error in
+    /// the quantity it optimizes (`L(K*, l*) = J0(K*)` by complementarity).
+    pub lagrangian: f64,
+    /// `|J0(K_sdp) / J0(K*) - 1|`.
+    pub objective: f64,
+    /// The largest `|E_i(K_sdp) / limit_i^2 - 1|` over the limits with a positive
+    /// multiplier, and of `E_i(K_sdp) / limit_i^2 - 1` over the others.
+    pub variances: f64,
+    /// `sqrt(d P d') / sqrt(K* P K*')`, `d = K_sdp - K*`, `P` the covariance of `K*`.
+    pub gain: f64,
+    /// The largest `|l_sdp,i - l*_i| / max(l*_i, scale_i)`, the scale the objective over
+    /// the limit squared.
+    pub multipliers: f64,
+}
+
+/// The SDP's design must be optimal to this in the Lagrangian (relative to the objective):
+/// the SDP solves to a gap of [`TOLERANCE`] in its scaled objective.
+pub const AGREEMENT: f64 = 1e-6;
+
+/// ... and agree with the KKT point to this in its objective, its limited variances, its
+/// gain (the RMS force difference over the RMS force) and its multipliers. These are first
+/// order in the gain's error, which the SDP's gap bounds only to about its square root,
+/// and less where the optimum is flat: along the slow hysteretic direction, and in a limit
+/// whose multiplier is far below its scale. Over a grid of limit pairs at rho4 = 0 and
+/// 1e-6 the largest distances were 2e-4 (gain), 6e-4 (variances), 7e-5 (multipliers) and
+/// 1e-6 (objective); the Lagrangian's was 1e-9 (`tests/constrained.rs`).
+pub const NEIGHBOURHOOD: f64 = 1e-3;
+
+/// One design's objective, limited variances and gain.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Design<'a> {
+    pub objective: f64,
+    pub variances: [f64; 3],
+    pub gain: &'a [f64],
+    pub multipliers: [f64; 3],
+}
+
+impl Check {
+    /// The distances of the SDP's design `own` from the polished one `best` (of
+    /// covariance `p`), with the `limits` and the multipliers' `scale`.
+    pub fn of(
+        own: &Design<'_>,
+        best: &Design<'_>,
+        p: &DMatrix<f64>,
+        limits: [Option<f64>; 3],
+        scale: [f64; 3],
+    ) -> Self {
+        let quad = |v: &[f64]| -> f64 {
+            let mut s = 0.0;
+            for i in 0..v.len() {
+                for j in 0..v.len() {
+                    s += v[i] * p[(i, j)] * v[j];
+                }
+            }
+            s.max(0.0)
+        };
+        let d: Vec<f64> = own.gain.iter().zip(best.gain).map(|(a, b)| a - b).collect();
+        let mut lagrangian = own.objective - best.objective;
+        let mut variances = 0.0_f64;
+        let mut multipliers = 0.0_f64;
+        for i in 0..3 {
+            let Some(limit) = limits[i] else { continue };
+            let target = limit * limit;
+            let l = best.multipliers[i];
+            lagrangian += l * (own.variances[i] - target) - l * (best.variances[i] - target);
+            let off = own.variances[i] / target - 1.0;
+            variances = variances.max(if l > 0.0 { off.abs() } else { off });
+            multipliers = multipliers.max((own.multipliers[i] - l).abs() / l.max(scale[i]));
+        }
+        Self {
+            lagrangian: lagrangian / best.objective,
+            objective: (own.objective / best.objective - 1.0).abs(),
+            variances,
+            gain: (quad(&d) / quad(best.gain)).sqrt(),
+            multipliers,
+        }
+    }
+
+    /// `Err` naming the first distance out of its window ([`AGREEMENT`] for the
+    /// Lagrangian, [`NEIGHBOURHOOD`] for the rest); NaN fails.
+    pub fn accept(&self) -> Result<(), String> {
+        for (what, value, window) in [
+            ("Lagrangian", self.lagrangian.abs(), AGREEMENT),
+            ("objective", self.objective, NEIGHBOURHOOD),
+            ("limited variances", self.variances, NEIGHBOURHOOD),
+            ("gain", self.gain, NEIGHBOURHOOD),
+            ("multipliers", self.multipliers, NEIGHBOURHOOD),
+        ] {
+            if value.is_nan() || value > window {
+                return Err(format!(
+                    "its design's {what} differ by {value:e} (relative) from the KKT point \
+                     near it, beyond the SDP's accuracy ({window:e})"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Position of entry `(i, j)`, `i <= j`, in the upper triangle by columns (Clarabel's
@@ -263,7 +374,7 @@ pub(crate) fn solve(problem: &Problem<'_>) -> Result<Solution, Failure> {
         max_iter: MAX_ITERATIONS,
         tol_gap_abs: TOLERANCE,
         tol_gap_rel: TOLERANCE,
-        tol_feas: TOLERANCE,
+        tol_feas: FEASIBILITY,
         ..DefaultSettings::default()
     };
     let zero = CscMatrix::zeros((nx, nx));

@@ -38,16 +38,22 @@ fn gain_difference(a: &Evaluation, b: &Evaluation) -> f64 {
     (quad(&d) / quad(&b.gain)).sqrt()
 }
 
-/// Both methods at `limits`, which they must agree on: objective and the limited RMS
-/// values to 1e-6, the other RMS values and the gain to 1e-5 (the objective is stationary in the gain, so the SDP's gap of 1e-10
-/// fixes the gain only to about its square root: 1e-6 to 3e-6 here), the multipliers to 1e-4 of the larger of their value and their natural scale (the
-/// objective over the limit squared: a multiplier far below it is fixed by the SDP only to
-/// the solver's accuracy on that scale).
+/// Both methods at `limits`, which they must agree on to 1e-6 (relative): the objective,
+/// the four RMS values, the gain (in the norm of [`gain_difference`]) and the multipliers
+/// (relative to the larger of their value and 1e-3 of their natural scale, the objective
+/// over the limit squared: a multiplier far below its scale barely moves the design, and
+/// is fixed only to the KKT tolerance over its small influence). Both iterate to the same
+/// fixed point: each pass of `sdp` is the KKT point near the SDP's solution, accepted only
+/// when the SDP's own design is within its accuracy of it (`ridelab_model::sdp`'s check:
+/// Lagrangian, objective and limited variances to 1e-6, gain and multipliers to 1e-3), so
+/// every pass of every case here also checks the SDP itself against the KKT point.
+/// Returns the largest relative differences (objective, RMS values, gain, multipliers).
 fn agree(params: &Params, model: ModelKind, limits: &Limits, tag: &str) -> [f64; 4] {
     let s = Settings::default();
-    let d = evaluate_constrained(params, model, limits, Method::Dual, &s).unwrap();
+    let d = evaluate_constrained(params, model, limits, Method::Dual, &s)
+        .unwrap_or_else(|e| panic!("{tag}: dual: {e}"));
     let c = evaluate_constrained(params, model, limits, Method::Sdp, &s)
-        .unwrap_or_else(|e| panic!("{tag}: {e}"));
+        .unwrap_or_else(|e| panic!("{tag}: sdp: {e}"));
     assert!(d.evaluation.report.converged(), "{tag}: dual");
     assert!(
         c.evaluation.report.converged(),
@@ -55,49 +61,52 @@ fn agree(params: &Params, model: ModelKind, limits: &Limits, tag: &str) -> [f64;
         c.evaluation.report
     );
     assert_eq!(c.method, Method::Sdp);
-    // The SDP's gain carries an error of about 1e-6 into every pass, so the iteration to a
-    // change of 1e-10 may take more passes than the dual method's; bounded all the same.
-    assert!(
-        c.evaluation.report.iterations <= 40,
-        "{tag}: {} passes (dual: {})",
+    // The polished passes move the coefficients as the dual method's do.
+    let (nc, nd) = (
         c.evaluation.report.iterations,
-        d.evaluation.report.iterations
+        d.evaluation.report.iterations,
     );
+    assert!(nc <= nd + 2, "{tag}: {nc} passes (dual: {nd})");
     let (a, b) = (&c.evaluation.metrics, &d.evaluation.metrics);
-    let errors = [
-        rel(c.objective, d.objective),
-        rel(a.rms_stroke(), b.rms_stroke())
-            .max(rel(a.rms_tyre_deflection(), b.rms_tyre_deflection())),
-        rel(a.rms_acceleration(), b.rms_acceleration())
-            .max(rel(a.rms_control_force(), b.rms_control_force())),
-        gain_difference(&c.evaluation, &d.evaluation),
+    let rms = [
+        rel(a.rms_stroke(), b.rms_stroke()),
+        rel(a.rms_tyre_deflection(), b.rms_tyre_deflection()),
+        rel(a.rms_acceleration(), b.rms_acceleration()),
+        if b.j4 > 0.0 {
+            rel(a.rms_control_force(), b.rms_control_force())
+        } else {
+            a.j4
+        },
     ];
-    assert!(errors[0] <= 1e-6, "{tag}: objective {errors:?}");
-    assert!(
-        errors[1] <= 1e-6,
-        "{tag}: RMS stroke, tyre deflection {errors:?}"
-    );
-    // Acceleration and force are first order in the gain's error (the objective, their
-    // weighted sum, is not): 1e-7 to 3e-6 here.
-    assert!(
-        errors[2] <= 1e-5,
-        "{tag}: RMS acceleration, force {errors:?}"
-    );
-    assert!(errors[3] <= 1e-5, "{tag}: gain {errors:?}");
     let lim = limits.values();
     let (ms, md) = (c.multipliers, d.multipliers);
+    let mut multipliers = 0.0_f64;
     for (i, (x, y)) in [(ms.rho2, md.rho2), (ms.rho3, md.rho3), (ms.rho_u, md.rho_u)]
         .into_iter()
         .enumerate()
     {
-        let scale = lim[i].map_or(0.0, |v| d.objective / (v * v));
-        assert!(
-            (x - y).abs() <= 1e-4 * y.max(scale),
-            "{tag}: multiplier {i}: sdp {x:e}, dual {y:e} (scale {scale:e})"
-        );
         if y == 0.0 {
-            assert_eq!(x, 0.0, "{tag}: an inactive limit's multiplier");
+            assert_eq!(x, 0.0, "{tag}: an inactive limit's multiplier {i}");
         }
+        let scale = lim[i].map_or(0.0, |v| d.objective / (v * v));
+        if y > 0.0 {
+            multipliers = multipliers.max((x - y).abs() / y.max(1e-3 * scale));
+        }
+    }
+    let errors = [
+        rel(c.objective, d.objective),
+        rms.iter().fold(0.0_f64, |m, &v| m.max(v)),
+        gain_difference(&c.evaluation, &d.evaluation),
+        multipliers,
+    ];
+    for (what, e) in ["objective", "RMS values", "gain", "multipliers"]
+        .iter()
+        .zip(errors)
+    {
+        assert!(
+            e <= 1e-6,
+            "{tag}: {what} {errors:?} (sdp {ms:?}, dual {md:?})"
+        );
     }
     errors
 }
@@ -304,4 +313,74 @@ fn sdp_agrees_with_dual_on_the_reduced_regimes() {
         let errors = agree(&p, ModelKind::Nonlinear, &limits, &tag);
         eprintln!("{tag}: {errors:?}");
     }
+}
+
+/// The paper report's frontier pair that the dual search once failed (rho4 = 0, V = 20 m/s,
+/// tyre deflection <= 1.4 mm, stroke <= 1.5 mm): the tyre limit is met with room to spare,
+/// so its multiplier is zero, while the stroke's cannot be (with rho4 = 0 the design
+/// without a stroke weight does not exist: cheap control). The design must be the one of
+/// the stroke limit alone, and the SDP must agree.
+#[test]
+fn the_frontier_pair_with_a_loose_tyre_limit_at_rho4_zero_is_solved() {
+    let s = Settings::default();
+    let mut p = Params::default();
+    p.set("weights.rho4", 0.0).unwrap();
+    p.set("road.velocity", 20.0).unwrap();
+    let limits = Limits {
+        stroke: Some(1.5e-3),
+        tyre_deflection: Some(1.4e-3),
+        control_force: None,
+    };
+    let c = evaluate_constrained(&p, ModelKind::Nonlinear, &limits, Method::Dual, &s).unwrap();
+    assert!(c.evaluation.report.converged(), "{:?}", c.evaluation.report);
+    assert!(c.evaluation.report.iterations <= 10);
+    assert_eq!(c.multipliers.rho3, 0.0, "{:?}", c.multipliers);
+    assert!(c.multipliers.rho2 > 0.0);
+    let m = &c.evaluation.metrics;
+    assert!(
+        rel(m.j2, 1.5e-3 * 1.5e-3) <= 1e-8,
+        "the stroke limit is met"
+    );
+    assert!(m.rms_tyre_deflection() < 1.4e-3, "the tyre limit holds");
+    let alone = Limits {
+        tyre_deflection: None,
+        ..limits
+    };
+    let a = evaluate_constrained(&p, ModelKind::Nonlinear, &alone, Method::Dual, &s).unwrap();
+    assert!(a.evaluation.report.converged());
+    assert!(
+        rel(c.objective, a.objective) <= 1e-9,
+        "{} {}",
+        c.objective,
+        a.objective
+    );
+    assert!(rel(c.multipliers.rho2, a.multipliers.rho2) <= 1e-6);
+    let errors = agree(&p, ModelKind::Nonlinear, &limits, "frontier pair");
+    eprintln!("frontier pair: {errors:?}");
+}
+
+/// Across a grid of limit pairs at rho4 = 0 (the least RMS acceleration), the paper
+/// report's frontier pairs among them, with both limits active, one, and the tyre limit
+/// loose: the dual search solves each, every limit holds, and the SDP agrees to 1e-6.
+#[test]
+fn sdp_agrees_with_dual_across_limit_pairs_at_rho4_zero() {
+    let mut p = Params::default();
+    p.set("weights.rho4", 0.0).unwrap();
+    p.set("road.velocity", 20.0).unwrap();
+    let mut worst = [0.0_f64; 4];
+    for tyre in [1.1e-3, 1.25e-3, 1.4e-3, 2e-3] {
+        for stroke in [1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3, 8e-3] {
+            let limits = Limits {
+                stroke: Some(stroke),
+                tyre_deflection: Some(tyre),
+                control_force: None,
+            };
+            let tag = format!("tyre {tyre}, stroke {stroke}");
+            let errors = agree(&p, ModelKind::Nonlinear, &limits, &tag);
+            for (w, e) in worst.iter_mut().zip(errors) {
+                *w = w.max(e);
+            }
+        }
+    }
+    eprintln!("rho4 = 0 grid, largest differences: {worst:?}");
 }
