@@ -10,11 +10,24 @@
 //! is found as the root of the KKT system: for the active limits, `E_i(l) = limit_i^2`,
 //! solved by Newton's method in `ln l` (the variances fall by decades as the multipliers
 //! grow by decades, so the system is nearly linear there) with a finite-difference
-//! Jacobian and a backtracking step on the residual norm; a multiplier that falls below
-//! [`INACTIVE_BELOW`] of its scale leaves the active set, and a violated limit joins it.
+//! Jacobian and a backtracking step on the residual norm. A violated limit joins the
+//! active set. A multiplier heading for zero leaves it only when its limit holds with that
+//! multiplier zero (and that design exists): ln l cannot reach zero, and as a weight stops
+//! mattering its column of the Jacobian vanishes into rounding and spoils the other
+//! multipliers' steps; the test makes each such change a step up the dual function. When
+//! Newton's method stalls all the same, every active set is tried in turn and the first KKT
+//! point is the answer (any KKT point of the concave dual is its maximizer).
+//!
+//! **rho4 = 0.** The objective is then the RMS acceleration alone, and the design without a
+//! stroke weight does not exist: cheap control cancels the suspension force and leaves the
+//! body floating (a double integrator no noise-free weight observes), so the Riccati
+//! equation has no stabilizing solution at `l2 = 0`. The search treats a design that fails
+//! as a point it does not step to, and never drops a multiplier to such a point; a start
+//! without a design (all multipliers zero) is moved to every limit at its scale.
 //!
 //! The equivalent-linearization iteration ([`crate::evaluate_constrained`]) runs this once
-//! per pass, warm-started from the previous pass's multipliers.
+//! per pass, warm-started from the previous pass's multipliers (the `sdp` method from the
+//! SDP's, as its polish).
 
 use crate::ModelError;
 
@@ -28,7 +41,9 @@ pub enum Method {
     #[default]
     Dual,
     /// The LMI form in `P` and `Y = K P`, solved by Clarabel's PSD cone (`sdp.rs`); the
-    /// multipliers are its dual variables.
+    /// multipliers are its dual variables. Each pass's solution is polished to the KKT
+    /// point near it, which is kept only when the SDP's own design agrees with it to the
+    /// SDP's accuracy (`sdp.rs`: polish and check).
     Sdp,
 }
 
@@ -108,12 +123,13 @@ impl Multipliers {
     }
 }
 
-/// A multiplier below this fraction of its scale is zero: its limit is not active.
+/// A multiplier below this fraction of its scale barely moves the design: with its limit
+/// met, it is tested for leaving the active set at every Newton iteration.
 pub const INACTIVE_BELOW: f64 = 1e-9;
 
 /// A multiplier that falls below this fraction of its scale with its limit met is tested
-/// for leaving the active set (the test is repeated at each further factor of
-/// [`DROP_TEST_STEP`] down to [`INACTIVE_BELOW`]).
+/// for leaving the active set; a failed test is repeated at each further factor of
+/// [`DROP_TEST_STEP`] down to [`INACTIVE_BELOW`].
 const DROP_TEST_BELOW: f64 = 1e-3;
 const DROP_TEST_STEP: f64 = 1e-3;
 

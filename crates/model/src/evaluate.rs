@@ -434,18 +434,18 @@ pub struct ConstrainedEvaluation {
 }
 
 /// Evaluates the constrained optimal controller of a design point under `limits`, each
-/// pass's optimum found by `method`. With [`Method::Sdp`] the gain comes from the SDP and
-/// the covariance from a Lyapunov solve of its closed loop; the evaluation's `riccati` is
-/// then that of the last pass's reference design (the LQR design at the previous pass's
-/// multipliers, which scales the SDP), not of the SDP's gain, and its solver report
-/// includes the SDP's residual (Clarabel's reduced accuracy, `AlmostSolved`, makes it
-/// `Inaccurate`).
+/// pass's optimum found by `method`. With [`Method::Sdp`] each pass's design is the LQR
+/// design at the KKT multipliers polished from the SDP's, accepted only when the SDP's own
+/// design agrees with it to the SDP's accuracy (`sdp.rs`: polish and check); its solver
+/// report includes the SDP's residual (Clarabel's reduced accuracy, `AlmostSolved`, in the
+/// deciding pass makes it `Inaccurate`).
 ///
 /// # Errors
 ///
 /// As [`evaluate`]; no limit (`InvalidLimit`); limits that no stabilizing controller meets
 /// (`Infeasible`); multipliers not found (`DualNotConverged`); an SDP that ends without a
-/// solution (`SdpFailed`).
+/// solution, or whose solution is not within its accuracy of the KKT point near it
+/// (`SdpFailed`).
 pub fn evaluate_constrained(
     params: &Params,
     model: ModelKind,

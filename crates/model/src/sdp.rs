@@ -38,6 +38,24 @@
 //! decoupled hysteretic state at alpha = 1, and z = -c_h q at gamma = 0), so that the
 //! reference covariance is positive definite.
 //!
+//! **Polish and check.** An interior-point solution at a gap of [`TOLERANCE`] fixes the
+//! objective and the variances to about 1e-9 but the gain, in which the objective is
+//! stationary, only to about 1e-6 (up to 2e-5 where the optimum is flat: along the slow
+//! hysteretic direction, or in a limit whose multiplier is far below its scale), and that
+//! noise kept the equivalent-linearization iteration from settling at its tolerance of
+//! 1e-10 (24 passes where the dual method takes 5, or no convergence at all at rho4 = 0).
+//! So the caller (`evaluate.rs`, `sdp_pass`) polishes each pass's solution: for the SDP's
+//! multipliers the exact optimum is the LQR design at those weights, and Newton's method
+//! on the KKT equations from them (the dual search of [`crate::constrained`]) removes the
+//! multipliers' noise. The polished design is the pass's only if the SDP's own design
+//! agrees with it to the SDP's accuracy ([`Check`]): within [`AGREEMENT`] in the
+//! Lagrangian, the quantity the SDP optimizes, and within [`NEIGHBOURHOOD`] in objective,
+//! variances, gain and multipliers; otherwise the pass fails (`SdpFailed`). The SDP thus
+//! decides the design and the multipliers to its accuracy, independently of the dual
+//! method, and the polish refines them below it; the two methods then agree to the
+//! iteration's tolerance, and every pass of the `sdp` method checks the KKT point it returns
+//! against an interior-point solution of the LMI form.
+//!
 //! ## Reference
 //!
 //! Boyd, El Ghaoui, Feron & Balakrishnan, *Linear Matrix Inequalities in System and
@@ -489,4 +507,49 @@ fn csc(columns: &[Vec<f64>], m: usize) -> CscMatrix<f64> {
         colptr.push(rowval.len());
     }
     CscMatrix::new(m, columns.len(), colptr, rowval, nzval)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two designs on two states with `P = I`: the distances have their closed forms, and
+    /// the first one out of its window is named.
+    #[test]
+    fn the_check_measures_the_sdps_design_against_the_kkt_point() {
+        let p = DMatrix::identity(2, 2);
+        let limits = [Some(1.0), Some(2.0), None];
+        let best = Design {
+            objective: 1.0,
+            variances: [1.0, 3.0, 0.0],
+            gain: &[3.0, 4.0],
+            multipliers: [0.5, 0.0, 0.0],
+        };
+        let own = Design {
+            objective: 1.0 + 1e-7,
+            variances: [1.0 - 2e-7, 3.0, 0.0],
+            gain: &[3.0, 4.0 + 5e-4],
+            multipliers: [0.5 + 1e-4, 0.0, 0.0],
+        };
+        let check = Check::of(&own, &best, &p, limits, [1.0; 3]);
+        // L(K_sdp, l*) - J0(K*) = 1e-7 + 0.5 (-2e-7).
+        assert!(check.lagrangian.abs() < 1e-15, "{check:?}");
+        assert!((check.objective - 1e-7).abs() < 1e-15);
+        assert!((check.variances - 2e-7).abs() < 1e-15);
+        assert!((check.gain - 1e-4).abs() < 1e-12);
+        // Relative to the larger of the multiplier (0.5) and its scale (1).
+        assert!((check.multipliers - 1e-4).abs() < 1e-12);
+        assert_eq!(check.accept(), Ok(()));
+        let off = Check {
+            gain: 2.0 * NEIGHBOURHOOD,
+            ..check
+        };
+        let reason = off.accept().unwrap_err();
+        assert!(reason.contains("gain"), "{reason}");
+        let nan = Check {
+            lagrangian: f64::NAN,
+            ..check
+        };
+        assert!(nan.accept().unwrap_err().contains("Lagrangian"));
+    }
 }

@@ -1385,8 +1385,8 @@ fn frontier(
                     active.push((s, c.evaluation.metrics.rms_acceleration()));
                 }
                 Ok(_) | Err(ridelab_model::ModelError::Infeasible { .. }) => infeasible += 1,
-                // With rho4 = 0 a limit's multiplier cannot be zero (the unlimited design
-                // does not exist); the dual search can fail near such a pair.
+                // A search that fails otherwise is counted, not hidden (none does at the
+                // shipped studies' pairs, rho4 = 0 included: crates/model/tests/constrained.rs).
                 Err(_) => unsolved += 1,
             }
             let problem = PassiveProblem::new(*params).map(|mut p| {
