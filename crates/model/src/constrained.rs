@@ -11,12 +11,17 @@
 //! solved by Newton's method in `ln l` (the variances fall by decades as the multipliers
 //! grow by decades, so the system is nearly linear there) with a finite-difference
 //! Jacobian and a backtracking step on the residual norm. A violated limit joins the
-//! active set. A multiplier heading for zero leaves it only when its limit holds with that
-//! multiplier zero (and that design exists): ln l cannot reach zero, and as a weight stops
-//! mattering its column of the Jacobian vanishes into rounding and spoils the other
-//! multipliers' steps; the test makes each such change a step up the dual function. When
-//! Newton's method stalls all the same, every active set is tried in turn and the first KKT
-//! point is the answer (any KKT point of the concave dual is its maximizer).
+//! active set at the multiplier that meets it with the others held (the dual function's
+//! maximum along that multiplier: a one-dimensional root, bracketed in decades). A
+//! multiplier heading for zero leaves it only when its limit holds with that multiplier
+//! zero (and that design exists): ln l cannot reach zero, and as a weight stops mattering
+//! its column of the Jacobian vanishes into rounding and spoils the other multipliers'
+//! steps; the test makes each such change a step up the dual function. When Newton's method
+//! stalls all the same, sweeps of coordinate ascent (each multiplier in turn set to the
+//! dual function's maximum along it, globally convergent on the concave dual) bring the
+//! multipliers near the maximizer and its active set, and Newton's method starts again
+//! from there. Any KKT point of the concave dual is its maximizer, and the search returns
+//! only KKT points.
 //!
 //! **rho4 = 0.** The objective is then the RMS acceleration alone, and the design without a
 //! stroke weight does not exist: cheap control cancels the suspension force and leaves the
@@ -137,13 +142,30 @@ const DROP_TEST_STEP: f64 = 1e-3;
 /// would need an unbounded weight on it.
 const INFEASIBLE_ABOVE: f64 = 1e12;
 
-/// The KKT residual (relative, `|E_i / limit_i^2 - 1|`) at which the multipliers are
-/// accepted.
+/// The KKT residual (relative, `|E_i / limit_i^2 - 1|`) at which Newton's method stops.
 pub const TOLERANCE: f64 = 1e-11;
 
-/// Newton iterations of one active set, and changes of the active set.
+/// A Newton's method that stalls (no step reduces the residual) below this residual has
+/// reached the variances' rounding level, and its multipliers are accepted: on slow roads
+/// (V = 5 m/s) the Riccati and Lyapunov solutions carry relative errors of about 1e-11.
+pub const ROUNDING: f64 = 1e-9;
+
+/// Newton iterations of one active set, and changes of the active set (each Newton stall
+/// followed by sweeps of coordinate ascent counts as one).
 const NEWTON_LIMIT: usize = 60;
-const ACTIVE_SET_CHANGES: usize = 8;
+const ACTIVE_SET_CHANGES: usize = 12;
+
+/// The coordinate maximization of [`Search::line`]: its step in `ln l` while bracketing (a
+/// decade), its iteration limit, and its tolerance on `|ln(E_i / limit_i^2)|` for a limit
+/// joining the active set and within the sweeps of coordinate ascent, which stop at a KKT
+/// residual of [`SWEEP_TOLERANCE`] or after [`SWEEPS`] sweeps (Newton's method then takes
+/// over).
+const DECADE: f64 = std::f64::consts::LN_10;
+const LINE_LIMIT: usize = 60;
+const ENTER_TOLERANCE: f64 = 1e-2;
+const LINE_TOLERANCE: f64 = 1e-3;
+const SWEEP_TOLERANCE: f64 = 1e-2;
+const SWEEPS: usize = 50;
 
 /// Relative step in `ln l` of the finite-difference Jacobian.
 const JACOBIAN_STEP: f64 = 1e-5;
@@ -169,6 +191,14 @@ impl From<ModelError> for DualFailure {
     }
 }
 
+/// How a coordinate maximization ([`Search::line`]) ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Line {
+    Done,
+    /// The limit is violated even at [`INFEASIBLE_ABOVE`] times its scale.
+    Unbounded,
+}
+
 /// How Newton's method on one active set ended.
 #[derive(Debug)]
 enum Newton {
@@ -182,6 +212,15 @@ enum Newton {
     Stalled(f64),
     /// The multipliers of these violated limits grow without bound.
     Unbounded(Vec<usize>),
+}
+
+/// How Newton's method ends where no step helps: at a residual below [`ROUNDING`], converged.
+fn stalled(residual: f64) -> Newton {
+    if residual <= ROUNDING {
+        Newton::Converged
+    } else {
+        Newton::Stalled(residual)
+    }
 }
 
 /// The search of [`solve`]: the targets (limits squared), the scales, and the oracle.
@@ -242,7 +281,7 @@ impl Search<'_, '_> {
                 return Ok(Newton::Converged);
             }
             if iteration >= NEWTON_LIMIT {
-                return Ok(Newton::Stalled(norm(&r)));
+                return Ok(stalled(norm(&r)));
             }
             // Jacobian of ln E_active with respect to ln l_active, by forward differences
             // (backward where the forward point has no design).
@@ -258,14 +297,14 @@ impl Search<'_, '_> {
                     }
                 }
                 let Some((rp, h)) = column else {
-                    return Ok(Newton::Stalled(norm(&r)));
+                    return Ok(stalled(norm(&r)));
                 };
                 for row in 0..k {
                     jac[row * k + c] = (rp[row] - r[row]) / h;
                 }
             }
             let Some(step) = solve_dense(&jac, &r, k) else {
-                return Ok(Newton::Stalled(norm(&r)));
+                return Ok(stalled(norm(&r)));
             };
             // Backtracking on the residual norm, from the full Newton step (capped at a
             // factor of e^4 per iteration in each multiplier).
@@ -291,7 +330,7 @@ impl Search<'_, '_> {
                 t *= 0.5;
             }
             if !accepted {
-                return Ok(Newton::Stalled(norm(&r)));
+                return Ok(stalled(norm(&r)));
             }
             let unbounded: Vec<usize> = active
                 .iter()
@@ -319,13 +358,163 @@ impl Search<'_, '_> {
         unreachable!("the loop returns")
     }
 
+    /// The dual function's maximum along multiplier `i`, the others held; `l` and `e` are
+    /// left there. The dual function is concave, so its slope in `l_i`, `E_i - limit_i^2`,
+    /// falls as `l_i` grows: the maximum is zero if the limit holds at `l_i = 0` (and that
+    /// design exists), and otherwise the root of `ln(E_i / limit_i^2)` in `ln l_i`, found
+    /// to `tolerance` by bracketing in decades and the Illinois variant of regula falsi.
+    /// A design that fails counts as violating the limit (with `rho4 = 0`, a stroke weight
+    /// too small for a design to exist). `Unbounded` when even [`INFEASIBLE_ABOVE`] times
+    /// the scale leaves the limit violated.
+    fn line(
+        &mut self,
+        i: usize,
+        l: &mut [f64; 3],
+        e: &mut [f64; 3],
+        tolerance: f64,
+    ) -> Result<Line, ModelError> {
+        let target = self.target[i];
+        let slope = |e: &[f64; 3]| (e[i] / target).ln();
+        if slope(e) <= 0.0 && (l[i] == 0.0 || self.try_drop(i, l, e)) {
+            return Ok(Line::Done);
+        }
+        if l[i] > 0.0 && slope(e).abs() <= tolerance {
+            return Ok(Line::Done);
+        }
+        let at = |u: f64, search: &mut Self| -> ([f64; 3], f64) {
+            let mut trial = *l;
+            trial[i] = u.exp();
+            match search.eval(trial) {
+                Ok(et) => (et, slope(&et)),
+                Err(_) => ([f64::INFINITY; 3], f64::INFINITY),
+            }
+        };
+        let floor = (INACTIVE_BELOW * self.scale[i]).ln();
+        let ceiling = (INFEASIBLE_ABOVE * self.scale[i]).ln();
+        let (mut u, (mut eu, mut pu)) = if l[i] > 0.0 {
+            (l[i].ln(), (*e, slope(e)))
+        } else {
+            let u = self.scale[i].ln();
+            (u, at(u, self))
+        };
+        // Bracket the root: `a` violates the limit (slope > 0), `b` meets it.
+        let (mut a, mut pa, mut b, mut pb, mut eb);
+        if pu > 0.0 {
+            (a, pa) = (u, pu);
+            let mut ea = eu;
+            loop {
+                u += DECADE;
+                if u > ceiling {
+                    l[i] = a.exp();
+                    *e = ea;
+                    return Ok(Line::Unbounded);
+                }
+                (eu, pu) = at(u, self);
+                if pu <= 0.0 {
+                    (b, pb, eb) = (u, pu, eu);
+                    break;
+                }
+                (a, pa, ea) = (u, pu, eu);
+            }
+        } else {
+            (b, pb, eb) = (u, pu, eu);
+            loop {
+                u -= DECADE;
+                if u < floor {
+                    // The limit holds at a negligible weight.
+                    l[i] = b.exp();
+                    *e = eb;
+                    self.try_drop(i, l, e);
+                    return Ok(Line::Done);
+                }
+                (eu, pu) = at(u, self);
+                if pu > 0.0 {
+                    (a, pa) = (u, pu);
+                    break;
+                }
+                (b, pb, eb) = (u, pu, eu);
+            }
+        }
+        // Illinois: regula falsi that halves the value at an end kept twice in a row.
+        let mut kept = 0_i32;
+        for _ in 0..LINE_LIMIT {
+            if pb.abs() <= tolerance || b - a <= f64::EPSILON * b.abs().max(1.0) {
+                break;
+            }
+            u = (a * pb - b * pa) / (pb - pa);
+            // Bisection where a failed design (an infinite slope) or rounding leaves the
+            // secant outside the bracket.
+            if !(u > a.min(b) && u < a.max(b)) {
+                u = 0.5 * (a + b);
+            }
+            (eu, pu) = at(u, self);
+            if pu > 0.0 {
+                (a, pa) = (u, pu);
+                if kept > 0 {
+                    pb *= 0.5;
+                }
+                kept = 1;
+            } else {
+                (b, pb, eb) = (u, pu, eu);
+                if kept < 0 {
+                    pa *= 0.5;
+                }
+                kept = -1;
+            }
+        }
+        // The end that meets the limit.
+        l[i] = b.exp();
+        *e = eb;
+        Ok(Line::Done)
+    }
+
+    /// Sweeps of coordinate ascent over the multipliers of `set` that are positive or whose
+    /// limit is violated, until the KKT residual is below [`SWEEP_TOLERANCE`] or
+    /// [`SWEEPS`] sweeps are done; `Unbounded` as [`Search::line`].
+    fn sweeps(
+        &mut self,
+        set: &[usize],
+        l: &mut [f64; 3],
+        e: &mut [f64; 3],
+    ) -> Result<Line, ModelError> {
+        for _ in 0..SWEEPS {
+            for &i in set {
+                if (l[i] > 0.0 || e[i] > self.target[i])
+                    && self.line(i, l, e, LINE_TOLERANCE)? == Line::Unbounded
+                {
+                    return Ok(Line::Unbounded);
+                }
+            }
+            if self.kkt_residual(set, l, e) <= SWEEP_TOLERANCE {
+                break;
+            }
+        }
+        Ok(Line::Done)
+    }
+
+    /// The KKT residual: `|ln(E_i / limit_i^2)|` for a positive multiplier, the violation
+    /// `ln(E_i / limit_i^2)` if positive for a zero one.
+    fn kkt_residual(&self, set: &[usize], l: &[f64; 3], e: &[f64; 3]) -> f64 {
+        set.iter()
+            .map(|&i| {
+                let r = (e[i] / self.target[i]).ln();
+                if l[i] > 0.0 {
+                    r.abs()
+                } else {
+                    r.max(0.0)
+                }
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Whether `l` (variances `e`) is a KKT point: the limits with a positive multiplier
-    /// met with equality to [`TOLERANCE`], the others met.
+    /// met with equality to [`ROUNDING`] (Newton's method aims at [`TOLERANCE`]), the
+    /// others met.
     fn is_kkt(&self, set: &[usize], l: &[f64; 3], e: &[f64; 3]) -> bool {
         set.iter().all(|&i| {
             let ratio = e[i] / self.target[i];
             if l[i] > 0.0 {
-                ratio.ln().abs() <= TOLERANCE
+                ratio.ln().abs() <= ROUNDING
             } else {
                 ratio <= 1.0
             }
@@ -341,10 +530,12 @@ impl Search<'_, '_> {
 /// constraint violation; the maximizer is its KKT point, and any KKT point is the
 /// maximizer. The search is an active-set method: Newton's method in `ln l` on the KKT
 /// equations of the active limits; a multiplier heading for zero leaves the set when its
-/// limit holds without it ([`Search::try_drop`]: a step that raises the dual function),
-/// a violated limit joins it. When that stalls, every active set is tried in turn, each
-/// by Newton's method from the best point so far, and the first KKT point found is the
-/// answer (a finite search, each candidate checked by the KKT conditions). A design that
+/// limit holds without it ([`Search::try_drop`]: a step that raises the dual function), a
+/// violated limit joins it at the multiplier that meets it with the others held
+/// ([`Search::line`]). When Newton's method stalls, sweeps of coordinate ascent (each
+/// multiplier in turn set to the dual function's maximum along it, by [`Search::line`]:
+/// globally convergent on the concave dual) bring the multipliers near the maximizer and
+/// identify its active set, and Newton's method starts again from there. A design that
 /// fails at some multipliers (with `rho4 = 0`, any design whose stroke weight is zero: its
 /// cheap-control limit does not exist) is a point the search does not step to.
 pub(crate) fn solve(
@@ -380,7 +571,7 @@ pub(crate) fn solve(
             search.eval(l)?
         }
     };
-    let mut stall = f64::INFINITY;
+    let mut residual = f64::INFINITY;
     for _ in 0..ACTIVE_SET_CHANGES {
         // The active set: limits with a positive multiplier, and violated ones.
         let active: Vec<usize> = set
@@ -391,13 +582,15 @@ pub(crate) fn solve(
         if active.is_empty() {
             return Ok((Multipliers::from_array(l), e));
         }
-        if active.iter().any(|&i| l[i] <= 0.0) {
-            for &i in &active {
-                if l[i] <= 0.0 {
-                    l[i] = scale[i];
-                }
+        // A violated limit joins at the multiplier that meets it with the others held.
+        for &i in &active {
+            if l[i] <= 0.0 && search.line(i, &mut l, &mut e, ENTER_TOLERANCE)? == Line::Unbounded {
+                return Err(DualFailure::Infeasible(held(&set, &l, &e, &target)));
             }
-            e = search.eval(l)?;
+        }
+        let active: Vec<usize> = set.iter().copied().filter(|&i| l[i] > 0.0).collect();
+        if active.is_empty() {
+            continue;
         }
         match search.newton(&active, &mut l, &mut e, true)? {
             Newton::Converged if search.is_kkt(&set, &l, &e) => {
@@ -406,93 +599,32 @@ pub(crate) fn solve(
             // A violated limit joins the set.
             Newton::Converged | Newton::Dropped => {}
             Newton::Unbounded(which) => return Err(DualFailure::Infeasible(which)),
-            Newton::Stalled(residual) => {
-                stall = residual;
-                // A limit met with room to spare whose multiplier wants to be zero: the
-                // one with the smallest multiplier for its scale that can leave, leaves.
-                let mut over: Vec<usize> = active
-                    .iter()
-                    .copied()
-                    .filter(|&i| e[i] < target[i])
-                    .collect();
-                over.sort_by(|&a, &b| (l[a] / scale[a]).total_cmp(&(l[b] / scale[b])));
-                if active.len() < 2 || !over.into_iter().any(|i| search.try_drop(i, &mut l, &mut e))
-                {
-                    break;
+            Newton::Stalled(r) => {
+                residual = r;
+                if search.sweeps(&set, &mut l, &mut e)? == Line::Unbounded {
+                    return Err(DualFailure::Infeasible(held(&set, &l, &e, &target)));
                 }
             }
         }
     }
-    every_active_set(&mut search, &set, l, e, stall)
+    // The limits still violated where the search ended are infeasible if even weights of
+    // INFEASIBLE_ABOVE times their scale do not meet them; they conflict with the limits
+    // whose multipliers are held there, and all are named.
+    let violated: Vec<usize> = set.iter().copied().filter(|&i| e[i] > target[i]).collect();
+    match confirm_unbounded(&mut search, &violated, l) {
+        Some(_) if !violated.is_empty() => {
+            Err(DualFailure::Infeasible(held(&set, &l, &e, &target)))
+        }
+        _ => Err(DualFailure::NotConverged { residual }),
+    }
 }
 
-/// The fallback of [`solve`]: Newton's method on each active set in turn (from `l`, the
-/// best point so far, with a multiplier that is zero there started at its scale); the
-/// first KKT point is the answer. Infeasible if an active set's multipliers grow without
-/// bound on limits that even weights of [`INFEASIBLE_ABOVE`] times their scale do not
-/// meet, and no active set has a KKT point.
-fn every_active_set(
-    search: &mut Search<'_, '_>,
-    set: &[usize],
-    l: [f64; 3],
-    e: [f64; 3],
-    stall: f64,
-) -> Result<(Multipliers, [f64; 3]), DualFailure> {
-    if search.is_kkt(set, &l, &e) {
-        return Ok((Multipliers::from_array(l), e));
-    }
-    let mut best = stall;
-    let mut unbounded: Option<Vec<usize>> = None;
-    for mask in 0..(1_usize << set.len()) {
-        let active: Vec<usize> = (0..set.len())
-            .filter(|&b| mask & (1 << b) != 0)
-            .map(|b| set[b])
-            .collect();
-        let mut lw = [0.0; 3];
-        for &i in &active {
-            lw[i] = if l[i] > 0.0 { l[i] } else { search.scale[i] };
-        }
-        let Ok(mut ew) = search.eval(lw) else {
-            continue;
-        };
-        let outcome = if active.is_empty() {
-            Newton::Converged
-        } else {
-            search.newton(&active, &mut lw, &mut ew, false)?
-        };
-        match outcome {
-            Newton::Converged if search.is_kkt(set, &lw, &ew) => {
-                return Ok((Multipliers::from_array(lw), ew));
-            }
-            Newton::Unbounded(which) => {
-                if let Some(which) = confirm_unbounded(search, &which, lw) {
-                    unbounded = Some(which);
-                }
-            }
-            Newton::Stalled(residual) => best = best.min(residual),
-            Newton::Converged | Newton::Dropped => {}
-        }
-    }
-    if let Some(which) = unbounded {
-        return Err(DualFailure::Infeasible(which));
-    }
-    // The limits still violated where the search stalled are infeasible if even weights of
-    // INFEASIBLE_ABOVE times their scale do not meet them.
-    let violated: Vec<usize> = set
-        .iter()
+/// The limits of `set` with a positive multiplier or violated at `l` (variances `e`).
+fn held(set: &[usize], l: &[f64; 3], e: &[f64; 3], target: &[f64; 3]) -> Vec<usize> {
+    set.iter()
         .copied()
-        .filter(|&i| e[i] > search.target[i])
-        .collect();
-    // They conflict with the limits whose multipliers are held there: all are named.
-    match confirm_unbounded(search, &violated, l) {
-        Some(_) if !violated.is_empty() => Err(DualFailure::Infeasible(
-            set.iter()
-                .copied()
-                .filter(|&i| l[i] > 0.0 || e[i] > search.target[i])
-                .collect(),
-        )),
-        _ => Err(DualFailure::NotConverged { residual: best }),
-    }
+        .filter(|&i| l[i] > 0.0 || e[i] > target[i])
+        .collect()
 }
 
 /// The limits of `which` that even weights of [`INFEASIBLE_ABOVE`] times their scale (the
@@ -621,27 +753,28 @@ mod tests {
         assert!(calls < 60, "{calls} designs");
     }
 
-    /// The fallback tries every active set and takes the KKT point: from a start far off
-    /// (both multipliers at 1e6), the separable problem's answer.
+    /// Coordinate ascent from far off (both multipliers at 1e6) reaches the separable
+    /// problem's maximizer: the inactive multiplier exactly zero (its limit holds there),
+    /// the active one to the sweeps' tolerance.
     #[test]
-    fn every_active_set_finds_the_kkt_point() {
+    fn coordinate_ascent_finds_the_maximizer_from_far_off() {
         let c = [4e-6, 2e-6, 1.0];
         let mut oracle = |m: Multipliers| -> Result<[f64; 3], ModelError> {
             let l = m.as_array();
             Ok(std::array::from_fn(|i| c[i] / (1.0 + l[i])))
         };
-        let target = [1e-6, 4e-6, f64::INFINITY];
         let mut search = Search {
-            target,
+            target: [1e-6, 4e-6, f64::INFINITY],
             scale: [1.0; 3],
             oracle: &mut oracle,
         };
-        let l = [1e6, 1e6, 0.0];
-        let e = search.eval(l).unwrap();
-        let set = [0, 1];
-        let (m, _) = every_active_set(&mut search, &set, l, e, 1.0).unwrap();
-        assert!((m.rho2 - 3.0).abs() < 1e-9, "{m:?}");
-        assert_eq!(m.rho3, 0.0);
+        let mut l = [1e6, 1e6, 0.0];
+        let mut e = search.eval(l).unwrap();
+        assert_eq!(search.sweeps(&[0, 1], &mut l, &mut e).unwrap(), Line::Done);
+        assert_eq!(l[1], 0.0, "{l:?}");
+        assert!((e[0] / 1e-6).ln().abs() <= LINE_TOLERANCE, "{e:?}");
+        assert!((l[0] / 3.0 - 1.0).abs() <= 2.0 * LINE_TOLERANCE, "{l:?}");
+        assert!(search.kkt_residual(&[0, 1], &l, &e) <= LINE_TOLERANCE);
     }
 
     #[test]

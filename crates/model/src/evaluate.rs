@@ -436,9 +436,9 @@ pub struct ConstrainedEvaluation {
 /// Evaluates the constrained optimal controller of a design point under `limits`, each
 /// pass's optimum found by `method`. With [`Method::Sdp`] each pass's design is the LQR
 /// design at the KKT multipliers polished from the SDP's, accepted only when the SDP's own
-/// design agrees with it to the SDP's accuracy (`sdp.rs`: polish and check); its solver
-/// report includes the SDP's residual (Clarabel's reduced accuracy, `AlmostSolved`, in the
-/// deciding pass makes it `Inaccurate`).
+/// design agrees with it to the SDP's accuracy (`sdp.rs`: polish and check), whether
+/// Clarabel ended `Solved` or `AlmostSolved` (its reduced tolerances); its solver report
+/// includes the SDP's residual.
 ///
 /// # Errors
 ///
@@ -812,12 +812,10 @@ fn sdp_pass(
     check
         .accept()
         .map_err(|reason| ModelError::SdpFailed { iteration, reason })?;
+    // The SDP's solution passed the check (whichever of Solved and AlmostSolved Clarabel
+    // said): its residual is reported, the design is the polished one.
     let sdp_report = SolverReport {
-        status: if solution.status == clarabel::solver::SolverStatus::Solved {
-            ridelab_solver::Status::Converged
-        } else {
-            ridelab_solver::Status::Inaccurate
-        },
+        status: ridelab_solver::Status::Converged,
         residual: solution.residual,
     };
     let pass = Pass {

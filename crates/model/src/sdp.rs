@@ -77,10 +77,11 @@ use ridelab_lapack as _;
 /// variances to about 1e-9; the polish of `evaluate.rs` removes that noise ([`Check`]).
 pub const TOLERANCE: f64 = 1e-10;
 
-/// Clarabel's tolerance on the primal and dual residuals: its primal residual stalls between
-/// 1e-10 and 1e-8 on some limit pairs at rho4 = 0, where a tolerance of 1e-10 ended one
-/// solve in eight `AlmostSolved`; at 1e-9 one in three hundred does, each in a pass whose
-/// reference was far from the solution (which is solved again, `evaluate.rs`).
+/// Clarabel's tolerance on the primal and dual residuals: its residuals stall between 1e-10
+/// and 1e-8 on some limit pairs at rho4 = 0, where a tolerance of 1e-10 ended one solve in
+/// eight `AlmostSolved` (its reduced tolerances); at 1e-9 one in three hundred does on the
+/// paper's spring, more on strongly hysteretic ones (gamma = 50 1/m). Either status is
+/// accepted as the SDP's solution, whose accuracy [`Check`] then judges.
 pub const FEASIBILITY: f64 = 1e-9;
 
 /// Interior-point iteration limit (Clarabel's default; the scaled problem takes 15-20).
@@ -125,8 +126,6 @@ pub(crate) struct Solution {
     /// The multipliers of the three limits in the units of the weights (`rho2`, `rho3`,
     /// `rho_u`); zero for a limit not set or not active.
     pub multipliers: [f64; 3],
-    /// `Solved` (full accuracy) or `AlmostSolved` (Clarabel's reduced tolerances).
-    pub status: SolverStatus,
     /// The largest of Clarabel's relative gap and primal and dual residuals.
     pub residual: f64,
 }
@@ -442,7 +441,6 @@ pub(crate) fn solve(problem: &Problem<'_>) -> Result<Solution, Failure> {
     Ok(Solution {
         gain,
         multipliers,
-        status: sol.status,
         residual,
     })
 }

@@ -384,3 +384,43 @@ fn sdp_agrees_with_dual_across_limit_pairs_at_rho4_zero() {
     }
     eprintln!("rho4 = 0 grid, largest differences: {worst:?}");
 }
+
+/// Three active limits at rho4 = 0 on a more hysteretic spring (gamma = 5, eta = 1 1/m,
+/// 30 m/s), found by a random search over limits: from the paper's weights the stroke and
+/// tyre limits bind first, the force limit then joins with a multiplier far below its
+/// scale, and the dual search once cycled between active sets (a joining multiplier started
+/// at its scale, three decades off). Every limit binds at the answer, and the SDP agrees.
+#[test]
+fn three_active_limits_at_rho4_zero_are_solved() {
+    let mut p = Params::default();
+    for (key, value) in [
+        ("weights.rho4", 0.0),
+        ("road.velocity", 30.0),
+        ("hysteresis.gamma", 5.0),
+        ("hysteresis.eta", 1.0),
+    ] {
+        p.set(key, value).unwrap();
+    }
+    let limits = Limits {
+        stroke: Some(4.51e-3),
+        tyre_deflection: Some(1.7745e-3),
+        control_force: Some(190.86),
+    };
+    let c = evaluate_constrained(
+        &p,
+        ModelKind::Nonlinear,
+        &limits,
+        Method::Dual,
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!(c.evaluation.report.converged());
+    let m = c.multipliers;
+    assert!(m.rho2 > 0.0 && m.rho3 > 0.0 && m.rho_u > 0.0, "{m:?}");
+    let a = &c.evaluation.metrics;
+    for (achieved, limit) in [(a.j2, 4.51e-3_f64), (a.j3, 1.7745e-3), (a.j4, 190.86)] {
+        assert!(rel(achieved, limit * limit) <= 1e-8, "{achieved} {limit}");
+    }
+    let errors = agree(&p, ModelKind::Nonlinear, &limits, "three active limits");
+    eprintln!("three active limits: {errors:?}");
+}
