@@ -424,3 +424,21 @@ fn three_active_limits_at_rho4_zero_are_solved() {
     let errors = agree(&p, ModelKind::Nonlinear, &limits, "three active limits");
     eprintln!("three active limits: {errors:?}");
 }
+
+/// At 5 m/s the variances of a design carry relative errors of about 1e-11, so Newton's
+/// method stalls just above its tolerance of 1e-11 (found by a random search: 2.7e-11 on the
+/// linear model at rho4 = 0); a stall at that rounding level is converged, and the SDP
+/// agrees.
+#[test]
+fn a_slow_roads_rounding_level_stall_is_converged() {
+    let mut p = Params::default();
+    p.set("weights.rho4", 0.0).unwrap();
+    p.set("road.velocity", 5.0).unwrap();
+    let limits = Limits {
+        stroke: Some(5.4716402370282415e-3),
+        tyre_deflection: Some(1.691320130087279e-3),
+        control_force: None,
+    };
+    let errors = agree(&p, ModelKind::Linear, &limits, "5 m/s");
+    eprintln!("5 m/s: {errors:?}");
+}
