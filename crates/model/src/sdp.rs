@@ -48,9 +48,10 @@
 //! multipliers the exact optimum is the LQR design at those weights, and Newton's method
 //! on the KKT equations from them (the dual search of [`crate::constrained`]) removes the
 //! multipliers' noise. The polished design is the pass's only if the SDP's own design
-//! agrees with it to the SDP's accuracy ([`Check`]): within [`AGREEMENT`] in the
-//! Lagrangian, the quantity the SDP optimizes, and within [`NEIGHBOURHOOD`] in objective,
-//! variances, gain and multipliers; otherwise the pass fails (`SdpFailed`). The SDP thus
+//! agrees with it to the SDP's accuracy ([`Check`]): within [`AGREEMENT`] (1e-6) in the
+//! Lagrangian, the quantity the SDP optimizes, and in the objective, and within
+//! [`NEIGHBOURHOOD`] (1e-3) in variances, gain and multipliers; otherwise the pass fails
+//! (`SdpFailed`). The SDP thus
 //! decides the design and the multipliers to its accuracy, independently of the dual
 //! method, and the polish refines them below it; the two methods then agree to the
 //! iteration's tolerance, and every pass of the `sdp` method checks the KKT point it returns
@@ -164,17 +165,19 @@ pub(crate) struct Check {
     pub multipliers: f64,
 }
 
-/// The SDP's design must be optimal to this in the Lagrangian (relative to the objective):
-/// the SDP solves to a gap of [`TOLERANCE`] in its scaled objective.
+/// The SDP's design must be optimal to this in the Lagrangian and agree with the KKT point
+/// to this in the objective (relative to the objective): the SDP solves to a gap of
+/// [`TOLERANCE`] in its scaled objective, and both are stationary in the gain's error.
 pub const AGREEMENT: f64 = 1e-6;
 
-/// ... and agree with the KKT point to this in its objective, its limited variances, its
-/// gain (the RMS force difference over the RMS force) and its multipliers. These are first
-/// order in the gain's error, which the SDP's gap bounds only to about its square root,
-/// and less where the optimum is flat: along the slow hysteretic direction, and in a limit
-/// whose multiplier is far below its scale. Over a grid of limit pairs at rho4 = 0 and
-/// 1e-6 the largest distances were 2e-4 (gain), 6e-4 (variances), 7e-5 (multipliers) and
-/// 1e-6 (objective); the Lagrangian's was 1e-9 (`tests/constrained.rs`).
+/// ... and agree with the KKT point to this in its limited variances, its gain (the RMS
+/// force difference over the RMS force) and its multipliers (over the larger of their
+/// value and their scale). These are first order in the gain's error, which the SDP's gap
+/// bounds only to about its square root, and less where the optimum is flat: along the
+/// slow hysteretic direction, and in a limit whose multiplier is far below its scale. Over
+/// 1700 passes (a grid of limit pairs at rho4 = 0 and 1e-6, and random limits, speeds,
+/// springs and force limits) the largest distances were 2e-9 (Lagrangian), 3e-9
+/// (objective), 3e-7 (variances), 5e-5 (gain) and 3e-5 (multipliers).
 pub const NEIGHBOURHOOD: f64 = 1e-3;
 
 /// One design's objective, limited variances and gain.
@@ -228,11 +231,11 @@ impl Check {
     }
 
     /// `Err` naming the first distance out of its window ([`AGREEMENT`] for the
-    /// Lagrangian, [`NEIGHBOURHOOD`] for the rest); NaN fails.
+    /// Lagrangian and the objective, [`NEIGHBOURHOOD`] for the rest); NaN fails.
     pub fn accept(&self) -> Result<(), String> {
         for (what, value, window) in [
             ("Lagrangian", self.lagrangian.abs(), AGREEMENT),
-            ("objective", self.objective, NEIGHBOURHOOD),
+            ("objective", self.objective, AGREEMENT),
             ("limited variances", self.variances, NEIGHBOURHOOD),
             ("gain", self.gain, NEIGHBOURHOOD),
             ("multipliers", self.multipliers, NEIGHBOURHOOD),

@@ -45,7 +45,7 @@ fn gain_difference(a: &Evaluation, b: &Evaluation) -> f64 {
 /// is fixed only to the KKT tolerance over its small influence). Both iterate to the same
 /// fixed point: each pass of `sdp` is the KKT point near the SDP's solution, accepted only
 /// when the SDP's own design is within its accuracy of it (`ridelab_model::sdp`'s check:
-/// Lagrangian, objective and limited variances to 1e-6, gain and multipliers to 1e-3), so
+/// Lagrangian and objective to 1e-6, limited variances, gain and multipliers to 1e-3), so
 /// every pass of every case here also checks the SDP itself against the KKT point.
 /// Returns the largest relative differences (objective, RMS values, gain, multipliers).
 fn agree(params: &Params, model: ModelKind, limits: &Limits, tag: &str) -> [f64; 4] {
