@@ -38,6 +38,25 @@
 //! decoupled hysteretic state at alpha = 1, and z = -c_h q at gamma = 0), so that the
 //! reference covariance is positive definite.
 //!
+//! **Polish and check.** An interior-point solution at a gap of [`TOLERANCE`] fixes the
+//! objective and the variances to about 1e-9 but the gain, in which the objective is
+//! stationary, only to about 1e-6 (up to 2e-5 where the optimum is flat: along the slow
+//! hysteretic direction, or in a limit whose multiplier is far below its scale), and that
+//! noise kept the equivalent-linearization iteration from settling at its tolerance of
+//! 1e-10 (24 passes where the dual method takes 5, or no convergence at all at rho4 = 0).
+//! So the caller (`evaluate.rs`, `sdp_pass`) polishes each pass's solution: for the SDP's
+//! multipliers the exact optimum is the LQR design at those weights, and Newton's method
+//! on the KKT equations from them (the dual search of [`crate::constrained`]) removes the
+//! multipliers' noise. The polished design is the pass's only if the SDP's own design
+//! agrees with it to the SDP's accuracy ([`Check`]): within [`AGREEMENT`] (1e-6) in the
+//! Lagrangian, the quantity the SDP optimizes, and in the objective, and within
+//! [`NEIGHBOURHOOD`] (1e-3) in variances, gain and multipliers; otherwise the pass fails
+//! (`SdpFailed`). The SDP thus
+//! decides the design and the multipliers to its accuracy, independently of the dual
+//! method, and the polish refines them below it; the two methods then agree to the
+//! iteration's tolerance, and every pass of the `sdp` method checks the KKT point it returns
+//! against an interior-point solution of the LMI form.
+//!
 //! ## Reference
 //!
 //! Boyd, El Ghaoui, Feron & Balakrishnan, *Linear Matrix Inequalities in System and
@@ -52,13 +71,19 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 use ridelab_lapack as _;
 
-/// Clarabel's tolerances on the duality gap and the primal and dual residuals (of the
-/// scaled problem): tighter than its default 1e-8. The optimum is flat in the gain (the
-/// objective is stationary in K), so a gap of 1e-10 leaves the gain accurate to about 1e-6
-/// in the covariance-weighted norm, the variances and the objective to about 1e-9; at
-/// 1e-11 and below Clarabel's primal residual stalls near 1e-11 and it reports
-/// `AlmostSolved`.
+/// Clarabel's tolerance on the duality gap (absolute and relative, of the scaled problem):
+/// tighter than its default 1e-8. The optimum is flat in the gain (the objective is
+/// stationary in K), so a gap of 1e-10 leaves the gain accurate only to about 1e-6 in the
+/// covariance-weighted norm (up to 2e-5 where the optimum is flat), the objective and the
+/// variances to about 1e-9; the polish of `evaluate.rs` removes that noise ([`Check`]).
 pub const TOLERANCE: f64 = 1e-10;
+
+/// Clarabel's tolerance on the primal and dual residuals: its residuals stall between 1e-10
+/// and 1e-8 on some limit pairs at rho4 = 0, where a tolerance of 1e-10 ended one solve in
+/// eight `AlmostSolved` (its reduced tolerances); at 1e-9 one in three hundred does on the
+/// paper's spring, more on strongly hysteretic ones (gamma = 50 1/m). Either status is
+/// accepted as the SDP's solution, whose accuracy [`Check`] then judges.
+pub const FEASIBILITY: f64 = 1e-9;
 
 /// Interior-point iteration limit (Clarabel's default; the scaled problem takes 15-20).
 pub const MAX_ITERATIONS: u32 = 200;
@@ -102,8 +127,6 @@ pub(crate) struct Solution {
     /// The multipliers of the three limits in the units of the weights (`rho2`, `rho3`,
     /// `rho_u`); zero for a limit not set or not active.
     pub multipliers: [f64; 3],
-    /// `Solved` (full accuracy) or `AlmostSolved` (Clarabel's reduced tolerances).
-    pub status: SolverStatus,
     /// The largest of Clarabel's relative gap and primal and dual residuals.
     pub residual: f64,
 }
@@ -118,6 +141,114 @@ pub(crate) enum Failure {
     Reference,
     /// Clarabel ended without a solution or certificate.
     Solver(SolverStatus),
+}
+
+/// How far the SDP's own design (gain `K_sdp`, multipliers `l_sdp`) lies from the KKT
+/// point it is polished to (`K*`, `l*`): relative distances, each accepted within its window
+/// by [`Check::accept`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Check {
+    /// The SDP design's suboptimality in the Lagrangian at `l*`, `(L(K_sdp, l*) - L(K*,
+    /// l*)) / J0(K*)` with `L(K, l) = J0(K) + sum l_i (E_i(K) - limit_i^2)` and `J0 = rho1
+    /// E[y1''^2] + rho4 E[u^2]`: `K*` minimizes `L(., l*)`, so this is the SDP's error in
+    /// the quantity it optimizes (`L(K*, l*) = J0(K*)` by complementarity).
+    pub lagrangian: f64,
+    /// `|J0(K_sdp) / J0(K*) - 1|`.
+    pub objective: f64,
+    /// The largest `|E_i(K_sdp) / limit_i^2 - 1|` over the limits with a positive
+    /// multiplier, and of `E_i(K_sdp) / limit_i^2 - 1` over the others.
+    pub variances: f64,
+    /// `sqrt(d P d') / sqrt(K* P K*')`, `d = K_sdp - K*`, `P` the covariance of `K*`.
+    pub gain: f64,
+    /// The largest `|l_sdp,i - l*_i| / max(l*_i, scale_i)`, the scale the objective over
+    /// the limit squared.
+    pub multipliers: f64,
+}
+
+/// The SDP's design must be optimal to this in the Lagrangian and agree with the KKT point
+/// to this in the objective (relative to the objective): the SDP solves to a gap of
+/// [`TOLERANCE`] in its scaled objective, and both are stationary in the gain's error.
+pub const AGREEMENT: f64 = 1e-6;
+
+/// ... and agree with the KKT point to this in its limited variances, its gain (the RMS
+/// force difference over the RMS force) and its multipliers (over the larger of their
+/// value and their scale). These are first order in the gain's error, which the SDP's gap
+/// bounds only to about its square root, and less where the optimum is flat: along the
+/// slow hysteretic direction, and in a limit whose multiplier is far below its scale. Over
+/// 1700 passes (a grid of limit pairs at rho4 = 0 and 1e-6, and random limits, speeds,
+/// springs and force limits) the largest distances were 2e-9 (Lagrangian), 3e-9
+/// (objective), 3e-7 (variances), 5e-5 (gain) and 3e-5 (multipliers).
+pub const NEIGHBOURHOOD: f64 = 1e-3;
+
+/// One design's objective, limited variances and gain.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Design<'a> {
+    pub objective: f64,
+    pub variances: [f64; 3],
+    pub gain: &'a [f64],
+    pub multipliers: [f64; 3],
+}
+
+impl Check {
+    /// The distances of the SDP's design `own` from the polished one `best` (of
+    /// covariance `p`), with the `limits` and the multipliers' `scale`.
+    pub fn of(
+        own: &Design<'_>,
+        best: &Design<'_>,
+        p: &DMatrix<f64>,
+        limits: [Option<f64>; 3],
+        scale: [f64; 3],
+    ) -> Self {
+        let quad = |v: &[f64]| -> f64 {
+            let mut s = 0.0;
+            for i in 0..v.len() {
+                for j in 0..v.len() {
+                    s += v[i] * p[(i, j)] * v[j];
+                }
+            }
+            s.max(0.0)
+        };
+        let d: Vec<f64> = own.gain.iter().zip(best.gain).map(|(a, b)| a - b).collect();
+        let mut lagrangian = own.objective - best.objective;
+        let mut variances = 0.0_f64;
+        let mut multipliers = 0.0_f64;
+        for i in 0..3 {
+            let Some(limit) = limits[i] else { continue };
+            let target = limit * limit;
+            let l = best.multipliers[i];
+            lagrangian += l * (own.variances[i] - target) - l * (best.variances[i] - target);
+            let off = own.variances[i] / target - 1.0;
+            variances = variances.max(if l > 0.0 { off.abs() } else { off });
+            multipliers = multipliers.max((own.multipliers[i] - l).abs() / l.max(scale[i]));
+        }
+        Self {
+            lagrangian: lagrangian / best.objective,
+            objective: (own.objective / best.objective - 1.0).abs(),
+            variances,
+            gain: (quad(&d) / quad(best.gain)).sqrt(),
+            multipliers,
+        }
+    }
+
+    /// `Err` naming the first distance out of its window ([`AGREEMENT`] for the
+    /// Lagrangian and the objective, [`NEIGHBOURHOOD`] for the rest); NaN fails.
+    pub fn accept(&self) -> Result<(), String> {
+        for (what, value, window) in [
+            ("Lagrangian", self.lagrangian.abs(), AGREEMENT),
+            ("objective", self.objective, AGREEMENT),
+            ("limited variances", self.variances, NEIGHBOURHOOD),
+            ("gain", self.gain, NEIGHBOURHOOD),
+            ("multipliers", self.multipliers, NEIGHBOURHOOD),
+        ] {
+            if value.is_nan() || value > window {
+                return Err(format!(
+                    "its design's {what} differ by {value:e} (relative) from the KKT point \
+                     near it, beyond the SDP's accuracy ({window:e})"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Position of entry `(i, j)`, `i <= j`, in the upper triangle by columns (Clarabel's
@@ -263,7 +394,7 @@ pub(crate) fn solve(problem: &Problem<'_>) -> Result<Solution, Failure> {
         max_iter: MAX_ITERATIONS,
         tol_gap_abs: TOLERANCE,
         tol_gap_rel: TOLERANCE,
-        tol_feas: TOLERANCE,
+        tol_feas: FEASIBILITY,
         ..DefaultSettings::default()
     };
     let zero = CscMatrix::zeros((nx, nx));
@@ -313,7 +444,6 @@ pub(crate) fn solve(problem: &Problem<'_>) -> Result<Solution, Failure> {
     Ok(Solution {
         gain,
         multipliers,
-        status: sol.status,
         residual,
     })
 }
@@ -378,4 +508,49 @@ fn csc(columns: &[Vec<f64>], m: usize) -> CscMatrix<f64> {
         colptr.push(rowval.len());
     }
     CscMatrix::new(m, columns.len(), colptr, rowval, nzval)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two designs on two states with `P = I`: the distances have their closed forms, and
+    /// the first one out of its window is named.
+    #[test]
+    fn the_check_measures_the_sdps_design_against_the_kkt_point() {
+        let p = DMatrix::identity(2, 2);
+        let limits = [Some(1.0), Some(2.0), None];
+        let best = Design {
+            objective: 1.0,
+            variances: [1.0, 3.0, 0.0],
+            gain: &[3.0, 4.0],
+            multipliers: [0.5, 0.0, 0.0],
+        };
+        let own = Design {
+            objective: 1.0 + 1e-7,
+            variances: [1.0 - 2e-7, 3.0, 0.0],
+            gain: &[3.0, 4.0 + 5e-4],
+            multipliers: [0.5 + 1e-4, 0.0, 0.0],
+        };
+        let check = Check::of(&own, &best, &p, limits, [1.0; 3]);
+        // L(K_sdp, l*) - J0(K*) = 1e-7 + 0.5 (-2e-7).
+        assert!(check.lagrangian.abs() < 1e-15, "{check:?}");
+        assert!((check.objective - 1e-7).abs() < 1e-15);
+        assert!((check.variances - 2e-7).abs() < 1e-15);
+        assert!((check.gain - 1e-4).abs() < 1e-12);
+        // Relative to the larger of the multiplier (0.5) and its scale (1).
+        assert!((check.multipliers - 1e-4).abs() < 1e-12);
+        assert_eq!(check.accept(), Ok(()));
+        let off = Check {
+            gain: 2.0 * NEIGHBOURHOOD,
+            ..check
+        };
+        let reason = off.accept().unwrap_err();
+        assert!(reason.contains("gain"), "{reason}");
+        let nan = Check {
+            lagrangian: f64::NAN,
+            ..check
+        };
+        assert!(nan.accept().unwrap_err().contains("Lagrangian"));
+    }
 }
