@@ -342,33 +342,29 @@ fn load_ratio_and_lift_off_limits_are_tyre_deflection_limits() {
     let ratio = lqr["dynamic_load_ratio"].as_f64().unwrap();
     let stroke = lqr["rms_stroke"].as_f64().unwrap();
     let tyre = lqr["rms_tyre_deflection"].as_f64().unwrap();
-    let limit = |k: &str, v: f64| format!("{k}={v:e}");
-    let c = json(&[
-        "eval",
-        "--control",
-        "constrained",
-        "--limit",
-        &limit("rms_stroke", stroke),
-        "--limit",
-        &limit("dynamic_load_ratio", ratio),
-        "--json",
-    ]);
-    let t = &c["limits"]["rms_tyre_deflection"];
-    assert!((t["value"].as_f64().unwrap() / tyre - 1.0).abs() < 1e-12);
+    // The design under the stroke limit and one road-holding limit, and its tyre limit.
+    let design = |key: &str, value: f64| {
+        let c = json(&[
+            "eval",
+            "--control",
+            "constrained",
+            "--limit",
+            &format!("rms_stroke={stroke:e}"),
+            "--limit",
+            &format!("{key}={value:e}"),
+            "--json",
+        ]);
+        let tyre_limit = c["limits"]["rms_tyre_deflection"]["value"]
+            .as_f64()
+            .unwrap();
+        (c, tyre_limit)
+    };
+    let (c, tyre_limit) = design("dynamic_load_ratio", ratio);
+    assert!((tyre_limit / tyre - 1.0).abs() < 1e-12);
     assert!((c["dynamic_load_ratio"].as_f64().unwrap() / ratio - 1.0).abs() < 1e-5);
     let p = lqr["lift_off_probability"].as_f64().unwrap();
-    let c = json(&[
-        "eval",
-        "--control",
-        "constrained",
-        "--limit",
-        &limit("rms_stroke", stroke),
-        "--limit",
-        &limit("lift_off_probability", p),
-        "--json",
-    ]);
-    let t = &c["limits"]["rms_tyre_deflection"];
-    assert!((t["value"].as_f64().unwrap() / tyre - 1.0).abs() < 1e-9);
+    let (_, tyre_limit) = design("lift_off_probability", p);
+    assert!((tyre_limit / tyre - 1.0).abs() < 1e-9);
     let out = ridelab(&[
         "eval",
         "--control",

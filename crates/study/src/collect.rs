@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 use ridelab_model::hysteresis::hysteresis_loop;
 
 use crate::pareto;
-use crate::results::{column_label, describe_value, format_number, shorten_values, Row};
+use crate::results::{column_label, describe_value, format_number, shorten_values, Row, METRICS};
 use crate::study::{same_value, Case, Claim, Expect, FigureKind, FigureSpec, Mode, Plan, Study};
 use crate::StudyError;
 
@@ -63,6 +63,15 @@ pub struct Design {
 }
 
 impl Design {
+    /// The design of a kept scatter point: `((point, case index), x, y, swept)`.
+    fn of_kept(study: &Study, ((point, c), _, _, swept): &(RowKey, f64, f64, Vec<f64>)) -> Self {
+        Design {
+            point: *point,
+            case: study.cases[*c],
+            swept: swept.clone(),
+        }
+    }
+
     fn of(row: &Row) -> Self {
         Design {
             point: row.point,
@@ -94,20 +103,30 @@ const MAX_GAPS: usize = 2000;
 
 /// Results that are minimized wherever they appear: the objectives whose Pareto-optimal
 /// designs a parallel-coordinates figure highlights.
-const MINIMIZED: [&str; 12] = [
-    "rms_acceleration",
-    "rms_stroke",
-    "rms_tyre_deflection",
-    "rms_control_force",
-    "rms_weighted_acceleration",
-    "dynamic_load_ratio",
-    "lift_off_probability",
-    "J1",
-    "J2",
-    "J3",
-    "J4",
-    "J",
-];
+/// (METRICS from `rms_acceleration` to `J`: not the speed, the coefficients or the counts;
+/// a test pins the list.)
+const MINIMIZED: &[&str] = METRICS.split_at(13).0.split_at(1).1;
+
+#[test]
+fn the_minimized_results_are_the_rms_values_iso_outputs_and_indices() {
+    assert_eq!(
+        MINIMIZED,
+        [
+            "rms_acceleration",
+            "rms_stroke",
+            "rms_tyre_deflection",
+            "rms_control_force",
+            "rms_weighted_acceleration",
+            "dynamic_load_ratio",
+            "lift_off_probability",
+            "J1",
+            "J2",
+            "J3",
+            "J4",
+            "J",
+        ]
+    );
+}
 
 /// What one figure draws, with its axis labels.
 #[derive(Debug, Clone, PartialEq)]
@@ -1235,14 +1254,7 @@ impl<'a> Collector<'a> {
                     } else {
                         cloud.sort_by_key(|c| c.0);
                         points = cloud.iter().map(|&(_, x, y, _)| (x, y, None)).collect();
-                        designs = cloud
-                            .iter()
-                            .map(|((point, c), _, _, swept)| Design {
-                                point: *point,
-                                case: study.cases[*c],
-                                swept: swept.clone(),
-                            })
-                            .collect();
+                        designs = cloud.iter().map(|k| Design::of_kept(study, k)).collect();
                         thinned = stride > 1;
                         if thinned {
                             note = format!("{} of {} designs drawn; ", points.len(), chosen);
@@ -1265,14 +1277,7 @@ impl<'a> Collector<'a> {
                             objectives[2]
                         ));
                     }
-                    let marked_designs = marked
-                        .iter()
-                        .map(|((point, c), _, _, swept)| Design {
-                            point: *point,
-                            case: study.cases[*c],
-                            swept: swept.clone(),
-                        })
-                        .collect();
+                    let marked_designs = marked.iter().map(|k| Design::of_kept(study, k)).collect();
                     let marked = marked
                         .into_iter()
                         .map(|((_, c), x, y, _)| (study.cases[c].name(), x, y))
