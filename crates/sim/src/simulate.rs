@@ -587,9 +587,13 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut sums = vec![[[0.0; L]; 5]; ctx.window_ends.len()];
     let mut window = 0;
     let recorded = ctx.psd_samples.saturating_sub(first).min(L);
-    let mut series = vec![Vec::with_capacity((ctx.steps - ctx.burn) as usize); recorded];
+    // Each record with its own capacity (`vec![v; n]` would clone v without it).
+    let measured = (ctx.steps - ctx.burn) as usize;
+    let mut series: Vec<Vec<f64>> = (0..recorded)
+        .map(|_| Vec::with_capacity(measured))
+        .collect();
     let traced = ctx.traces.saturating_sub(first).min(L);
-    let mut traces = vec![Vec::with_capacity((ctx.steps - ctx.burn) as usize); traced];
+    let mut traces: Vec<Vec<f64>> = (0..traced).map(|_| Vec::with_capacity(measured)).collect();
     let mut h = [[0.0; L]; BLOCK + 1];
     h[0] = h0;
     let (mut k1, mut k2, mut k3, mut k4) =
