@@ -255,20 +255,42 @@ fn iso_outputs(
 ) -> Result<Iso, ModelError> {
     let (sys, k, cov, j3) = (&e.system, &e.gain, &e.covariance, e.metrics.j3);
     let m = p.vehicle.sprung_mass;
-    let acc: Vec<f64> = (0..STATES).map(|i| sys.f_row[i] - k[i] / m).collect();
-    let closed = e.closed_loop();
-    let variance = match (weighted, reduction(regime, eq)) {
+    let acc: [f64; STATES] = std::array::from_fn(|i| sys.f_row[i] - k[i] / m);
+    // F - G K, as `Evaluation::closed_loop` forms it.
+    let closed: [[f64; STATES]; STATES] =
+        std::array::from_fn(|r| std::array::from_fn(|c| sys.f[(r, c)] - sys.g[(r, 0)] * k[c]));
+    let variance = match (weighted, reduction_basis(regime, eq)) {
         (Some(v), _) => Ok(v),
-        // x = T x_r holds the response: P = T P_r T' with P_r = L P L'.
-        (None, Some((t, l))) => {
-            let a = &l * &closed * &t;
-            let pr = &l * cov * l.transpose();
-            let c: Vec<f64> = (0..t.ncols())
-                .map(|j| (0..STATES).map(|i| acc[i] * t[(i, j)]).sum())
-                .collect();
-            crate::iso::weighted_variance(&a, &pr, &c)
+        // x = T x_r holds the response: P = T P_r T' with P_r = L P L' (L selects the
+        // kept states).
+        (None, Some(t)) => {
+            const R: usize = REDUCED_STATES;
+            let a: [[f64; R]; R] = std::array::from_fn(|i| {
+                std::array::from_fn(|j| {
+                    let row = &closed[KEPT[i]];
+                    let mut s = 0.0;
+                    for (r, tr) in t.iter().enumerate() {
+                        s += row[r] * tr[j];
+                    }
+                    s
+                })
+            });
+            let pr: [[f64; R]; R] =
+                std::array::from_fn(|i| std::array::from_fn(|j| cov[(KEPT[i], KEPT[j])]));
+            let c: [f64; R] = std::array::from_fn(|j| {
+                let mut s = 0.0;
+                for (i, ti) in t.iter().enumerate() {
+                    s += acc[i] * ti[j];
+                }
+                s
+            });
+            crate::iso::weighted_variance_of(&a, &pr, &c)
         }
-        (None, None) => crate::iso::weighted_variance(&closed, cov, &acc),
+        (None, None) => {
+            let pc: [[f64; STATES]; STATES] =
+                std::array::from_fn(|r| std::array::from_fn(|c| cov[(r, c)]));
+            crate::iso::weighted_variance_of(&closed, &pc, &acc)
+        }
     }
     .map_err(|source| ModelError::Solver {
         stage: "Lyapunov equation of the closed loop with the ISO 2631 weighting",
@@ -714,27 +736,42 @@ fn infeasible(limits: &Limits, which: &[usize], iteration: usize) -> ModelError 
     }
 }
 
+/// The number of states of [`reduction`].
+const REDUCED_STATES: usize = 5;
+
+/// The states [`reduction`] keeps, in order.
+const KEPT: [usize; REDUCED_STATES] = {
+    use state::{H, Y1, Y1_RATE, Y2, Y2_RATE};
+    [Y1, Y1_RATE, Y2, Y2_RATE, H]
+};
+
 /// The states a design can act on, as `x = T x_r`, `x_r = L x` with the subspace
 /// `x = T x_r` invariant under F and G and holding the noise: the five states without z,
 /// with z = 0 when it is decoupled (alpha = 1) and z = -c_h q at gamma = 0; `None` for
 /// the hysteretic regime, which needs all six.
 fn reduction(regime: Regime, eq: &Equivalent) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
-    use state::{H, Y1, Y1_RATE, Y2, Y2_RATE, Z};
-    const KEPT: [usize; 5] = [Y1, Y1_RATE, Y2, Y2_RATE, H];
+    let t = reduction_basis(regime, eq)?;
+    let mut l = DMatrix::<f64>::zeros(REDUCED_STATES, STATES);
+    for (i, &k) in KEPT.iter().enumerate() {
+        l[(i, k)] = 1.0;
+    }
+    Some((DMatrix::from_fn(STATES, REDUCED_STATES, |r, c| t[r][c]), l))
+}
+
+/// `T` of [`reduction`], row by row (`L` selects the states [`KEPT`]).
+fn reduction_basis(regime: Regime, eq: &Equivalent) -> Option<[[f64; REDUCED_STATES]; STATES]> {
     if regime == Regime::Hysteretic {
         return None;
     }
-    let mut t = DMatrix::<f64>::zeros(STATES, 5);
-    let mut l = DMatrix::<f64>::zeros(5, STATES);
+    let mut t = [[0.0; REDUCED_STATES]; STATES];
     for (i, &k) in KEPT.iter().enumerate() {
-        t[(k, i)] = 1.0;
-        l[(i, k)] = 1.0;
+        t[k][i] = 1.0;
     }
     if regime == Regime::Algebraic {
-        t[(Z, 0)] = -eq.c_h;
-        t[(Z, 2)] = eq.c_h;
+        t[state::Z][0] = -eq.c_h;
+        t[state::Z][2] = eq.c_h;
     }
-    Some((t, l))
+    Some(t)
 }
 
 /// One pass of the `sdp` method: the constrained optimum of the system at `eq` by the SDP

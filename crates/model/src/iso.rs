@@ -13,7 +13,7 @@
 //! - ISO 2631-1:1997, Mechanical vibration and shock: evaluation of human exposure to
 //!   whole-body vibration, Annex A (weighting Wk by its rational filters).
 
-use nalgebra::{Complex, DMatrix, Matrix4, SMatrix, SVector, Vector4};
+use nalgebra::{Complex, DMatrix};
 use ridelab_solver::{lyap, LyapSettings, SolverError};
 
 /// Standard gravity, m/s^2 (the static wheel load is (M + m) g).
@@ -159,7 +159,9 @@ fn cascade(
 /// by `E x`, so `A_f X + X A' = -E P` gives `X` one section at a time (a system of 2n
 /// unknowns each), and `A_f Pf + Pf A_f' = -(E X' + X E')` gives `Pf` one 2x2 block at a
 /// time: a small fraction of the work of the augmented Lyapunov equation
-/// ([`weighted_variance_by_lyapunov`], which the tests check it against).
+/// ([`weighted_variance_by_lyapunov`], which the tests check it against). Orders up to
+/// [`MAX_BLOCK_ORDER`] are solved on the stack ([`weighted_variance_of`]); larger systems
+/// take the augmented Lyapunov equation.
 ///
 /// # Errors
 ///
@@ -170,114 +172,265 @@ pub fn weighted_variance(
     p: &DMatrix<f64>,
     c: &[f64],
 ) -> Result<f64, SolverError> {
-    let n = a.nrows();
-    if n > MAX_UNKNOWNS / 2 {
-        return weighted_variance_by_lyapunov_of(a, p, c);
+    fn on_stack<const N: usize>(
+        a: &DMatrix<f64>,
+        p: &DMatrix<f64>,
+        c: &[f64],
+    ) -> Result<f64, SolverError> {
+        let a: [[f64; N]; N] = std::array::from_fn(|r| std::array::from_fn(|k| a[(r, k)]));
+        let p: [[f64; N]; N] = std::array::from_fn(|r| std::array::from_fn(|k| p[(r, k)]));
+        weighted_variance_of(&a, &p, &std::array::from_fn(|i| c[i]))
     }
-    let (big, out) = augmented(a, c);
-    let m = big.nrows() - n;
-    let blocks = m / 2;
-    let e = big.view((n, 0), (m, n)).into_owned();
-    let af = big.view((n, n), (m, m)).into_owned();
-    let singular = || SolverError::SingularLyapunov {
+    match a.nrows() {
+        1 => on_stack::<1>(a, p, c),
+        2 => on_stack::<2>(a, p, c),
+        3 => on_stack::<3>(a, p, c),
+        4 => on_stack::<4>(a, p, c),
+        5 => on_stack::<5>(a, p, c),
+        6 => on_stack::<6>(a, p, c),
+        _ => weighted_variance_by_lyapunov_of(a, p, c),
+    }
+}
+
+/// The largest order [`weighted_variance`] solves block by block on the stack (the
+/// quarter car's six states).
+pub const MAX_BLOCK_ORDER: usize = 6;
+
+/// [`weighted_variance`] on row-major arrays of order `N <= MAX_BLOCK_ORDER`.
+///
+/// # Errors
+///
+/// As [`weighted_variance`].
+///
+/// # Panics
+///
+/// If `N` is 0 or above [`MAX_BLOCK_ORDER`].
+pub fn weighted_variance_of<const N: usize>(
+    a: &[[f64; N]; N],
+    p: &[[f64; N]; N],
+    c: &[f64; N],
+) -> Result<f64, SolverError> {
+    // Each section's system has U = 2N unknowns, a const generic of its own.
+    let v = match N {
+        1 => blocks::<N, 2>(a, p, c),
+        2 => blocks::<N, 4>(a, p, c),
+        3 => blocks::<N, 6>(a, p, c),
+        4 => blocks::<N, 8>(a, p, c),
+        5 => blocks::<N, 10>(a, p, c),
+        6 => blocks::<N, 12>(a, p, c),
+        _ => panic!("the block solution takes orders 1 to {MAX_BLOCK_ORDER}, not {N}"),
+    };
+    v.ok_or(SolverError::SingularLyapunov {
         re_i: 0.0,
         im_i: 0.0,
         re_j: 0.0,
         im_j: 0.0,
-    };
-    // X, section by section: A_kk X_k + X_k A' = -(E P)_k - sum_{j<k} A_kj X_j.
-    let ep = &e * p;
-    let mut x = DMatrix::<f64>::zeros(m, n);
-    for k in 0..blocks {
-        let r = 2 * k;
-        let mut rhs = -ep.rows(r, 2).into_owned();
-        for j in 0..k {
-            rhs -= af.view((r, 2 * j), (2, 2)) * x.rows(2 * j, 2);
+    })
+}
+
+/// The Wk cascade driven by `c x` over a state of order `N`: its coupling `E` (filter
+/// rows over `x`), its matrix `A_f`, and the weighted output's rows over `x` and over the
+/// filter's states; the same arithmetic as [`cascade`].
+struct Cascade<const N: usize> {
+    e: [[f64; N]; FILTER_STATES],
+    af: [[f64; FILTER_STATES]; FILTER_STATES],
+    out_x: [f64; N],
+    out_f: [f64; FILTER_STATES],
+}
+
+fn cascade_of<const N: usize>(c: &[f64; N]) -> Cascade<N> {
+    let mut e = [[0.0; N]; FILTER_STATES];
+    let mut af = [[0.0; FILTER_STATES]; FILTER_STATES];
+    let (mut in_x, mut in_f) = (*c, [0.0; FILTER_STATES]);
+    for (k, sec) in wk_sections().iter().enumerate() {
+        let z = 2 * k;
+        let [b2, b1, b0] = sec.b;
+        let [a1, a0] = sec.a;
+        af[z][z + 1] = 1.0;
+        af[z + 1][z] = -a0;
+        af[z + 1][z + 1] = -a1;
+        for (v, &i) in e[z + 1].iter_mut().zip(&in_x) {
+            *v += i;
         }
-        // Unknowns X_k[i, c] at i + 2 c: (I_n (x) A_kk + A (x) I_2) vec(X_k) = vec(rhs), on
-        // the stack at the largest order (unused unknowns padded with an identity).
-        let akk = af.view((r, r), (2, 2));
-        let mut lhs = SMatrix::<f64, MAX_UNKNOWNS, MAX_UNKNOWNS>::identity();
-        let mut b = SVector::<f64, MAX_UNKNOWNS>::zeros();
-        for col in 0..n {
+        for (v, &i) in af[z + 1].iter_mut().zip(&in_f) {
+            *v += i;
+        }
+        let mut out_f = in_f.map(|v| b2 * v);
+        out_f[z] += b0 - b2 * a0;
+        out_f[z + 1] += b1 - b2 * a1;
+        in_x = in_x.map(|v| b2 * v);
+        in_f = out_f;
+    }
+    Cascade {
+        e,
+        af,
+        out_x: in_x,
+        out_f: in_f,
+    }
+}
+
+/// The block solution of [`weighted_variance`] at order `N` (`U = 2 N`); `None` for a
+/// singular block system or a variance that is not finite.
+fn blocks<const N: usize, const U: usize>(
+    a: &[[f64; N]; N],
+    p: &[[f64; N]; N],
+    c: &[f64; N],
+) -> Option<f64> {
+    debug_assert_eq!(U, 2 * N);
+    const M: usize = FILTER_STATES;
+    let Cascade {
+        e,
+        af,
+        out_x,
+        out_f,
+    } = cascade_of(c);
+    // X, section by section: A_kk X_k + X_k A' = -(E P)_k - sum_{j<k} A_kj X_j.
+    let mut x = [[0.0; N]; M];
+    for k in 0..M / 2 {
+        let r = 2 * k;
+        // Unknowns X_k[i, c] at i + 2 c: (I_N (x) A_kk + A (x) I_2) vec(X_k) = vec(rhs).
+        let mut lhs = [[0.0; U]; U];
+        let mut b = [0.0; U];
+        for col in 0..N {
             for i in 0..2 {
                 let row = i + 2 * col;
-                lhs[(row, row)] = 0.0;
+                let mut s = 0.0;
+                for (l, &pl) in p.iter().enumerate() {
+                    s += e[r + i][l] * pl[col];
+                }
+                let mut rhs = -s;
+                for j in 0..k {
+                    for i2 in 0..2 {
+                        rhs -= af[r + i][2 * j + i2] * x[2 * j + i2][col];
+                    }
+                }
+                b[row] = rhs;
                 for i2 in 0..2 {
-                    lhs[(row, i2 + 2 * col)] += akk[(i, i2)];
+                    lhs[row][i2 + 2 * col] += af[r + i][r + i2];
                 }
-                for col2 in 0..n {
-                    lhs[(row, i + 2 * col2)] += a[(col, col2)];
+                for col2 in 0..N {
+                    lhs[row][i + 2 * col2] += a[col][col2];
                 }
-                b[row] = rhs[(i, col)];
             }
         }
-        let sol = lhs.lu().solve(&b).ok_or_else(singular)?;
-        for col in 0..n {
+        if !gauss::<U>(&mut lhs, &mut b) {
+            return None;
+        }
+        for col in 0..N {
             for i in 0..2 {
-                x[(r + i, col)] = sol[i + 2 * col];
+                x[r + i][col] = b[i + 2 * col];
             }
         }
     }
     // Pf, block (k, l) for l <= k: A_kk P_kl + P_kl A_ll' = -Q_kl - sum_{j<k} A_kj P_jl
     // - sum_{j<l} P_kj A_lj', with Q = E X' + X E' and P_lk = P_kl'.
-    let ex = &e * x.transpose();
-    let q = &ex + ex.transpose();
-    let mut pf = DMatrix::<f64>::zeros(m, m);
-    for k in 0..blocks {
+    let mut q = [[0.0; M]; M];
+    for i in 0..M {
+        for j in 0..M {
+            let (mut ex, mut xe) = (0.0, 0.0);
+            for l in 0..N {
+                ex += e[i][l] * x[j][l];
+                xe += e[j][l] * x[i][l];
+            }
+            q[i][j] = ex + xe;
+        }
+    }
+    let mut pf = [[0.0; M]; M];
+    for k in 0..M / 2 {
         for l in 0..=k {
             let (rk, rl) = (2 * k, 2 * l);
-            let mut rhs = -q.view((rk, rl), (2, 2)).into_owned();
-            for j in 0..k {
-                rhs -= af.view((rk, 2 * j), (2, 2)) * pf.view((2 * j, rl), (2, 2));
-            }
-            for j in 0..l {
-                rhs -= pf.view((rk, 2 * j), (2, 2)) * af.view((rl, 2 * j), (2, 2)).transpose();
-            }
-            let (akk, all) = (af.view((rk, rk), (2, 2)), af.view((rl, rl), (2, 2)));
-            // Unknowns P_kl[i, j] at i + 2 j: (I (x) A_kk + A_ll (x) I) vec(P) = vec(rhs).
-            let mut lhs = Matrix4::<f64>::zeros();
+            let mut lhs = [[0.0; 4]; 4];
+            let mut b = [0.0; 4];
             for j in 0..2 {
                 for i in 0..2 {
+                    let row = i + 2 * j;
+                    let mut rhs = -q[rk + i][rl + j];
+                    for jj in 0..k {
+                        for t in 0..2 {
+                            rhs -= af[rk + i][2 * jj + t] * pf[2 * jj + t][rl + j];
+                        }
+                    }
+                    for jj in 0..l {
+                        for t in 0..2 {
+                            rhs -= pf[rk + i][2 * jj + t] * af[rl + j][2 * jj + t];
+                        }
+                    }
+                    b[row] = rhs;
                     for i2 in 0..2 {
-                        lhs[(i + 2 * j, i2 + 2 * j)] += akk[(i, i2)];
+                        lhs[row][i2 + 2 * j] += af[rk + i][rk + i2];
                     }
                     for j2 in 0..2 {
-                        lhs[(i + 2 * j, i + 2 * j2)] += all[(j, j2)];
+                        lhs[row][i + 2 * j2] += af[rl + j][rl + j2];
                     }
                 }
             }
-            let b = Vector4::from_fn(|u, _| rhs[(u % 2, u / 2)]);
-            let sol = lhs.lu().solve(&b).ok_or_else(singular)?;
+            if !gauss::<4>(&mut lhs, &mut b) {
+                return None;
+            }
             for j in 0..2 {
                 for i in 0..2 {
-                    pf[(rk + i, rl + j)] = sol[i + 2 * j];
-                    pf[(rl + j, rk + i)] = sol[i + 2 * j];
+                    pf[rk + i][rl + j] = b[i + 2 * j];
+                    pf[rl + j][rk + i] = b[i + 2 * j];
                 }
             }
         }
     }
-    let (ox, of) = (&out[..n], &out[n..]);
-    let quad = |u: &[f64], mat: &DMatrix<f64>, v: &[f64]| -> f64 {
+    let quad = |u: &[f64], rows: &[&[f64]], v: &[f64]| -> f64 {
         let mut s = 0.0;
-        for (i, ui) in u.iter().enumerate() {
-            for (j, vj) in v.iter().enumerate() {
-                s += ui * mat[(i, j)] * vj;
+        for (ui, row) in u.iter().zip(rows) {
+            for (vj, mij) in v.iter().zip(row.iter()) {
+                s += ui * mij * vj;
             }
         }
         s
     };
-    let v = quad(ox, p, ox) + 2.0 * quad(of, &x, ox) + quad(of, &pf, of);
-    if v.is_finite() {
-        Ok(v.max(0.0))
-    } else {
-        Err(singular())
-    }
+    let rows_p: [&[f64]; N] = std::array::from_fn(|i| &p[i][..]);
+    let rows_x: [&[f64]; M] = std::array::from_fn(|i| &x[i][..]);
+    let rows_f: [&[f64]; M] = std::array::from_fn(|i| &pf[i][..]);
+    let v = quad(&out_x, &rows_p, &out_x)
+        + 2.0 * quad(&out_f, &rows_x, &out_x)
+        + quad(&out_f, &rows_f, &out_f);
+    v.is_finite().then_some(v.max(0.0))
 }
 
-/// The largest system of the block solution: two unknowns per state, at the quarter
-/// car's six states; larger systems take the augmented Lyapunov equation.
-const MAX_UNKNOWNS: usize = 12;
+/// Solves `m y = b` in place (`b` becomes `y`) by Gaussian elimination with partial
+/// pivoting; `false` for a zero (or NaN) pivot.
+fn gauss<const U: usize>(m: &mut [[f64; U]; U], b: &mut [f64; U]) -> bool {
+    for c in 0..U {
+        let mut piv = c;
+        let mut best = m[c][c].abs();
+        for (r, row) in m.iter().enumerate().skip(c + 1) {
+            if row[c].abs() > best {
+                best = row[c].abs();
+                piv = r;
+            }
+        }
+        if best.is_nan() || best == 0.0 {
+            return false;
+        }
+        m.swap(c, piv);
+        b.swap(c, piv);
+        let pivot_row = m[c];
+        let inv = 1.0 / pivot_row[c];
+        for r in (c + 1)..U {
+            let f = m[r][c] * inv;
+            if f != 0.0 {
+                for j in (c + 1)..U {
+                    m[r][j] -= f * pivot_row[j];
+                }
+                b[r] -= f * b[c];
+            }
+        }
+    }
+    for r in (0..U).rev() {
+        let mut s = b[r];
+        for j in (r + 1)..U {
+            s -= m[r][j] * b[j];
+        }
+        b[r] = s / m[r][r];
+    }
+    true
+}
 
 /// [`weighted_variance`] for a system larger than the block solution takes: the noise
 /// intensity recovered from `P` (`W = -(A P + P A')`) and the augmented equation.
