@@ -918,7 +918,12 @@ fn iterate(
     let noise = System::noise_of(&p);
     let mut eq = start(&p, regime, &noise)?;
 
-    let care_settings = CareSettings::default();
+    // The direct kernel solves the Newton steps' Lyapunov equations and the closed loop's
+    // covariance where it certifies the loop stable (the Schur path where it does not).
+    let care_settings = CareSettings {
+        kernel: Kernel::Direct,
+        ..CareSettings::default()
+    };
     let mut history = Vec::new();
     let mut riccati: Option<DMatrix<f64>> = None;
     let mut iteration = 0;
@@ -935,7 +940,7 @@ fn iterate(
     // end the iteration.
     let inexact_settings = CareSettings {
         newton_max_iterations: 1,
-        ..CareSettings::default()
+        ..care_settings.clone()
     };
     // Set by an inexact pass whose change met the tolerance: the next pass, at the same
     // coefficients, is exact and decides. (Keyed on the change alone, a tolerance above

@@ -37,10 +37,10 @@ use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim, DimAdd, OMatrix};
 
 use crate::check;
 use crate::kernel::newton::{self, Reduced};
-use crate::kernel::riccati::{self, Failure};
+use crate::kernel::riccati::{self, Certificate, Failure};
 use crate::kernel::schur::{sweep_limit, Schur};
 use crate::kernel::{self, dispatch, load, positive_definite_shifted, sign, store, Kernel};
-use crate::lyap::{self, Lyap, LyapSettings};
+use crate::lyap::{self, Lyap, LyapReport, LyapSettings};
 use crate::{NoStabilizingCause, SolverError, Status};
 
 /// Defaults of [`CareSettings`].
@@ -90,7 +90,9 @@ pub struct CareSettings {
     /// (the smallest singular value of `[A - lambda I, B]` against `||A||_F`) or a
     /// Hamiltonian eigenvalue imaginary (its real part against `||H||_F`) (default 1e-8).
     pub diagnosis_tolerance: f64,
-    /// Which kernels solve (default [`Kernel::Auto`]; `Direct` means `Auto` here).
+    /// Which kernels solve (default [`Kernel::Auto`]; with `Direct` the Newton steps and
+    /// the closed-loop covariance of [`care_lyap`] are solved by the direct Kronecker
+    /// kernel where it certifies the closed loop stable, without a Schur form).
     pub kernel: Kernel,
     /// A stabilizing guess of `X` (for instance the solution of a nearby problem), refined
     /// by Newton-Kleinman alone, which is several times faster than the sign function. A
@@ -141,7 +143,8 @@ pub struct Care {
     pub x: DMatrix<f64>,
     /// The optimal gain `K = R^-1 (B'X + N')` (`u = -K x`).
     pub k: DMatrix<f64>,
-    /// The eigenvalues of `A - B K`, all with negative real parts.
+    /// The eigenvalues of `A - B K`, all with negative real parts; empty when
+    /// [`Kernel::Direct`] certified the closed loop stable without a Schur form.
     pub closed_loop_eigenvalues: Vec<Complex<f64>>,
     pub report: CareReport,
 }
@@ -175,8 +178,9 @@ pub fn care(
 ///
 /// the pair the equivalent-linearization loop needs at every pass: one real Schur form of
 /// the closed loop serves the Newton step's convergence test, the closed-loop eigenvalues
-/// and the covariance. `W` is checked as [`lyap`](crate::lyap()) checks it, with the
-/// tolerances of `settings`.
+/// and the covariance; with [`Kernel::Direct`] the covariance comes from the direct
+/// kernel, whose certificate replaces the Schur form. `W` is checked as
+/// [`lyap`](crate::lyap()) checks it, with the tolerances of `settings`.
 ///
 /// # Errors
 ///
@@ -303,21 +307,29 @@ where
             step_tolerance: settings.newton_step_tolerance,
             residual_tolerance: settings.residual_tolerance,
             max_iterations: settings.newton_max_iterations,
+            direct: settings.kernel == Kernel::Direct,
         },
         residual_tolerance: settings.residual_tolerance,
     };
     let warm = settings.warm_start.as_ref().map(load::<D, D>);
-    let sol = riccati::solve(&p, warm, &kernel_settings).map_err(|failure| match failure {
-        Failure::Overflow(what) => SolverError::Overflow { what },
-        Failure::SchurNotConverged => SolverError::SchurNotConverged { n: a.nrows() },
-        Failure::NotStabilizing { residual } => {
-            diagnose(&p, b, residual, settings.diagnosis_tolerance)
-        }
-    })?;
+    let wf = w.map(load::<D, D>);
+    let sol =
+        riccati::solve(&p, warm, wf.as_ref(), &kernel_settings).map_err(
+            |failure| match failure {
+                Failure::Overflow(what) => SolverError::Overflow { what },
+                Failure::SchurNotConverged => SolverError::SchurNotConverged { n: a.nrows() },
+                Failure::NotStabilizing { residual } => {
+                    diagnose(&p, b, residual, settings.diagnosis_tolerance)
+                }
+            },
+        )?;
     let care = Care {
         x: store(&sol.x),
         k: store(&sol.k),
-        closed_loop_eigenvalues: sol.schur.eigenvalues.iter().copied().collect(),
+        closed_loop_eigenvalues: match &sol.certificate {
+            Certificate::Schur(s) => s.eigenvalues.iter().copied().collect(),
+            Certificate::Covariance(..) => Vec::new(),
+        },
         report: CareReport {
             status: Status::of(sol.residual, settings.residual_tolerance, sol.limited),
             residual: sol.residual,
@@ -327,8 +339,18 @@ where
             scaled: sol.scaled,
         },
     };
-    let cov = match w {
-        Some(w) => {
+    let cov = match (wf, &sol.certificate) {
+        // The direct kernel solved it, and so certified the closed loop stable.
+        (Some(_), Certificate::Covariance(p, residual)) => Some(Lyap {
+            p: store(p),
+            eigenvalues: Vec::new(),
+            report: LyapReport {
+                status: Status::Converged,
+                residual: *residual,
+                iterations: 0,
+            },
+        }),
+        (Some(wf), Certificate::Schur(schur)) => {
             let lyap_settings = LyapSettings {
                 require_stable: true,
                 symmetry_tolerance: settings.symmetry_tolerance,
@@ -336,14 +358,9 @@ where
                 kernel: settings.kernel,
                 ..LyapSettings::default()
             };
-            Some(lyap::on_schur(
-                &sol.schur,
-                &sol.closed,
-                &load::<D, D>(w),
-                &lyap_settings,
-            )?)
+            Some(lyap::on_schur(schur, &sol.closed, &wf, &lyap_settings)?)
         }
-        None => None,
+        (None, _) => None,
     };
     Ok((care, cov))
 }

@@ -201,45 +201,17 @@ where
     })
 }
 
-/// [`Kernel::Direct`]: `A` padded to order `direct::MAX_ORDER` with decoupled stable
-/// states (which the kernel eliminates first and which have no covariance with the rest).
+/// [`Kernel::Direct`]: the kernel at order `direct::MAX_ORDER` ([`direct::solve`]).
 fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, settings: &LyapSettings) -> Option<Lyap> {
-    let residual_tolerance = settings.residual_tolerance;
-    const N: usize = direct::MAX_ORDER;
-    let n = a.nrows();
-    let mut af = [[0.0; N]; N];
-    let mut wf = [[0.0; N]; N];
-    for r in 0..N {
-        for c in 0..N {
-            if r < n && c < n {
-                af[r][c] = a[(r, c)];
-                wf[r][c] = w[(r, c)];
-            }
-        }
-        if r >= n {
-            af[r][r] = -1.0;
-        }
-    }
-    let (p, padded_residual) = direct::lyap(
-        &af,
-        &wf,
-        residual_tolerance,
+    let (p, residual) = direct::solve(
+        a,
+        w,
+        false,
+        settings.residual_tolerance,
         settings.direct_condition_limit,
     )?;
-    let pd = DMatrix::from_fn(n, n, |r, c| p[r][c]);
-    // The padding changes the residual's normalization, not the equation: the kernel's
-    // check was on the padded one, so the order-n residual is checked again.
-    let residual = if n == N {
-        padded_residual
-    } else {
-        let w_sym = DMatrix::from_fn(n, n, |r, c| if r <= c { w[(r, c)] } else { w[(c, r)] });
-        relative_residual(a, &pd, &w_sym)
-    };
-    if residual.is_nan() || residual > residual_tolerance {
-        return None;
-    }
     Some(Lyap {
-        p: pd,
+        p,
         eigenvalues: Vec::new(),
         report: LyapReport {
             status: Status::Converged,

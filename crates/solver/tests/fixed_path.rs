@@ -233,6 +233,44 @@ proptest! {
         }
     }
 
+    /// `Kernel::Direct` for the Riccati solve (the Newton steps' Lyapunov equations and
+    /// the closed loop's covariance by the Kronecker kernel, which certifies stability):
+    /// cold, warm and with a single Newton step (the model's inexact pass), the same
+    /// solution as the Schur path within the conditioning, and the covariance within the
+    /// bound its residual gives.
+    #[test]
+    fn direct_care_lyap_matches_the_schur_path(p in car()) {
+        let [f, g, a, b, n, w] = matrices(&p);
+        let auto = CareSettings::default();
+        let (sol, _) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &auto).expect("solvable");
+        let nearby = &sol.x * (1.0 + 1e-4);
+        for settings in [
+            auto.clone(),
+            CareSettings { warm_start: Some(nearby.clone()), ..auto.clone() },
+            CareSettings { warm_start: Some(nearby.clone()), newton_max_iterations: 1, ..auto.clone() },
+        ] {
+            let (slow, slow_cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &settings).expect("solvable");
+            let direct = CareSettings { kernel: Kernel::Direct, ..settings.clone() };
+            let (fast, fast_cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &direct).expect("solvable");
+            prop_assert_eq!(fast.report.status, slow.report.status);
+            prop_assert_eq!(fast_cov.report.status, slow_cov.report.status);
+            prop_assert_eq!(fast.report.newton_iterations, slow.report.newton_iterations);
+            let closed = &f - &g * &fast.k;
+            let tol = tolerance(&closed, &sol.closed_loop_eigenvalues);
+            let (dx, dk) = (elementwise(&fast.x, &slow.x), elementwise(&fast.k, &slow.k));
+            prop_assert!(dx <= tol && dk <= tol, "X {:e}, K {:e} (tolerance {:e})", dx, dk, tol);
+            prop_assert!(fast_cov.report.residual <= 1e-12, "{:?}", fast_cov.report);
+            // The gains differ by rounding: the covariance is compared on the fast gain's
+            // closed loop, solved by the Schur path.
+            let separate = lyap(&closed, &w, &LyapSettings::default()).expect("stable");
+            let bound = lyap_distance_bound(&closed, &w, &fast_cov.p, &separate.p);
+            let d = (&fast_cov.p - &separate.p).norm();
+            prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
+            // Solved without a Schur form, or by the Schur path it falls back on.
+            prop_assert_eq!(fast_cov.eigenvalues.is_empty(), fast.closed_loop_eigenvalues.is_empty());
+        }
+    }
+
     #[test]
     fn shared_schur_matches_separate_solves(p in car()) {
         let [f, g, a, b, n, w] = matrices(&p);
@@ -277,6 +315,7 @@ fn instantiations_agree_and_residuals_are_as_small_over_many_cars() {
     let mut rng = TestRng::new(0x5eed);
     let mut direct_ratios = Vec::new();
     let mut shared_ratios = Vec::new();
+    let mut without_schur = 0;
     for _ in 0..300 {
         let p = Car {
             bm: rng.range(200.0, 2000.0),
@@ -326,7 +365,19 @@ fn instantiations_agree_and_residuals_are_as_small_over_many_cars() {
         let closed = &f - &g * &sol.k;
         let separate = lyap(&closed, &w, &ls).expect("stable");
         shared_ratios.push(cov.report.residual / separate.report.residual.max(1e-30));
+        let direct_care = CareSettings {
+            kernel: Kernel::Direct,
+            ..CareSettings::default()
+        };
+        let (_, direct_cov) =
+            care_lyap(&f, &g, &a, &b, Some(&n), &w, &direct_care).expect("solvable");
+        without_schur += usize::from(direct_cov.eigenvalues.is_empty());
     }
+    // The direct kernel, not its fallback, solves the quarter car's closed loops.
+    assert!(
+        without_schur >= 290,
+        "{without_schur} of 300 without a Schur form"
+    );
     for (what, mut ratios) in [
         ("direct kernel against the Schur path", direct_ratios),
         (

@@ -337,6 +337,23 @@ fn with_isolated_state(rng: &mut Rng, n: usize, kind: usize) -> DMatrix<f64> {
     a
 }
 
+/// A stable matrix whose state `n - 2` drives no other state (an isolated column) and whose
+/// state `n - 1` is driven by no other state (an isolated row).
+fn with_isolated_row_and_column(rng: &mut Rng, n: usize, kind: usize) -> DMatrix<f64> {
+    let a_r = stable(rng, n - 2, kind);
+    let mut a = DMatrix::zeros(n, n);
+    a.view_mut((0, 0), (n - 2, n - 2)).copy_from(&a_r);
+    for c in 0..n - 2 {
+        a[(n - 2, c)] = 2.0 * rng.uniform();
+    }
+    for r in 0..n - 1 {
+        a[(r, n - 1)] = 2.0 * rng.uniform();
+    }
+    a[(n - 2, n - 2)] = -(0.2 + (rng.uniform() + 1.0));
+    a[(n - 1, n - 1)] = -(0.2 + (rng.uniform() + 1.0));
+    a
+}
+
 #[test]
 fn direct_kernel_matches_kronecker_oracle() {
     let mut rng = Rng::new(0x5EED_0002);
@@ -344,11 +361,14 @@ fn direct_kernel_matches_kronecker_oracle() {
     let mut worst = 0.0_f64;
     for n in 1..=6 {
         for kind in 0..6 {
-            for isolated in [false, true] {
-                let a = if isolated && n > 1 {
-                    with_isolated_state(&mut rng, n, kind)
-                } else {
-                    stable(&mut rng, n, kind)
+            // No isolated state, an isolated row, an isolated column (the transpose: the
+            // Newton step's closed loop), and for n >= 3 one of each.
+            for isolated in ["none", "row", "column", "both"] {
+                let a = match isolated {
+                    "row" if n > 1 => with_isolated_state(&mut rng, n, kind),
+                    "column" if n > 1 => with_isolated_state(&mut rng, n, kind).transpose(),
+                    "both" if n > 2 => with_isolated_row_and_column(&mut rng, n, kind),
+                    _ => stable(&mut rng, n, kind),
                 };
                 // PSD, indefinite, and one noise input on the last state only.
                 let w = match kind % 3 {

@@ -31,10 +31,11 @@
 //! Cost at n = 6 with one isolated state (the quarter car): an LU of order 15, about 1100
 //! multiply-adds, and no QR sweeps; 1.3 us against 2.7 us for the Schur path.
 
-use nalgebra::SMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, SMatrix};
 
 use super::bartels_stewart::relative_residual;
-use super::positive_definite_shifted;
+use super::{positive_definite_shifted, Square};
 
 /// A square matrix of order `N`, row-major: the kernel's own storage, whose sub-blocks and
 /// Kronecker systems have orders that are functions of `N` (const generics).
@@ -74,41 +75,54 @@ pub(crate) fn lyap<const N: usize>(
     if N > MAX_ORDER || N == 0 {
         return None;
     }
-    let isolated: [bool; N] = std::array::from_fn(|k| (0..N).all(|j| j == k || a[k][j] == 0.0));
-    let mut rest = [0usize; N];
-    let mut iso = [0usize; N];
-    let (mut m, mut ni) = (0, 0);
+    let row_isolated = |k: usize| (0..N).all(|j| j == k || a[k][j] == 0.0);
+    let column_isolated = |k: usize| (0..N).all(|j| j == k || a[j][k] == 0.0);
+    // I: isolated rows; C: isolated columns (not isolated rows); R: the rest. In the order
+    // [C, R, I], A is block upper triangular with diagonal blocks D_C, A_RR and D_I.
+    let mut parts = Parts {
+        rest: [0; N],
+        iso: [0; N],
+        col: [0; N],
+        m: 0,
+        ni: 0,
+        nc: 0,
+    };
     for k in 0..N {
-        if isolated[k] {
-            iso[ni] = k;
-            ni += 1;
+        if row_isolated(k) {
+            parts.iso[parts.ni] = k;
+            parts.ni += 1;
+        } else if column_isolated(k) {
+            parts.col[parts.nc] = k;
+            parts.nc += 1;
         } else {
-            rest[m] = k;
-            m += 1;
+            parts.rest[parts.m] = k;
+            parts.m += 1;
         }
     }
     let mut p = [[0.0; N]; N];
-    // The isolated block: x_k' = a_kk x_k + w_k, stable iff a_kk < 0.
-    for &k in &iso[..ni] {
+    // The isolated diagonal entries are eigenvalues: stable iff negative.
+    for &k in parts.iso().iter().chain(parts.col()) {
         if a[k][k].is_nan() || a[k][k] >= 0.0 {
             return None;
         }
     }
-    for (x, &k) in iso[..ni].iter().enumerate() {
-        for &l in &iso[x..ni] {
+    // The isolated rows: x_k' = a_kk x_k + w_k.
+    let iso = parts.iso();
+    for (x, &k) in iso.iter().enumerate() {
+        for &l in &iso[x..] {
             let v = -upper(w, k, l) / (a[k][k] + a[l][l]);
             p[k][l] = v;
             p[l][k] = v;
         }
     }
-    let solved = match m {
-        0 => Some(()),
-        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+    let solved = match parts.m {
+        0 => rest_block::<N, 0, 0>(a, w, &parts, &mut p, condition_limit),
+        1 => rest_block::<N, 1, 1>(a, w, &parts, &mut p, condition_limit),
+        2 => rest_block::<N, 2, 3>(a, w, &parts, &mut p, condition_limit),
+        3 => rest_block::<N, 3, 6>(a, w, &parts, &mut p, condition_limit),
+        4 => rest_block::<N, 4, 10>(a, w, &parts, &mut p, condition_limit),
+        5 => rest_block::<N, 5, 15>(a, w, &parts, &mut p, condition_limit),
+        _ => rest_block::<N, 6, 21>(a, w, &parts, &mut p, condition_limit),
     };
     solved?;
     let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
@@ -120,54 +134,182 @@ pub(crate) fn lyap<const N: usize>(
     }
 }
 
-/// The covariances of the `M` states in `rest` (given those of the isolated states in
-/// `iso`, already in `p`), written into `p`; `U = M (M + 1) / 2`.
+/// [`lyap`] for a matrix of order `n <= MAX_ORDER` at any instantiation (of `a'` when
+/// `transposed`), padded to `MAX_ORDER` with decoupled stable states, which the kernel
+/// eliminates first and which have no covariance with the rest; the residual is that of
+/// the order-`n` equation. `None` when the kernel cannot certify the answer.
+pub(crate) fn solve<D: Dim>(
+    a: &Square<D>,
+    w: &Square<D>,
+    transposed: bool,
+    residual_tolerance: f64,
+    condition_limit: f64,
+) -> Option<(Square<D>, f64)>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    const N: usize = MAX_ORDER;
+    let n = a.nrows();
+    if n > N || n == 0 {
+        return None;
+    }
+    let mut af = [[0.0; N]; N];
+    let mut wf = [[0.0; N]; N];
+    for r in 0..N {
+        for c in 0..N {
+            if r < n && c < n {
+                af[r][c] = if transposed { a[(c, r)] } else { a[(r, c)] };
+                wf[r][c] = w[(r, c)];
+            }
+        }
+        if r >= n {
+            af[r][r] = -1.0;
+        }
+    }
+    let (p, padded_residual) = lyap(&af, &wf, residual_tolerance, condition_limit)?;
+    let d = a.shape_generic().0;
+    let pd = Square::<D>::from_fn_generic(d, d, |r, c| p[r][c]);
+    // The padding changes the residual's normalization, not the equation: the kernel's
+    // check was on the padded one, so the order-n residual is checked again.
+    let residual = if n == N {
+        padded_residual
+    } else {
+        let w_sym =
+            Square::<D>::from_fn_generic(d, d, |r, c| if r <= c { w[(r, c)] } else { w[(c, r)] });
+        let at = if transposed { a.transpose() } else { a.clone() };
+        relative_residual(&at, &pd, &w_sym)
+    };
+    if residual.is_nan() || residual > residual_tolerance {
+        return None;
+    }
+    Some((pd, residual))
+}
+
+/// The partition of the states of [`lyap`]: the first `m` of `rest`, `ni` of `iso`
+/// (isolated rows) and `nc` of `col` (isolated columns).
+struct Parts<const N: usize> {
+    rest: [usize; N],
+    iso: [usize; N],
+    col: [usize; N],
+    m: usize,
+    ni: usize,
+    nc: usize,
+}
+
+impl<const N: usize> Parts<N> {
+    fn rest(&self) -> &[usize] {
+        &self.rest[..self.m]
+    }
+    fn iso(&self) -> &[usize] {
+        &self.iso[..self.ni]
+    }
+    fn col(&self) -> &[usize] {
+        &self.col[..self.nc]
+    }
+}
+
+/// The covariances of the `M` states `R` of `parts` given those of the isolated rows `I`
+/// (already in `p`), then those of the isolated columns `C`, written into `p`;
+/// `U = M (M + 1) / 2`.
 fn rest_block<const N: usize, const M: usize, const U: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
-    rest: &[usize],
-    iso: &[usize],
+    parts: &Parts<N>,
     p: &mut Mat<N>,
     condition_limit: f64,
 ) -> Option<()> {
+    let (rest, iso, col) = (parts.rest(), parts.iso(), parts.col());
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
     let largest = super::amax(&matrix(&a_rr));
-    // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
-    for &k in iso {
+    // (A_RR + d I) y = rhs, for the shifts d of the isolated states.
+    let shifted = |d: f64, rhs: [[f64; 1]; M]| -> Option<[[f64; 1]; M]> {
         let mut s = a_rr;
-        let mut rhs = [[0.0; 1]; M];
-        for (r, &i) in rest.iter().enumerate() {
-            s[r][r] += a[k][k];
-            let mut v = upper(w, i, k);
-            for &l in iso {
-                v += a[i][l] * p[l][k];
-            }
-            rhs[r] = [-v];
+        for (r, row) in s.iter_mut().enumerate() {
+            row[r] += d;
         }
-        let pivots = lu(&mut s, largest + a[k][k].abs())?;
-        let x = lu_solve(&s, &pivots, rhs);
+        let pivots = lu(&mut s, largest + d.abs())?;
+        Some(lu_solve(&s, &pivots, rhs))
+    };
+    if M > 0 {
+        // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
+        for &k in iso {
+            let mut rhs = [[0.0; 1]; M];
+            for (r, &i) in rest.iter().enumerate() {
+                let mut v = upper(w, i, k);
+                for &l in iso {
+                    v += a[i][l] * p[l][k];
+                }
+                rhs[r] = [-v];
+            }
+            let x = shifted(a[k][k], rhs)?;
+            for (r, &i) in rest.iter().enumerate() {
+                p[i][k] = x[r][0];
+                p[k][i] = x[r][0];
+            }
+        }
+        // The reduced right side W_RR + A_RI P_IR + P_RI A_RI' (upper triangle).
+        let mut w_rr = [[0.0; M]; M];
         for (r, &i) in rest.iter().enumerate() {
-            p[i][k] = x[r][0];
-            p[k][i] = x[r][0];
+            for (c, &j) in rest.iter().enumerate().skip(r) {
+                let mut v = upper(w, i, j);
+                for &l in iso {
+                    v += a[i][l] * p[l][j] + p[i][l] * a[j][l];
+                }
+                w_rr[r][c] = v;
+            }
+        }
+        // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
+        let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
+        for (r, &i) in rest.iter().enumerate() {
+            for (c, &j) in rest.iter().enumerate() {
+                p[i][j] = p_rr[r][c];
+            }
         }
     }
-    // The reduced right side W_RR + A_RI P_IR + P_RI A_RI' (upper triangle).
-    let mut w_rr = [[0.0; M]; M];
-    for (r, &i) in rest.iter().enumerate() {
-        for (c, &j) in rest.iter().enumerate().skip(r) {
-            let mut v = upper(w, i, j);
-            for &l in iso {
-                v += a[i][l] * p[l][j] + p[i][l] * a[j][l];
+    // The isolated columns, on J = R + I: (A_JJ + d_k I) P_Jk = -(W_Jk + P_JJ A_kJ'), the I
+    // part (diagonal in A_JJ) first, then A_RR's.
+    let joined = || rest.iter().chain(iso);
+    let row_k = |k: usize, p: &Mat<N>, j: usize| -> f64 {
+        let mut v = upper(w, k, j);
+        for &l in joined() {
+            v += a[k][l] * p[l][j];
+        }
+        v
+    };
+    for &k in col {
+        let d = a[k][k];
+        for &j in iso {
+            let v = -row_k(k, p, j) / (a[j][j] + d);
+            p[k][j] = v;
+            p[j][k] = v;
+        }
+        if M > 0 {
+            let mut rhs = [[0.0; 1]; M];
+            for (r, &i) in rest.iter().enumerate() {
+                let mut v = row_k(k, p, i);
+                for &l in iso {
+                    v += a[i][l] * p[l][k];
+                }
+                rhs[r] = [-v];
             }
-            w_rr[r][c] = v;
+            let x = shifted(d, rhs)?;
+            for (r, &i) in rest.iter().enumerate() {
+                p[i][k] = x[r][0];
+                p[k][i] = x[r][0];
+            }
         }
     }
-    // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
-    for (r, &i) in rest.iter().enumerate() {
-        for (c, &j) in rest.iter().enumerate() {
-            p[i][j] = p_rr[r][c];
+    // Among the isolated columns: (d_k + d_l) P_kl = -(W_kl + A_kJ P_Jl + P_kJ A_lJ').
+    for (x, &k) in col.iter().enumerate() {
+        for &l in &col[x..] {
+            let mut v = upper(w, k, l);
+            for &j in joined() {
+                v += a[k][j] * p[j][l] + p[k][j] * a[l][j];
+            }
+            let v = -v / (a[k][k] + a[l][l]);
+            p[k][l] = v;
+            p[l][k] = v;
         }
     }
     Some(())

@@ -41,12 +41,18 @@ pub enum Kernel {
     Dynamic,
     /// For orders up to 6, a direct solve of the symmetric Kronecker form without a Schur
     /// form, its stability certified by Lyapunov's theorem; states driven by nothing else
-    /// (a row of `A` zero off the diagonal) are eliminated first. No eigenvalues are
-    /// computed ([`Lyap::eigenvalues`](crate::Lyap::eigenvalues) is empty). Whenever it
-    /// cannot certify its answer, `Auto` decides, so what it refuses is refused with
-    /// `Auto`'s error; it solves some extremely scaled stable problems (entries near the
-    /// limits of the numbers) that the Schur path refuses. Only [`lyap`](crate::lyap)
-    /// takes it; for the Riccati solvers it means `Auto`.
+    /// (a row of `A` zero off the diagonal) or driving nothing else (a column) are
+    /// eliminated first. No eigenvalues are computed
+    /// ([`Lyap::eigenvalues`](crate::Lyap::eigenvalues) is empty). Whenever it cannot
+    /// certify its answer, `Auto` decides, so what it refuses is refused with `Auto`'s
+    /// error; it solves some extremely scaled stable problems (entries near the limits of
+    /// the numbers) that the Schur path refuses. For the Riccati solvers it solves the
+    /// Lyapunov equation of each Newton-Kleinman step and, in
+    /// [`care_lyap`](crate::care_lyap()), the closed loop's covariance, which certifies the
+    /// closed loop stable: then no Schur form is computed and
+    /// [`Care::closed_loop_eigenvalues`](crate::Care::closed_loop_eigenvalues) is empty
+    /// (the sign function is unchanged; every step it cannot certify runs on a Schur form,
+    /// as with `Auto`).
     Direct,
 }
 

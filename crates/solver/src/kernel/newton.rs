@@ -14,7 +14,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 use super::schur::Schur;
-use super::{dot, gauss_solve, mul, norm1, norm_fro, symmetrize, Square};
+use super::{direct, dot, gauss_solve, mul, norm1, norm_fro, symmetrize, Square};
 
 /// The refinement stops at a relative residual at or below this many rounding units, once
 /// the last step was small too (see [`Settings::step_tolerance`]).
@@ -49,7 +49,15 @@ pub(crate) struct Settings {
     /// The relative residual at which a slow refinement may stop.
     pub(crate) residual_tolerance: f64,
     pub(crate) max_iterations: usize,
+    /// Solve each step's Lyapunov equation, and at the solution the covariance of the
+    /// closed loop (when a noise intensity is given), by the direct kernel where it
+    /// certifies the closed loop stable (orders up to 6); on a Schur form otherwise.
+    pub(crate) direct: bool,
 }
+
+/// The condition limit of the direct kernel's solves in the refinement (the default of
+/// `LyapSettings::direct_condition_limit`).
+const DIRECT_CONDITION_LIMIT: f64 = direct::CONDITION_LIMIT;
 
 /// The Riccati equation without cross term, `A'X + XA - XGX + Q = 0`, with the original
 /// data of the problem it was reduced from.
@@ -97,8 +105,12 @@ where
 
     /// `||Res||_1 / (||Q||_1 + 2 ||A||_1 ||X||_1 + ||G||_1 ||X||_1^2)` (the CAREX measure).
     pub(crate) fn relative_residual(&self, x: &Square<D>) -> f64 {
+        self.relative_residual_of(x, norm1(&self.residual(x)))
+    }
+
+    /// [`Self::relative_residual`] from `||Res(x)||_1`.
+    pub(crate) fn relative_residual_of(&self, x: &Square<D>, res: f64) -> f64 {
         let scale = self.scale(x);
-        let res = norm1(&self.residual(x));
         let relative = if scale == 0.0 { res } else { res / scale };
         // Extremely scaled data (a control weight of 1e-180) can make both norms overflow:
         // an infinitely poor residual, not a NaN.
@@ -144,8 +156,10 @@ where
 }
 
 /// A refined solution: `X`, the Newton steps taken, whether the iteration limit ended
-/// them, and the Schur form of the closed loop `A - B K(X)` at the returned `X` when the
-/// last step left one that is still valid.
+/// them, the Riccati residual `Res(X)`, and the Schur form of the closed loop
+/// `A - B K(X)` at the returned `X` when the last step left one that is still valid, or
+/// (direct kernel) the covariance of that closed loop with its relative residual, which
+/// certifies it stable.
 pub(crate) struct Refined<D: Dim>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
@@ -153,18 +167,22 @@ where
     pub(crate) x: Square<D>,
     pub(crate) steps: usize,
     pub(crate) limited: bool,
+    pub(crate) residual: Square<D>,
     pub(crate) closed: Option<Schur<D>>,
+    pub(crate) covariance: Option<(Square<D>, f64)>,
 }
 
 /// Newton-Kleinman with exact line search from a stabilizing `x` (`warm`: a caller's guess
 /// rather than the sign function's solution, which gets at least one step: it is not
 /// trusted to be accurate for its small residual alone); `None` when `x` does not
-/// stabilize or a Schur form or Lyapunov solve fails.
+/// stabilize or a Schur form or Lyapunov solve fails. With [`Settings::direct`] and a
+/// noise intensity `w`, the covariance of the closed loop at the solution is solved too.
 pub(crate) fn refine<D: Dim, M: Dim>(
     p: &Reduced<D, M>,
     mut x: Square<D>,
     settings: &Settings,
     warm: bool,
+    w: Option<&Square<D>>,
 ) -> Option<Refined<D>>
 where
     DefaultAllocator:
@@ -175,29 +193,66 @@ where
     let mut steps = 0;
     let floor = RESIDUAL_FLOOR_ULPS * f64::EPSILON;
     let mut current: Option<Schur<D>> = None;
+    let mut covariance = None;
     let mut last_step = if warm { f64::INFINITY } else { 0.0 };
     let mut limited = true;
+    // The direct kernel's answer to `A P + P A' + W = 0` (of `A'` when `transposed`).
+    let direct = |a: &Square<D>, w: &Square<D>, transposed: bool| {
+        direct::solve(
+            a,
+            w,
+            transposed,
+            settings.residual_tolerance,
+            DIRECT_CONDITION_LIMIT,
+        )
+    };
+    // The Schur form of the closed loop, if it is not clearly unstable.
+    let schur_of = |closed: &Square<D>| -> Option<Option<Schur<D>>> {
+        let schur = Schur::new(closed)?;
+        let axis = UNSTABLE_AXIS * norm_fro(closed);
+        Some(schur.all_below(axis).then_some(schur))
+    };
     while steps < settings.max_iterations {
         let closed = p.closed(&x);
-        let schur = Schur::new(&closed)?;
-        let axis = UNSTABLE_AXIS * norm_fro(&closed);
-        if !schur.all_below(axis) {
-            return None;
-        }
         let scale = p.scale(&x);
         let rel = if scale == 0.0 {
             norm1(&res)
         } else {
             norm1(&res) / scale
         };
-        if rel <= floor && last_step <= settings.step_tolerance {
-            current = Some(schur);
-            limited = false;
-            break;
-        }
-        // (A - B K)' D + D (A - B K) + Res(X) = 0, on the Schur form of the transpose; the
-        // closed loop's own form is kept for its covariance.
-        let delta = schur.transposed().solve_lyapunov(&res).ok()?;
+        let converged = rel <= floor && last_step <= settings.step_tolerance;
+        // The step's Lyapunov equation (A - B K)' D + D (A - B K) + Res(X) = 0 by the
+        // direct kernel, which certifies the closed loop stable; at the solution, its
+        // covariance.
+        let solved = if !settings.direct {
+            None
+        } else if converged {
+            w.and_then(|w| direct(&closed, w, false))
+                .map(|c| (None, Some(c)))
+        } else {
+            direct(&closed, &res, true).map(|(d, _)| (Some(d), None))
+        };
+        let delta = match solved {
+            Some((_, Some(c))) => {
+                covariance = Some(c);
+                limited = false;
+                break;
+            }
+            Some((delta, None)) => delta.expect("a step"),
+            None => {
+                let schur = schur_of(&closed)??;
+                if converged {
+                    current = Some(schur);
+                    limited = false;
+                    break;
+                }
+                // On the Schur form of the transpose; the closed loop's own form is kept
+                // for its covariance.
+                let delta = schur.transposed().solve_lyapunov(&res).ok()?;
+                current = Some(schur);
+                delta
+            }
+        };
         let v = mul(&mul(&delta, &p.g), &delta);
         let t =
             line_search_coefficients(norm_fro(&res).powi(2), dot(&res, &v), norm_fro(&v).powi(2));
@@ -211,10 +266,10 @@ where
         let res_new = p.residual(&x_new);
         let new_norm = norm_fro(&res_new);
         if new_norm.is_nan() || new_norm >= res_norm {
-            current = Some(schur);
             limited = false;
             break;
         }
+        current = None;
         steps += 1;
         let slow = new_norm > SLOW_RATIO * res_norm;
         last_step = t * norm_fro(&delta) / norm_fro(&x_new).max(f64::MIN_POSITIVE);
@@ -233,7 +288,9 @@ where
         x,
         steps,
         limited,
+        residual: res,
         closed: current,
+        covariance,
     })
 }
 

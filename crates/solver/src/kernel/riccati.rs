@@ -11,7 +11,9 @@ use nalgebra::{DefaultAllocator, Dim, DimAdd, DimSum, OMatrix};
 
 use super::newton::{self, Reduced};
 use super::schur::Schur;
-use super::{all_finite, gauss_solve, positive_definite_shifted, sign, symmetrize, Square};
+use super::{
+    all_finite, direct, gauss_solve, norm1, positive_definite_shifted, sign, symmetrize, Square,
+};
 
 /// The rescaling factors `(g_ii / q_ii)^(1/4)` are clamped to this range.
 const RESCALING_RANGE: (f64, f64) = (1e-150, 1e150);
@@ -90,7 +92,21 @@ pub(crate) struct Settings {
     pub(crate) residual_tolerance: f64,
 }
 
-/// The stabilizing solution with the gain, the closed loop `A - B K` and its Schur form.
+/// What shows the closed loop stable.
+pub(crate) enum Certificate<D: Dim>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    /// Its Schur form, every eigenvalue in the open left half plane.
+    Schur(Schur<D>),
+    /// Its covariance for the given noise intensity by the direct kernel, which certifies
+    /// stability by Lyapunov's theorem (`newton::Settings::direct`), with its relative
+    /// residual.
+    Covariance(Square<D>, f64),
+}
+
+/// The stabilizing solution with the gain, the closed loop `A - B K` and what shows it
+/// stable.
 pub(crate) struct Solution<D: Dim, M: Dim>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<M, D>,
@@ -98,7 +114,7 @@ where
     pub(crate) x: Square<D>,
     pub(crate) k: OMatrix<f64, M, D>,
     pub(crate) closed: Square<D>,
-    pub(crate) schur: Schur<D>,
+    pub(crate) certificate: Certificate<D>,
     pub(crate) residual: f64,
     pub(crate) sign_iterations: usize,
     pub(crate) newton_iterations: usize,
@@ -129,10 +145,12 @@ where
     sign_limited: bool,
 }
 
-/// Solves the reduced problem `p` from `warm_start` (if it refines) or cold.
+/// Solves the reduced problem `p` from `warm_start` (if it refines) or cold; with a noise
+/// intensity `w` and the direct kernel, the covariance of the closed loop too.
 pub(crate) fn solve<D, M>(
     p: &Reduced<D, M>,
     warm_start: Option<Square<D>>,
+    w: Option<&Square<D>>,
     settings: &Settings,
 ) -> Result<Solution<D, M>, Failure>
 where
@@ -140,7 +158,7 @@ where
     M: Dim,
     DefaultAllocator: Allocators<D, M>,
 {
-    let warm = warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true));
+    let warm = warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true, w));
     let (chosen, scaled) = match warm {
         Some(refined) => (
             Candidate {
@@ -150,7 +168,7 @@ where
             },
             false,
         ),
-        None => solve_cold(p, settings)?,
+        None => solve_cold(p, w, settings)?,
     };
     let Candidate {
         refined,
@@ -165,27 +183,44 @@ where
     if !all_finite(&x) {
         return Err(Failure::Overflow("the Riccati solution X"));
     }
-    let residual = p.relative_residual(&x);
+    // The refinement's last residual is Res(X) at this X (`Reduced::relative_residual`).
+    let residual = relative_residual(p, &x, &refined.residual);
     let closed = p.closed_with(&k);
-    let schur = match refined.closed {
-        Some(s) => s,
-        None => Schur::new(&closed).ok_or(Failure::SchurNotConverged)?,
+    let direct_covariance = || {
+        let w = w.filter(|_| settings.newton.direct)?;
+        direct::solve(
+            &closed,
+            w,
+            false,
+            settings.newton.residual_tolerance,
+            direct::CONDITION_LIMIT,
+        )
     };
-    // A Schur form that overflowed (entries above about 1e154) would carry NaN into the
-    // stability test and the covariance.
-    if !all_finite(&schur.t) {
-        return Err(Failure::Overflow("the real Schur form"));
-    }
-    // An infinite residual is one whose norms overflowed (extremely scaled data), not a
-    // failed solve: it is reported, with the status Inaccurate.
-    if !schur.all_below(0.0) {
-        return Err(Failure::NotStabilizing { residual });
+    let certificate = match (refined.closed, refined.covariance) {
+        (Some(s), _) => Certificate::Schur(s),
+        (None, Some((p, r))) => Certificate::Covariance(p, r),
+        (None, None) => match direct_covariance() {
+            Some((p, r)) => Certificate::Covariance(p, r),
+            None => Certificate::Schur(Schur::new(&closed).ok_or(Failure::SchurNotConverged)?),
+        },
+    };
+    if let Certificate::Schur(schur) = &certificate {
+        // A Schur form that overflowed (entries above about 1e154) would carry NaN into
+        // the stability test and the covariance.
+        if !all_finite(&schur.t) {
+            return Err(Failure::Overflow("the real Schur form"));
+        }
+        // An infinite residual is one whose norms overflowed (extremely scaled data), not
+        // a failed solve: it is reported, with the status Inaccurate.
+        if !schur.all_below(0.0) {
+            return Err(Failure::NotStabilizing { residual });
+        }
     }
     Ok(Solution {
         x,
         k,
         closed,
-        schur,
+        certificate,
         residual,
         sign_iterations,
         newton_iterations: refined.steps,
@@ -197,14 +232,18 @@ where
 /// Sign function, then Newton refinement; rescales and tries again when the plain problem
 /// is too badly scaled for the sign function. Returns the better candidate and whether it
 /// is the rescaled one.
-fn solve_cold<D, M>(p: &Reduced<D, M>, settings: &Settings) -> Result<(Candidate<D>, bool), Failure>
+fn solve_cold<D, M>(
+    p: &Reduced<D, M>,
+    w: Option<&Square<D>>,
+    settings: &Settings,
+) -> Result<(Candidate<D>, bool), Failure>
 where
     D: Dim + DimAdd<D>,
     M: Dim,
     DefaultAllocator: Allocators<D, M>,
 {
     let candidate = |x: Square<D>, sign_iterations: usize, sign_limited: bool| {
-        newton::refine(p, x, &settings.newton, false).map(|refined| Candidate {
+        newton::refine(p, x, &settings.newton, false, w).map(|refined| Candidate {
             refined,
             sign_iterations,
             sign_limited,
@@ -212,7 +251,7 @@ where
     };
     let plain = sign::solve(&p.a, &p.g, &p.q, &settings.sign)
         .and_then(|(x, its, limited)| candidate(x, its, limited));
-    let residual = |c: &Candidate<D>| p.relative_residual(&c.refined.x);
+    let residual = |c: &Candidate<D>| relative_residual(p, &c.refined.x, &c.refined.residual);
     if let Some(c) = &plain {
         if residual(c) <= settings.residual_tolerance {
             return Ok((plain.expect("matched just above"), false));
@@ -256,4 +295,12 @@ where
             residual: f64::INFINITY,
         }),
     }
+}
+
+/// [`Reduced::relative_residual`] of `x` from its residual `res = Res(x)`, already formed.
+fn relative_residual<D: Dim, M: Dim>(p: &Reduced<D, M>, x: &Square<D>, res: &Square<D>) -> f64
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M>,
+{
+    p.relative_residual_of(x, norm1(res))
 }
