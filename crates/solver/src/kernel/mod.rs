@@ -59,9 +59,11 @@ pub enum Kernel {
 /// Runs `$body` with the type `$d` (states) and, for the Riccati form, `$m` (inputs) bound
 /// to the fixed-size instantiation the problem's size has, or to `Dyn`.
 ///
-/// **Sizes instantiated for speed** (the only place they are named): Lyapunov kernels at
-/// order 6, Riccati kernels at 6 states with 1 input. These are the sizes that dominate
-/// ridelab's run time; any other size runs the same code at `Dyn`.
+/// **Sizes instantiated for speed** (the only place they are named, with the sign
+/// function's isolated-state reduction in [`sign`], which runs the rest of a fixed-size
+/// problem at 5 states): Lyapunov kernels at order 6, Riccati kernels at 6 states with 1
+/// input. These are the sizes that dominate ridelab's run time; any other size runs the
+/// same code at `Dyn`.
 macro_rules! dispatch {
     ($kernel:expr, $n:expr, |$d:ident| $body:expr) => {
         match ($kernel, $n) {

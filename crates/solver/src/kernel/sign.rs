@@ -4,6 +4,13 @@
 //! least-squares solution of `(S + I) [I; X] = 0` by Householder QR. The stable invariant
 //! subspace comes without an ordered Schur form.
 //!
+//! **Isolated states.** A state whose row of `A` is zero off the diagonal and which `G`
+//! does not reach (an uncontrollable mode driven by nothing else, as a road shaping
+//! filter) leaves the rest of the equation alone: the sign function solves the rest, of
+//! order `n - k` (a Hamiltonian of order `2 (n - k)`), and the isolated states' rows of `X`
+//! follow from the Sylvester equation of the rest's closed loop, one shifted solve each,
+//! and a scalar equation per pair.
+//!
 //! ## Reference
 //!
 //! - J. D. Roberts, "Linear model reduction and solution of the algebraic Riccati equation
@@ -12,9 +19,9 @@
 //!   Linear Algebra Appl. 85, 1987 (determinant scaling).
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{DefaultAllocator, Dim, DimAdd, DimSum, OMatrix, OVector, U1};
+use nalgebra::{DMatrix, DefaultAllocator, Dim, DimAdd, DimSum, OMatrix, OVector, U1};
 
-use super::{all_finite, symmetrize, Square};
+use super::{all_finite, gauss_solve, symmetrize, Square};
 
 /// A relative change of the iterate above this keeps the determinant scaling on: far from
 /// convergence (or when an eigenvalue near the imaginary axis has just been thrown far
@@ -43,8 +50,123 @@ pub(crate) struct Settings {
 
 /// `X` from the sign function, with the iterations used and whether the iteration limit
 /// ended them; `None` when an inverse or the least-squares solve fails or leaves the
-/// numbers.
+/// numbers. Isolated stable states (see the module's documentation) are solved apart.
 pub(crate) fn solve<D>(
+    a: &Square<D>,
+    g: &Square<D>,
+    q: &Square<D>,
+    settings: &Settings,
+) -> Option<(Square<D>, usize, bool)>
+where
+    D: Dim + DimAdd<D>,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<DimSum<D, D>, DimSum<D, D>>
+        + Allocator<DimSum<D, D>, D>
+        + Allocator<DimSum<D, D>>,
+{
+    let n = a.nrows();
+    let isolated = |k: usize| {
+        a[(k, k)] < 0.0 && (0..n).all(|j| (j == k || a[(k, j)] == 0.0) && g[(k, j)] == 0.0)
+    };
+    let rest: Vec<usize> = (0..n).filter(|&k| !isolated(k)).collect();
+    if rest.len() == n || rest.is_empty() {
+        return sign_solve(a, g, q, settings);
+    }
+    let iso: Vec<usize> = (0..n).filter(|&k| isolated(k)).collect();
+    // The rest's equation: at a fixed instantiation the fixed size the quarter car has
+    // without its road state, at `Dyn` otherwise (the same code, the same numbers).
+    let x_rr = match (D::try_to_usize(), rest.len()) {
+        (Some(_), 5) => solve_part::<nalgebra::Const<5>, D>(a, g, q, &rest, settings),
+        _ => solve_part::<nalgebra::Dyn, D>(a, g, q, &rest, settings),
+    };
+    let (x_rr, iterations, limited) = x_rr?;
+    let m = rest.len();
+    let d = a.shape_generic().0;
+    let mut x = Square::<D>::zeros_generic(d, d);
+    for (r, &i) in rest.iter().enumerate() {
+        for (c, &j) in rest.iter().enumerate() {
+            x[(i, j)] = x_rr[(r, c)];
+        }
+    }
+    // (A_RR - G_RR X_RR)' X_Rk + a_kk X_Rk = -(X_RR A_Rk + Q_Rk), for each isolated k.
+    let closed_t = DMatrix::from_fn(m, m, |r, c| {
+        let (i, j) = (rest[c], rest[r]);
+        let mut s = 0.0;
+        for (l, &kl) in rest.iter().enumerate() {
+            s += g[(i, kl)] * x_rr[(l, r)];
+        }
+        a[(i, j)] - s
+    });
+    for &k in &iso {
+        let mut lhs = closed_t.clone();
+        for r in 0..m {
+            lhs[(r, r)] += a[(k, k)];
+        }
+        let mut rhs = DMatrix::from_fn(m, 1, |r, _| {
+            let mut s = q[(rest[r], k)];
+            for (l, &kl) in rest.iter().enumerate() {
+                s += x_rr[(r, l)] * a[(kl, k)];
+            }
+            -s
+        });
+        if !gauss_solve(&mut lhs, &mut rhs, 0.0) {
+            return None;
+        }
+        for (r, &i) in rest.iter().enumerate() {
+            x[(i, k)] = rhs[r];
+            x[(k, i)] = rhs[r];
+        }
+    }
+    // Between isolated states k, l: (a_kk + a_ll) X_kl = -(A_Rk' X_Rl + X_kR A_Rl
+    // - X_kR G_RR X_Rl + Q_kl).
+    for (t, &k) in iso.iter().enumerate() {
+        for &l in &iso[t..] {
+            let mut s = q[(k, l)];
+            for &i in &rest {
+                s += a[(i, k)] * x[(i, l)] + x[(k, i)] * a[(i, l)];
+                let mut gx = 0.0;
+                for &j in &rest {
+                    gx += g[(i, j)] * x[(j, l)];
+                }
+                s -= x[(k, i)] * gx;
+            }
+            let v = -s / (a[(k, k)] + a[(l, l)]);
+            x[(k, l)] = v;
+            x[(l, k)] = v;
+        }
+    }
+    if !all_finite(&x) {
+        return None;
+    }
+    Some((x, iterations, limited))
+}
+
+/// The sign function's `X` of the equation restricted to the states `part`, at the
+/// instantiation `P`.
+fn solve_part<P, D>(
+    a: &Square<D>,
+    g: &Square<D>,
+    q: &Square<D>,
+    part: &[usize],
+    settings: &Settings,
+) -> Option<(DMatrix<f64>, usize, bool)>
+where
+    P: Dim + DimAdd<P>,
+    D: Dim,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<P, P>
+        + Allocator<DimSum<P, P>, DimSum<P, P>>
+        + Allocator<DimSum<P, P>, P>
+        + Allocator<DimSum<P, P>>,
+{
+    let p = P::from_usize(part.len());
+    let restrict = |m: &Square<D>| Square::<P>::from_fn_generic(p, p, |r, c| m[(part[r], part[c])]);
+    let (x, iterations, limited) = sign_solve(&restrict(a), &restrict(g), &restrict(q), settings)?;
+    Some((super::store(&x), iterations, limited))
+}
+
+/// The sign function's `X` of the whole equation.
+fn sign_solve<D>(
     a: &Square<D>,
     g: &Square<D>,
     q: &Square<D>,
@@ -257,4 +379,47 @@ where
     } else {
         0.0
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::SMatrix;
+
+    /// The quarter car's reduced Riccati equation (docs/model.md sections 5-7 at the paper's
+    /// point, 20 m/s): the road state is isolated, and the solution without it agrees with
+    /// the sign function of the whole Hamiltonian.
+    #[test]
+    fn isolated_states_are_solved_apart_to_the_same_solution() {
+        let (bm, m, k, c, kt, alpha) = (1000.0, 100.0, 36e3, 1518.0, 360e3, 0.2);
+        let (c_h, k_h, av) = (-1.4986, 0.030021, 3.0);
+        let (ak, hk) = (alpha * k, (1.0 - alpha) * k);
+        #[rustfmt::skip]
+        let f = SMatrix::<f64, 6, 6>::from_row_slice(&[
+            0.0, 1.0, 0.0, 0.0, 0.0, 0.0,
+            -ak / bm, -c / bm, ak / bm, c / bm, -hk / bm, 0.0,
+            0.0, 0.0, 0.0, 1.0, 0.0, 0.0,
+            ak / m, c / m, -(ak + kt) / m, -c / m, hk / m, kt / m,
+            0.0, -c_h, 0.0, c_h, -k_h, 0.0,
+            0.0, 0.0, 0.0, 0.0, 0.0, -av,
+        ]);
+        let b = SMatrix::<f64, 6, 1>::from_column_slice(&[0.0, 1.0 / bm, 0.0, -1.0 / m, 0.0, 0.0]);
+        let e_q = SMatrix::<f64, 6, 1>::from_column_slice(&[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]);
+        let e_t = SMatrix::<f64, 6, 1>::from_column_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]);
+        // No cross term: rho1 = 0, rho4 = 1e-6.
+        let q = e_q * e_q.transpose() * 1e3 + e_t * e_t.transpose() * 1e4;
+        let g = b * b.transpose() / 1e-6;
+        let settings = Settings {
+            tolerance: 1e-12,
+            stall_tolerance: 1e-6,
+            max_iterations: 100,
+        };
+        let (apart, _, limited) = solve(&f, &g, &q, &settings).expect("solves");
+        assert!(!limited);
+        let (whole, _, _) = sign_solve(&f, &g, &q, &settings).expect("solves");
+        let err = (apart - whole).amax() / whole.amax();
+        assert!(err < 1e-10, "relative difference {err:e}");
+        let res = f.transpose() * apart + apart * f - apart * g * apart + q;
+        assert!(res.amax() / q.amax() < 1e-9, "residual {:e}", res.amax());
+    }
 }
