@@ -282,38 +282,67 @@ pub fn header(study: &Study) -> Vec<String> {
 
 /// A number in the shortest decimal form that reads back to the same bits.
 pub fn format_number(x: f64) -> String {
+    let mut s = String::new();
+    write_number(&mut s, x);
+    s
+}
+
+/// [`format_number`] appended to `out`.
+fn write_number(out: &mut String, x: f64) {
+    use std::fmt::Write;
     let a = x.abs();
-    if x == 0.0 || (1e-4..1e15).contains(&a) {
-        format!("{x}")
+    // Writing to a String cannot fail.
+    let _ = if x == 0.0 || (1e-4..1e15).contains(&a) {
+        write!(out, "{x}")
     } else {
-        format!("{x:e}")
-    }
+        write!(out, "{x:e}")
+    };
 }
 
 /// The cells of one row, in [`header`] order.
 pub fn record(row: &Row) -> Vec<String> {
     let mut r = Vec::with_capacity(row.swept.len() + METRICS.len() + 4);
-    r.push(row.point.to_string());
-    r.extend(row.swept.iter().map(|&v| format_number(v)));
-    r.push(row.case.control_name().to_string());
-    r.push(row.case.model.name().to_string());
+    cells(row, &mut String::new(), |cell| r.push(cell.to_string()));
+    r
+}
+
+/// Hands each cell of `row` to `cell`, in [`header`] order, formatted in `buf`.
+fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str)) {
+    use std::fmt::Write;
+    let number = |buf: &mut String, v: Option<f64>| {
+        buf.clear();
+        if let Some(v) = v {
+            write_number(buf, v);
+        }
+    };
+    buf.clear();
+    // Writing to a String cannot fail.
+    let _ = write!(buf, "{}", row.point);
+    cell(buf);
+    for &v in &row.swept {
+        number(buf, Some(v));
+        cell(buf);
+    }
+    cell(row.case.control_name());
+    cell(row.case.model.name());
     for (i, m) in row.metrics.iter().enumerate() {
-        r.push(match m {
-            None => String::new(),
-            Some(v) if (NAMED..NAMED + 2).contains(&i) => format!("{}", *v as u64),
-            Some(v) => format_number(*v),
-        });
+        match m {
+            Some(v) if (NAMED..NAMED + 2).contains(&i) => {
+                buf.clear();
+                let _ = write!(buf, "{}", *v as u64);
+            }
+            _ => number(buf, *m),
+        }
+        cell(buf);
     }
     if !row.mc.is_empty() {
-        r.extend(
-            row.mc
-                .iter()
-                .map(|m| m.map(format_number).unwrap_or_default()),
-        );
-        r.push(row.mc_error.clone().unwrap_or_default());
+        for &m in &row.mc {
+            number(buf, m);
+            cell(buf);
+        }
+        cell(row.mc_error.as_deref().unwrap_or_default());
     }
-    r.push(row.error.clone().unwrap_or_default());
-    r
+    cell(row.error.as_deref().unwrap_or_default());
 }
 
 /// CSV text of rows without the header, one line each.
@@ -322,9 +351,13 @@ pub fn write_rows(rows: &[Row]) -> Vec<u8> {
         .has_headers(false)
         .terminator(csv::Terminator::Any(b'\n'))
         .from_writer(Vec::new());
+    let mut buf = String::new();
     for row in rows {
         // Writing to a Vec cannot fail.
-        let _ = w.write_record(record(row));
+        cells(row, &mut buf, |cell| {
+            let _ = w.write_field(cell);
+        });
+        let _ = w.write_record(None::<&[u8]>);
     }
     w.into_inner().unwrap_or_default()
 }
