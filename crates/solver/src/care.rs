@@ -374,7 +374,7 @@ fn diagnose<D: Dim, M: Dim>(
     tolerance: f64,
 ) -> SolverError
 where
-    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M>,
 {
     let (a, g, q) = (store(&p.a), store(&p.g), store(&p.q));
     let n = a.nrows();

@@ -69,10 +69,12 @@ const DIRECT_CONDITION_LIMIT: f64 = direct::CONDITION_LIMIT;
 /// reported closed loop, whose covariance it gives.
 pub(crate) struct Reduced<D: Dim, M: Dim>
 where
-    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M>,
 {
     pub(crate) a: Square<D>,
     pub(crate) g: Square<D>,
+    /// `R^-1 B'`, of which `G = B R^-1 B'`.
+    pub(crate) rinv_bt: OMatrix<f64, M, D>,
     pub(crate) q: Square<D>,
     /// The original `A`, `B`, `N` (zero without a cross term) and `R`.
     pub(crate) a0: Square<D>,
@@ -85,10 +87,39 @@ impl<D: Dim, M: Dim> Reduced<D, M>
 where
     DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M>,
 {
+    /// `Y G Y` as `(Y B) (R^-1 B' Y)`: `O(n^2 m)` operations rather than `O(n^3)` for `m`
+    /// inputs. Zero entries of `B` and `R^-1 B'` add nothing (as in [`mul`]).
+    pub(crate) fn sandwich(&self, y: &Square<D>) -> Square<D> {
+        let (d, m) = self.b.shape_generic();
+        let n = y.nrows();
+        let mut yb = OMatrix::<f64, D, M>::zeros_generic(d, m);
+        let mut bty = OMatrix::<f64, M, D>::zeros_generic(m, d);
+        for k in 0..self.b.ncols() {
+            for l in 0..n {
+                let (b, rb) = (self.b[(l, k)], self.rinv_bt[(k, l)]);
+                for i in 0..n {
+                    if b != 0.0 {
+                        yb[(i, k)] += y[(i, l)] * b;
+                    }
+                    if rb != 0.0 {
+                        bty[(k, i)] += rb * y[(l, i)];
+                    }
+                }
+            }
+        }
+        Square::<D>::from_fn_generic(d, d, |i, j| {
+            let mut s = yb[(i, 0)] * bty[(0, j)];
+            for k in 1..self.b.ncols() {
+                s += yb[(i, k)] * bty[(k, j)];
+            }
+            s
+        })
+    }
+
     /// `A'X + XA - XGX + Q`, symmetrized.
     pub(crate) fn residual(&self, x: &Square<D>) -> Square<D> {
         let xa = mul(x, &self.a);
-        let xgx = mul(&mul(x, &self.g), x);
+        let xgx = self.sandwich(x);
         let d = x.shape_generic().0;
         let mut res = Square::<D>::from_fn_generic(d, d, |r, c| {
             xa[(r, c)] + xa[(c, r)] - xgx[(r, c)] + self.q[(r, c)]
@@ -253,7 +284,7 @@ where
                 delta
             }
         };
-        let v = mul(&mul(&delta, &p.g), &delta);
+        let v = p.sandwich(&delta);
         let t =
             line_search_coefficients(norm_fro(&res).powi(2), dot(&res, &v), norm_fro(&v).powi(2));
         let mut x_new = x.clone();

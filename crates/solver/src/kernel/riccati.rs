@@ -54,6 +54,7 @@ where
     Some(Reduced {
         a: ar,
         g,
+        rinv_bt,
         q: qr,
         a0: a,
         b,
