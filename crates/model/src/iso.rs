@@ -284,6 +284,8 @@ fn blocks<const N: usize, const U: usize>(
         out_x,
         out_f,
     } = cascade_of(c);
+    // Only the first sections see x directly (E's other rows are zero).
+    let driven: [bool; M] = std::array::from_fn(|i| e[i].iter().any(|&v| v != 0.0));
     // X, section by section: A_kk X_k + X_k A' = -(E P)_k - sum_{j<k} A_kj X_j.
     let mut x = [[0.0; N]; M];
     for k in 0..M / 2 {
@@ -295,8 +297,10 @@ fn blocks<const N: usize, const U: usize>(
             for i in 0..2 {
                 let row = i + 2 * col;
                 let mut s = 0.0;
-                for (l, &pl) in p.iter().enumerate() {
-                    s += e[r + i][l] * pl[col];
+                if driven[r + i] {
+                    for (l, &pl) in p.iter().enumerate() {
+                        s += e[r + i][l] * pl[col];
+                    }
                 }
                 let mut rhs = -s;
                 for j in 0..k {
@@ -327,6 +331,9 @@ fn blocks<const N: usize, const U: usize>(
     let mut q = [[0.0; M]; M];
     for i in 0..M {
         for j in 0..M {
+            if !(driven[i] || driven[j]) {
+                continue;
+            }
             let (mut ex, mut xe) = (0.0, 0.0);
             for l in 0..N {
                 ex += e[i][l] * x[j][l];

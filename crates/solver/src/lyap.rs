@@ -207,9 +207,10 @@ fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, settings: &LyapSettings) -> O
         a,
         w,
         false,
-        settings.residual_tolerance,
+        Some(settings.residual_tolerance),
         settings.direct_condition_limit,
     )?;
+    let residual = residual?;
     Some(Lyap {
         p,
         eigenvalues: Vec::new(),

@@ -65,13 +65,15 @@ const REFINE_ABOVE: f64 = 1e6;
 
 /// `A P + P A' + W = 0` for a stable `A` of order `N <= MAX_ORDER` and a symmetric `W`
 /// (only its upper triangle is read), with its relative residual (that of the Schur
-/// path). `None` when the kernel cannot certify the answer.
+/// path), which must be at most `residual_tolerance`; without a tolerance the residual is
+/// not formed (a Newton step's solve, whose accuracy the Riccati residual checks). `None`
+/// when the kernel cannot certify the answer.
 pub(crate) fn lyap<const N: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
-    residual_tolerance: f64,
+    residual_tolerance: Option<f64>,
     condition_limit: f64,
-) -> Option<(Mat<N>, f64)> {
+) -> Option<(Mat<N>, Option<f64>)> {
     if N > MAX_ORDER || N == 0 {
         return None;
     }
@@ -125,26 +127,29 @@ pub(crate) fn lyap<const N: usize>(
         _ => rest_block::<N, 6, 21>(a, w, &parts, &mut p, condition_limit),
     };
     solved?;
+    if !p.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    let Some(tolerance) = residual_tolerance else {
+        return Some((p, None));
+    };
     let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
     let residual = relative_residual(&matrix(a), &matrix(&p), &w_sym);
-    if residual <= residual_tolerance && p.iter().flatten().all(|v| v.is_finite()) {
-        Some((p, residual))
-    } else {
-        None
-    }
+    (residual <= tolerance).then_some((p, Some(residual)))
 }
 
 /// [`lyap`] for a matrix of order `n <= MAX_ORDER` at any instantiation (of `a'` when
 /// `transposed`), padded to `MAX_ORDER` with decoupled stable states, which the kernel
 /// eliminates first and which have no covariance with the rest; the residual is that of
-/// the order-`n` equation. `None` when the kernel cannot certify the answer.
+/// the order-`n` equation (none without a tolerance, as [`lyap`]). `None` when the kernel
+/// cannot certify the answer.
 pub(crate) fn solve<D: Dim>(
     a: &Square<D>,
     w: &Square<D>,
     transposed: bool,
-    residual_tolerance: f64,
+    residual_tolerance: Option<f64>,
     condition_limit: f64,
-) -> Option<(Square<D>, f64)>
+) -> Option<(Square<D>, Option<f64>)>
 where
     DefaultAllocator: Allocator<D, D>,
 {
@@ -171,6 +176,9 @@ where
     let pd = Square::<D>::from_fn_generic(d, d, |r, c| p[r][c]);
     // The padding changes the residual's normalization, not the equation: the kernel's
     // check was on the padded one, so the order-n residual is checked again.
+    let (Some(tolerance), Some(padded_residual)) = (residual_tolerance, padded_residual) else {
+        return Some((pd, None));
+    };
     let residual = if n == N {
         padded_residual
     } else {
@@ -179,10 +187,10 @@ where
         let at = if transposed { a.transpose() } else { a.clone() };
         relative_residual(&at, &pd, &w_sym)
     };
-    if residual.is_nan() || residual > residual_tolerance {
+    if residual.is_nan() || residual > tolerance {
         return None;
     }
-    Some((pd, residual))
+    Some((pd, Some(residual)))
 }
 
 /// The partition of the states of [`lyap`]: the first `m` of `rest`, `ni` of `iso`

@@ -227,15 +227,12 @@ where
     let mut covariance = None;
     let mut last_step = if warm { f64::INFINITY } else { 0.0 };
     let mut limited = true;
-    // The direct kernel's answer to `A P + P A' + W = 0` (of `A'` when `transposed`).
+    // The direct kernel's answer to `A P + P A' + W = 0` (of `A'` when `transposed`, a
+    // Newton step, whose accuracy the Riccati residual checks: its own residual is not
+    // formed).
     let direct = |a: &Square<D>, w: &Square<D>, transposed: bool| {
-        direct::solve(
-            a,
-            w,
-            transposed,
-            settings.residual_tolerance,
-            DIRECT_CONDITION_LIMIT,
-        )
+        let tolerance = (!transposed).then_some(settings.residual_tolerance);
+        direct::solve(a, w, transposed, tolerance, DIRECT_CONDITION_LIMIT)
     };
     // The Schur form of the closed loop, if it is not clearly unstable.
     let schur_of = |closed: &Square<D>| -> Option<Option<Schur<D>>> {
@@ -259,7 +256,7 @@ where
             None
         } else if converged {
             w.and_then(|w| direct(&closed, w, false))
-                .map(|c| (None, Some(c)))
+                .and_then(|(p, r)| Some((None, Some((p, r?)))))
         } else {
             direct(&closed, &res, true).map(|(d, _)| (Some(d), None))
         };

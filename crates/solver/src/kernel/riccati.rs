@@ -189,13 +189,14 @@ where
     let closed = p.closed_with(&k);
     let direct_covariance = || {
         let w = w.filter(|_| settings.newton.direct)?;
-        direct::solve(
+        let (p, residual) = direct::solve(
             &closed,
             w,
             false,
-            settings.newton.residual_tolerance,
+            Some(settings.newton.residual_tolerance),
             direct::CONDITION_LIMIT,
-        )
+        )?;
+        Some((p, residual?))
     };
     let certificate = match (refined.closed, refined.covariance) {
         (Some(s), _) => Certificate::Schur(s),
