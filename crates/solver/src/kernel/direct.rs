@@ -74,6 +74,52 @@ pub(crate) fn lyap<const N: usize>(
     residual_tolerance: Option<f64>,
     condition_limit: f64,
 ) -> Option<(Mat<N>, Option<f64>)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { lyap_avx512(a, w, residual_tolerance, condition_limit) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit) };
+        }
+    }
+    lyap_on(a, w, residual_tolerance, condition_limit)
+}
+
+/// [`lyap`] compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn lyap_avx512<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Mat<N>, Option<f64>)> {
+    lyap_on(a, w, residual_tolerance, condition_limit)
+}
+
+/// [`lyap`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn lyap_avx2<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Mat<N>, Option<f64>)> {
+    lyap_on(a, w, residual_tolerance, condition_limit)
+}
+
+/// [`lyap`] on the code path of its caller (every function below is inlined into it).
+#[inline(always)]
+fn lyap_on<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Mat<N>, Option<f64>)> {
     if N > MAX_ORDER || N == 0 {
         return None;
     }
@@ -219,6 +265,7 @@ impl<const N: usize> Parts<N> {
 /// The covariances of the `M` states `R` of `parts` given those of the isolated rows `I`
 /// (already in `p`), then those of the isolated columns `C`, written into `p`;
 /// `U = M (M + 1) / 2`.
+#[inline(always)]
 fn rest_block<const N: usize, const M: usize, const U: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
@@ -324,6 +371,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
 }
 
 /// `w[i][j]` from the upper triangle.
+#[inline(always)]
 fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
     if i <= j {
         w[i][j]
@@ -334,6 +382,7 @@ fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
 
 /// Index of the unknown `P_ij` (`i <= j`) of an order-`m` symmetric matrix, row by row of
 /// the upper triangle.
+#[inline(always)]
 fn index(m: usize, i: usize, j: usize) -> usize {
     let (i, j) = if i <= j { (i, j) } else { (j, i) };
     i * m - i * (i + 1) / 2 + j
@@ -343,6 +392,7 @@ fn index(m: usize, i: usize, j: usize) -> usize {
 /// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
 /// operator is too ill-conditioned; `scale` bounds the operator's entries.
+#[inline(always)]
 fn reduced<const M: usize, const U: usize>(
     a: &Mat<M>,
     w: &Mat<M>,
@@ -412,6 +462,7 @@ fn reduced<const M: usize, const U: usize>(
 
 /// `A X + X A' + W` (`W` from its upper triangle), each entry summed in double-double
 /// (error-free products by `mul_add` and error-free sums) when `compensated`.
+#[inline(always)]
 fn residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>, compensated: bool) -> Mat<M> {
     let mut r = [[0.0; M]; M];
     for i in 0..M {
@@ -444,6 +495,7 @@ fn residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>, compensated: boo
 }
 
 /// `||A Q + Q A' + I||_F`, skipping the zeros of `A` (the certificate's cheap case).
+#[inline(always)]
 fn identity_residual_norm<const M: usize>(a: &Mat<M>, q: &Mat<M>) -> f64 {
     let mut aq = [[0.0; M]; M];
     for i in 0..M {
@@ -474,6 +526,7 @@ struct Pivots<const U: usize> {
 
 /// In-place LU with partial pivoting; `None` for a pivot at rounding level of `scale`, a
 /// bound on the entries.
+#[inline(always)]
 fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
     let tiny = scale * f64::EPSILON * U as f64;
     let mut perm = [0usize; U];
@@ -516,6 +569,7 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
 
 /// Solves for `L` right sides with the factors of [`lu`]: every row swap first, then both
 /// substitutions (the right sides side by side, for instruction-level parallelism).
+#[inline(always)]
 fn lu_solve<const U: usize, const L: usize>(
     k: &Mat<U>,
     pivots: &Pivots<U>,
@@ -561,5 +615,68 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Every code path (baseline, AVX2, AVX-512F where the CPU has them) gives the same
+    /// bits: the same operations in the same order, no FMA.
+    #[test]
+    fn code_paths_give_the_same_bits() {
+        let mut state = 0x5eed_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut solved = 0;
+        for case in 0..200 {
+            // Stable by a dominant negative diagonal; some states isolated (rows or
+            // columns), and some operators ill-conditioned enough to take the refinement.
+            let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
+            let slow = if case % 3 == 0 { 1e-7 } else { 1.0 };
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] = -(3.0 + uniform()) * if i == 4 { slow } else { 1.0 };
+            }
+            if case % 4 == 1 {
+                for j in 0..5 {
+                    a[5][j] = 0.0;
+                }
+            }
+            if case % 4 == 2 {
+                for i in 0..5 {
+                    a[i][5] = 0.0;
+                }
+            }
+            let w: Mat<6> = std::array::from_fn(|i| {
+                std::array::from_fn(|j| f64::from(i == j) + 0.1 * f64::from(i + j == 5))
+            });
+            let base = lyap_on(&a, &w, Some(1e-10), CONDITION_LIMIT);
+            solved += usize::from(base.is_some());
+            #[cfg(target_arch = "x86_64")]
+            {
+                let same = |other: Option<(Mat<6>, Option<f64>)>| match (&base, &other) {
+                    (Some((p, r)), Some((q, s))) => {
+                        p.iter()
+                            .flatten()
+                            .zip(q.iter().flatten())
+                            .all(|(x, y)| x.to_bits() == y.to_bits())
+                            && r.map(f64::to_bits) == s.map(f64::to_bits)
+                    }
+                    (None, None) => true,
+                    _ => false,
+                };
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    let avx2 = unsafe { lyap_avx2(&a, &w, Some(1e-10), CONDITION_LIMIT) };
+                    assert!(same(avx2), "case {case}: AVX2 differs");
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has AVX-512F, checked just above.
+                    let avx512 = unsafe { lyap_avx512(&a, &w, Some(1e-10), CONDITION_LIMIT) };
+                    assert!(same(avx512), "case {case}: AVX-512F differs");
+                }
+            }
+        }
+        assert!(solved > 150, "{solved} of 200 solved");
     }
 }

@@ -179,6 +179,74 @@ where
         + Allocator<DimSum<D, D>, D>
         + Allocator<DimSum<D, D>>,
 {
+    // The same operations on every code path (no FMA): the same bits.
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { sign_solve_avx512(a, g, q, settings) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { sign_solve_avx2(a, g, q, settings) };
+        }
+    }
+    sign_solve_on(a, g, q, settings)
+}
+
+/// [`sign_solve`] compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn sign_solve_avx512<D>(
+    a: &Square<D>,
+    g: &Square<D>,
+    q: &Square<D>,
+    settings: &Settings,
+) -> Option<(Square<D>, usize, bool)>
+where
+    D: Dim + DimAdd<D>,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<DimSum<D, D>, DimSum<D, D>>
+        + Allocator<DimSum<D, D>, D>
+        + Allocator<DimSum<D, D>>,
+{
+    sign_solve_on(a, g, q, settings)
+}
+
+/// [`sign_solve`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn sign_solve_avx2<D>(
+    a: &Square<D>,
+    g: &Square<D>,
+    q: &Square<D>,
+    settings: &Settings,
+) -> Option<(Square<D>, usize, bool)>
+where
+    D: Dim + DimAdd<D>,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<DimSum<D, D>, DimSum<D, D>>
+        + Allocator<DimSum<D, D>, D>
+        + Allocator<DimSum<D, D>>,
+{
+    sign_solve_on(a, g, q, settings)
+}
+
+/// [`sign_solve`] on the code path of its caller.
+#[inline(always)]
+fn sign_solve_on<D>(
+    a: &Square<D>,
+    g: &Square<D>,
+    q: &Square<D>,
+    settings: &Settings,
+) -> Option<(Square<D>, usize, bool)>
+where
+    D: Dim + DimAdd<D>,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<DimSum<D, D>, DimSum<D, D>>
+        + Allocator<DimSum<D, D>, D>
+        + Allocator<DimSum<D, D>>,
+{
     let d = a.shape_generic().0;
     let n = a.nrows();
     let m = d.add(d);
@@ -309,6 +377,7 @@ where
 
 /// In-place Gauss-Jordan inverse with partial pivoting; returns `log |det|` (if `want_det`,
 /// else 0), or `None` for an exactly singular (or non-finite) matrix.
+#[inline(always)]
 fn invert<M: Dim>(a: &mut OMatrix<f64, M, M>, want_det: bool) -> Option<f64>
 where
     DefaultAllocator: Allocator<M, M> + Allocator<M>,
@@ -421,5 +490,28 @@ mod tests {
         assert!(err < 1e-10, "relative difference {err:e}");
         let res = f.transpose() * apart + apart * f - apart * g * apart + q;
         assert!(res.amax() / q.amax() < 1e-9, "residual {:e}", res.amax());
+        // Every code path gives the same bits (no FMA, the same operations in order).
+        let base = sign_solve_on(&f, &g, &q, &settings).expect("solves");
+        #[cfg(target_arch = "x86_64")]
+        {
+            let same = |other: (SMatrix<f64, 6, 6>, usize, bool)| {
+                other.1 == base.1
+                    && other
+                        .0
+                        .iter()
+                        .zip(base.0.iter())
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+            };
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2, checked just above.
+                let avx2 = unsafe { sign_solve_avx2(&f, &g, &q, &settings) }.expect("solves");
+                assert!(same(avx2), "AVX2 differs");
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU has AVX-512F, checked just above.
+                let avx512 = unsafe { sign_solve_avx512(&f, &g, &q, &settings) }.expect("solves");
+                assert!(same(avx512), "AVX-512F differs");
+            }
+        }
     }
 }
