@@ -199,7 +199,8 @@ where
     pub(crate) steps: usize,
     pub(crate) limited: bool,
     pub(crate) residual: Square<D>,
-    pub(crate) closed: Option<Schur<D>>,
+    /// Boxed: it is rarely there on the direct kernel's path, and the struct moves.
+    pub(crate) closed: Option<Box<Schur<D>>>,
     pub(crate) covariance: Option<(Square<D>, f64)>,
 }
 
@@ -223,7 +224,7 @@ where
     let mut res_norm = norm_fro(&res);
     let mut steps = 0;
     let floor = RESIDUAL_FLOOR_ULPS * f64::EPSILON;
-    let mut current: Option<Schur<D>> = None;
+    let mut current: Option<Box<Schur<D>>> = None;
     let mut covariance = None;
     let mut last_step = if warm { f64::INFINITY } else { 0.0 };
     let mut limited = true;
@@ -235,8 +236,8 @@ where
         direct::solve(a, w, transposed, tolerance, DIRECT_CONDITION_LIMIT)
     };
     // The Schur form of the closed loop, if it is not clearly unstable.
-    let schur_of = |closed: &Square<D>| -> Option<Option<Schur<D>>> {
-        let schur = Schur::new(closed)?;
+    let schur_of = |closed: &Square<D>| -> Option<Option<Box<Schur<D>>>> {
+        let schur = Box::new(Schur::new(closed)?);
         let axis = UNSTABLE_AXIS * norm_fro(closed);
         Some(schur.all_below(axis).then_some(schur))
     };

@@ -99,7 +99,7 @@ where
     DefaultAllocator: Allocator<D, D> + Allocator<D>,
 {
     /// Its Schur form, every eigenvalue in the open left half plane.
-    Schur(Schur<D>),
+    Schur(Box<Schur<D>>),
     /// Its covariance for the given noise intensity by the direct kernel, which certifies
     /// stability by Lyapunov's theorem (`newton::Settings::direct`), with its relative
     /// residual.
@@ -203,7 +203,9 @@ where
         (None, Some((p, r))) => Certificate::Covariance(p, r),
         (None, None) => match direct_covariance() {
             Some((p, r)) => Certificate::Covariance(p, r),
-            None => Certificate::Schur(Schur::new(&closed).ok_or(Failure::SchurNotConverged)?),
+            None => Certificate::Schur(Box::new(
+                Schur::new(&closed).ok_or(Failure::SchurNotConverged)?,
+            )),
         },
     };
     if let Certificate::Schur(schur) = &certificate {
