@@ -35,7 +35,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, Dim, SMatrix};
 
 use super::bartels_stewart::relative_residual;
-use super::{positive_definite_shifted, Square};
+use super::{positive_definite_shifted, Square, SAFE_SQUARES};
 
 /// A square matrix of order `N`, row-major: the kernel's own storage, whose sub-blocks and
 /// Kronecker systems have orders that are functions of `N` (const generics).
@@ -179,9 +179,47 @@ fn lyap_on<const N: usize>(
     let Some(tolerance) = residual_tolerance else {
         return Some((p, None));
     };
-    let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
-    let residual = relative_residual(&matrix(a), &matrix(&p), &w_sym);
+    let residual = residual_of(a, &p, w);
     (residual <= tolerance).then_some((p, Some(residual)))
+}
+
+/// `||A P + P A' + W||_F / (2 ||A||_F ||P||_F + ||W||_F)` (`W` from its upper triangle), the
+/// Schur path's measure, on the kernel's storage; the Schur path's own function (which
+/// rescales the norms) where the squares leave the safe range.
+#[inline(always)]
+fn residual_of<const N: usize>(a: &Mat<N>, p: &Mat<N>, w: &Mat<N>) -> f64 {
+    let mut ap = [[0.0; N]; N];
+    for (row, a_row) in ap.iter_mut().zip(a) {
+        for (&ail, p_row) in a_row.iter().zip(p) {
+            if ail != 0.0 {
+                for (x, &y) in row.iter_mut().zip(p_row) {
+                    *x += ail * y;
+                }
+            }
+        }
+    }
+    let (mut res, mut ww) = (0.0, 0.0);
+    for i in 0..N {
+        for j in 0..N {
+            let wij = upper(w, i, j);
+            let r = ap[i][j] + ap[j][i] + wij;
+            res += r * r;
+            ww += wij * wij;
+        }
+    }
+    let squares = |m: &Mat<N>| m.iter().flatten().map(|v| v * v).sum::<f64>();
+    let (aa, pp) = (squares(a), squares(p));
+    let safe = |v: f64| v == 0.0 || SAFE_SQUARES.contains(&v);
+    if !(safe(res) && safe(ww) && safe(aa) && safe(pp)) {
+        let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
+        return relative_residual(&matrix(a), &matrix(p), &w_sym);
+    }
+    let scale = 2.0 * aa.sqrt() * pp.sqrt() + ww.sqrt();
+    if scale == 0.0 {
+        0.0
+    } else {
+        res.sqrt() / scale
+    }
 }
 
 /// [`lyap`] for a matrix of order `n <= MAX_ORDER` at any instantiation (of `a'` when

@@ -299,7 +299,7 @@ where
 
 /// Sums of squares in this range are formed directly by [`frobenius`]; outside it they are
 /// rescaled by the largest magnitude (the squares would overflow or underflow).
-const SAFE_SQUARES: std::ops::Range<f64> = 1e-280..1e280;
+pub(crate) const SAFE_SQUARES: std::ops::Range<f64> = 1e-280..1e280;
 
 /// The Frobenius norm without overflow or underflow in the squares: the plain sum when it
 /// is safely inside the range, otherwise scaled by the largest magnitude.
