@@ -202,7 +202,12 @@ pub(crate) fn solve(
             for (c, &j) in active.iter().enumerate() {
                 let mut lp = l;
                 lp[j] *= JACOBIAN_STEP.exp();
-                let ep = oracle(Multipliers::from_array(lp))?;
+                // A design that fails a hair from one that solves: the search is at the
+                // edge of what the solvers resolve (multipliers of 1e19 for a limit no
+                // design meets), which is a stall, as in the line search below.
+                let Ok(ep) = oracle(Multipliers::from_array(lp)) else {
+                    return Err(stalled(&active, l, e, &target, scale, norm(&r), oracle));
+                };
                 let rp = residual(&ep);
                 for row in 0..k {
                     jac[row * k + c] = (rp[row] - r[row]) / JACOBIAN_STEP;
