@@ -287,16 +287,117 @@ pub fn format_number(x: f64) -> String {
     s
 }
 
-/// [`format_number`] appended to `out`.
+/// [`format_number`] appended to `out`: plain decimal (Rust's `Display`) for zero and
+/// magnitudes in [1e-4, 1e15), else scientific (`LowerExp`). The shortest digits come from
+/// ryu, laid out as Rust lays them out, where they are Rust's: ryu and Rust choose the
+/// same shortest, closest digits except where two are equally close (Rust rounds such a
+/// tie up, ryu to even), and such a tie needs an exact decimal expansion of at most 18
+/// significant digits, which [`tie_free`] rules out; other values take Rust's formatting.
 fn write_number(out: &mut String, x: f64) {
     use std::fmt::Write;
-    let a = x.abs();
-    // Writing to a String cannot fail.
-    let _ = if x == 0.0 || (1e-4..1e15).contains(&a) {
-        write!(out, "{x}")
-    } else {
-        write!(out, "{x:e}")
+    let plain = x == 0.0 || (1e-4..1e15).contains(&x.abs());
+    if !x.is_finite() || !tie_free(x) {
+        // Writing to a String cannot fail.
+        let _ = if plain {
+            write!(out, "{x}")
+        } else {
+            write!(out, "{x:e}")
+        };
+        return;
+    }
+    let mut buffer = ryu::Buffer::new();
+    let text = buffer.format_finite(x).as_bytes();
+    let (negative, text) = match text.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        _ => (false, text),
     };
+    // ryu writes `d.ddd`, `ddd.d`, `0.000ddd` or `d.ddde-N`: its digits and the position
+    // of the decimal point in them.
+    let (mantissa, exponent) = match text.iter().position(|&b| b == b'e') {
+        Some(i) => {
+            let (sign, digits) = match &text[i + 1..] {
+                [b'-', rest @ ..] => (-1, rest),
+                rest => (1, rest),
+            };
+            let e = digits
+                .iter()
+                .fold(0_i32, |e, &d| 10 * e + i32::from(d - b'0'));
+            (&text[..i], sign * e)
+        }
+        None => (text, 0),
+    };
+    let mut digits = [0_u8; 32];
+    let (mut count, mut point) = (0, None);
+    for &b in mantissa {
+        if b == b'.' {
+            point = Some(count);
+        } else {
+            digits[count] = b;
+            count += 1;
+        }
+    }
+    let mut point = point.unwrap_or(count) as i32 + exponent;
+    let mut start = 0;
+    while start + 1 < count && digits[start] == b'0' {
+        start += 1;
+        point -= 1;
+    }
+    let mut end = count;
+    while end > start + 1 && digits[end - 1] == b'0' {
+        end -= 1;
+    }
+    let digits = std::str::from_utf8(&digits[start..end]).unwrap_or("0");
+    if negative {
+        out.push('-');
+    }
+    if digits == "0" {
+        out.push('0');
+    } else if plain {
+        if point <= 0 {
+            out.push_str("0.");
+            out.extend(std::iter::repeat_n('0', point.unsigned_abs() as usize));
+            out.push_str(digits);
+        } else if point as usize >= digits.len() {
+            out.push_str(digits);
+            out.extend(std::iter::repeat_n('0', point as usize - digits.len()));
+        } else {
+            out.push_str(&digits[..point as usize]);
+            out.push('.');
+            out.push_str(&digits[point as usize..]);
+        }
+    } else {
+        out.push_str(&digits[..1]);
+        if digits.len() > 1 {
+            out.push('.');
+            out.push_str(&digits[1..]);
+        }
+        let _ = write!(out, "e{}", point - 1);
+    }
+}
+
+/// Whether no two shortest decimal forms of `x` are equally close to it: true when the
+/// exact decimal expansion of `x` has at least 19 significant digits, or `x` is an integer
+/// below 2^53 (whose shortest form is exact).
+fn tie_free(x: f64) -> bool {
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let fraction = bits & ((1_u64 << 52) - 1);
+    let (m, e) = if biased == 0 {
+        (fraction, -1074)
+    } else {
+        (fraction | (1_u64 << 52), biased - 1075)
+    };
+    if m == 0 {
+        return true;
+    }
+    let zeros = m.trailing_zeros();
+    let (m, e) = (m >> zeros, e + zeros as i32);
+    if e >= 0 {
+        return x.abs() < 9_007_199_254_740_992.0;
+    }
+    // x = m 5^k / 10^k: its significant digits are those of m 5^k (m odd).
+    let k = e.unsigned_abs();
+    k >= 26 || u128::from(m) * 5_u128.pow(k) >= 1_000_000_000_000_000_000
 }
 
 /// The cells of one row, in [`header`] order.
@@ -511,4 +612,77 @@ pub(crate) fn read_rows_from_line(
         });
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::format_number;
+
+    /// Rust's own layout of the shortest digits, which results.csv has always used.
+    fn rust(x: f64) -> String {
+        if x == 0.0 || (1e-4..1e15).contains(&x.abs()) {
+            format!("{x}")
+        } else {
+            format!("{x:e}")
+        }
+    }
+
+    /// The same bytes as Rust's formatting: edge values, random bit patterns, values of
+    /// the results' range, and dyadic values with few significant bits, where two shortest
+    /// forms can be equally close (Rust rounds those ties up, ryu to even).
+    #[test]
+    fn numbers_are_formatted_as_rust_formats_them() {
+        let edges = [
+            0.0,
+            -0.0,
+            1e-4,
+            -1e-4,
+            0.000_099_999_999_999_999_99,
+            1e15,
+            999_999_999_999_999.9,
+            1.0,
+            100.0,
+            1e-5,
+            5e-324,
+            -5e-324,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            123_456_789_012_345.6,
+            0.1,
+            1.5e-7,
+            -2.5,
+            1e21,
+            1e22,
+            28_413_593_792_411.062_5,
+            9_007_199_254_740_993.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for x in edges {
+            assert_eq!(format_number(x), rust(x), "{x:?}");
+        }
+        let mut state = 0x9E37_79B9_7F4A_7C15_u64;
+        for i in 0..400_000_u64 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let bits = match i % 4 {
+                0 => state,
+                1 => {
+                    let e = (state >> 52) % 200;
+                    ((e + 1023 - 100) << 52) | (state & ((1 << 52) - 1)) | (state >> 63 << 63)
+                }
+                2 => {
+                    let e = (state >> 52) % 120;
+                    let keep = ((1_u64 << 52) - 1) ^ ((1_u64 << ((state >> 40) % 52)) - 1);
+                    ((e + 1023 - 60) << 52) | (state & keep)
+                }
+                _ => (((state >> 20) as f64) * 0.0625).to_bits(),
+            };
+            let x = f64::from_bits(bits);
+            assert_eq!(format_number(x), rust(x), "{x:?}");
+        }
+    }
 }
