@@ -444,10 +444,24 @@ fn reduced<const M: usize, const U: usize>(
     for i in 0..M {
         for j in i..M {
             let r = at[i][j];
-            // Equation (i, j): sum_l A_il P_lj + sum_l A_jl P_il = -W_ij.
-            for l in 0..M {
-                k[r][at[l][j]] += a[i][l];
-                k[r][at[i][l]] += a[j][l];
+            // Equation (i, j): sum_l A_il P_lj + sum_l A_jl P_il = -W_ij. The two sums meet
+            // only in the unknown P_ij (and everywhere when i = j): every other entry is
+            // stored once, not accumulated (no load waiting on the store before it).
+            let row = &mut k[r];
+            if i == j {
+                for l in 0..M {
+                    row[at[l][j]] = a[i][l] + a[i][l];
+                }
+            } else {
+                for l in 0..M {
+                    row[at[l][j]] = a[i][l];
+                }
+                for l in 0..M {
+                    if l != j {
+                        row[at[i][l]] = a[j][l];
+                    }
+                }
+                row[r] = a[i][i] + a[j][j];
             }
             rhs_p[r] = -w[i][j];
             rhs_q[r] = if i == j { -1.0 } else { 0.0 };
@@ -583,7 +597,9 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
             return None;
         }
         perm[c] = best;
-        k.swap(c, best);
+        if best != c {
+            k.swap(c, best);
+        }
         let inverse = 1.0 / k[c][c];
         inverses[c] = inverse;
         let (top, bottom) = k.split_at_mut(c + 1);
@@ -614,7 +630,9 @@ fn lu_solve<const U: usize, const L: usize>(
     mut b: [[f64; L]; U],
 ) -> [[f64; L]; U] {
     for c in 0..U {
-        b.swap(c, pivots.perm[c]);
+        if pivots.perm[c] != c {
+            b.swap(c, pivots.perm[c]);
+        }
     }
     for r in 1..U {
         let mut v = b[r];
