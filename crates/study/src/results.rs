@@ -431,38 +431,168 @@ pub fn header(study: &Study) -> Vec<String> {
 
 /// A number in the shortest decimal form that reads back to the same bits.
 pub fn format_number(x: f64) -> String {
-    let a = x.abs();
-    if x == 0.0 || (1e-4..1e15).contains(&a) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
+    let mut s = String::new();
+    write_number(&mut s, x);
+    s
+}
+
+/// [`format_number`] appended to `out`: plain decimal (Rust's `Display`) for zero and
+/// magnitudes in [1e-4, 1e15), else scientific (`LowerExp`). The shortest digits come from
+/// ryu, laid out as Rust lays them out, where they are Rust's: ryu and Rust choose the
+/// same shortest, closest digits except where two are equally close (Rust rounds such a
+/// tie up, ryu to even), and such a tie needs an exact decimal expansion of at most 18
+/// significant digits, which [`tie_free`] rules out; other values take Rust's formatting.
+fn write_number(out: &mut String, x: f64) {
+    use std::fmt::Write;
+    let plain = x == 0.0 || (1e-4..1e15).contains(&x.abs());
+    if !x.is_finite() || !tie_free(x) {
+        // Writing to a String cannot fail.
+        let _ = if plain {
+            write!(out, "{x}")
+        } else {
+            write!(out, "{x:e}")
+        };
+        return;
     }
+    let mut buffer = ryu::Buffer::new();
+    let text = buffer.format_finite(x).as_bytes();
+    let (negative, text) = match text.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        _ => (false, text),
+    };
+    // ryu writes `d.ddd`, `ddd.d`, `0.000ddd` or `d.ddde-N`: its digits and the position
+    // of the decimal point in them.
+    let (mantissa, exponent) = match text.iter().position(|&b| b == b'e') {
+        Some(i) => {
+            let (sign, digits) = match &text[i + 1..] {
+                [b'-', rest @ ..] => (-1, rest),
+                rest => (1, rest),
+            };
+            let e = digits
+                .iter()
+                .fold(0_i32, |e, &d| 10 * e + i32::from(d - b'0'));
+            (&text[..i], sign * e)
+        }
+        None => (text, 0),
+    };
+    let mut digits = [0_u8; 32];
+    let (mut count, mut point) = (0, None);
+    for &b in mantissa {
+        if b == b'.' {
+            point = Some(count);
+        } else {
+            digits[count] = b;
+            count += 1;
+        }
+    }
+    let mut point = point.unwrap_or(count) as i32 + exponent;
+    let mut start = 0;
+    while start + 1 < count && digits[start] == b'0' {
+        start += 1;
+        point -= 1;
+    }
+    let mut end = count;
+    while end > start + 1 && digits[end - 1] == b'0' {
+        end -= 1;
+    }
+    let digits = std::str::from_utf8(&digits[start..end]).unwrap_or("0");
+    if negative {
+        out.push('-');
+    }
+    if digits == "0" {
+        out.push('0');
+    } else if plain {
+        if point <= 0 {
+            out.push_str("0.");
+            out.extend(std::iter::repeat_n('0', point.unsigned_abs() as usize));
+            out.push_str(digits);
+        } else if point as usize >= digits.len() {
+            out.push_str(digits);
+            out.extend(std::iter::repeat_n('0', point as usize - digits.len()));
+        } else {
+            out.push_str(&digits[..point as usize]);
+            out.push('.');
+            out.push_str(&digits[point as usize..]);
+        }
+    } else {
+        out.push_str(&digits[..1]);
+        if digits.len() > 1 {
+            out.push('.');
+            out.push_str(&digits[1..]);
+        }
+        let _ = write!(out, "e{}", point - 1);
+    }
+}
+
+/// Whether no two shortest decimal forms of `x` are equally close to it: true when the
+/// exact decimal expansion of `x` has at least 19 significant digits, or `x` is an integer
+/// below 2^53 (whose shortest form is exact).
+fn tie_free(x: f64) -> bool {
+    let bits = x.to_bits();
+    let biased = ((bits >> 52) & 0x7ff) as i32;
+    let fraction = bits & ((1_u64 << 52) - 1);
+    let (m, e) = if biased == 0 {
+        (fraction, -1074)
+    } else {
+        (fraction | (1_u64 << 52), biased - 1075)
+    };
+    if m == 0 {
+        return true;
+    }
+    let zeros = m.trailing_zeros();
+    let (m, e) = (m >> zeros, e + zeros as i32);
+    if e >= 0 {
+        return x.abs() < 9_007_199_254_740_992.0;
+    }
+    // x = m 5^k / 10^k: its significant digits are those of m 5^k (m odd).
+    let k = e.unsigned_abs();
+    k >= 26 || u128::from(m) * 5_u128.pow(k) >= 1_000_000_000_000_000_000
 }
 
 /// The cells of one row, in [`header`] order.
 pub fn record(row: &Row) -> Vec<String> {
     let mut r = Vec::with_capacity(row.swept.len() + METRICS.len() + 4);
-    r.push(row.point.to_string());
-    r.extend(row.swept.iter().map(|&v| format_number(v)));
-    r.push(row.case.control_name().to_string());
-    r.push(row.case.model.name().to_string());
+    cells(row, &mut String::new(), |cell| r.push(cell.to_string()));
+    r
+}
+
+/// Hands each cell of `row` to `cell`, in [`header`] order, formatted in `buf`.
+fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str)) {
+    use std::fmt::Write;
+    let number = |buf: &mut String, v: Option<f64>| {
+        buf.clear();
+        if let Some(v) = v {
+            write_number(buf, v);
+        }
+    };
+    buf.clear();
+    // Writing to a String cannot fail.
+    let _ = write!(buf, "{}", row.point);
+    cell(buf);
+    for &v in &row.swept {
+        number(buf, Some(v));
+        cell(buf);
+    }
+    cell(row.case.control_name());
+    cell(row.case.model.name());
     for (i, m) in row.metrics.iter().enumerate() {
-        r.push(match m {
-            None => String::new(),
-            Some(v) if (NAMED..NAMED + 2).contains(&i) => format!("{}", *v as u64),
-            Some(v) => format_number(*v),
-        });
+        match m {
+            Some(v) if (NAMED..NAMED + 2).contains(&i) => {
+                buf.clear();
+                let _ = write!(buf, "{}", *v as u64);
+            }
+            _ => number(buf, *m),
+        }
+        cell(buf);
     }
     if !row.mc.is_empty() {
-        r.extend(
-            row.mc
-                .iter()
-                .map(|m| m.map(format_number).unwrap_or_default()),
-        );
-        r.push(row.mc_error.clone().unwrap_or_default());
+        for &m in &row.mc {
+            number(buf, m);
+            cell(buf);
+        }
+        cell(row.mc_error.as_deref().unwrap_or_default());
     }
-    r.push(row.error.clone().unwrap_or_default());
-    r
+    cell(row.error.as_deref().unwrap_or_default());
 }
 
 /// CSV text of rows without the header, one line each.
@@ -471,9 +601,13 @@ pub fn write_rows(rows: &[Row]) -> Vec<u8> {
         .has_headers(false)
         .terminator(csv::Terminator::Any(b'\n'))
         .from_writer(Vec::new());
+    let mut buf = String::new();
     for row in rows {
         // Writing to a Vec cannot fail.
-        let _ = w.write_record(record(row));
+        cells(row, &mut buf, |cell| {
+            let _ = w.write_field(cell);
+        });
+        let _ = w.write_record(None::<&[u8]>);
     }
     w.into_inner().unwrap_or_default()
 }
@@ -664,5 +798,78 @@ mod display_tests {
         );
         assert_eq!(display_scale("mc_rms_stroke_ci95"), 1e3);
         assert_eq!(display_scale("rms_acceleration"), 1.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::format_number;
+
+    /// Rust's own layout of the shortest digits, which results.csv has always used.
+    fn rust(x: f64) -> String {
+        if x == 0.0 || (1e-4..1e15).contains(&x.abs()) {
+            format!("{x}")
+        } else {
+            format!("{x:e}")
+        }
+    }
+
+    /// The same bytes as Rust's formatting: edge values, random bit patterns, values of
+    /// the results' range, and dyadic values with few significant bits, where two shortest
+    /// forms can be equally close (Rust rounds those ties up, ryu to even).
+    #[test]
+    fn numbers_are_formatted_as_rust_formats_them() {
+        let edges = [
+            0.0,
+            -0.0,
+            1e-4,
+            -1e-4,
+            0.000_099_999_999_999_999_99,
+            1e15,
+            999_999_999_999_999.9,
+            1.0,
+            100.0,
+            1e-5,
+            5e-324,
+            -5e-324,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            123_456_789_012_345.6,
+            0.1,
+            1.5e-7,
+            -2.5,
+            1e21,
+            1e22,
+            28_413_593_792_411.0 + 0.0625, // a tie at 17 digits
+            9_007_199_254_740_993.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        for x in edges {
+            assert_eq!(format_number(x), rust(x), "{x:?}");
+        }
+        let mut state = 0x9E37_79B9_7F4A_7C15_u64;
+        for i in 0..400_000_u64 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let bits = match i % 4 {
+                0 => state,
+                1 => {
+                    let e = (state >> 52) % 200;
+                    ((e + 1023 - 100) << 52) | (state & ((1 << 52) - 1)) | (state >> 63 << 63)
+                }
+                2 => {
+                    let e = (state >> 52) % 120;
+                    let keep = ((1_u64 << 52) - 1) ^ ((1_u64 << ((state >> 40) % 52)) - 1);
+                    ((e + 1023 - 60) << 52) | (state & keep)
+                }
+                _ => (((state >> 20) as f64) * 0.0625).to_bits(),
+            };
+            let x = f64::from_bits(bits);
+            assert_eq!(format_number(x), rust(x), "{x:?}");
+        }
     }
 }

@@ -31,10 +31,11 @@
 //! Cost at n = 6 with one isolated state (the quarter car): an LU of order 15, about 1100
 //! multiply-adds, and no QR sweeps; 1.3 us against 2.7 us for the Schur path.
 
-use nalgebra::SMatrix;
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, SMatrix};
 
 use super::bartels_stewart::relative_residual;
-use super::positive_definite_shifted;
+use super::{positive_definite_shifted, Square, SAFE_SQUARES};
 
 /// A square matrix of order `N`, row-major: the kernel's own storage, whose sub-blocks and
 /// Kronecker systems have orders that are functions of `N` (const generics).
@@ -64,116 +65,351 @@ const REFINE_ABOVE: f64 = 1e6;
 
 /// `A P + P A' + W = 0` for a stable `A` of order `N <= MAX_ORDER` and a symmetric `W`
 /// (only its upper triangle is read), with its relative residual (that of the Schur
-/// path). `None` when the kernel cannot certify the answer.
+/// path), which must be at most `residual_tolerance`; without a tolerance the residual is
+/// not formed (a Newton step's solve, whose accuracy the Riccati residual checks). `None`
+/// when the kernel cannot certify the answer.
 pub(crate) fn lyap<const N: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
-    residual_tolerance: f64,
+    residual_tolerance: Option<f64>,
     condition_limit: f64,
-) -> Option<(Mat<N>, f64)> {
+) -> Option<(Mat<N>, Option<f64>)> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { lyap_avx512(a, w, residual_tolerance, condition_limit) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit) };
+        }
+    }
+    lyap_on(a, w, residual_tolerance, condition_limit)
+}
+
+/// [`lyap`] compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn lyap_avx512<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Mat<N>, Option<f64>)> {
+    lyap_on(a, w, residual_tolerance, condition_limit)
+}
+
+/// [`lyap`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn lyap_avx2<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Mat<N>, Option<f64>)> {
+    lyap_on(a, w, residual_tolerance, condition_limit)
+}
+
+/// [`lyap`] on the code path of its caller (every function below is inlined into it).
+#[inline(always)]
+fn lyap_on<const N: usize>(
+    a: &Mat<N>,
+    w: &Mat<N>,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Mat<N>, Option<f64>)> {
     if N > MAX_ORDER || N == 0 {
         return None;
     }
-    let isolated: [bool; N] = std::array::from_fn(|k| (0..N).all(|j| j == k || a[k][j] == 0.0));
-    let mut rest = [0usize; N];
-    let mut iso = [0usize; N];
-    let (mut m, mut ni) = (0, 0);
+    let row_isolated = |k: usize| (0..N).all(|j| j == k || a[k][j] == 0.0);
+    let column_isolated = |k: usize| (0..N).all(|j| j == k || a[j][k] == 0.0);
+    // I: isolated rows; C: isolated columns (not isolated rows); R: the rest. In the order
+    // [C, R, I], A is block upper triangular with diagonal blocks D_C, A_RR and D_I.
+    let mut parts = Parts {
+        rest: [0; N],
+        iso: [0; N],
+        col: [0; N],
+        m: 0,
+        ni: 0,
+        nc: 0,
+    };
     for k in 0..N {
-        if isolated[k] {
-            iso[ni] = k;
-            ni += 1;
+        if row_isolated(k) {
+            parts.iso[parts.ni] = k;
+            parts.ni += 1;
+        } else if column_isolated(k) {
+            parts.col[parts.nc] = k;
+            parts.nc += 1;
         } else {
-            rest[m] = k;
-            m += 1;
+            parts.rest[parts.m] = k;
+            parts.m += 1;
         }
     }
     let mut p = [[0.0; N]; N];
-    // The isolated block: x_k' = a_kk x_k + w_k, stable iff a_kk < 0.
-    for &k in &iso[..ni] {
+    // The isolated diagonal entries are eigenvalues: stable iff negative.
+    for &k in parts.iso().iter().chain(parts.col()) {
         if a[k][k].is_nan() || a[k][k] >= 0.0 {
             return None;
         }
     }
-    for (x, &k) in iso[..ni].iter().enumerate() {
-        for &l in &iso[x..ni] {
+    // The isolated rows: x_k' = a_kk x_k + w_k.
+    let iso = parts.iso();
+    for (x, &k) in iso.iter().enumerate() {
+        for &l in &iso[x..] {
             let v = -upper(w, k, l) / (a[k][k] + a[l][l]);
             p[k][l] = v;
             p[l][k] = v;
         }
     }
-    let solved = match m {
-        0 => Some(()),
-        1 => rest_block::<N, 1, 1>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        2 => rest_block::<N, 2, 3>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        3 => rest_block::<N, 3, 6>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        4 => rest_block::<N, 4, 10>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        5 => rest_block::<N, 5, 15>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
-        _ => rest_block::<N, 6, 21>(a, w, &rest[..m], &iso[..ni], &mut p, condition_limit),
+    let solved = match parts.m {
+        0 => rest_block::<N, 0, 0>(a, w, &parts, &mut p, condition_limit),
+        1 => rest_block::<N, 1, 1>(a, w, &parts, &mut p, condition_limit),
+        2 => rest_block::<N, 2, 3>(a, w, &parts, &mut p, condition_limit),
+        3 => rest_block::<N, 3, 6>(a, w, &parts, &mut p, condition_limit),
+        4 => rest_block::<N, 4, 10>(a, w, &parts, &mut p, condition_limit),
+        5 => rest_block::<N, 5, 15>(a, w, &parts, &mut p, condition_limit),
+        _ => rest_block::<N, 6, 21>(a, w, &parts, &mut p, condition_limit),
     };
     solved?;
-    let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
-    let residual = relative_residual(&matrix(a), &matrix(&p), &w_sym);
-    if residual <= residual_tolerance && p.iter().flatten().all(|v| v.is_finite()) {
-        Some((p, residual))
+    if !p.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    let Some(tolerance) = residual_tolerance else {
+        return Some((p, None));
+    };
+    let residual = residual_of(a, &p, w);
+    (residual <= tolerance).then_some((p, Some(residual)))
+}
+
+/// `||A P + P A' + W||_F / (2 ||A||_F ||P||_F + ||W||_F)` (`W` from its upper triangle), the
+/// Schur path's measure, on the kernel's storage; the Schur path's own function (which
+/// rescales the norms) where the squares leave the safe range.
+#[inline(always)]
+fn residual_of<const N: usize>(a: &Mat<N>, p: &Mat<N>, w: &Mat<N>) -> f64 {
+    let mut ap = [[0.0; N]; N];
+    for (row, a_row) in ap.iter_mut().zip(a) {
+        for (&ail, p_row) in a_row.iter().zip(p) {
+            if ail != 0.0 {
+                for (x, &y) in row.iter_mut().zip(p_row) {
+                    *x += ail * y;
+                }
+            }
+        }
+    }
+    let (mut res, mut ww) = (0.0, 0.0);
+    for i in 0..N {
+        for j in 0..N {
+            let wij = upper(w, i, j);
+            let r = ap[i][j] + ap[j][i] + wij;
+            res += r * r;
+            ww += wij * wij;
+        }
+    }
+    let squares = |m: &Mat<N>| m.iter().flatten().map(|v| v * v).sum::<f64>();
+    let (aa, pp) = (squares(a), squares(p));
+    let safe = |v: f64| v == 0.0 || SAFE_SQUARES.contains(&v);
+    if !(safe(res) && safe(ww) && safe(aa) && safe(pp)) {
+        let w_sym = SMatrix::<f64, N, N>::from_fn(|i, j| upper(w, i, j));
+        return relative_residual(&matrix(a), &matrix(p), &w_sym);
+    }
+    let scale = 2.0 * aa.sqrt() * pp.sqrt() + ww.sqrt();
+    if scale == 0.0 {
+        0.0
     } else {
-        None
+        res.sqrt() / scale
     }
 }
 
-/// The covariances of the `M` states in `rest` (given those of the isolated states in
-/// `iso`, already in `p`), written into `p`; `U = M (M + 1) / 2`.
+/// [`lyap`] for a matrix of order `n <= MAX_ORDER` at any instantiation (of `a'` when
+/// `transposed`), padded to `MAX_ORDER` with decoupled stable states, which the kernel
+/// eliminates first and which have no covariance with the rest; the residual is that of
+/// the order-`n` equation (none without a tolerance, as [`lyap`]). `None` when the kernel
+/// cannot certify the answer.
+pub(crate) fn solve<D: Dim>(
+    a: &Square<D>,
+    w: &Square<D>,
+    transposed: bool,
+    residual_tolerance: Option<f64>,
+    condition_limit: f64,
+) -> Option<(Square<D>, Option<f64>)>
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    const N: usize = MAX_ORDER;
+    let n = a.nrows();
+    if n > N || n == 0 {
+        return None;
+    }
+    let mut af = [[0.0; N]; N];
+    let mut wf = [[0.0; N]; N];
+    for r in 0..N {
+        for c in 0..N {
+            if r < n && c < n {
+                af[r][c] = if transposed { a[(c, r)] } else { a[(r, c)] };
+                wf[r][c] = w[(r, c)];
+            }
+        }
+        if r >= n {
+            af[r][r] = -1.0;
+        }
+    }
+    let (p, padded_residual) = lyap(&af, &wf, residual_tolerance, condition_limit)?;
+    let d = a.shape_generic().0;
+    let pd = Square::<D>::from_fn_generic(d, d, |r, c| p[r][c]);
+    // The padding changes the residual's normalization, not the equation: the kernel's
+    // check was on the padded one, so the order-n residual is checked again.
+    let (Some(tolerance), Some(padded_residual)) = (residual_tolerance, padded_residual) else {
+        return Some((pd, None));
+    };
+    let residual = if n == N {
+        padded_residual
+    } else {
+        let w_sym =
+            Square::<D>::from_fn_generic(d, d, |r, c| if r <= c { w[(r, c)] } else { w[(c, r)] });
+        let at = if transposed { a.transpose() } else { a.clone() };
+        relative_residual(&at, &pd, &w_sym)
+    };
+    if residual.is_nan() || residual > tolerance {
+        return None;
+    }
+    Some((pd, Some(residual)))
+}
+
+/// The partition of the states of [`lyap`]: the first `m` of `rest`, `ni` of `iso`
+/// (isolated rows) and `nc` of `col` (isolated columns).
+struct Parts<const N: usize> {
+    rest: [usize; N],
+    iso: [usize; N],
+    col: [usize; N],
+    m: usize,
+    ni: usize,
+    nc: usize,
+}
+
+impl<const N: usize> Parts<N> {
+    fn rest(&self) -> &[usize] {
+        &self.rest[..self.m]
+    }
+    fn iso(&self) -> &[usize] {
+        &self.iso[..self.ni]
+    }
+    fn col(&self) -> &[usize] {
+        &self.col[..self.nc]
+    }
+}
+
+/// The covariances of the `M` states `R` of `parts` given those of the isolated rows `I`
+/// (already in `p`), then those of the isolated columns `C`, written into `p`;
+/// `U = M (M + 1) / 2`.
+#[inline(always)]
 fn rest_block<const N: usize, const M: usize, const U: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
-    rest: &[usize],
-    iso: &[usize],
+    parts: &Parts<N>,
     p: &mut Mat<N>,
     condition_limit: f64,
 ) -> Option<()> {
+    let (rest, iso, col) = (parts.rest(), parts.iso(), parts.col());
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
     let largest = super::amax(&matrix(&a_rr));
-    // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
-    for &k in iso {
+    // (A_RR + d I) y = rhs, for the shifts d of the isolated states.
+    let shifted = |d: f64, rhs: [[f64; 1]; M]| -> Option<[[f64; 1]; M]> {
         let mut s = a_rr;
-        let mut rhs = [[0.0; 1]; M];
-        for (r, &i) in rest.iter().enumerate() {
-            s[r][r] += a[k][k];
-            let mut v = upper(w, i, k);
-            for &l in iso {
-                v += a[i][l] * p[l][k];
-            }
-            rhs[r] = [-v];
+        for (r, row) in s.iter_mut().enumerate() {
+            row[r] += d;
         }
-        let pivots = lu(&mut s, largest + a[k][k].abs())?;
-        let x = lu_solve(&s, &pivots, rhs);
+        let pivots = lu(&mut s, largest + d.abs())?;
+        Some(lu_solve(&s, &pivots, rhs))
+    };
+    if M > 0 {
+        // Cross-covariances P_Rk: (A_RR + a_kk I) P_Rk = -(W_Rk + A_RI P_Ik).
+        for &k in iso {
+            let mut rhs = [[0.0; 1]; M];
+            for (r, &i) in rest.iter().enumerate() {
+                let mut v = upper(w, i, k);
+                for &l in iso {
+                    v += a[i][l] * p[l][k];
+                }
+                rhs[r] = [-v];
+            }
+            let x = shifted(a[k][k], rhs)?;
+            for (r, &i) in rest.iter().enumerate() {
+                p[i][k] = x[r][0];
+                p[k][i] = x[r][0];
+            }
+        }
+        // The reduced right side W_RR + A_RI P_IR + P_RI A_RI' (upper triangle).
+        let mut w_rr = [[0.0; M]; M];
         for (r, &i) in rest.iter().enumerate() {
-            p[i][k] = x[r][0];
-            p[k][i] = x[r][0];
+            for (c, &j) in rest.iter().enumerate().skip(r) {
+                let mut v = upper(w, i, j);
+                for &l in iso {
+                    v += a[i][l] * p[l][j] + p[i][l] * a[j][l];
+                }
+                w_rr[r][c] = v;
+            }
+        }
+        // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
+        let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
+        for (r, &i) in rest.iter().enumerate() {
+            for (c, &j) in rest.iter().enumerate() {
+                p[i][j] = p_rr[r][c];
+            }
         }
     }
-    // The reduced right side W_RR + A_RI P_IR + P_RI A_RI' (upper triangle).
-    let mut w_rr = [[0.0; M]; M];
-    for (r, &i) in rest.iter().enumerate() {
-        for (c, &j) in rest.iter().enumerate().skip(r) {
-            let mut v = upper(w, i, j);
-            for &l in iso {
-                v += a[i][l] * p[l][j] + p[i][l] * a[j][l];
+    // The isolated columns, on J = R + I: (A_JJ + d_k I) P_Jk = -(W_Jk + P_JJ A_kJ'), the I
+    // part (diagonal in A_JJ) first, then A_RR's.
+    let joined = || rest.iter().chain(iso);
+    let row_k = |k: usize, p: &Mat<N>, j: usize| -> f64 {
+        let mut v = upper(w, k, j);
+        for &l in joined() {
+            v += a[k][l] * p[l][j];
+        }
+        v
+    };
+    for &k in col {
+        let d = a[k][k];
+        for &j in iso {
+            let v = -row_k(k, p, j) / (a[j][j] + d);
+            p[k][j] = v;
+            p[j][k] = v;
+        }
+        if M > 0 {
+            let mut rhs = [[0.0; 1]; M];
+            for (r, &i) in rest.iter().enumerate() {
+                let mut v = row_k(k, p, i);
+                for &l in iso {
+                    v += a[i][l] * p[l][k];
+                }
+                rhs[r] = [-v];
             }
-            w_rr[r][c] = v;
+            let x = shifted(d, rhs)?;
+            for (r, &i) in rest.iter().enumerate() {
+                p[i][k] = x[r][0];
+                p[k][i] = x[r][0];
+            }
         }
     }
-    // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-    let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
-    for (r, &i) in rest.iter().enumerate() {
-        for (c, &j) in rest.iter().enumerate() {
-            p[i][j] = p_rr[r][c];
+    // Among the isolated columns: (d_k + d_l) P_kl = -(W_kl + A_kJ P_Jl + P_kJ A_lJ').
+    for (x, &k) in col.iter().enumerate() {
+        for &l in &col[x..] {
+            let mut v = upper(w, k, l);
+            for &j in joined() {
+                v += a[k][j] * p[j][l] + p[k][j] * a[l][j];
+            }
+            let v = -v / (a[k][k] + a[l][l]);
+            p[k][l] = v;
+            p[l][k] = v;
         }
     }
     Some(())
 }
 
 /// `w[i][j]` from the upper triangle.
+#[inline(always)]
 fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
     if i <= j {
         w[i][j]
@@ -184,6 +420,7 @@ fn upper<const N: usize>(w: &Mat<N>, i: usize, j: usize) -> f64 {
 
 /// Index of the unknown `P_ij` (`i <= j`) of an order-`m` symmetric matrix, row by row of
 /// the upper triangle.
+#[inline(always)]
 fn index(m: usize, i: usize, j: usize) -> usize {
     let (i, j) = if i <= j { (i, j) } else { (j, i) };
     i * m - i * (i + 1) / 2 + j
@@ -193,6 +430,7 @@ fn index(m: usize, i: usize, j: usize) -> usize {
 /// by `A Q + Q A' + I = 0`, both with one LU factorization of the symmetric Kronecker
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
 /// operator is too ill-conditioned; `scale` bounds the operator's entries.
+#[inline(always)]
 fn reduced<const M: usize, const U: usize>(
     a: &Mat<M>,
     w: &Mat<M>,
@@ -206,10 +444,24 @@ fn reduced<const M: usize, const U: usize>(
     for i in 0..M {
         for j in i..M {
             let r = at[i][j];
-            // Equation (i, j): sum_l A_il P_lj + sum_l A_jl P_il = -W_ij.
-            for l in 0..M {
-                k[r][at[l][j]] += a[i][l];
-                k[r][at[i][l]] += a[j][l];
+            // Equation (i, j): sum_l A_il P_lj + sum_l A_jl P_il = -W_ij. The two sums meet
+            // only in the unknown P_ij (and everywhere when i = j): every other entry is
+            // stored once, not accumulated (no load waiting on the store before it).
+            let row = &mut k[r];
+            if i == j {
+                for l in 0..M {
+                    row[at[l][j]] = a[i][l] + a[i][l];
+                }
+            } else {
+                for l in 0..M {
+                    row[at[l][j]] = a[i][l];
+                }
+                for l in 0..M {
+                    if l != j {
+                        row[at[i][l]] = a[j][l];
+                    }
+                }
+                row[r] = a[i][i] + a[j][j];
             }
             rhs_p[r] = -w[i][j];
             rhs_q[r] = if i == j { -1.0 } else { 0.0 };
@@ -262,6 +514,7 @@ fn reduced<const M: usize, const U: usize>(
 
 /// `A X + X A' + W` (`W` from its upper triangle), each entry summed in double-double
 /// (error-free products by `mul_add` and error-free sums) when `compensated`.
+#[inline(always)]
 fn residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>, compensated: bool) -> Mat<M> {
     let mut r = [[0.0; M]; M];
     for i in 0..M {
@@ -294,6 +547,7 @@ fn residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>, compensated: boo
 }
 
 /// `||A Q + Q A' + I||_F`, skipping the zeros of `A` (the certificate's cheap case).
+#[inline(always)]
 fn identity_residual_norm<const M: usize>(a: &Mat<M>, q: &Mat<M>) -> f64 {
     let mut aq = [[0.0; M]; M];
     for i in 0..M {
@@ -324,6 +578,7 @@ struct Pivots<const U: usize> {
 
 /// In-place LU with partial pivoting; `None` for a pivot at rounding level of `scale`, a
 /// bound on the entries.
+#[inline(always)]
 fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
     let tiny = scale * f64::EPSILON * U as f64;
     let mut perm = [0usize; U];
@@ -342,7 +597,9 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
             return None;
         }
         perm[c] = best;
-        k.swap(c, best);
+        if best != c {
+            k.swap(c, best);
+        }
         let inverse = 1.0 / k[c][c];
         inverses[c] = inverse;
         let (top, bottom) = k.split_at_mut(c + 1);
@@ -366,13 +623,16 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
 
 /// Solves for `L` right sides with the factors of [`lu`]: every row swap first, then both
 /// substitutions (the right sides side by side, for instruction-level parallelism).
+#[inline(always)]
 fn lu_solve<const U: usize, const L: usize>(
     k: &Mat<U>,
     pivots: &Pivots<U>,
     mut b: [[f64; L]; U],
 ) -> [[f64; L]; U] {
     for c in 0..U {
-        b.swap(c, pivots.perm[c]);
+        if pivots.perm[c] != c {
+            b.swap(c, pivots.perm[c]);
+        }
     }
     for r in 1..U {
         let mut v = b[r];
@@ -411,5 +671,68 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Every code path (baseline, AVX2, AVX-512F where the CPU has them) gives the same
+    /// bits: the same operations in the same order, no FMA.
+    #[test]
+    fn code_paths_give_the_same_bits() {
+        let mut state = 0x5eed_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut solved = 0;
+        for case in 0..200 {
+            // Stable by a dominant negative diagonal; some states isolated (rows or
+            // columns), and some operators ill-conditioned enough to take the refinement.
+            let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
+            let slow = if case % 3 == 0 { 1e-7 } else { 1.0 };
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] = -(3.0 + uniform()) * if i == 4 { slow } else { 1.0 };
+            }
+            if case % 4 == 1 {
+                for j in 0..5 {
+                    a[5][j] = 0.0;
+                }
+            }
+            if case % 4 == 2 {
+                for i in 0..5 {
+                    a[i][5] = 0.0;
+                }
+            }
+            let w: Mat<6> = std::array::from_fn(|i| {
+                std::array::from_fn(|j| f64::from(i == j) + 0.1 * f64::from(i + j == 5))
+            });
+            let base = lyap_on(&a, &w, Some(1e-10), CONDITION_LIMIT);
+            solved += usize::from(base.is_some());
+            #[cfg(target_arch = "x86_64")]
+            {
+                let same = |other: Option<(Mat<6>, Option<f64>)>| match (&base, &other) {
+                    (Some((p, r)), Some((q, s))) => {
+                        p.iter()
+                            .flatten()
+                            .zip(q.iter().flatten())
+                            .all(|(x, y)| x.to_bits() == y.to_bits())
+                            && r.map(f64::to_bits) == s.map(f64::to_bits)
+                    }
+                    (None, None) => true,
+                    _ => false,
+                };
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    let avx2 = unsafe { lyap_avx2(&a, &w, Some(1e-10), CONDITION_LIMIT) };
+                    assert!(same(avx2), "case {case}: AVX2 differs");
+                }
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    // SAFETY: the CPU has AVX-512F, checked just above.
+                    let avx512 = unsafe { lyap_avx512(&a, &w, Some(1e-10), CONDITION_LIMIT) };
+                    assert!(same(avx512), "case {case}: AVX-512F differs");
+                }
+            }
+        }
+        assert!(solved > 150, "{solved} of 200 solved");
     }
 }

@@ -41,21 +41,29 @@ pub enum Kernel {
     Dynamic,
     /// For orders up to 6, a direct solve of the symmetric Kronecker form without a Schur
     /// form, its stability certified by Lyapunov's theorem; states driven by nothing else
-    /// (a row of `A` zero off the diagonal) are eliminated first. No eigenvalues are
-    /// computed ([`Lyap::eigenvalues`](crate::Lyap::eigenvalues) is empty). Whenever it
-    /// cannot certify its answer, `Auto` decides, so what it refuses is refused with
-    /// `Auto`'s error; it solves some extremely scaled stable problems (entries near the
-    /// limits of the numbers) that the Schur path refuses. Only [`lyap`](crate::lyap)
-    /// takes it; for the Riccati solvers it means `Auto`.
+    /// (a row of `A` zero off the diagonal) or driving nothing else (a column) are
+    /// eliminated first. No eigenvalues are computed
+    /// ([`Lyap::eigenvalues`](crate::Lyap::eigenvalues) is empty). Whenever it cannot
+    /// certify its answer, `Auto` decides, so what it refuses is refused with `Auto`'s
+    /// error; it solves some extremely scaled stable problems (entries near the limits of
+    /// the numbers) that the Schur path refuses. For the Riccati solvers it solves the
+    /// Lyapunov equation of each Newton-Kleinman step and, in
+    /// [`care_lyap`](crate::care_lyap()), the closed loop's covariance, which certifies the
+    /// closed loop stable: then no Schur form is computed and
+    /// [`Care::closed_loop_eigenvalues`](crate::Care::closed_loop_eigenvalues) is empty
+    /// (the sign function is unchanged; every step it cannot certify runs on a Schur form,
+    /// as with `Auto`).
     Direct,
 }
 
 /// Runs `$body` with the type `$d` (states) and, for the Riccati form, `$m` (inputs) bound
 /// to the fixed-size instantiation the problem's size has, or to `Dyn`.
 ///
-/// **Sizes instantiated for speed** (the only place they are named): Lyapunov kernels at
-/// order 6, Riccati kernels at 6 states with 1 input. These are the sizes that dominate
-/// ridelab's run time; any other size runs the same code at `Dyn`.
+/// **Sizes instantiated for speed** (the only place they are named, with the sign
+/// function's isolated-state reduction in [`sign`], which runs the rest of a fixed-size
+/// problem at 5 states): Lyapunov kernels at order 6, Riccati kernels at 6 states with 1
+/// input. These are the sizes that dominate ridelab's run time; any other size runs the
+/// same code at `Dyn`.
 macro_rules! dispatch {
     ($kernel:expr, $n:expr, |$d:ident| $body:expr) => {
         match ($kernel, $n) {
@@ -291,7 +299,7 @@ where
 
 /// Sums of squares in this range are formed directly by [`frobenius`]; outside it they are
 /// rescaled by the largest magnitude (the squares would overflow or underflow).
-const SAFE_SQUARES: std::ops::Range<f64> = 1e-280..1e280;
+pub(crate) const SAFE_SQUARES: std::ops::Range<f64> = 1e-280..1e280;
 
 /// The Frobenius norm without overflow or underflow in the squares: the plain sum when it
 /// is safely inside the range, otherwise scaled by the largest magnitude.
