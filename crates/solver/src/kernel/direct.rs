@@ -74,29 +74,13 @@ pub(crate) fn lyap<const N: usize>(
     residual_tolerance: Option<f64>,
     condition_limit: f64,
 ) -> Option<(Mat<N>, Option<f64>)> {
+    // AVX2 where the CPU has it (AVX-512F measured no faster than the baseline on rows of
+    // at most 21 entries); the same operations in the same order on both paths, no FMA.
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, checked just above.
-            return unsafe { lyap_avx512(a, w, residual_tolerance, condition_limit) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit) };
-        }
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit) };
     }
-    lyap_on(a, w, residual_tolerance, condition_limit)
-}
-
-/// [`lyap`] compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn lyap_avx512<const N: usize>(
-    a: &Mat<N>,
-    w: &Mat<N>,
-    residual_tolerance: Option<f64>,
-    condition_limit: f64,
-) -> Option<(Mat<N>, Option<f64>)> {
     lyap_on(a, w, residual_tolerance, condition_limit)
 }
 
@@ -673,8 +657,8 @@ mod tests {
         }
     }
 
-    /// Every code path (baseline, AVX2, AVX-512F where the CPU has them) gives the same
-    /// bits: the same operations in the same order, no FMA.
+    /// Both code paths (baseline, and AVX2 where the CPU has it) give the same bits: the
+    /// same operations in the same order, no FMA.
     #[test]
     fn code_paths_give_the_same_bits() {
         let mut state = 0x5eed_u64;
@@ -725,11 +709,6 @@ mod tests {
                     // SAFETY: the CPU has AVX2, checked just above.
                     let avx2 = unsafe { lyap_avx2(&a, &w, Some(1e-10), CONDITION_LIMIT) };
                     assert!(same(avx2), "case {case}: AVX2 differs");
-                }
-                if std::arch::is_x86_feature_detected!("avx512f") {
-                    // SAFETY: the CPU has AVX-512F, checked just above.
-                    let avx512 = unsafe { lyap_avx512(&a, &w, Some(1e-10), CONDITION_LIMIT) };
-                    assert!(same(avx512), "case {case}: AVX-512F differs");
                 }
             }
         }

@@ -179,37 +179,13 @@ where
         + Allocator<DimSum<D, D>, D>
         + Allocator<DimSum<D, D>>,
 {
-    // The same operations on every code path (no FMA): the same bits.
+    // AVX2 where the CPU has it (AVX-512F measured no faster than the baseline at these
+    // orders); the same operations in the same order on both paths, no FMA: the same bits.
     #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, checked just above.
-            return unsafe { sign_solve_avx512(a, g, q, settings) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { sign_solve_avx2(a, g, q, settings) };
-        }
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { sign_solve_avx2(a, g, q, settings) };
     }
-    sign_solve_on(a, g, q, settings)
-}
-
-/// [`sign_solve`] compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn sign_solve_avx512<D>(
-    a: &Square<D>,
-    g: &Square<D>,
-    q: &Square<D>,
-    settings: &Settings,
-) -> Option<(Square<D>, usize, bool)>
-where
-    D: Dim + DimAdd<D>,
-    DefaultAllocator: Allocator<D, D>
-        + Allocator<DimSum<D, D>, DimSum<D, D>>
-        + Allocator<DimSum<D, D>, D>
-        + Allocator<DimSum<D, D>>,
-{
     sign_solve_on(a, g, q, settings)
 }
 
@@ -490,7 +466,7 @@ mod tests {
         assert!(err < 1e-10, "relative difference {err:e}");
         let res = f.transpose() * apart + apart * f - apart * g * apart + q;
         assert!(res.amax() / q.amax() < 1e-9, "residual {:e}", res.amax());
-        // Every code path gives the same bits (no FMA, the same operations in order).
+        // Both code paths give the same bits (no FMA, the same operations in order).
         let base = sign_solve_on(&f, &g, &q, &settings).expect("solves");
         #[cfg(target_arch = "x86_64")]
         {
@@ -506,11 +482,6 @@ mod tests {
                 // SAFETY: the CPU has AVX2, checked just above.
                 let avx2 = unsafe { sign_solve_avx2(&f, &g, &q, &settings) }.expect("solves");
                 assert!(same(avx2), "AVX2 differs");
-            }
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F, checked just above.
-                let avx512 = unsafe { sign_solve_avx512(&f, &g, &q, &settings) }.expect("solves");
-                assert!(same(avx512), "AVX-512F differs");
             }
         }
     }
