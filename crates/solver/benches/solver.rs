@@ -2,7 +2,7 @@
 //! uncontrollable road pole (the system of docs/model.md at V = 20 m/s). The plain names run the
 //! default kernel (the fixed-size instantiation at n = 6); `[dynamic]` runs the same kernels
 //! at dynamic size on the same data, for the comparison of the two, and `[direct]` the
-//! Kronecker kernel of `lyap`.
+//! Kronecker kernel (of `lyap`, and of `care_lyap`'s Newton steps and covariance).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
@@ -58,6 +58,19 @@ fn benches(c: &mut Criterion) {
     });
     c.bench_function("care+lyap n=6 shared Schur (warm start)", |bench| {
         bench.iter(|| care_lyap(&f, &g, &a, &b, Some(&n), &w, &warm).expect("solvable"))
+    });
+    // The model's passes: Newton steps and the covariance by the direct kernel, no Schur
+    // form.
+    let direct_care = |s: &CareSettings| CareSettings {
+        kernel: Kernel::Direct,
+        ..s.clone()
+    };
+    let (cold_direct, warm_direct) = (direct_care(&cold), direct_care(&warm));
+    c.bench_function("care+lyap n=6 (cold) [direct]", |bench| {
+        bench.iter(|| care_lyap(&f, &g, &a, &b, Some(&n), &w, &cold_direct).expect("solvable"))
+    });
+    c.bench_function("care+lyap n=6 (warm start) [direct]", |bench| {
+        bench.iter(|| care_lyap(&f, &g, &a, &b, Some(&n), &w, &warm_direct).expect("solvable"))
     });
     let dynamic = |s: &CareSettings| CareSettings {
         kernel: Kernel::Dynamic,
