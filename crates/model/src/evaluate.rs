@@ -1772,7 +1772,7 @@ fn relative_change(old: &Equivalent, new: &Equivalent) -> f64 {
 }
 
 /// `v' P v`, at least zero.
-fn quadratic(v: &[f64], p: &DMatrix<f64>) -> f64 {
+pub(crate) fn quadratic(v: &[f64], p: &DMatrix<f64>) -> f64 {
     let mut s = 0.0;
     for (i, vi) in v.iter().enumerate() {
         for (j, vj) in v.iter().enumerate() {
@@ -1804,15 +1804,7 @@ fn loop_metrics(l: &WeightedLoop, cov: &DMatrix<f64>, p: &Params) -> Metrics {
 
 /// J1-J4 and J from the covariance (docs/model.md section 9).
 pub fn metrics(sys: &System, p: &Params, gain: &[f64; STATES], cov: &DMatrix<f64>) -> Metrics {
-    let quad = |v: &[f64]| -> f64 {
-        let mut s = 0.0;
-        for i in 0..STATES {
-            for j in 0..STATES {
-                s += v[i] * cov[(i, j)] * v[j];
-            }
-        }
-        s.max(0.0)
-    };
+    let quad = |v: &[f64]| quadratic(v, cov);
     let m = p.vehicle.sprung_mass;
     let acc: Vec<f64> = (0..STATES).map(|i| sys.f_row[i] - gain[i] / m).collect();
     let j1 = quad(&acc);

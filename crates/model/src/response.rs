@@ -65,15 +65,7 @@ pub fn transient(
         iteration: e.report.iterations,
         source,
     })?;
-    let rms = |v: &[f64], p: &DMatrix<f64>| -> f64 {
-        let mut s = 0.0;
-        for (i, vi) in v.iter().enumerate() {
-            for (j, vj) in v.iter().enumerate() {
-                s += vi * p[(i, j)] * vj;
-            }
-        }
-        s.max(0.0).sqrt()
-    };
+    let rms = |v: &[f64], p: &DMatrix<f64>| crate::evaluate::quadratic(v, p).sqrt();
     Ok(times
         .iter()
         .zip(ps)

@@ -46,6 +46,19 @@ impl std::fmt::Display for Never {
 
 impl std::error::Error for Never {}
 
+/// The fill, or the stroke and its width, of a shape.
+fn paint<S: BackendStyle>(style: &S, fill: bool) -> String {
+    let c = colour(style.color());
+    if fill {
+        format!("fill=\"{c}\"")
+    } else {
+        format!(
+            "fill=\"none\" stroke=\"{c}\" stroke-width=\"{}\"",
+            style.stroke_width()
+        )
+    }
+}
+
 fn colour(c: BackendColor) -> String {
     let (r, g, b) = c.rgb;
     format!("#{r:02X}{g:02X}{b:02X}")
@@ -207,15 +220,7 @@ impl DrawingBackend for Svg<'_> {
     ) -> Result<(), DrawingErrorKind<Never>> {
         let c = style.color();
         if c.alpha > 0.0 {
-            let paint = if fill {
-                format!("fill=\"{}\"", colour(c))
-            } else {
-                format!(
-                    "fill=\"none\" stroke=\"{}\" stroke-width=\"{}\"",
-                    colour(c),
-                    style.stroke_width()
-                )
-            };
+            let paint = paint(style, fill);
             let _ = writeln!(
                 self.out,
                 "<rect x=\"{}\" y=\"{}\" width=\"{}\" height=\"{}\" {paint}{}/>",
@@ -257,15 +262,7 @@ impl DrawingBackend for Svg<'_> {
     ) -> Result<(), DrawingErrorKind<Never>> {
         let c = style.color();
         if c.alpha > 0.0 {
-            let paint = if fill {
-                format!("fill=\"{}\"", colour(c))
-            } else {
-                format!(
-                    "fill=\"none\" stroke=\"{}\" stroke-width=\"{}\"",
-                    colour(c),
-                    style.stroke_width()
-                )
-            };
+            let paint = paint(style, fill);
             let _ = writeln!(
                 self.out,
                 "<circle cx=\"{x}\" cy=\"{y}\" r=\"{radius}\" {paint}{}/>",
