@@ -211,14 +211,16 @@ mod tests {
             r.set_stream(s);
             r
         };
-        let mut main: Vec<ChaCha8Rng> = (0..5).map(|l| stream(100 + l)).collect();
+        let mut main: Vec<_> = (0..5)
+            .map(|l| crate::streams::tests::reference(9, 100 + l))
+            .collect();
         let mut side: Vec<ChaCha8Rng> = (0..5).map(|l| stream(SIDE + 100 + l)).collect();
         let mut slow_words = 0;
         for _ in 0..20_000 {
             let x = z.sample_lanes(&mut streams);
             for l in 0..5 {
                 // The scalar draw on the lane's word, then on its side stream.
-                let first = main[l].next_u64();
+                let first = rand_xoshiro::rand_core::RngCore::next_u64(&mut main[l]);
                 let mut words = std::iter::once(first).chain(std::iter::from_fn(|| {
                     slow_words += 1;
                     Some(side[l].next_u64())

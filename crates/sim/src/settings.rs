@@ -121,7 +121,8 @@ pub struct Settings {
     pub dt: f64,
     /// Road generator (default: `Shinozuka` with the paper's settings).
     pub generator: Generator,
-    /// Seed of the random streams; sample i uses stream i of ChaCha8 seeded with it.
+    /// Seed of the random streams; sample i draws from a xoshiro256++ generator seeded from
+    /// stream i of ChaCha8 seeded with it.
     pub seed: u64,
     pub start: Start,
     /// The measured time is split into this many windows of equal length for the drift

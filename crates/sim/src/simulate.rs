@@ -10,9 +10,10 @@
 //! statistics are taken at the start of each measured step from the first stage, so the
 //! acceleration costs no extra evaluation.
 //!
-//! Determinism: sample i draws every random number it uses from stream i of ChaCha8 seeded
-//! with [`Settings::seed`] (one word a draw) and, for the Ziggurat's rare extra words, from
-//! stream 2^63 + i (`streams.rs`); each lane performs the same IEEE operations whatever the lane
+//! Determinism: sample i draws every random number it uses from its own xoshiro256++
+//! generator, seeded from stream i of ChaCha8 seeded with [`Settings::seed`] (one word a
+//! draw) and, for the Ziggurat's rare extra words, from ChaCha8 stream 2^63 + i
+//! (`streams.rs`); each lane performs the same IEEE operations whatever the lane
 //! count or instruction set (no FMA: Rust never contracts `a * b + c`), the only
 //! transcendentals are libm's (`powf` for a Bouc-Wen n other than 1 and 2, and the
 //! generators' set-up), and every reduction runs in sample order after the parallel part.

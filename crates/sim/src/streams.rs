@@ -1,16 +1,21 @@
-//! The random words of `L` samples side by side. Sample i reads ChaCha8 stream i (that of
-//! `rand_chacha`'s `ChaCha8Rng` seeded with the seed, `set_stream(i)`, its 64-bit words in
-//! order) one word per draw, with all lanes in step; this module computes those words
-//! itself, a block of every lane at a time in one loop over the lanes whose body is the
-//! whole block function written out (no inner loop), which the compiler vectorizes across
-//! lanes, into a buffer laid out by word, so that a draw reads one word of every lane with
-//! one vector load. The rare draw that needs more than one word (the Ziggurat's wedges and
-//! tail) takes the others from the sample's side stream, ChaCha8 stream `2^63 + i`
-//! ([`SIDE`]), so that the lanes never fall out of step.
+//! The random words of `L` samples side by side. Sample i reads its own xoshiro256++
+//! generator (Blackman & Vigna), one 64-bit word per draw with all lanes in step, its state
+//! seeded with the first four words of ChaCha8 stream i (that of `rand_chacha`'s
+//! `ChaCha8Rng` seeded with the seed, `set_stream(i)`): the generator of
+//! `rand_xoshiro::Xoshiro256PlusPlus::from_seed` on those 32 bytes. A draw advances every
+//! lane's state in one loop over the lanes (additions, shifts and exclusive-ors on 64-bit
+//! integers, which every SIMD level has), so that it costs a few vector instructions for all
+//! lanes; ChaCha8 would cost about six times as many, and the draws were 45% of a step. The
+//! seeds are 256-bit words of a cryptographic stream, so two samples' sequences (period
+//! 2^256 - 1) overlap with negligible probability. The rare draw that needs more than one
+//! word (the Ziggurat's wedges and tail) takes the others from the sample's side stream,
+//! ChaCha8 stream `2^63 + i` ([`SIDE`]), so that the lanes never fall out of step.
 //!
-//! ## Reference
+//! ## References
 //!
-//! Bernstein, D. J. (2008), "ChaCha, a variant of Salsa20" (8 rounds here).
+//! - Bernstein, D. J. (2008), "ChaCha, a variant of Salsa20" (8 rounds here).
+//! - Blackman, D. & Vigna, S. (2021), "Scrambled linear pseudorandom number generators",
+//!   *ACM Transactions on Mathematical Software* 47(4).
 
 use std::convert::Infallible;
 
@@ -20,41 +25,46 @@ use rand_core::{Rng, SeedableRng, TryRng};
 /// The side stream of sample i is stream `SIDE + i`.
 pub const SIDE: u64 = 1 << 63;
 
-/// Blocks of every lane computed at a time.
-const BLOCKS: usize = 2;
 /// 64-bit words of one ChaCha block.
 const BLOCK_WORDS: usize = 8;
-/// Words buffered per lane.
-const WORDS: usize = BLOCKS * BLOCK_WORDS;
 
 const SIGMA: [u32; 4] = [0x6170_7865, 0x3320_646e, 0x7962_2d32, 0x6b20_6574];
 
-/// The streams of samples `first .. first + L` and their buffered words.
+/// The streams of samples `first .. first + L`.
 pub(crate) struct Streams<const L: usize> {
     seed: [u8; 32],
-    key: [u32; 8],
     stream: [u64; L],
-    /// The next block of every lane (the lanes are in step).
-    counter: u64,
-    /// `words[j][l]` for `j >= next`: lane l's next words, in order.
-    words: [[u64; L]; WORDS],
-    next: usize,
+    /// `state[j][l]`: word j of lane l's xoshiro256++ state.
+    state: [[u64; L]; 4],
     side: [Option<ChaCha8Rng>; L],
 }
 
 impl<const L: usize> Streams<L> {
-    /// Stream `first + l` of ChaCha8 seeded with `seed` in lane l, nothing read yet.
+    /// Sample `first + l`'s generator in lane l, nothing read yet.
     pub fn new(seed: u64, first: usize) -> Self {
         let bytes = ChaCha8Rng::seed_from_u64(seed).get_seed();
+        let key = std::array::from_fn(|i| {
+            u32::from_le_bytes(bytes[4 * i..4 * i + 4].try_into().expect("4 bytes"))
+        });
+        let stream = std::array::from_fn(|l| (first + l) as u64);
+        let mut words = [[0u64; L]; BLOCK_WORDS];
+        blocks(&key, 0, &stream, &mut words);
+        let mut state = [[0u64; L]; 4];
+        for l in 0..L {
+            let mut lane: [u64; 4] = std::array::from_fn(|j| words[j][l]);
+            if lane == [0; 4] {
+                // As `rand_xoshiro` does with an all-zero seed (a fixed point of the
+                // generator): the state of `seed_from_u64(0)`.
+                lane = splitmix(0);
+            }
+            for j in 0..4 {
+                state[j][l] = lane[j];
+            }
+        }
         Self {
             seed: bytes,
-            key: std::array::from_fn(|i| {
-                u32::from_le_bytes(bytes[4 * i..4 * i + 4].try_into().expect("4 bytes"))
-            }),
-            stream: std::array::from_fn(|l| (first + l) as u64),
-            counter: 0,
-            words: [[0; L]; WORDS],
-            next: WORDS,
+            stream,
+            state,
             side: std::array::from_fn(|_| None),
         }
     }
@@ -62,25 +72,22 @@ impl<const L: usize> Streams<L> {
     /// The next word of every lane.
     #[inline(always)]
     pub fn take(&mut self) -> [u64; L] {
-        if self.next == WORDS {
-            self.refill();
+        let [s0, s1, s2, s3] = &mut self.state;
+        let mut out = [0u64; L];
+        for l in 0..L {
+            out[l] = s0[l]
+                .wrapping_add(s3[l])
+                .rotate_left(23)
+                .wrapping_add(s0[l]);
+            let t = s1[l] << 17;
+            s2[l] ^= s0[l];
+            s3[l] ^= s1[l];
+            s1[l] ^= s2[l];
+            s0[l] ^= s3[l];
+            s2[l] ^= t;
+            s3[l] = s3[l].rotate_left(45);
         }
-        let w = self.words[self.next];
-        self.next += 1;
-        w
-    }
-
-    /// The next blocks of every lane.
-    #[inline(always)]
-    fn refill(&mut self) {
-        for b in 0..BLOCKS {
-            let counter = self.counter + b as u64;
-            let mut out = [[0u64; L]; BLOCK_WORDS];
-            blocks(&self.key, counter, &self.stream, &mut out);
-            self.words[b * BLOCK_WORDS..(b + 1) * BLOCK_WORDS].copy_from_slice(&out);
-        }
-        self.counter += BLOCKS as u64;
-        self.next = 0;
+        out
     }
 
     /// The next word of lane l's side stream.
@@ -100,6 +107,18 @@ impl<const L: usize> Streams<L> {
     pub fn side(&mut self, l: usize) -> Side<'_, L> {
         Side { streams: self, l }
     }
+}
+
+/// The xoshiro state that SplitMix64 seeded with `seed` gives (Vigna's recommended seeding,
+/// and `rand_xoshiro`'s `seed_from_u64`).
+fn splitmix(mut seed: u64) -> [u64; 4] {
+    std::array::from_fn(|_| {
+        seed = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = seed;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    })
 }
 
 /// ChaCha8 block `counter` of stream `stream[l]` under `key` in every lane l, as 64-bit
@@ -188,24 +207,37 @@ impl<const L: usize> TryRng for Side<'_, L> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
+    use rand_xoshiro::rand_core::{RngCore, SeedableRng as _};
+    use rand_xoshiro::Xoshiro256PlusPlus;
 
-    fn reference(seed: u64, stream: u64) -> ChaCha8Rng {
+    fn chacha(seed: u64, stream: u64) -> ChaCha8Rng {
         let mut r = ChaCha8Rng::seed_from_u64(seed);
         r.set_stream(stream);
         r
     }
 
+    /// `rand_xoshiro`'s generator seeded with the first 32 bytes of ChaCha8 stream `stream`:
+    /// what lane i of [`Streams`] must read for sample `stream`.
+    pub(crate) fn reference(seed: u64, stream: u64) -> Xoshiro256PlusPlus {
+        let mut c = chacha(seed, stream);
+        let mut bytes = [0u8; 32];
+        for chunk in bytes.chunks_mut(8) {
+            chunk.copy_from_slice(&c.next_u64().to_le_bytes());
+        }
+        Xoshiro256PlusPlus::from_seed(bytes)
+    }
+
     #[test]
-    fn every_lane_reads_its_chacha8_stream_and_side_stream_in_order() {
+    fn every_lane_reads_its_xoshiro_stream_and_chacha8_side_stream_in_order() {
         for (seed, first) in [(11, 5), (0, 0), (u64::MAX, 1 << 40)] {
             let mut streams = Streams::<3>::new(seed, first);
-            let mut main: Vec<ChaCha8Rng> = (0..3)
+            let mut main: Vec<Xoshiro256PlusPlus> = (0..3)
                 .map(|l| reference(seed, (first + l) as u64))
                 .collect();
             let mut side: Vec<ChaCha8Rng> = (0..3)
-                .map(|l| reference(seed, SIDE + (first + l) as u64))
+                .map(|l| chacha(seed, SIDE + (first + l) as u64))
                 .collect();
             for round in 0..300 {
                 let w = streams.take();
@@ -216,6 +248,29 @@ mod tests {
                 for _ in 0..(round * 7) % 5 {
                     assert_eq!(streams.side(l).next_u64(), side[l].next_u64());
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn the_zero_seeds_replacement_is_rand_xoshiros_and_the_lanes_differ() {
+        let mut bytes = [0u8; 32];
+        for (chunk, w) in bytes.chunks_mut(8).zip(splitmix(0)) {
+            chunk.copy_from_slice(&w.to_le_bytes());
+        }
+        let mut ours = Xoshiro256PlusPlus::from_seed(bytes);
+        let mut theirs = Xoshiro256PlusPlus::seed_from_u64(0);
+        let mut zero = Xoshiro256PlusPlus::from_seed([0; 32]);
+        for _ in 0..10 {
+            let want = theirs.next_u64();
+            assert_eq!(ours.next_u64(), want);
+            assert_eq!(zero.next_u64(), want);
+        }
+        let mut streams = Streams::<4>::new(3, 0);
+        let w = streams.take();
+        for a in 0..4 {
+            for b in a + 1..4 {
+                assert_ne!(w[a], w[b], "lanes {a} and {b}");
             }
         }
     }
