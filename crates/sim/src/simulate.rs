@@ -370,19 +370,19 @@ enum Exponent {
 /// The constants of the right side (docs/model.md section 2).
 #[derive(Debug, Clone)]
 struct Consts {
-    inv_m1: f64,
-    inv_m2: f64,
-    c: f64,
-    c1: f64,
-    ak: f64,
-    hk: f64,
-    kt: f64,
     amplitude: f64,
     gamma: f64,
     eta: f64,
     n: f64,
     exponent: Exponent,
     gain: [f64; 6],
+    /// The sprung mass's acceleration as one linear form: `y1'' = sum_j a[j] x_j + a[5] h
+    /// + a[6] |q'| q'` over `x = [y1, y1', y2, y2', z]`, i.e. `-(spring - u) / M` with the
+    /// gain folded into the spring's coefficients.
+    accel: [f64; 7],
+    /// `y2'' = ratio y1'' + tyre (h - y2)`: `ratio = -M / m`, `tyre = kt / m`.
+    ratio: f64,
+    tyre: f64,
     road: ridelab_model::Road,
 }
 
@@ -391,13 +391,6 @@ impl Consts {
         let v = &p.vehicle;
         let h = &p.hysteresis;
         Self {
-            inv_m1: 1.0 / v.sprung_mass,
-            inv_m2: 1.0 / v.unsprung_mass,
-            c: v.damping,
-            c1: v.quadratic_damping,
-            ak: h.alpha * v.stiffness,
-            hk: (1.0 - h.alpha) * v.stiffness,
-            kt: v.tyre_stiffness,
             amplitude: h.amplitude,
             gamma: h.gamma,
             eta: h.eta,
@@ -408,6 +401,26 @@ impl Consts {
                 _ => Exponent::General,
             },
             gain: *gain,
+            accel: {
+                let (ak, c, hk, g) = (
+                    h.alpha * v.stiffness,
+                    v.damping,
+                    (1.0 - h.alpha) * v.stiffness,
+                    gain,
+                );
+                let f = -1.0 / v.sprung_mass;
+                [
+                    f * (ak + g[0]),
+                    f * (c + g[1]),
+                    f * (g[2] - ak),
+                    f * (g[3] - c),
+                    f * (hk + g[4]),
+                    f * g[5],
+                    f * v.quadratic_damping,
+                ]
+            },
+            ratio: -v.sprung_mass / v.unsprung_mass,
+            tyre: v.tyre_stiffness / v.unsprung_mass,
             road: p.road,
         }
     }
@@ -504,53 +517,64 @@ macro_rules! lanes {
     }};
 }
 
-/// The right side at one stage: `d = x'`, and the control force `u`.
+/// The right side at one stage: `d = x'` (docs/model.md section 2), in the folded form of
+/// [`Consts::accel`]: `y1''` one linear form, `y2''` from it and the tyre, `z'` with `q'`
+/// factored out.
 #[inline(always)]
 fn derivative<const L: usize, const N: u8>(
     k: &Consts,
     s: &State<L>,
     h: &[f64; L],
     d: &mut State<L>,
-    force: &mut [f64; L],
 ) {
-    let g = &k.gain;
+    let a = &k.accel;
     let [y1, v1, y2, v2, z] = s;
-    let q = lanes!(l, y1[l] - y2[l]);
     let qd = lanes!(l, v1[l] - v2[l]);
     let aqd = lanes!(l, qd[l].abs());
-    let spring = lanes!(
+    let acc = lanes!(
         l,
-        k.c * qd[l] + k.c1 * aqd[l] * qd[l] + k.ak * q[l] + k.hk * z[l]
-    );
-    let u = lanes!(
-        l,
-        -(g[0] * y1[l] + g[1] * v1[l] + g[2] * y2[l] + g[3] * v2[l] + g[4] * z[l] + g[5] * h[l])
+        a[0] * y1[l]
+            + a[1] * v1[l]
+            + a[2] * y2[l]
+            + a[3] * v2[l]
+            + a[4] * z[l]
+            + a[5] * h[l]
+            + a[6] * (aqd[l] * qd[l])
     );
     d[0] = *v1;
-    d[1] = lanes!(l, (u[l] - spring[l]) * k.inv_m1);
+    d[1] = acc;
     d[2] = *v2;
-    d[3] = lanes!(l, (spring[l] - k.kt * (y2[l] - h[l]) - u[l]) * k.inv_m2);
+    d[3] = lanes!(l, k.ratio * acc[l] + k.tyre * (h[l] - y2[l]));
     let az = lanes!(l, z[l].abs());
     d[4] = match N {
         1 => lanes!(
             l,
-            k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] - k.eta * qd[l] * az[l]
+            qd[l] * (k.amplitude - k.eta * az[l]) - k.gamma * (aqd[l] * z[l])
         ),
         2 => lanes!(
             l,
-            k.amplitude * qd[l] - k.gamma * aqd[l] * z[l] * az[l] - k.eta * qd[l] * (z[l] * z[l])
+            qd[l] * (k.amplitude - k.eta * (z[l] * z[l])) - k.gamma * (aqd[l] * z[l]) * az[l]
         ),
         _ => {
             let power = lanes!(l, az[l].powf(k.n - 1.0));
             lanes!(
                 l,
-                k.amplitude * qd[l]
-                    - k.gamma * aqd[l] * z[l] * power[l]
-                    - k.eta * qd[l] * (power[l] * az[l])
+                qd[l] * (k.amplitude - k.eta * (power[l] * az[l]))
+                    - k.gamma * (aqd[l] * z[l]) * power[l]
             )
         }
     };
-    *force = u;
+}
+
+/// The control force `u = -K [x, h]`.
+#[inline(always)]
+fn force<const L: usize>(k: &Consts, s: &State<L>, h: &[f64; L]) -> [f64; L] {
+    let g = &k.gain;
+    let [y1, v1, y2, v2, z] = s;
+    lanes!(
+        l,
+        -(g[0] * y1[l] + g[1] * v1[l] + g[2] * y2[l] + g[3] * v2[l] + g[4] * z[l] + g[5] * h[l])
+    )
 }
 
 /// `out = s + f d`.
@@ -558,6 +582,14 @@ fn derivative<const L: usize, const N: u8>(
 fn axpy<const L: usize>(s: &State<L>, f: f64, d: &State<L>, out: &mut State<L>) {
     for i in 0..5 {
         out[i] = lanes!(l, s[i][l] + f * d[i][l]);
+    }
+}
+
+/// `acc += f d` (`f = 1` adds exactly: `1 * d` is `d`).
+#[inline(always)]
+fn accumulate<const L: usize>(acc: &mut State<L>, f: f64, d: &State<L>) {
+    for i in 0..5 {
+        acc[i] = lanes!(l, acc[i][l] + f * d[i][l]);
     }
 }
 
@@ -597,50 +629,50 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut traces: Vec<Vec<f64>> = (0..traced).map(|_| Vec::with_capacity(measured)).collect();
     let mut h = [[0.0; L]; BLOCK + 1];
     h[0] = h0;
-    let (mut k1, mut k2, mut k3, mut k4) =
-        ([[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5], [[0.0; L]; 5]);
-    let mut stage: State<L> = [[0.0; L]; 5];
-    let mut u = [0.0; L];
+    // The stages' slopes are summed as they come (`acc = k1 + 2 k2 + 2 k3 + k4`), so that
+    // only the state, the stage point, the slope and the sum are live.
+    let (mut slope, mut stage): (State<L>, State<L>) = ([[0.0; L]; 5], [[0.0; L]; 5]);
+    let (half, sixth) = (0.5 * dt, dt / 6.0);
     let mut step = 0u64;
     while step < ctx.steps {
         let n = (BLOCK as u64 / 2).min(ctx.steps - step) as usize;
         road.fill(&ctx.shared, &mut streams, &mut h[1..=2 * n]);
         for i in 0..n {
             let j = step + i as u64;
-            derivative::<L, N>(k, &s, &h[2 * i], &mut k1, &mut u);
+            derivative::<L, N>(k, &s, &h[2 * i], &mut slope);
             if j >= ctx.burn {
                 if j == ctx.window_ends[window] {
                     window += 1;
                 }
-                let acc = &mut sums[window];
+                let sum = &mut sums[window];
                 let road_h = &h[2 * i];
+                let u = force(k, &s, road_h);
                 let stroke = lanes!(l, s[0][l] - s[2][l]);
                 let tyre = lanes!(l, s[2][l] - road_h[l]);
-                acc[0] = lanes!(l, acc[0][l] + k1[1][l] * k1[1][l]);
-                acc[1] = lanes!(l, acc[1][l] + stroke[l] * stroke[l]);
-                acc[2] = lanes!(l, acc[2][l] + tyre[l] * tyre[l]);
-                acc[3] = lanes!(l, acc[3][l] + u[l] * u[l]);
-                acc[4] = lanes!(l, acc[4][l] + road_h[l] * road_h[l]);
+                sum[0] = lanes!(l, sum[0][l] + slope[1][l] * slope[1][l]);
+                sum[1] = lanes!(l, sum[1][l] + stroke[l] * stroke[l]);
+                sum[2] = lanes!(l, sum[2][l] + tyre[l] * tyre[l]);
+                sum[3] = lanes!(l, sum[3][l] + u[l] * u[l]);
+                sum[4] = lanes!(l, sum[4][l] + road_h[l] * road_h[l]);
                 for (l, record) in series.iter_mut().enumerate() {
                     record.push(road_h[l]);
                 }
                 for (l, record) in traces.iter_mut().enumerate() {
-                    record.push(k1[1][l]);
+                    record.push(slope[1][l]);
                 }
             }
-            axpy(&s, 0.5 * dt, &k1, &mut stage);
-            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut k2, &mut u);
-            axpy(&s, 0.5 * dt, &k2, &mut stage);
-            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut k3, &mut u);
-            axpy(&s, dt, &k3, &mut stage);
-            derivative::<L, N>(k, &stage, &h[2 * i + 2], &mut k4, &mut u);
-            let sixth = dt / 6.0;
-            for q in 0..5 {
-                s[q] = lanes!(
-                    l,
-                    s[q][l] + sixth * (k1[q][l] + 2.0 * (k2[q][l] + k3[q][l]) + k4[q][l])
-                );
-            }
+            let mut acc = slope;
+            axpy(&s, half, &slope, &mut stage);
+            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut slope);
+            accumulate(&mut acc, 2.0, &slope);
+            axpy(&s, half, &slope, &mut stage);
+            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut slope);
+            accumulate(&mut acc, 2.0, &slope);
+            axpy(&s, dt, &slope, &mut stage);
+            derivative::<L, N>(k, &stage, &h[2 * i + 2], &mut slope);
+            accumulate(&mut acc, 1.0, &slope);
+            let previous = s;
+            axpy(&previous, sixth, &acc, &mut s);
         }
         h[0] = h[2 * n];
         step += n as u64;
