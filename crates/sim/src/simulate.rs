@@ -376,9 +376,9 @@ struct Consts {
     n: f64,
     exponent: Exponent,
     gain: [f64; 6],
-    /// The sprung mass's acceleration as one linear form: `y1'' = sum_j a[j] x_j + a[5] h
-    /// + a[6] |q'| q'` over `x = [y1, y1', y2, y2', z]`, i.e. `-(spring - u) / M` with the
-    /// gain folded into the spring's coefficients.
+    /// The sprung mass's acceleration as one linear form, `y1'' = sum_j a[j] x_j + a[5] h +
+    /// a[6] |q'| q'` over `x = [y1, y1', y2, y2', z]`: `-(spring - u) / M` with the gain
+    /// folded into the spring's coefficients.
     accel: [f64; 7],
     /// `y2'' = ratio y1'' + tyre (h - y2)`: `ratio = -M / m`, `tyre = kt / m`.
     ratio: f64,
