@@ -75,18 +75,21 @@ pub(crate) fn lyap<const N: usize>(
     condition_limit: f64,
 ) -> Option<(Mat<N>, Option<f64>)> {
     // AVX2 where the CPU has it (AVX-512F measured no faster than the baseline on rows of
-    // at most 21 entries); the same operations in the same order on both paths, no FMA.
+    // at most 21 entries); the same operations in the same order on both paths, never a
+    // contracted `a * b + c`. The refinement's error-free products call `mul_add`, which is
+    // correctly rounded on every path: FMA3 makes it one instruction instead of the
+    // software routine (3.5% of a sweep point's instructions), with the same bits.
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above.
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX2 and FMA, checked just above.
         return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit) };
     }
     lyap_on(a, w, residual_tolerance, condition_limit)
 }
 
-/// [`lyap`] compiled for AVX2.
+/// [`lyap`] compiled for AVX2 and FMA3 (for `mul_add` only).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn lyap_avx2<const N: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
@@ -705,8 +708,10 @@ mod tests {
                     (None, None) => true,
                     _ => false,
                 };
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU has AVX2, checked just above.
+                if std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+                {
+                    // SAFETY: the CPU has AVX2 and FMA, checked just above.
                     let avx2 = unsafe { lyap_avx2(&a, &w, Some(1e-10), CONDITION_LIMIT) };
                     assert!(same(avx2), "case {case}: AVX2 differs");
                 }
