@@ -133,6 +133,40 @@ impl Ziggurat {
     }
 }
 
+impl Ziggurat {
+    /// `out.len()` (at most 16) draws of [`Self::sample_lanes`] in a row, the same numbers:
+    /// the words of every draw first (the generators' vector steps), then the deviates one
+    /// lane and draw at a time in scalar code. The Ziggurat's table lookups are per lane in
+    /// any case, and a scalar loop keeps them off the vector registers: no moves between
+    /// the two, no shuffles.
+    #[inline(always)]
+    pub(crate) fn fill_lanes<const L: usize>(
+        &self,
+        streams: &mut Streams<L>,
+        out: &mut [[f64; L]],
+    ) {
+        let t = self.0;
+        let mut words = [[0u64; L]; 16];
+        let words = &mut words[..out.len()];
+        for w in words.iter_mut() {
+            *w = streams.take();
+        }
+        for (o, w) in out.iter_mut().zip(words.iter()) {
+            for l in 0..L {
+                let bits = w[l];
+                let i = (bits & 0xff) as usize;
+                // `(bits >> 11) as f64` is `unit`'s exact conversion (a scalar instruction).
+                let v = (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64) * t.x[i];
+                o[l] = if v < t.x[i + 1] {
+                    f64::from_bits(v.to_bits() ^ ((bits & 0x100) << 55))
+                } else {
+                    slow(t, &mut streams.side(l), bits)
+                };
+            }
+        }
+    }
+}
+
 #[inline(never)]
 fn slow<R: Rng + ?Sized>(t: &Tables, rng: &mut R, first: u64) -> f64 {
     let mut first = Some(first);
@@ -230,6 +264,20 @@ mod tests {
             }
         }
         assert!(slow_words > 100, "{slow_words} words from the side streams");
+    }
+
+    #[test]
+    fn a_filled_block_is_the_draws_in_a_row() {
+        let z = Ziggurat::get();
+        let (mut a, mut b) = (Streams::<5>::new(4, 30), Streams::<5>::new(4, 30));
+        for len in [16, 1, 7, 16, 16, 3] {
+            let mut block = [[0.0; 5]; 16];
+            z.fill_lanes(&mut a, &mut block[..len]);
+            for row in &block[..len] {
+                let want = z.sample_lanes(&mut b);
+                assert_eq!(row.map(f64::to_bits), want.map(f64::to_bits));
+            }
+        }
     }
 
     #[test]

@@ -390,9 +390,10 @@ impl<const L: usize> Lanes<L> {
                     rho, innovation, ..
                 },
             ) => {
-                let z = Ziggurat::get();
-                for o in out.iter_mut() {
-                    let xi = z.sample_lanes(streams);
+                let mut xi = [[0.0; L]; BLOCK];
+                let xi = &mut xi[..out.len()];
+                Ziggurat::get().fill_lanes(streams, xi);
+                for (o, xi) in out.iter_mut().zip(xi.iter()) {
                     for l in 0..L {
                         h[l] = *rho * h[l] + *innovation * xi[l];
                     }
