@@ -420,15 +420,38 @@ impl<const L: usize> Lanes<L> {
                 },
                 Shared::Shinozuka { .. },
             ) => {
+                // Two harmonics at a time, so that each half step's sum is loaded and stored
+                // once for both (its 16 x L values do not fit in registers). Each step of the
+                // recurrence is one fused multiply-add: the same bits on every code path
+                // (`mul_add` is correctly rounded; FMA3 makes it one instruction).
                 let mut acc = [[0.0; L]; BLOCK];
-                for k in 0..c.len() {
+                let pairs = c.len() / 2;
+                for k in (0..pairs).map(|k| 2 * k) {
+                    let (c1, c2) = (c[k], c[k + 1]);
+                    let (mut x1, mut x2) = (x[k], x[k + 1]);
+                    let (mut p1, mut p2) = (previous[k], previous[k + 1]);
+                    for a in acc.iter_mut() {
+                        let mut n1 = [0.0; L];
+                        let mut n2 = [0.0; L];
+                        for l in 0..L {
+                            n1[l] = c1[l].mul_add(x1[l], -p1[l]);
+                            n2[l] = c2[l].mul_add(x2[l], -p2[l]);
+                            a[l] += n1[l] + n2[l];
+                        }
+                        (p1, x1) = (x1, n1);
+                        (p2, x2) = (x2, n2);
+                    }
+                    (x[k], x[k + 1]) = (x1, x2);
+                    (previous[k], previous[k + 1]) = (p1, p2);
+                }
+                for k in 2 * pairs..c.len() {
                     let ck = c[k];
                     let mut xk = x[k];
                     let mut pk = previous[k];
                     for a in acc.iter_mut() {
                         let mut next = [0.0; L];
                         for l in 0..L {
-                            next[l] = ck[l] * xk[l] - pk[l];
+                            next[l] = ck[l].mul_add(xk[l], -pk[l]);
                             a[l] += next[l];
                         }
                         pk = xk;

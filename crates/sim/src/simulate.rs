@@ -14,7 +14,8 @@
 //! generator, seeded from stream i of ChaCha8 seeded with [`Settings::seed`] (one word a
 //! draw) and, for the Ziggurat's rare extra words, from ChaCha8 stream 2^63 + i
 //! (`streams.rs`); each lane performs the same IEEE operations whatever the lane
-//! count or instruction set (no FMA: Rust never contracts `a * b + c`), the only
+//! count or instruction set (Rust never contracts `a * b + c`; the one fused
+//! multiply-add, `shinozuka`'s recurrence, is `mul_add`, correctly rounded everywhere), the only
 //! transcendentals are libm's (`powf` for a Bouc-Wen n other than 1 and 2, and the
 //! generators' set-up), and every reduction runs in sample order after the parallel part.
 //! The same seed gives the same bits for any thread count and code path.
@@ -469,8 +470,9 @@ fn run(ctx: &Context, first: usize, kernel: Kernel) -> Block {
             // SAFETY: the CPU has AVX-512F, checked just above.
             return unsafe { block_avx512(ctx, first) };
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has AVX2 and FMA, checked just above.
             return unsafe { block_avx2(ctx, first) };
         }
         return by_exponent::<8>(ctx, first);
@@ -488,7 +490,7 @@ fn block_avx512(ctx: &Context, first: usize) -> Block {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn block_avx2(ctx: &Context, first: usize) -> Block {
     by_exponent::<8>(ctx, first)
 }
