@@ -455,7 +455,19 @@ fn write_number(out: &mut String, x: f64) {
         return;
     }
     let mut buffer = ryu::Buffer::new();
-    let text = buffer.format_finite(x).as_bytes();
+    let formatted = buffer.format_finite(x);
+    // Where ryu's layout is already Rust's (most numbers): ryu writes decimals for
+    // magnitudes in [1e-5, 1e16), with `.0` after an integer, and `d.ddde-N` beyond.
+    let scientific = formatted.contains('e');
+    if plain && !scientific {
+        out.push_str(formatted.strip_suffix(".0").unwrap_or(formatted));
+        return;
+    }
+    if !plain && scientific {
+        out.push_str(formatted);
+        return;
+    }
+    let text = formatted.as_bytes();
     let (negative, text) = match text.split_first() {
         Some((b'-', rest)) => (true, rest),
         _ => (false, text),
@@ -597,10 +609,13 @@ fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str)) {
 
 /// CSV text of rows without the header, one line each.
 pub fn write_rows(rows: &[Row]) -> Vec<u8> {
+    // A small buffer: this runs once per design point, and the default (8 KiB, zeroed) cost
+    // more than the point's cells.
     let mut w = csv::WriterBuilder::new()
         .has_headers(false)
         .terminator(csv::Terminator::Any(b'\n'))
-        .from_writer(Vec::new());
+        .buffer_capacity(512)
+        .from_writer(Vec::with_capacity(512 * rows.len()));
     let mut buf = String::new();
     for row in rows {
         // Writing to a Vec cannot fail.
