@@ -99,6 +99,9 @@ fn encode_png(rgb: &[u8], width: u32, height: u32) -> Result<Vec<u8>, ReportErro
         let mut encoder = png::Encoder::new(&mut out, width, height);
         encoder.set_color(png::ColorType::Rgb);
         encoder.set_depth(png::BitDepth::Eight);
+        // fdeflate's PNG-tuned mode: a figure in a fifth of the default's instructions
+        // (which were a quarter of a 4000-point study's), for files 1.3-1.5 times larger.
+        encoder.set_compression(png::Compression::Fast);
         let mut writer = encoder.write_header().map_err(encode)?;
         writer.write_image_data(rgb).map_err(encode)?;
         writer.finish().map_err(encode)?;
