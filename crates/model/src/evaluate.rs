@@ -539,7 +539,74 @@ pub fn evaluate(
     model: ModelKind,
     settings: &Settings,
 ) -> Result<Evaluation, ModelError> {
-    iterate(params, control, model, settings, None).map(|(e, _)| e)
+    iterate(params, control, model, settings, None, None).map(|(e, _)| e)
+}
+
+/// Where an iteration starts, taken from a neighbouring design's fixed point (continuation
+/// along a sweep): its equivalent coefficients and, for active control, its Riccati
+/// solution, instead of the linear passive start.
+#[derive(Debug, Clone)]
+pub struct WarmStart {
+    control: Control,
+    model: ModelKind,
+    comfort: Comfort,
+    regime: Regime,
+    pub equivalent: Equivalent,
+    pub riccati: Option<DMatrix<f64>>,
+}
+
+impl WarmStart {
+    /// The fixed point of a converged evaluation (`None` for one that did not converge).
+    pub fn of(e: &Evaluation) -> Option<WarmStart> {
+        e.report.converged().then(|| WarmStart {
+            control: e.control,
+            model: e.model,
+            comfort: e.params.weights.comfort,
+            regime: Regime::of(&e.params),
+            equivalent: e.equivalent,
+            riccati: e.riccati.clone(),
+        })
+    }
+
+    /// The coefficients extrapolated linearly from `previous` through `self` (the next
+    /// point of an evenly spaced sweep), `self`'s Riccati solution; `self` where the two do
+    /// not fit together or a coefficient would change sign.
+    pub fn extrapolated(&self, previous: &WarmStart) -> WarmStart {
+        let fits = previous.control == self.control
+            && previous.model == self.model
+            && previous.comfort == self.comfort
+            && previous.regime == self.regime;
+        let (a, b) = (&previous.equivalent, &self.equivalent);
+        let next = |x: f64, y: f64| 2.0 * y - x;
+        let e = Equivalent {
+            c_eq: next(a.c_eq, b.c_eq),
+            c_h: next(a.c_h, b.c_h),
+            k_h: next(a.k_h, b.k_h),
+        };
+        let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
+        let mut out = self.clone();
+        if fits && same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h) {
+            out.equivalent = e;
+        }
+        out
+    }
+}
+
+/// [`evaluate`] from `start` (see [`WarmStart`]). The iteration runs to the same tolerance and
+/// ends with an exact pass, so the result agrees with [`evaluate`]'s to that tolerance. A
+/// start that does not fit (another control, model, regime or comfort measure) is ignored.
+///
+/// # Errors
+///
+/// As [`evaluate`].
+pub fn evaluate_from(
+    params: &Params,
+    control: Control,
+    model: ModelKind,
+    settings: &Settings,
+    start: Option<&WarmStart>,
+) -> Result<Evaluation, ModelError> {
+    iterate(params, control, model, settings, None, start).map(|(e, _)| e)
 }
 
 /// The constrained optimal controller of a design point ([`crate::constrained`]): the
@@ -600,6 +667,7 @@ pub fn evaluate_constrained(
         model,
         settings,
         Some((limits, method)),
+        None,
     )?;
     let multipliers = multipliers.expect("an active design with limits has multipliers");
     let m = &evaluation.metrics;
@@ -990,6 +1058,7 @@ fn iterate(
     model: ModelKind,
     settings: &Settings,
     design: Option<(&Limits, Method)>,
+    from: Option<&WarmStart>,
 ) -> Result<(Evaluation, Option<Multipliers>), ModelError> {
     params.validate(control)?;
     settings.validate()?;
@@ -1003,7 +1072,16 @@ fn iterate(
     let regime = Regime::of(&p);
     // D Q_w D', the same for the start and every pass.
     let noise = System::noise_of(&p);
-    let mut eq = start(&p, regime, &noise)?;
+    let from = from.filter(|n| {
+        n.control == control
+            && n.model == model
+            && n.regime == regime
+            && n.comfort == p.weights.comfort
+    });
+    let mut eq = match from {
+        Some(n) => n.equivalent,
+        None => start(&p, regime, &noise)?,
+    };
 
     // The direct kernel solves the Newton steps' Lyapunov equations and the closed loop's
     // covariance where it certifies the loop stable (the Schur path where it does not).
@@ -1012,7 +1090,7 @@ fn iterate(
         ..CareSettings::default()
     };
     let mut history = Vec::new();
-    let mut riccati: Option<DMatrix<f64>> = None;
+    let mut riccati: Option<DMatrix<f64>> = from.and_then(|n| n.riccati.clone());
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
     let mut accelerator = Anderson::new(&eq);

@@ -24,8 +24,8 @@ pub mod system;
 
 pub use error::ModelError;
 pub use evaluate::{
-    evaluate, evaluate_constrained, metrics, moments, ConstrainedEvaluation, Evaluation, Iso,
-    IterationReport, Metrics, Settings, Status,
+    evaluate, evaluate_constrained, evaluate_from, metrics, moments, ConstrainedEvaluation,
+    Evaluation, Iso, IterationReport, Metrics, Settings, Status, WarmStart,
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{
