@@ -542,6 +542,17 @@ pub fn evaluate(
     iterate(params, control, model, settings, None, None).map(|(e, _)| e)
 }
 
+/// How far the design of a [`WarmStart`] may be from the point it starts: the largest
+/// relative difference `|a - b| / max(|a|, |b|)` over the parameters the iteration depends
+/// on (for passive control every parameter but the weights). On the shipped studies and on
+/// finer sweeps of speed, weights, roughness and the ISO comfort weight, every start within
+/// 0.32 ended within 1e-9 of the cold start's result, while from 0.32 on some reached
+/// another fixed point, the iteration limit or an unstable system; 0.25 keeps a margin and
+/// admits sweeps of 40 values over four decades (steps of 21%). Where the iteration
+/// contracts slowly (alpha = 0.05 with n = 3) the two results can differ by up to 1e-7,
+/// the accuracy that the tolerance on the change then gives.
+pub const NEAR: f64 = 0.25;
+
 /// Where an iteration starts, taken from a neighbouring design's fixed point (continuation
 /// along a sweep): its equivalent coefficients and, for active control, its Riccati
 /// solution, instead of the linear passive start.
@@ -551,6 +562,8 @@ pub struct WarmStart {
     model: ModelKind,
     comfort: Comfort,
     regime: Regime,
+    /// The parameters of the design the start was taken from.
+    params: Params,
     pub equivalent: Equivalent,
     pub riccati: Option<DMatrix<f64>>,
 }
@@ -563,19 +576,19 @@ impl WarmStart {
             model: e.model,
             comfort: e.params.weights.comfort,
             regime: Regime::of(&e.params),
+            params: e.params,
             equivalent: e.equivalent,
             riccati: e.riccati.clone(),
         })
     }
 
     /// The coefficients extrapolated linearly from `previous` through `self` (the next
-    /// point of an evenly spaced sweep), `self`'s Riccati solution; `self` where the two do
-    /// not fit together or a coefficient would change sign.
+    /// point of an evenly spaced sweep), `self`'s Riccati solution; `self` where `previous`
+    /// would not start `self`'s point ([`evaluate_from`]), the two designs are the same (the
+    /// coefficients then differ by rounding alone) or a coefficient would change sign.
     pub fn extrapolated(&self, previous: &WarmStart) -> WarmStart {
-        let fits = previous.control == self.control
-            && previous.model == self.model
-            && previous.comfort == self.comfort
-            && previous.regime == self.regime;
+        let fits = previous.fits(&self.params, self.control, self.model, self.regime)
+            && design(&previous.params, self.control) != design(&self.params, self.control);
         let (a, b) = (&previous.equivalent, &self.equivalent);
         let next = |x: f64, y: f64| 2.0 * y - x;
         let e = Equivalent {
@@ -590,11 +603,58 @@ impl WarmStart {
         }
         out
     }
+
+    /// Whether this start may start the point `p` (the parameters the iteration uses) of
+    /// `control`, `model` and `regime`: the same control, model, regime and comfort
+    /// measure, the designs within [`NEAR`], and both Bouc-Wen elements dissipative.
+    fn fits(&self, p: &Params, control: Control, model: ModelKind, regime: Regime) -> bool {
+        self.control == control
+            && self.model == model
+            && self.regime == regime
+            && self.comfort == p.weights.comfort
+            && continues(p, regime)
+            && continues(&self.params, regime)
+            && near(&self.params, p, control)
+    }
 }
 
-/// [`evaluate`] from `start` (see [`WarmStart`]). The iteration runs to the same tolerance and
-/// ends with an exact pass, so the result agrees with [`evaluate`]'s to that tolerance. A
-/// start that does not fit (another control, model, regime or comfort measure) is ignored.
+/// Whether a point of `regime` may start from a neighbour's fixed point: its hysteretic
+/// state does not iterate, or its Bouc-Wen element is dissipative (`|eta| <= gamma`, the
+/// classical condition). Where it is not, the iteration can have several fixed points: on
+/// sweeps of speed and rho2 at eta = 10 to 20 000 gamma, several percent of the starts
+/// from a neighbour only a few percent away ended at another fixed point (the control
+/// effort up to twice the cold start's) or at the iteration limit.
+fn continues(p: &Params, regime: Regime) -> bool {
+    matches!(regime, Regime::Linear | Regime::Decoupled)
+        || p.hysteresis.eta.abs() <= p.hysteresis.gamma
+}
+
+/// Whether the designs `a` and `b` of `control` differ by at most [`NEAR`] in every
+/// parameter the iteration depends on (a passive design's does not depend on the weights).
+fn near(a: &Params, b: &Params, control: Control) -> bool {
+    let (a, b) = (design(a, control), design(b, control));
+    crate::params::PARAMETERS.iter().all(|k| {
+        let (x, y) = (k.get(&a), k.get(&b));
+        x == y || (x - y).abs() <= NEAR * x.abs().max(y.abs())
+    })
+}
+
+/// The parameters the iteration of `control` depends on: `p`, with the default weights for
+/// passive control.
+fn design(p: &Params, control: Control) -> Params {
+    let mut d = *p;
+    if control == Control::Passive {
+        d.weights = Params::default().weights;
+    }
+    d
+}
+
+/// [`evaluate`] from `start` (see [`WarmStart`]), to the same tolerance and with a deciding
+/// exact pass, so that the result agrees with [`evaluate`]'s to that tolerance. A start
+/// that does not fit (another control, model, regime or comfort measure, a design farther
+/// than [`NEAR`], a Bouc-Wen element that is not dissipative) is ignored, and a point
+/// whose warm-started iteration does not converge is evaluated again from the cold start:
+/// the result is then [`evaluate`]'s.
 ///
 /// # Errors
 ///
@@ -606,7 +666,20 @@ pub fn evaluate_from(
     settings: &Settings,
     start: Option<&WarmStart>,
 ) -> Result<Evaluation, ModelError> {
-    iterate(params, control, model, settings, None, start).map(|(e, _)| e)
+    let base = match model {
+        ModelKind::Linear => params.linear(),
+        ModelKind::Nonlinear => *params,
+    };
+    let regime = Regime::of(&base);
+    let start = start.filter(|s| s.fits(&base, control, model, regime));
+    if start.is_some() {
+        if let Ok((e, _)) = iterate(params, control, model, settings, None, start) {
+            if e.report.converged() {
+                return Ok(e);
+            }
+        }
+    }
+    evaluate(params, control, model, settings)
 }
 
 /// The constrained optimal controller of a design point ([`crate::constrained`]): the
@@ -1051,7 +1124,8 @@ fn sdp_pass(
 const REFERENCE_FAR: f64 = 2.0;
 const REFERENCE_FLOOR: f64 = 1e-2;
 
-/// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`].
+/// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`]; from
+/// `from` (a start that fits, see [`evaluate_from`]) instead of the linear passive start.
 fn iterate(
     params: &Params,
     control: Control,
@@ -1072,12 +1146,6 @@ fn iterate(
     let regime = Regime::of(&p);
     // D Q_w D', the same for the start and every pass.
     let noise = System::noise_of(&p);
-    let from = from.filter(|n| {
-        n.control == control
-            && n.model == model
-            && n.regime == regime
-            && n.comfort == p.weights.comfort
-    });
     let mut eq = match from {
         Some(n) => n.equivalent,
         None => start(&p, regime, &noise)?,

@@ -1,7 +1,9 @@
 //! Convergence over the study ranges of the issue (V 1-60 m/s, alpha 0.05-1, gamma and eta
 //! 0-1e4 1/m, A 0.5-3, n 1-3, c1 0-1e4) and how a point that does not converge says why.
 
-use ridelab_model::{evaluate, Control, ModelKind, Params, Settings, Status};
+use ridelab_model::{
+    evaluate, evaluate_from, Control, ModelKind, Params, Settings, Status, WarmStart, NEAR,
+};
 
 #[test]
 fn an_unconverged_point_names_the_coefficient_and_its_parameters() {
@@ -196,5 +198,65 @@ fn the_result_is_an_exact_fixed_point() {
                 "{tag}: {what} {a} vs {b}"
             );
         }
+    }
+}
+
+/// The bits of an evaluation's results (its metrics, coefficients and iteration count).
+fn bits(e: &ridelab_model::Evaluation) -> Vec<u64> {
+    e.named_values()
+        .iter()
+        .map(|(_, v)| v.map_or(u64::MAX, f64::to_bits))
+        .chain([e.report.iterations as u64])
+        .collect()
+}
+
+#[test]
+fn a_warm_start_from_a_near_design_agrees_with_the_cold_start_and_others_are_ignored() {
+    let s = Settings::default();
+    let (active, nonlinear) = (Control::Active, ModelKind::Nonlinear);
+    let at = |rho2: f64, eta: f64| {
+        let mut p = Params::default();
+        p.weights.rho2 = rho2;
+        p.hysteresis.eta = eta;
+        p
+    };
+    let from = |p: &Params| WarmStart::of(&evaluate(p, active, nonlinear, &s).unwrap()).unwrap();
+    // rho2 20% up from its neighbour: the same fixed point to the tolerance, in fewer passes.
+    let (p, q) = (at(1e3, 0.5), at(1.2e3, 0.5));
+    let cold = evaluate(&q, active, nonlinear, &s).unwrap();
+    let warm = evaluate_from(&q, active, nonlinear, &s, Some(&from(&p))).unwrap();
+    assert!(warm.report.converged());
+    for ((name, a), (_, b)) in warm.named_values().iter().zip(cold.named_values()) {
+        if let (Some(a), Some(b)) = (a, b) {
+            let tolerance = if *name == "lift_off_probability" {
+                1e-6
+            } else {
+                1e-9
+            };
+            assert!(
+                (a - b).abs() <= tolerance * a.abs().max(b.abs()),
+                "{name}: {a} vs {b}"
+            );
+        }
+    }
+    assert!(warm.report.iterations < cold.report.iterations);
+    // Extrapolated from two neighbours: the same again.
+    let r = at(1.44e3, 0.5);
+    let next = from(&q).extrapolated(&from(&p));
+    let warm = evaluate_from(&r, active, nonlinear, &s, Some(&next)).unwrap();
+    let cold = evaluate(&r, active, nonlinear, &s).unwrap();
+    assert!((warm.metrics.j - cold.metrics.j).abs() <= 1e-9 * cold.metrics.j);
+    // Starts that are ignored, so that the result is the cold start's bit for bit: a design
+    // more than NEAR away, another control, and a Bouc-Wen element that is not dissipative.
+    let far = at(1e3 * (1.0 + 2.0 * NEAR), 0.5);
+    let ignored = [
+        (far, active, from(&p)),
+        (q, Control::Passive, from(&p)),
+        (at(1.2e3, 100.0), active, from(&at(1e3, 100.0))),
+    ];
+    for (point, control, start) in ignored {
+        let warm = evaluate_from(&point, control, nonlinear, &s, Some(&start)).unwrap();
+        let cold = evaluate(&point, control, nonlinear, &s).unwrap();
+        assert_eq!(bits(&warm), bits(&cold));
     }
 }
