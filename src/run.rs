@@ -2,7 +2,7 @@
 //! the Pareto tables, figures, the HTML report and the manifest out; checkpoints for
 //! `--resume`; shards for `--shard` and their merge.
 //!
-//! Rows stream: each chunk of evaluated points is appended to the checkpoint
+//! Rows stream: each chunk of evaluated blocks of points is appended to the checkpoint
 //! (`results.csv.partial`, every line behind its checksum) and taken into the figures'
 //! [`Collector`], which keeps only what it draws; results.csv is then assembled from the
 //! checkpoint in point order. A merge streams its shards the same way. Memory is bounded
@@ -19,8 +19,8 @@ use clap::Args;
 use rayon::prelude::*;
 use ridelab_report::{render_html, render_png};
 use ridelab_study::{
-    checkpoint, evaluate_point, figure_data_csv, parse, write_rows, write_table, AxisValues,
-    Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
+    checkpoint, evaluate_block, figure_data_csv, parse, write_rows, write_table, AxisValues,
+    Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, BLOCK, VERSION,
 };
 use sha2::{Digest, Sha256};
 
@@ -37,8 +37,8 @@ pub struct RunArgs {
     /// Output directory [default: reports/<study name>/].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Evaluate only shard I of N (1 <= I <= N): every point whose index is I-1 modulo N.
-    /// Combine the shard directories with `ridelab merge`.
+    /// Evaluate only shard I of N (1 <= I <= N): the blocks of 40 points whose index is I-1
+    /// modulo N. Combine the shard directories with `ridelab merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
     /// Continue an interrupted run in the same output directory: evaluate only the points
@@ -302,7 +302,7 @@ fn resume_message(kept: usize, of: usize, scan: &checkpoint::Scan, source: &str)
     }
     if scan.dropped > 0 {
         s.push_str(&format!(
-            "; {} rows of incomplete points are evaluated again",
+            "; {} rows of incomplete blocks are evaluated again",
             scan.dropped
         ));
     }
@@ -379,18 +379,23 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         .open(&ck_path)
         .with_context(|| format!("cannot open {}", ck_path.display()))?;
 
-    let todo: Vec<usize> = shard.points(plan.len()).filter(|&p| !done[p]).collect();
+    // Whole blocks: a resume keeps a block whole or not at all.
+    let todo: Vec<usize> = shard
+        .blocks(plan.len())
+        .filter(|&b| plan.block(b).any(|p| !done[p]))
+        .collect();
     let selected = shard.len(plan.len());
-    let mut progress = Progress::new(selected, selected - todo.len());
+    let remaining: usize = todo.iter().map(|&b| plan.block(b).len()).sum();
+    let mut progress = Progress::new(selected, selected - remaining);
     if !todo.is_empty() {
         ck.runs.push(ck.offset);
     }
-    let chunk = (todo.len() / 50).clamp(64, 4096);
-    for points in todo.chunks(chunk) {
-        let evaluated: Vec<(Vec<Row>, Vec<u8>)> = points
+    let chunk = (todo.len() / 50).clamp(8, 100);
+    for blocks in todo.chunks(chunk) {
+        let evaluated: Vec<(Vec<Row>, Vec<u8>)> = blocks
             .par_iter()
-            .map(|&p| {
-                let rows = evaluate_point(study, &plan, p);
+            .map(|&b| {
+                let rows = evaluate_block(study, &plan, b);
                 let mut lines = Vec::new();
                 checkpoint::protect(&write_rows(&rows), &mut lines);
                 (rows, lines)
@@ -408,7 +413,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             .and_then(|()| appender.flush())
             .with_context(|| format!("cannot write {}", ck_path.display()))?;
         ck.offset += bytes.len() as u64;
-        progress.advance(points.len());
+        progress.advance(blocks.iter().map(|&b| plan.block(b).len()).sum());
     }
     progress.finish();
     drop(appender);
@@ -700,9 +705,11 @@ fn read_shard_dir(dir: &Path) -> Result<ShardDir> {
     let mut loaded = load(&dir.join("study.toml"))?;
     let points = loaded.study.plan().len();
     let shard = manifest.shard();
-    if !(1..=shard.count).contains(&shard.index) || shard.count > points {
+    let blocks = points.div_ceil(BLOCK);
+    if !(1..=shard.count).contains(&shard.index) || shard.count > blocks {
         bail!(
-            "{}: shard {shard} is not a shard of a study of {points} points",
+            "{}: shard {shard} is not a shard of a study of {points} points ({blocks} block(s) \
+             of {BLOCK})",
             mpath.display()
         );
     }

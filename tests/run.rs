@@ -117,6 +117,21 @@ fn small_study(dir: &Path) -> PathBuf {
     path
 }
 
+/// SMALL with rho2 in 13 steps of 21% (close enough for each point to start from the one
+/// before): 130 points, three whole blocks of 40 and a last one of 10.
+fn blocks_text() -> String {
+    SMALL.replace(
+        "values = [1e2, 1e3, 1e4]",
+        "from = 1e2\nto = 1e3\nsteps = 13\nscale = \"log\"",
+    )
+}
+
+fn blocks_study(dir: &Path) -> PathBuf {
+    let path = dir.join("blocks.toml");
+    fs::write(&path, blocks_text()).unwrap();
+    path
+}
+
 #[test]
 fn the_paper_study_reproduces_the_reference_values() {
     let tmp = tempfile::tempdir().unwrap();
@@ -176,7 +191,8 @@ fn the_paper_study_reproduces_the_reference_values() {
                 "{control} {model}: {g} vs {r}"
             );
         }
-        // And exactly what `ridelab eval --json` prints for that point.
+        // And what `ridelab eval --json` prints for that point, to the iteration's tolerance:
+        // eval starts cold, the run from the point before in its block (V = 19 m/s).
         let e: serde_json::Value = serde_json::from_slice(
             &ok(&[
                 "eval",
@@ -191,12 +207,14 @@ fn the_paper_study_reproduces_the_reference_values() {
             .stdout,
         )
         .unwrap();
-        for name in ["rms_acceleration", "rms_stroke", "J1", "J", "iterations"] {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
+        for name in ["rms_acceleration", "rms_stroke", "J1", "J"] {
             let v: f64 = row[col(name)].parse().unwrap();
-            assert_eq!(v, e[name].as_f64().unwrap(), "{name}");
+            let cold = e[name].as_f64().unwrap();
+            assert!(close(v, cold), "{name}: {v} vs {cold}");
         }
         let c_eq: f64 = row[col("c_eq")].parse().unwrap();
-        assert_eq!(c_eq, e["equivalent"]["c_eq"].as_f64().unwrap());
+        assert!(close(c_eq, e["equivalent"]["c_eq"].as_f64().unwrap()));
         assert_eq!(row[col("c_h")].is_empty(), e["equivalent"]["c_h"].is_null());
     }
 
@@ -268,7 +286,7 @@ fn the_paper_study_reproduces_the_reference_values() {
 #[test]
 fn the_thread_count_does_not_change_a_byte() {
     let tmp = tempfile::tempdir().unwrap();
-    let study = small_study(tmp.path());
+    let study = blocks_study(tmp.path());
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     for (dir, n) in [(&a, 1), (&b, 2)] {
         let out = ridelab(&["run", s(&study), "--out", s(dir)], Some(n));
@@ -286,7 +304,7 @@ fn the_thread_count_does_not_change_a_byte() {
 #[test]
 fn shards_merge_into_the_unsharded_run() {
     let tmp = tempfile::tempdir().unwrap();
-    let study = small_study(tmp.path());
+    let study = blocks_study(tmp.path());
     let whole = tmp.path().join("whole");
     ok(&["run", s(&study), "--out", s(&whole)]);
     let shard = |i: usize, n: usize| {
@@ -301,10 +319,23 @@ fn shards_merge_into_the_unsharded_run() {
         ]);
         dir
     };
+    // Shards take whole blocks of 40 points: 1/3 holds blocks 0 and 3 (the last, of 10
+    // points), 2/3 block 1 and 3/3 block 2.
     let dirs: Vec<PathBuf> = (1..=3).map(|i| shard(i, 3)).collect();
-    let (_, rows) = table(&dirs[1].join("results.csv"));
-    assert_eq!(rows.len(), 10 * 2, "30 points in 3 shards, 2 cases");
-    assert!(rows.iter().all(|r| r[0].parse::<usize>().unwrap() % 3 == 1));
+    let points = |dir: &Path| -> Vec<usize> {
+        let (_, rows) = table(&dir.join("results.csv"));
+        let mut p: Vec<usize> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+        p.dedup();
+        p
+    };
+    let expected: [Vec<usize>; 3] = [
+        (0..40).chain(120..130).collect(),
+        (40..80).collect(),
+        (80..120).collect(),
+    ];
+    for (dir, expected) in dirs.iter().zip(&expected) {
+        assert_eq!(&points(dir), expected);
+    }
     let merged = tmp.path().join("merged");
     // Shards in any order.
     ok(&[
@@ -349,7 +380,7 @@ fn shards_merge_into_the_unsharded_run() {
     assert!(err.contains("shard counts"), "{err}");
     // A shard of another study file (here: one changed comment) is refused.
     let changed = tmp.path().join("changed.toml");
-    fs::write(&changed, format!("# changed\n{SMALL}")).unwrap();
+    fs::write(&changed, format!("# changed\n{}", blocks_text())).unwrap();
     let foreign = tmp.path().join("foreign");
     ok(&["run", s(&changed), "--shard", "2/3", "--out", s(&foreign)]);
     let err = fails(&[
@@ -382,35 +413,37 @@ fn shards_merge_into_the_unsharded_run() {
 #[test]
 fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     let tmp = tempfile::tempdir().unwrap();
-    let study = small_study(tmp.path());
+    let study = blocks_study(tmp.path());
     let whole = tmp.path().join("whole");
     ok(&["run", s(&study), "--out", s(&whole)]);
     let text = fs::read_to_string(whole.join("results.csv")).unwrap();
     let lines: Vec<&str> = text.lines().skip(1).collect();
-    let sha: String = Sha256::digest(SMALL.as_bytes())
+    assert_eq!(lines.len(), 130 * 2);
+    let sha: String = Sha256::digest(blocks_text().as_bytes())
         .iter()
         .map(|b| format!("{b:02x}"))
         .collect();
 
-    // A run killed part-way: 7 whole points (14 rows), then point 7's first row, then half
-    // of its second row.
+    // A run killed part-way: block 0 (40 points, 80 rows), 7 whole points of block 1, then
+    // point 47's first row and half of its second. Block 1 is evaluated again from its first
+    // point, so that its points continue from the same points as in the uninterrupted run.
     let cut = tmp.path().join("cut");
     fs::create_dir(&cut).unwrap();
     let version = env!("CARGO_PKG_VERSION");
     let tag =
         format!("# ridelab {version} checkpoint v2 study=small study_sha256={sha} shard=1/1\n");
     let mut partial = tag.clone();
-    for l in &lines[..15] {
+    for l in &lines[..95] {
         partial.push_str(&protected(l));
     }
-    let last = protected(lines[15]);
+    let last = protected(lines[95]);
     partial.push_str(&last[..last.len() / 2]);
     fs::write(cut.join("results.csv.partial"), &partial).unwrap();
     let out = ok(&["run", s(&study), "--out", s(&cut), "--resume"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("7 of 30 points already evaluated"), "{err}");
+    assert!(err.contains("40 of 130 points already evaluated"), "{err}");
     assert!(err.contains("1 damaged or cut-short lines"), "{err}");
-    assert!(err.contains("1 rows of incomplete points"), "{err}");
+    assert!(err.contains("15 rows of incomplete blocks"), "{err}");
     assert_eq!(files(&cut), files(&whole));
 
     // The checkpointed rows are taken as they are, not evaluated again: a changed value in
@@ -441,7 +474,7 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     );
 
     // ... but a row edited or damaged without its checksum is detected, said, and its
-    // point evaluated again.
+    // block evaluated again.
     let edited = tmp.path().join("edited");
     fs::create_dir(&edited).unwrap();
     fs::write(
@@ -451,7 +484,7 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     .unwrap();
     let out = ok(&["run", s(&study), "--out", s(&edited), "--resume"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("6 of 30 points already evaluated"), "{err}");
+    assert!(err.contains("0 of 130 points already evaluated"), "{err}");
     assert!(err.contains("2 damaged or cut-short lines"), "{err}");
     assert_eq!(files(&edited), files(&whole));
 
@@ -855,6 +888,7 @@ fn resume_of_a_finished_run_evaluates_nothing() {
     assert!(err.contains("does not match its manifest"), "{err}");
     assert_eq!(files(&out), before);
     // A shard directory resumes only from its own shard: another shard is refused.
+    let study = blocks_study(tmp.path());
     let shard = tmp.path().join("shard");
     ok(&["run", s(&study), "--shard", "1/2", "--out", s(&shard)]);
     let again = ridelab(
@@ -898,7 +932,7 @@ fn resume_of_a_finished_run_evaluates_nothing() {
 #[test]
 fn tampered_or_impossible_shards_are_refused_without_a_panic() {
     let tmp = tempfile::tempdir().unwrap();
-    let study = small_study(tmp.path());
+    let study = blocks_study(tmp.path());
     let dirs = two_shards(tmp.path(), &study);
     let out = s(&tmp.path().join("m")).to_string();
     // An edited result.
@@ -922,7 +956,7 @@ fn tampered_or_impossible_shards_are_refused_without_a_panic() {
         fs::write(&manifest, m.replace(from, to)).unwrap();
         let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
         assert!(
-            err.contains("is not a shard of a study of 30 points"),
+            err.contains("is not a shard of a study of 130 points (4 block(s) of 40)"),
             "{err}"
         );
     }
@@ -931,9 +965,14 @@ fn tampered_or_impossible_shards_are_refused_without_a_panic() {
     assert!(err.contains("9.9.9"), "{err}");
     fs::write(&manifest, &m).unwrap();
     ok(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
-    // More shards than points.
-    let err = fails(&["run", s(&study), "--shard", "1/31", "--out", &out]);
-    assert!(err.contains("30 points"), "{err}");
+    // More shards than blocks: a shard would have no work.
+    let err = fails(&["run", s(&study), "--shard", "1/5", "--out", &out]);
+    assert!(
+        err.contains("4 block(s) of 40 points (130 points)"),
+        "{err}"
+    );
+    let four = tmp.path().join("four");
+    ok(&["run", s(&study), "--shard", "4/4", "--out", s(&four)]);
 }
 
 #[test]
@@ -1062,7 +1101,7 @@ fn another_studys_directory_is_refused_unless_forced_and_then_replaced_whole() {
 #[test]
 fn merge_never_writes_into_a_shard_and_leftovers_of_a_kill_are_removed() {
     let tmp = tempfile::tempdir().unwrap();
-    let study = small_study(tmp.path());
+    let study = blocks_study(tmp.path());
     let dirs = two_shards(tmp.path(), &study);
     let before = files(&dirs[0]);
     let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", s(&dirs[0])]);

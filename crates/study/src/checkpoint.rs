@@ -7,16 +7,17 @@
 //! 1c291ca3 0,5,passive,nonlinear,...
 //! ```
 //!
-//! A run appends the rows of whole points; a resume keeps the points whose every row is
-//! intact (a line cut short by a kill, a damaged or edited line fails its checksum, and the
-//! point it belongs to is evaluated again). The rows of a checkpoint are sorted by point
-//! within each run that appended them (a resumed run appends after the rows it kept).
+//! A run appends the rows of whole blocks of points ([`BLOCK`]); a resume keeps the blocks
+//! whose every row is intact (a line cut short by a kill, a damaged or edited line fails
+//! its checksum, and the block it belongs to is evaluated again from its first point, as
+//! an uninterrupted run evaluates it). The rows of a checkpoint are sorted by point within
+//! each run that appended them (a resumed run appends after the rows it kept).
 
 use std::io::BufRead;
 
 use crate::manifest::VERSION;
 use crate::results::read_rows_from_line;
-use crate::study::{Plan, Shard, Study};
+use crate::study::{Plan, Shard, Study, BLOCK};
 use crate::{Row, StudyError};
 
 /// The file name of the checkpoint in the output directory.
@@ -76,11 +77,11 @@ pub struct Lines<'a, R> {
 /// What a resume found in a checkpoint.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Scan {
-    /// Points kept: every row intact.
+    /// Points kept: every row of their block intact.
     pub points: usize,
     /// Lines whose checksum failed (damaged or edited), a line cut short included.
     pub damaged: usize,
-    /// Intact rows of points that lost another row, or outside the shard: evaluated again.
+    /// Intact rows of blocks that lost another row, or outside the shard: evaluated again.
     pub dropped: usize,
 }
 
@@ -183,9 +184,12 @@ pub fn check_tag(
 }
 
 /// Reads the rows of a checkpoint after its tag line (with `protected`; otherwise of a
-/// results.csv after its header) and calls `keep` with the rows of each whole point of
-/// `shard` (every case, in study order, every line intact) and their lines as read, each
-/// point once. `done[p]` is set for every point kept.
+/// results.csv after its header) and calls `keep` with the rows of each point of the whole
+/// blocks ([`BLOCK`]) of `shard` (every point of the block in order, each with every case
+/// in study order and every line intact) and their lines as read, each point once. A block
+/// that lacks a point or a row is left out whole: its points are evaluated again from the
+/// block's first, so that they continue from the same points as in an uninterrupted run.
+/// `done[p]` is set for every point kept.
 ///
 /// # Errors
 ///
@@ -209,24 +213,56 @@ pub fn scan<R: BufRead>(
     let mut batch = Batch::default();
     // The point being read: its rows, its lines as read, and the number of lines.
     let mut current: Option<(usize, Vec<Row>, Vec<u8>)> = None;
-    let mut finish =
-        |group: Option<(usize, Vec<Row>, Vec<u8>)>, scan: &mut Scan| -> Result<(), StudyError> {
-            let Some((point, rows, lines)) = group else {
+    // The block being read: its whole points so far, until it is known whole.
+    let mut pending: Option<Pending> = None;
+    let mut flush =
+        |pending: Option<Pending>, scan: &mut Scan, done: &mut [bool]| -> Result<(), StudyError> {
+            let Some(block) = pending else {
                 return Ok(());
             };
-            let whole = rows.len() == study.cases.len()
-                && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
-                && shard.contains(point)
-                && !done[point];
-            if whole {
-                done[point] = true;
-                scan.points += 1;
-                keep(&rows, &lines)
-            } else {
-                scan.dropped += rows.len();
-                Ok(())
+            if block.broken || block.points.len() != plan.block(block.index).len() {
+                scan.dropped += block.rows;
+                return Ok(());
             }
+            for (point, rows, lines) in &block.points {
+                done[*point] = true;
+                scan.points += 1;
+                keep(rows, lines)?;
+            }
+            Ok(())
         };
+    let mut finish = |group: Option<(usize, Vec<Row>, Vec<u8>)>,
+                      pending: &mut Option<Pending>,
+                      scan: &mut Scan,
+                      done: &mut [bool]|
+     -> Result<(), StudyError> {
+        let Some((point, rows, lines)) = group else {
+            return Ok(());
+        };
+        let whole = rows.len() == study.cases.len()
+            && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
+            && shard.contains(point)
+            && !done[point];
+        let index = point / BLOCK;
+        if pending.as_ref().is_some_and(|b| b.index != index) {
+            flush(pending.take(), scan, done)?;
+        }
+        let block = pending.get_or_insert_with(|| Pending {
+            index,
+            points: Vec::new(),
+            broken: false,
+            rows: 0,
+        });
+        block.rows += rows.len();
+        // Only the block's points in order, each once, make it whole.
+        if block.broken || !whole || point != index * BLOCK + block.points.len() {
+            block.broken = true;
+            block.points.clear();
+        } else {
+            block.points.push((point, rows, lines));
+        }
+        Ok(())
+    };
     let mut line = Vec::new();
     let mut number = 1; // the tag or header is line 1
     loop {
@@ -269,10 +305,10 @@ pub fn scan<R: BufRead>(
             let mut raw_at = 0;
             for item in batch.items.drain(..) {
                 match item {
-                    Item::Break => finish(current.take(), &mut scan)?,
+                    Item::Break => finish(current.take(), &mut pending, &mut scan, done)?,
                     Item::Row { point, raw, .. } => {
                         if current.as_ref().is_some_and(|(p, _, _)| *p != point) {
-                            finish(current.take(), &mut scan)?;
+                            finish(current.take(), &mut pending, &mut scan, done)?;
                         }
                         let group = current.get_or_insert_with(|| (point, Vec::new(), Vec::new()));
                         group.1.extend(rows.next());
@@ -288,8 +324,19 @@ pub fn scan<R: BufRead>(
             break;
         }
     }
-    finish(current.take(), &mut scan)?;
+    finish(current.take(), &mut pending, &mut scan, done)?;
+    flush(pending.take(), &mut scan, done)?;
     Ok(scan)
+}
+
+/// The block [`scan`] is reading: its index, its whole points so far in order (their
+/// point, rows and lines as read), whether a point was missing, cut short or out of order,
+/// and the rows read.
+struct Pending {
+    index: usize,
+    points: Vec<(usize, Vec<Row>, Vec<u8>)>,
+    broken: bool,
+    rows: usize,
 }
 
 /// Bytes of row text parsed at once by [`scan`].

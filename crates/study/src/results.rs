@@ -1,10 +1,14 @@
-//! Result rows: evaluating the points of a plan (in parallel, independent of the thread
-//! count), and the results.csv format, written and read back bit for bit.
+//! Result rows: evaluating the points of a plan by blocks (in parallel, each block's points
+//! in order, continuing from one another; independent of the thread and shard count), and
+//! the results.csv format, written and read back bit for bit.
+
+use std::collections::BTreeMap;
+use std::ops::Range;
 
 use rayon::prelude::*;
-use ridelab_model::{evaluate, Params};
+use ridelab_model::{evaluate_from, Params, WarmStart};
 
-use crate::study::{Case, MonteCarlo, Plan, Study};
+use crate::study::{Case, MonteCarlo, Plan, Study, BLOCK};
 use crate::StudyError;
 
 /// The numeric results of one evaluation, in column order: the names of
@@ -291,88 +295,133 @@ impl Row {
     }
 }
 
-/// Evaluates every case at point `i` of the plan.
+/// Evaluates every case at point `i` of the plan from the cold start: the rows a run writes
+/// for the first point of a block ([`evaluate_block`]); elsewhere they agree with the run's
+/// to the iteration's tolerance.
 pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
-    let params: Params = plan.params(&study.base, &study.sweep.axes, i);
-    study
-        .cases
-        .iter()
-        .map(|&case| {
-            let mut metrics = [None; METRICS.len()];
-            let mut mc = if study.monte_carlo.is_some() {
-                vec![None; MC_COLUMNS.len()]
-            } else {
-                Vec::new()
+    evaluate_run(study, plan, i..i + 1)
+}
+
+/// Evaluates every case at the points of block `b` of the plan ([`BLOCK`]), in order: each
+/// case's evaluation starts from the same case's at the point before (its coefficients
+/// extrapolated from the two points before) where [`evaluate_from`] admits that start, the
+/// block's first point and a point after one that did not converge from the cold start.
+/// These are the rows a run writes for the block, cases in study order.
+pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
+    evaluate_run(study, plan, plan.block(b))
+}
+
+/// The rows of the consecutive `points` of one block, each case's evaluation continuing
+/// from its own at the points before.
+fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
+    // Per case, the fixed points of the two points before (the older first).
+    let mut starts: Vec<[Option<WarmStart>; 2]> = vec![[None, None]; study.cases.len()];
+    let mut rows = Vec::with_capacity(points.len() * study.cases.len());
+    for i in points {
+        let params = plan.params(&study.base, &study.sweep.axes, i);
+        let swept = plan.point(i);
+        for (&case, start) in study.cases.iter().zip(&mut starts) {
+            let (row, next) = {
+                let extrapolated = match &*start {
+                    [Some(older), Some(last)] => Some(last.extrapolated(older)),
+                    _ => None,
+                };
+                let from = extrapolated.as_ref().or(start[1].as_ref());
+                evaluate_case(study, i, &swept, &params, case, from)
             };
-            let mut mc_error = None;
-            let error = match evaluate(
-                &case.params(&params),
-                case.control,
-                case.model,
-                &study.settings,
-            ) {
-                Ok(e) => {
-                    if let Some(m) = study.monte_carlo.as_ref().filter(|m| m.covers(i, case)) {
-                        if e.report.converged() {
-                            match simulate_row(m, i, case, &e) {
-                                Ok(mut values) => {
-                                    let named = e.named_values();
-                                    for (k, q) in ridelab_sim::QUANTITIES[..4].iter().enumerate() {
-                                        let el =
-                                            named.iter().find(|(n, _)| n == q).and_then(|v| v.1);
-                                        let estimate = values[2 * k];
-                                        values.push(match (el, estimate) {
-                                            (Some(el), Some(mc)) if el != 0.0 => {
-                                                Some(mc / el - 1.0)
-                                            }
-                                            _ => None,
-                                        });
-                                    }
-                                    mc = values;
-                                }
-                                Err(message) => mc_error = Some(message),
+            *start = match next {
+                Some(next) => [start[1].take(), Some(next)],
+                None => [None, None],
+            };
+            rows.push(row);
+        }
+    }
+    rows
+}
+
+/// The row of `case` at point `i` (swept values `swept`, parameters `params`) evaluated
+/// from `from`, and the start it gives the next point (`None` unless it converged).
+fn evaluate_case(
+    study: &Study,
+    i: usize,
+    swept: &[f64],
+    params: &Params,
+    case: Case,
+    from: Option<&WarmStart>,
+) -> (Row, Option<WarmStart>) {
+    let mut metrics = [None; METRICS.len()];
+    let mut mc = if study.monte_carlo.is_some() {
+        vec![None; MC_COLUMNS.len()]
+    } else {
+        Vec::new()
+    };
+    let mut mc_error = None;
+    let mut next = None;
+    let error = match evaluate_from(
+        &case.params(params),
+        case.control,
+        case.model,
+        &study.settings,
+        from,
+    ) {
+        Ok(e) => {
+            if let Some(m) = study.monte_carlo.as_ref().filter(|m| m.covers(i, case)) {
+                if e.report.converged() {
+                    match simulate_row(m, i, case, &e) {
+                        Ok(mut values) => {
+                            let named = e.named_values();
+                            for (k, q) in ridelab_sim::QUANTITIES[..4].iter().enumerate() {
+                                let el = named.iter().find(|(n, _)| n == q).and_then(|v| v.1);
+                                let estimate = values[2 * k];
+                                values.push(match (el, estimate) {
+                                    (Some(el), Some(mc)) if el != 0.0 => Some(mc / el - 1.0),
+                                    _ => None,
+                                });
                             }
-                        } else {
-                            mc_error = Some(
-                                "not simulated: the equivalent linearization did not converge"
-                                    .to_string(),
-                            );
+                            mc = values;
                         }
+                        Err(message) => mc_error = Some(message),
                     }
-                    for (slot, (_, v)) in metrics.iter_mut().zip(e.named_values()) {
-                        *slot = v;
-                    }
-                    metrics[NAMED] = Some(e.report.iterations as f64);
-                    metrics[NAMED + 1] = Some(if e.report.converged() { 1.0 } else { 0.0 });
-                    let change = e.report.last_change();
-                    metrics[NAMED + 2] = change.is_finite().then_some(change);
-                    // A non-finite metric would be a defect upstream; never let it
-                    // reach a table.
-                    if metrics.iter().flatten().any(|v| !v.is_finite()) {
-                        metrics = [None; METRICS.len()];
-                        Some("non-finite result".to_string())
-                    } else {
-                        None
-                    }
+                } else {
+                    mc_error = Some(
+                        "not simulated: the equivalent linearization did not converge".to_string(),
+                    );
                 }
-                // One line per row, whatever the message: checkpoints and merges read
-                // results.csv line by line.
-                Err(e) => Some(e.to_string().replace(['\n', '\r'], " ")),
-            };
-            if error.is_some() && metrics[NAMED + 1].is_none() {
-                metrics[NAMED + 1] = Some(0.0);
             }
-            Row {
-                point: i,
-                case,
-                swept: plan.point(i),
-                metrics,
-                error,
-                mc,
-                mc_error,
+            for (slot, (_, v)) in metrics.iter_mut().zip(e.named_values()) {
+                *slot = v;
             }
-        })
-        .collect()
+            metrics[NAMED] = Some(e.report.iterations as f64);
+            metrics[NAMED + 1] = Some(if e.report.converged() { 1.0 } else { 0.0 });
+            let change = e.report.last_change();
+            metrics[NAMED + 2] = change.is_finite().then_some(change);
+            // A non-finite metric would be a defect upstream; never let it reach a table
+            // (nor the next point's start).
+            if metrics.iter().flatten().any(|v| !v.is_finite()) {
+                metrics = [None; METRICS.len()];
+                Some("non-finite result".to_string())
+            } else {
+                next = WarmStart::of(&e);
+                None
+            }
+        }
+        // One line per row, whatever the message: checkpoints and merges read results.csv
+        // line by line.
+        Err(e) => Some(e.to_string().replace(['\n', '\r'], " ")),
+    };
+    if error.is_some() && metrics[NAMED + 1].is_none() {
+        metrics[NAMED + 1] = Some(0.0);
+    }
+    let row = Row {
+        point: i,
+        case,
+        swept: swept.to_vec(),
+        metrics,
+        error,
+        mc,
+        mc_error,
+    };
+    (row, next)
 }
 
 /// The simulated [`MC_COLUMNS`] values of one row (estimates and half-widths), or the
@@ -401,15 +450,29 @@ fn simulate_row(
     Ok(values)
 }
 
-/// Evaluates the given points in parallel; the rows come back in the order of `points`,
-/// cases in study order, whatever the number of threads.
+/// The rows a run writes for the given points, in the order of `points`, cases in study
+/// order, whatever the number of threads: the blocks they lie in are evaluated in parallel,
+/// each from its first point up to the last of `points` in it ([`evaluate_block`]).
 pub fn evaluate_points(study: &Study, plan: &Plan, points: &[usize]) -> Vec<Row> {
-    points
+    let mut ends: BTreeMap<usize, usize> = BTreeMap::new();
+    for &p in points {
+        let end = ends.entry(p / BLOCK).or_insert(p);
+        *end = (*end).max(p);
+    }
+    let ends: Vec<(usize, usize)> = ends.into_iter().collect();
+    let blocks: BTreeMap<usize, Vec<Row>> = ends
         .par_iter()
-        .map(|&i| evaluate_point(study, plan, i))
+        .map(|&(b, last)| (b, evaluate_run(study, plan, b * BLOCK..last + 1)))
         .collect::<Vec<_>>()
         .into_iter()
-        .flatten()
+        .collect();
+    let cases = study.cases.len();
+    points
+        .iter()
+        .flat_map(|&p| {
+            let at = (p % BLOCK) * cases;
+            blocks[&(p / BLOCK)][at..at + cases].iter().cloned()
+        })
         .collect()
 }
 

@@ -330,8 +330,32 @@ impl Plan {
     }
 }
 
-/// Part `index` of `count` (1-based) of a plan: the points whose index is `index - 1`
-/// modulo `count`. Shards of one plan are disjoint and together hold every point once.
+/// The points of a plan are evaluated in blocks of this many consecutive points (block `b`
+/// holds points `b * BLOCK ..`, the last block the rest): inside a block each point starts
+/// from its predecessor's fixed point where [`ridelab_model::evaluate_from`] admits it, and
+/// a block's first point starts cold. The blocks are fixed by the plan alone, so a point's
+/// result does not depend on the thread or shard count; shards take whole blocks. On
+/// throughput.toml's grid a point takes 3.87 passes in blocks of 40 and of 256 alike, 3.90
+/// in blocks of 32, 3.94 in blocks of 16 and 4.99 cold; a block of 40 is a few milliseconds
+/// of work, small enough to share among threads and shards (a plan of `len` points has at
+/// most `len / 40`, rounded up, shards).
+pub const BLOCK: usize = 40;
+
+impl Plan {
+    /// The number of blocks of [`BLOCK`] points.
+    pub fn blocks(&self) -> usize {
+        self.len.div_ceil(BLOCK)
+    }
+
+    /// The points of block `b`, in increasing order.
+    pub fn block(&self, b: usize) -> std::ops::Range<usize> {
+        (b * BLOCK).min(self.len)..((b + 1) * BLOCK).min(self.len)
+    }
+}
+
+/// Part `index` of `count` (1-based) of a plan: the points of the blocks ([`BLOCK`]) whose
+/// index is `index - 1` modulo `count`. Shards of one plan are disjoint and together hold
+/// every point once.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Shard {
     pub index: usize,
@@ -342,7 +366,8 @@ impl Shard {
     /// The whole plan as one shard.
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
-    /// `I/N` with 1 <= I <= N <= `points`.
+    /// `I/N` with 1 <= I <= N <= the number of blocks of a plan of `points` points (every
+    /// shard has work).
     ///
     /// # Errors
     ///
@@ -353,10 +378,11 @@ impl Shard {
             .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)));
         match parsed {
             Some((index, count)) if count >= 1 && (1..=count).contains(&index) => {
-                if count > points {
+                let blocks = points.div_ceil(BLOCK);
+                if count > blocks {
                     return Err(format!(
-                        "`--shard {s}`: N = {count} is more than the study's {points} points; \
-                         use at most {points} shards"
+                        "`--shard {s}`: N = {count} is more than the study's {blocks} block(s) \
+                         of {BLOCK} points ({points} points); use at most {blocks} shard(s)"
                     ));
                 }
                 Ok(Shard { index, count })
@@ -369,25 +395,39 @@ impl Shard {
 
     /// Whether point `p` belongs to this shard.
     pub fn contains(self, p: usize) -> bool {
-        p % self.count == self.index - 1
+        (p / BLOCK) % self.count == self.index - 1
     }
 
     /// The shard that point `p` belongs to among `count` shards.
     pub fn of(p: usize, count: usize) -> Shard {
         Shard {
-            index: p % count + 1,
+            index: (p / BLOCK) % count + 1,
             count,
         }
     }
 
+    /// The blocks of this shard of a plan of `len` points, in increasing order.
+    pub fn blocks(self, len: usize) -> impl Iterator<Item = usize> + Clone {
+        (self.index - 1..len.div_ceil(BLOCK)).step_by(self.count)
+    }
+
     /// The points of this shard of a plan of `len` points, in increasing order.
     pub fn points(self, len: usize) -> impl Iterator<Item = usize> + Clone {
-        (self.index - 1..len).step_by(self.count)
+        self.blocks(len)
+            .flat_map(move |b| b * BLOCK..((b + 1) * BLOCK).min(len))
     }
 
     /// The number of points of this shard of a plan of `len` points.
     pub fn len(self, len: usize) -> usize {
-        (len + self.count - self.index) / self.count
+        let blocks = len.div_ceil(BLOCK);
+        let mine = (blocks + self.count - self.index) / self.count;
+        // Every block of the shard is whole but possibly the plan's last.
+        let short = if blocks > 0 && (blocks - 1) % self.count == self.index - 1 {
+            blocks * BLOCK - len
+        } else {
+            0
+        };
+        mine * BLOCK - short
     }
 
     /// Whether this is the whole plan.

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use ridelab_study::{
     checkpoint, pareto, parse, write_rows, Case, Collector, Drawn, Row, Shard, ShardSetError,
-    METRICS,
+    BLOCK, METRICS,
 };
 
 /// The eager expansion of a sampled sweep as ridelab 0.1.0 computed it before plans were
@@ -300,14 +300,26 @@ fn a_tag_names_what_it_belongs_to() {
 }
 
 #[test]
-fn shards_partition_a_plan() {
-    for len in [1, 2, 7, 100] {
-        for count in 1..=len.min(9) {
+fn shards_partition_a_plan_into_whole_blocks() {
+    for len in [1, 2, BLOCK - 1, BLOCK, BLOCK + 1, 7 * BLOCK, 9 * BLOCK + 13] {
+        let blocks = len.div_ceil(BLOCK);
+        for count in 1..=blocks.min(9) {
             let mut seen = vec![0; len];
             for index in 1..=count {
                 let s = Shard { index, count };
                 let points: Vec<usize> = s.points(len).collect();
                 assert_eq!(points.len(), s.len(len));
+                assert!(
+                    points.windows(2).all(|w| w[0] < w[1]),
+                    "in increasing order"
+                );
+                let mine: Vec<usize> = s.blocks(len).collect();
+                assert_eq!(mine.first(), Some(&(index - 1)), "every shard has work");
+                let from_blocks: Vec<usize> = mine
+                    .iter()
+                    .flat_map(|&b| b * BLOCK..((b + 1) * BLOCK).min(len))
+                    .collect();
+                assert_eq!(points, from_blocks, "whole blocks");
                 for p in points {
                     assert!(s.contains(p));
                     assert_eq!(Shard::of(p, count), s);
@@ -331,18 +343,26 @@ fn shards_partition_a_plan() {
         Shard::check_set(&[sh(2, 4)]),
         Err(ShardSetError::Missing(vec![1, 3, 4]))
     );
-    assert!(Shard::parse("3/8", 10).is_ok());
-    for bad in ["0/3", "4/3", "x", "1/11"] {
-        assert!(Shard::parse(bad, 10).is_err(), "{bad}");
+    assert!(Shard::parse("3/8", 8 * BLOCK).is_ok());
+    assert!(Shard::parse("3/8", 7 * BLOCK + 1).is_ok());
+    for bad in ["0/3", "4/3", "x", "1/9"] {
+        assert!(Shard::parse(bad, 8 * BLOCK).is_err(), "{bad}");
     }
+    // More shards than blocks would leave a shard without work.
+    let err = Shard::parse("2/2", BLOCK).unwrap_err();
+    assert!(
+        err.contains(&format!("1 block(s) of {BLOCK} points")),
+        "{err}"
+    );
 }
 
 #[test]
-fn scan_keeps_whole_points_and_names_the_line_of_a_row_of_another_plan() {
+fn scan_keeps_whole_blocks_and_names_the_line_of_a_row_of_another_plan() {
     let study = parse("c.toml", FIGURES).unwrap();
     let plan = study.plan();
+    assert!(plan.len() > 3 * BLOCK);
     let rows = fake_rows(&study, 4);
-    let csv = write_rows(&rows[..8]); // points 0..4, two cases each
+    let csv = write_rows(&rows[..3 * BLOCK * 2]); // blocks 0, 1 and 2, two cases a point
     let mut lines = Vec::new();
     checkpoint::protect(&csv, &mut lines);
     let text = String::from_utf8(lines).unwrap();
@@ -365,15 +385,44 @@ fn scan_keeps_whole_points_and_names_the_line_of_a_row_of_another_plan() {
                 Ok(())
             },
         );
+        let marked: Vec<usize> = (0..plan.len()).filter(|&p| done[p]).collect();
+        assert_eq!(kept, marked, "done marks the points kept");
         (result, kept)
     };
-    // Point 1 loses its second row to damage: points 0, 2 and 3 are kept.
+    let range = |r: std::ops::Range<usize>| r.collect::<Vec<usize>>();
+    let (scan, kept) = run(all.concat());
+    assert_eq!(kept, range(0..3 * BLOCK));
+    assert_eq!((scan.unwrap().dropped), 0);
+    // Point 41 (block 1) loses its second row to damage: blocks 0 and 2 are kept, and
+    // block 1 is evaluated again whole.
     let mut damaged = all.clone();
-    damaged[3] = "00000000 garbage\n";
+    damaged[83] = "00000000 garbage\n";
     let (scan, kept) = run(damaged.concat());
     let scan = scan.unwrap();
-    assert_eq!(kept, [0, 2, 3]);
-    assert_eq!((scan.points, scan.damaged, scan.dropped), (3, 1, 1));
+    let mut expected = range(0..BLOCK);
+    expected.extend(2 * BLOCK..3 * BLOCK);
+    assert_eq!(kept, expected);
+    assert_eq!(
+        (scan.points, scan.damaged, scan.dropped),
+        (2 * BLOCK, 1, 2 * BLOCK - 1)
+    );
+    // A checkpoint that ends inside a block (a kill between two writes of a run's blocks,
+    // or inside one): the block's whole points are not kept either.
+    let (scan, kept) = run(all[..(2 * BLOCK + 7) * 2].concat());
+    assert_eq!(kept, range(0..2 * BLOCK));
+    assert_eq!(scan.unwrap().dropped, 7 * 2);
+    // A block's points out of order, or a block given twice: only a whole block once.
+    let mut twice = all[..2 * BLOCK * 2].to_vec();
+    twice.extend_from_slice(&all[..BLOCK * 2]);
+    let (scan, kept) = run(twice.concat());
+    assert_eq!(kept, range(0..2 * BLOCK));
+    assert_eq!(scan.unwrap().dropped, BLOCK * 2);
+    let mut swapped = all[..BLOCK * 2].to_vec();
+    swapped.swap(10, 12);
+    swapped.swap(11, 13);
+    let (scan, kept) = run(swapped.concat());
+    assert!(kept.is_empty());
+    assert_eq!(scan.unwrap().dropped, BLOCK * 2);
     // An intact line (its checksum recomputed) whose swept value is not the plan's is an
     // error naming its line (the tag is line 1).
     let bad_row = all[5][9..].replacen(",5,", ",6,", 1);

@@ -1,11 +1,13 @@
-//! Result rows: evaluation order and thread count do not matter, the CSV reads back bit for
-//! bit, and the columns are those of `ridelab eval --json`.
+//! Result rows: evaluation order and thread count do not matter, blocks of warm-started
+//! points agree with cold starts, the CSV reads back bit for bit, and the columns are those
+//! of `ridelab eval --json`.
 
 use proptest::prelude::*;
+use rayon::prelude::*;
 use ridelab_model::{evaluate, Settings};
 use ridelab_study::{
-    evaluate_point, evaluate_points, header, parse, read_rows, write_rows, write_table, Case, Row,
-    StudyError, METRICS,
+    evaluate_block, evaluate_point, evaluate_points, header, parse, read_rows, write_rows,
+    write_table, Case, Row, StudyError, BLOCK, METRICS,
 };
 
 const STUDY: &str = r#"
@@ -94,16 +96,115 @@ fn thread_count_and_order_do_not_change_the_rows() {
     };
     let one = pool(1).install(|| evaluate_points(&study, &plan, &all));
     let two = pool(2).install(|| evaluate_points(&study, &plan, &all));
-    let reversed: Vec<Row> = all
+    // The points asked for in reverse order, and one by one: each still continues from the
+    // points before it in its block.
+    let mut reversed = evaluate_points(
+        &study,
+        &plan,
+        &all.iter().rev().copied().collect::<Vec<_>>(),
+    );
+    reversed.sort_by_key(|r| (r.point, study.cases.iter().position(|c| *c == r.case)));
+    let single: Vec<Row> = all
         .iter()
-        .rev()
-        .flat_map(|&i| evaluate_point(&study, &plan, i))
+        .flat_map(|&i| evaluate_points(&study, &plan, &[i]))
         .collect();
-    let mut reversed_sorted = reversed.clone();
-    reversed_sorted.sort_by_key(|r| (r.point, study.cases.iter().position(|c| *c == r.case)));
     assert_eq!(rows_bits(&one), rows_bits(&two));
-    assert_eq!(rows_bits(&one), rows_bits(&reversed_sorted));
+    assert_eq!(rows_bits(&one), rows_bits(&reversed));
+    assert_eq!(rows_bits(&one), rows_bits(&single));
+    assert_eq!(
+        rows_bits(&one),
+        rows_bits(&evaluate_block(&study, &plan, 0))
+    );
     assert_eq!(write_table(&study, &one), write_table(&study, &two));
+    // A block's first point is the cold evaluation.
+    assert_eq!(
+        rows_bits(&one[..study.cases.len()]),
+        rows_bits(&evaluate_point(&study, &plan, 0))
+    );
+}
+
+/// The largest relative difference between a row's metrics and a cold evaluation's: over
+/// the metric `only`, or without it over every named value but lift_off_probability
+/// (infinite where one of the two has a value and the other not).
+fn worst_difference(row: &Row, e: &ridelab_model::Evaluation, only: Option<&str>) -> f64 {
+    let mut worst: f64 = 0.0;
+    for ((name, cold), warm) in e.named_values().iter().zip(&row.metrics) {
+        if only.is_some_and(|o| o != *name) || (only.is_none() && *name == "lift_off_probability") {
+            continue;
+        }
+        match (cold, warm) {
+            (Some(x), Some(y)) if x != y => {
+                worst = worst.max((x - y).abs() / x.abs().max(y.abs()));
+            }
+            (Some(_), Some(_)) | (None, None) => {}
+            _ => return f64::INFINITY,
+        }
+    }
+    worst
+}
+
+#[test]
+fn blocks_agree_with_cold_starts_at_every_point_of_the_shipped_studies() {
+    // Warm starts along each block against a cold evaluation of every point, to 1e-9 relative
+    // (the iteration stops at a relative change of 1e-10). lift_off_probability is a
+    // Gaussian tail probability, whose relative error is its argument's times the square of
+    // that argument (large where the probability is tiny): it is held to 1e-6. Monte Carlo
+    // is left out: it simulates whatever the evaluation gives. Throughput's first 1000
+    // points, the others whole.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies");
+    let mut chained = 0;
+    for (name, limit) in [
+        ("throughput", 25 * BLOCK),
+        ("weights-pareto", usize::MAX),
+        ("iso-comfort", usize::MAX),
+        ("hysteresis", usize::MAX),
+        ("narayanan1998", usize::MAX),
+        ("frontier", usize::MAX),
+        ("linearization-accuracy", usize::MAX),
+    ] {
+        let path = dir.join(format!("{name}.toml"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut study = parse(&path.display().to_string(), &text).unwrap();
+        study.monte_carlo = None;
+        let plan = study.plan();
+        let blocks: Vec<usize> = (0..plan.blocks().min(limit.div_ceil(BLOCK))).collect();
+        let (warm, cold, seen) = blocks
+            .par_iter()
+            .map(|&b| {
+                let (mut warm, mut cold) = (0, 0);
+                for row in evaluate_block(&study, &plan, b) {
+                    let p =
+                        row.case
+                            .params(&plan.params(&study.base, &study.sweep.axes, row.point));
+                    let c = evaluate(&p, row.case.control, row.case.model, &study.settings);
+                    let what = format!("{name}: point {} {}", row.point, row.case.name());
+                    let Ok(c) = c else {
+                        assert!(row.error.is_some(), "{what}: the cold start fails");
+                        continue;
+                    };
+                    assert_eq!(row.converged(), c.report.converged(), "{what}");
+                    let worst = worst_difference(&row, &c, None);
+                    assert!(worst <= 1e-9, "{what}: {worst:e}");
+                    let tail = worst_difference(&row, &c, Some("lift_off_probability"));
+                    assert!(tail <= 1e-6, "{what}: lift_off_probability {tail:e}");
+                    warm += row.metrics[16].unwrap() as usize;
+                    cold += c.report.iterations;
+                }
+                (warm, cold, 1)
+            })
+            .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        assert_eq!(seen, blocks.len());
+        assert!(warm <= cold, "{name}: {warm} passes warm, {cold} cold");
+        if name == "throughput" {
+            // Continuation along rho2 saves about a fifth of the passes.
+            assert!(
+                5 * warm < 4 * cold + cold / 10,
+                "{warm} passes warm, {cold} cold"
+            );
+        }
+        chained += usize::from(warm < cold);
+    }
+    assert!(chained >= 3, "continuation ran on {chained} studies");
 }
 
 #[test]
