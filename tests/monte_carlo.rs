@@ -121,14 +121,25 @@ fn simulated_rows_agree_with_equivalent_linearization_and_run_the_same_everywher
         "the section counts the rows"
     );
 
-    // Two shards merged: the same bytes as the whole run.
+    // Two shards merged: the same bytes as the whole run. Shards take whole blocks of 40
+    // points, so this takes the sweep in 41 steps (simulated every tenth point).
+    let wide = tmp.path().join("wide.toml");
+    fs::write(
+        &wide,
+        STUDY
+            .replace("steps = 5", "steps = 41")
+            .replace("every = 2", "every = 10"),
+    )
+    .unwrap();
+    let whole = tmp.path().join("whole");
+    ok(&["run", s(&wide), "--out", s(&whole)], None);
     let mut shards = Vec::new();
     for i in 1..=2 {
         let dir = tmp.path().join(format!("s{i}"));
         ok(
             &[
                 "run",
-                s(&study),
+                s(&wide),
                 "--shard",
                 &format!("{i}/2"),
                 "--out",
@@ -143,7 +154,7 @@ fn simulated_rows_agree_with_equivalent_linearization_and_run_the_same_everywher
         &["merge", s(&shards[1]), s(&shards[0]), "--out", s(&merged)],
         None,
     );
-    assert_eq!(files(&one), files(&merged), "merge changed a byte");
+    assert_eq!(files(&whole), files(&merged), "merge changed a byte");
 
     // A resumed run of a finished one reads its rows back bit for bit.
     ok(&["run", s(&study), "--out", s(&one), "--resume"], None);

@@ -446,6 +446,25 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     assert!(err.contains("15 rows of incomplete blocks"), "{err}");
     assert_eq!(files(&cut), files(&whole));
 
+    // A damaged line in block 1 of a complete checkpoint: blocks 0, 2 and 3 are kept, block
+    // 1 is evaluated again and merged back into point order.
+    let middle = tmp.path().join("middle");
+    fs::create_dir(&middle).unwrap();
+    let mut complete = tag.clone();
+    for (i, l) in lines.iter().enumerate() {
+        complete.push_str(&if i == 101 {
+            format!("00000000 {l}\n")
+        } else {
+            protected(l)
+        });
+    }
+    fs::write(middle.join("results.csv.partial"), &complete).unwrap();
+    let out = ok(&["run", s(&study), "--out", s(&middle), "--resume"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("90 of 130 points already evaluated"), "{err}");
+    assert!(err.contains("79 rows of incomplete blocks"), "{err}");
+    assert_eq!(files(&middle), files(&whole));
+
     // The checkpointed rows are taken as they are, not evaluated again: a changed value in
     // one of them, with its checksum, survives into results.csv ...
     let row = lines[2];
