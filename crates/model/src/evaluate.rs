@@ -539,7 +539,147 @@ pub fn evaluate(
     model: ModelKind,
     settings: &Settings,
 ) -> Result<Evaluation, ModelError> {
-    iterate(params, control, model, settings, None).map(|(e, _)| e)
+    iterate(params, control, model, settings, None, None).map(|(e, _)| e)
+}
+
+/// How far the design of a [`WarmStart`] may be from the point it starts: the largest
+/// relative difference `|a - b| / max(|a|, |b|)` over the parameters the iteration depends
+/// on (for passive control every parameter but the weights). On the shipped studies and on
+/// finer sweeps of speed, weights, roughness and the ISO comfort weight, every start within
+/// 0.32 ended within 1e-9 of the cold start's result, while from 0.32 on some reached
+/// another fixed point, the iteration limit or an unstable system; 0.25 keeps a margin and
+/// admits sweeps of 40 values over four decades (steps of 21%). Where the iteration
+/// contracts slowly (alpha = 0.05 with n = 3) the two results can differ by up to 1e-7,
+/// the accuracy that the tolerance on the change then gives.
+pub const NEAR: f64 = 0.25;
+
+/// Where an iteration starts, taken from a neighbouring design's fixed point (continuation
+/// along a sweep): its equivalent coefficients and, for active control, its Riccati
+/// solution, instead of the linear passive start.
+#[derive(Debug, Clone)]
+pub struct WarmStart {
+    control: Control,
+    model: ModelKind,
+    comfort: Comfort,
+    regime: Regime,
+    /// The parameters of the design the start was taken from.
+    params: Params,
+    pub equivalent: Equivalent,
+    pub riccati: Option<DMatrix<f64>>,
+}
+
+impl WarmStart {
+    /// The fixed point of a converged evaluation (`None` for one that did not converge).
+    pub fn of(e: &Evaluation) -> Option<WarmStart> {
+        e.report.converged().then(|| WarmStart {
+            control: e.control,
+            model: e.model,
+            comfort: e.params.weights.comfort,
+            regime: Regime::of(&e.params),
+            params: e.params,
+            equivalent: e.equivalent,
+            riccati: e.riccati.clone(),
+        })
+    }
+
+    /// The coefficients extrapolated linearly from `previous` through `self` (the next
+    /// point of an evenly spaced sweep), `self`'s Riccati solution; `self` where `previous`
+    /// would not start `self`'s point ([`evaluate_from`]), the two designs are the same (the
+    /// coefficients then differ by rounding alone) or a coefficient would change sign.
+    pub fn extrapolated(&self, previous: &WarmStart) -> WarmStart {
+        let fits = previous.fits(&self.params, self.control, self.model, self.regime)
+            && design(&previous.params, self.control) != design(&self.params, self.control);
+        let (a, b) = (&previous.equivalent, &self.equivalent);
+        let next = |x: f64, y: f64| 2.0 * y - x;
+        let e = Equivalent {
+            c_eq: next(a.c_eq, b.c_eq),
+            c_h: next(a.c_h, b.c_h),
+            k_h: next(a.k_h, b.k_h),
+        };
+        let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
+        let mut out = self.clone();
+        if fits && same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h) {
+            out.equivalent = e;
+        }
+        out
+    }
+
+    /// Whether this start may start the point `p` (the parameters the iteration uses) of
+    /// `control`, `model` and `regime`: the same control, model, regime and comfort
+    /// measure, the designs within [`NEAR`], and both Bouc-Wen elements dissipative.
+    fn fits(&self, p: &Params, control: Control, model: ModelKind, regime: Regime) -> bool {
+        self.control == control
+            && self.model == model
+            && self.regime == regime
+            && self.comfort == p.weights.comfort
+            && continues(p, regime)
+            && continues(&self.params, regime)
+            && near(&self.params, p, control)
+    }
+}
+
+/// Whether a point of `regime` may start from a neighbour's fixed point: its hysteretic
+/// state does not iterate, or its Bouc-Wen element is dissipative (`|eta| <= gamma`, the
+/// classical condition). Where it is not, the iteration can have several fixed points: on
+/// sweeps of speed and rho2 at eta = 10 to 20 000 gamma, several percent of the starts
+/// from a neighbour only a few percent away ended at another fixed point (the control
+/// effort up to twice the cold start's) or at the iteration limit.
+fn continues(p: &Params, regime: Regime) -> bool {
+    matches!(regime, Regime::Linear | Regime::Decoupled)
+        || p.hysteresis.eta.abs() <= p.hysteresis.gamma
+}
+
+/// Whether the designs `a` and `b` of `control` differ by at most [`NEAR`] in every
+/// parameter the iteration depends on (a passive design's does not depend on the weights).
+fn near(a: &Params, b: &Params, control: Control) -> bool {
+    let (a, b) = (design(a, control), design(b, control));
+    crate::params::PARAMETERS.iter().all(|k| {
+        let (x, y) = (k.get(&a), k.get(&b));
+        x == y || (x - y).abs() <= NEAR * x.abs().max(y.abs())
+    })
+}
+
+/// The parameters the iteration of `control` depends on: `p`, with the default weights for
+/// passive control.
+fn design(p: &Params, control: Control) -> Params {
+    let mut d = *p;
+    if control == Control::Passive {
+        d.weights = Params::default().weights;
+    }
+    d
+}
+
+/// [`evaluate`] from `start` (see [`WarmStart`]), to the same tolerance and with a deciding
+/// exact pass, so that the result agrees with [`evaluate`]'s to that tolerance. A start
+/// that does not fit (another control, model, regime or comfort measure, a design farther
+/// than [`NEAR`], a Bouc-Wen element that is not dissipative) is ignored, and a point
+/// whose warm-started iteration does not converge is evaluated again from the cold start:
+/// the result is then [`evaluate`]'s.
+///
+/// # Errors
+///
+/// As [`evaluate`].
+pub fn evaluate_from(
+    params: &Params,
+    control: Control,
+    model: ModelKind,
+    settings: &Settings,
+    start: Option<&WarmStart>,
+) -> Result<Evaluation, ModelError> {
+    let base = match model {
+        ModelKind::Linear => params.linear(),
+        ModelKind::Nonlinear => *params,
+    };
+    let regime = Regime::of(&base);
+    let start = start.filter(|s| s.fits(&base, control, model, regime));
+    if start.is_some() {
+        if let Ok((e, _)) = iterate(params, control, model, settings, None, start) {
+            if e.report.converged() {
+                return Ok(e);
+            }
+        }
+    }
+    evaluate(params, control, model, settings)
 }
 
 /// The constrained optimal controller of a design point ([`crate::constrained`]): the
@@ -600,6 +740,7 @@ pub fn evaluate_constrained(
         model,
         settings,
         Some((limits, method)),
+        None,
     )?;
     let multipliers = multipliers.expect("an active design with limits has multipliers");
     let m = &evaluation.metrics;
@@ -983,13 +1124,15 @@ fn sdp_pass(
 const REFERENCE_FAR: f64 = 2.0;
 const REFERENCE_FLOOR: f64 = 1e-2;
 
-/// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`].
+/// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`]; from
+/// `from` (a start that fits, see [`evaluate_from`]) instead of the linear passive start.
 fn iterate(
     params: &Params,
     control: Control,
     model: ModelKind,
     settings: &Settings,
     design: Option<(&Limits, Method)>,
+    from: Option<&WarmStart>,
 ) -> Result<(Evaluation, Option<Multipliers>), ModelError> {
     params.validate(control)?;
     settings.validate()?;
@@ -1003,7 +1146,10 @@ fn iterate(
     let regime = Regime::of(&p);
     // D Q_w D', the same for the start and every pass.
     let noise = System::noise_of(&p);
-    let mut eq = start(&p, regime, &noise)?;
+    let mut eq = match from {
+        Some(n) => n.equivalent,
+        None => start(&p, regime, &noise)?,
+    };
 
     // The direct kernel solves the Newton steps' Lyapunov equations and the closed loop's
     // covariance where it certifies the loop stable (the Schur path where it does not).
@@ -1012,7 +1158,7 @@ fn iterate(
         ..CareSettings::default()
     };
     let mut history = Vec::new();
-    let mut riccati: Option<DMatrix<f64>> = None;
+    let mut riccati: Option<DMatrix<f64>> = from.and_then(|n| n.riccati.clone());
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
     let mut accelerator = Anderson::new(&eq);
