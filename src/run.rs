@@ -20,7 +20,7 @@ use rayon::prelude::*;
 use ridelab_report::{render_html, render_png};
 use ridelab_study::{
     checkpoint, evaluate_block, figure_data_csv, parse, write_rows, write_table, AxisValues,
-    Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, BLOCK, VERSION,
+    Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
 };
 use sha2::{Digest, Sha256};
 
@@ -37,8 +37,9 @@ pub struct RunArgs {
     /// Output directory [default: reports/<study name>/].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Evaluate only shard I of N (1 <= I <= N): the blocks of 40 points whose index is I-1
-    /// modulo N. Combine the shard directories with `ridelab merge`.
+    /// Evaluate only shard I of N (1 <= I <= N): the blocks of the study's block size
+    /// (`[sweep] block`, default 40 points) whose index is I-1 modulo N, so N is at most the
+    /// number of blocks. Combine the shard directories with `ridelab merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
     /// Continue an interrupted run in the same output directory: evaluate only the points
@@ -137,6 +138,19 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
         };
         s.push_str(&format!("  {:<26} {desc}\n", a.key));
     }
+    s.push_str(&format!(
+        "blocks       {} of {} point{} (`[sweep] block` = {}: {}); --shard I/N up to N = {}\n",
+        plan.blocks(),
+        plan.block_size(),
+        if plan.block_size() == 1 { "" } else { "s" },
+        plan.block_size(),
+        if plan.block_size() == 1 {
+            "every point from the cold start"
+        } else {
+            "continuation inside each"
+        },
+        plan.blocks()
+    ));
     let cases: Vec<String> = study.cases.iter().map(|c| c.name()).collect();
     s.push_str(&format!("cases        {}\n", cases.join(", ")));
     s.push_str(&format!(
@@ -316,7 +330,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let study = &loaded.study;
     let plan = study.plan();
     let shard = match &args.shard {
-        Some(s) => Shard::parse(s, plan.len()).map_err(|e| anyhow!(e))?,
+        Some(s) => Shard::parse(s, plan.len(), plan.block_size()).map_err(|e| anyhow!(e))?,
         None => Shard::ALL,
     };
     let dir = args
@@ -381,10 +395,10 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
 
     // Whole blocks: a resume keeps a block whole or not at all.
     let todo: Vec<usize> = shard
-        .blocks(plan.len())
+        .blocks(plan.len(), plan.block_size())
         .filter(|&b| plan.block(b).any(|p| !done[p]))
         .collect();
-    let selected = shard.len(plan.len());
+    let selected = shard.len(plan.len(), plan.block_size());
     let remaining: usize = todo.iter().map(|&b| plan.block(b).len()).sum();
     let mut progress = Progress::new(selected, selected - remaining);
     if !todo.is_empty() {
@@ -455,7 +469,7 @@ fn resume(
     ck: &mut CheckpointWriter,
 ) -> Result<()> {
     let study = &loaded.study;
-    let selected = shard.len(plan.len());
+    let selected = shard.len(plan.len(), plan.block_size());
     let path = dir.join(checkpoint::CHECKPOINT);
     let file = path.display().to_string();
     let (reader, protected, source) = match fs::File::open(&path) {
@@ -703,13 +717,13 @@ fn read_shard_dir(dir: &Path) -> Result<ShardDir> {
         );
     }
     let mut loaded = load(&dir.join("study.toml"))?;
-    let points = loaded.study.plan().len();
+    let plan = loaded.study.plan();
+    let (points, block, blocks) = (plan.len(), plan.block_size(), plan.blocks());
     let shard = manifest.shard();
-    let blocks = points.div_ceil(BLOCK);
     if !(1..=shard.count).contains(&shard.index) || shard.count > blocks {
         bail!(
             "{}: shard {shard} is not a shard of a study of {points} points ({blocks} block(s) \
-             of {BLOCK})",
+             of `[sweep] block` = {block} points)",
             mpath.display()
         );
     }
@@ -873,7 +887,7 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
     if let Some(p) = done.iter().position(|d| !d) {
         bail!(
             "point {p} is missing or incomplete in shard {}; rerun that shard",
-            Shard::of(p, n)
+            Shard::of(p, n, plan.block_size())
         );
     }
 

@@ -411,6 +411,61 @@ fn shards_merge_into_the_unsharded_run() {
 }
 
 #[test]
+fn blocks_of_one_point_shard_up_to_one_point_a_shard() {
+    // `[sweep] block = 1` (every point cold): a study of 10 points cut into 10 shards, one
+    // point each, merges into the unsharded run's bytes; 11 shards are refused.
+    let tmp = tempfile::tempdir().unwrap();
+    let study = tmp.path().join("cold.toml");
+    let text = SMALL
+        .replace("mode = \"grid\"", "mode = \"grid\"\nblock = 1")
+        .replace("values = [1e2, 1e3, 1e4]", "values = [1e3]");
+    fs::write(&study, text).unwrap();
+    let check = String::from_utf8(ok(&["check", s(&study)]).stdout).unwrap();
+    assert!(
+        check.contains("10 points")
+            && check.contains("blocks       10 of 1 point (`[sweep] block` = 1"),
+        "{check}"
+    );
+    let whole = tmp.path().join("whole");
+    ok(&["run", s(&study), "--out", s(&whole)]);
+    let dirs: Vec<PathBuf> = (1..=10)
+        .map(|i| {
+            let dir = tmp.path().join(format!("s{i}"));
+            ok(&[
+                "run",
+                s(&study),
+                "--shard",
+                &format!("{i}/10"),
+                "--out",
+                s(&dir),
+            ]);
+            let (_, rows) = table(&dir.join("results.csv"));
+            let points: Vec<usize> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+            assert_eq!(points, [i - 1; 2], "shard {i}/10 is point {}", i - 1);
+            dir
+        })
+        .collect();
+    let merged = tmp.path().join("merged");
+    let mut args = vec!["merge"];
+    args.extend(dirs.iter().rev().map(|d| s(d)));
+    args.extend(["--out", s(&merged)]);
+    ok(&args);
+    assert_eq!(files(&merged), files(&whole));
+    let err = fails(&[
+        "run",
+        s(&study),
+        "--shard",
+        "1/11",
+        "--out",
+        s(&tmp.path().join("x")),
+    ]);
+    assert!(
+        err.contains("10 block(s) (10 points in blocks of `[sweep] block` = 1)"),
+        "{err}"
+    );
+}
+
+#[test]
 fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     let tmp = tempfile::tempdir().unwrap();
     let study = blocks_study(tmp.path());
@@ -975,7 +1030,9 @@ fn tampered_or_impossible_shards_are_refused_without_a_panic() {
         fs::write(&manifest, m.replace(from, to)).unwrap();
         let err = fails(&["merge", s(&dirs[0]), s(&dirs[1]), "--out", &out]);
         assert!(
-            err.contains("is not a shard of a study of 130 points (4 block(s) of 40)"),
+            err.contains(
+                "is not a shard of a study of 130 points (4 block(s) of `[sweep] block` = 40 points)"
+            ),
             "{err}"
         );
     }
@@ -987,7 +1044,7 @@ fn tampered_or_impossible_shards_are_refused_without_a_panic() {
     // More shards than blocks: a shard would have no work.
     let err = fails(&["run", s(&study), "--shard", "1/5", "--out", &out]);
     assert!(
-        err.contains("4 block(s) of 40 points (130 points)"),
+        err.contains("4 block(s) (130 points in blocks of `[sweep] block` = 40)"),
         "{err}"
     );
     let four = tmp.path().join("four");

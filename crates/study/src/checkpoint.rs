@@ -7,7 +7,7 @@
 //! 1c291ca3 0,5,passive,nonlinear,...
 //! ```
 //!
-//! A run appends the rows of whole blocks of points ([`BLOCK`]); a resume keeps the blocks
+//! A run appends the rows of whole blocks of points ([`Plan::block`]); a resume keeps the blocks
 //! whose every row is intact (a line cut short by a kill, a damaged or edited line fails
 //! its checksum, and the block it belongs to is evaluated again from its first point, as
 //! an uninterrupted run evaluates it). The rows of a checkpoint are sorted by point within
@@ -17,7 +17,7 @@ use std::io::BufRead;
 
 use crate::manifest::VERSION;
 use crate::results::read_rows_from_line;
-use crate::study::{Plan, Shard, Study, BLOCK};
+use crate::study::{Plan, Shard, Study};
 use crate::{Row, StudyError};
 
 /// The file name of the checkpoint in the output directory.
@@ -185,7 +185,7 @@ pub fn check_tag(
 
 /// Reads the rows of a checkpoint after its tag line (with `protected`; otherwise of a
 /// results.csv after its header) and calls `keep` with the rows of each point of the whole
-/// blocks ([`BLOCK`]) of `shard` (every point of the block in order, each with every case
+/// blocks ([`Plan::block`]) of `shard` (every point of the block in order, each with every case
 /// in study order and every line intact) and their lines as read, each point once. A block
 /// that lacks a point or a row is left out whole: its points are evaluated again from the
 /// block's first, so that they continue from the same points as in an uninterrupted run.
@@ -241,9 +241,9 @@ pub fn scan<R: BufRead>(
         };
         let whole = rows.len() == study.cases.len()
             && rows.iter().zip(&study.cases).all(|(r, c)| r.case == *c)
-            && shard.contains(point)
+            && shard.contains(point, plan.block_size())
             && !done[point];
-        let index = point / BLOCK;
+        let index = plan.block_of(point);
         if pending.as_ref().is_some_and(|b| b.index != index) {
             flush(pending.take(), scan, done)?;
         }
@@ -255,7 +255,7 @@ pub fn scan<R: BufRead>(
         });
         block.rows += rows.len();
         // Only the block's points in order, each once, make it whole.
-        if block.broken || !whole || point != index * BLOCK + block.points.len() {
+        if block.broken || !whole || point != plan.block(index).start + block.points.len() {
             block.broken = true;
             block.points.clear();
         } else {

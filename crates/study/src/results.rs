@@ -8,7 +8,7 @@ use std::ops::Range;
 use rayon::prelude::*;
 use ridelab_model::{evaluate_from, Params, WarmStart};
 
-use crate::study::{Case, MonteCarlo, Plan, Study, BLOCK};
+use crate::study::{Case, MonteCarlo, Plan, Study};
 use crate::StudyError;
 
 /// The numeric results of one evaluation, in column order: the names of
@@ -296,17 +296,18 @@ impl Row {
 }
 
 /// Evaluates every case at point `i` of the plan from the cold start: the rows a run writes
-/// for the first point of a block ([`evaluate_block`]); elsewhere they agree with the run's
-/// to the iteration's tolerance.
+/// for the first point of a block ([`evaluate_block`]), so for every point of a study with
+/// `[sweep] block = 1`; elsewhere they agree with the run's to the iteration's tolerance.
 pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
     evaluate_run(study, plan, i..i + 1)
 }
 
-/// Evaluates every case at the points of block `b` of the plan ([`BLOCK`]), in order: each
-/// case's evaluation starts from the same case's at the point before (its coefficients
-/// extrapolated from the two points before) where [`evaluate_from`] admits that start, the
-/// block's first point and a point after one that did not converge from the cold start.
-/// These are the rows a run writes for the block, cases in study order.
+/// Evaluates every case at the points of block `b` of the plan ([`Plan::block`], of the
+/// study's `[sweep] block` points), in order: each case's evaluation starts from the same
+/// case's at the point before (its coefficients extrapolated from the two points before)
+/// where [`evaluate_from`] admits that start, from the cold start at the block's first
+/// point and at a point after one that did not converge. These are the rows a run writes
+/// for the block, cases in study order.
 pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
     evaluate_run(study, plan, plan.block(b))
 }
@@ -456,13 +457,13 @@ fn simulate_row(
 pub fn evaluate_points(study: &Study, plan: &Plan, points: &[usize]) -> Vec<Row> {
     let mut ends: BTreeMap<usize, usize> = BTreeMap::new();
     for &p in points {
-        let end = ends.entry(p / BLOCK).or_insert(p);
+        let end = ends.entry(plan.block_of(p)).or_insert(p);
         *end = (*end).max(p);
     }
     let ends: Vec<(usize, usize)> = ends.into_iter().collect();
     let blocks: BTreeMap<usize, Vec<Row>> = ends
         .par_iter()
-        .map(|&(b, last)| (b, evaluate_run(study, plan, b * BLOCK..last + 1)))
+        .map(|&(b, last)| (b, evaluate_run(study, plan, plan.block(b).start..last + 1)))
         .collect::<Vec<_>>()
         .into_iter()
         .collect();
@@ -470,8 +471,9 @@ pub fn evaluate_points(study: &Study, plan: &Plan, points: &[usize]) -> Vec<Row>
     points
         .iter()
         .flat_map(|&p| {
-            let at = (p % BLOCK) * cases;
-            blocks[&(p / BLOCK)][at..at + cases].iter().cloned()
+            let b = plan.block_of(p);
+            let at = (p - plan.block(b).start) * cases;
+            blocks[&b][at..at + cases].iter().cloned()
         })
         .collect()
 }

@@ -11,7 +11,7 @@ use toml::Spanned;
 use crate::error::Source;
 use crate::study::{
     Axis, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, MonteCarlo, Study, Sweep,
-    MAX_EVALUATIONS,
+    DEFAULT_BLOCK, MAX_EVALUATIONS,
 };
 use crate::{column_label, is_metric, StudyError};
 
@@ -220,6 +220,7 @@ struct SettingsSpec {
 struct SweepSpec {
     mode: Option<Spanned<String>>,
     samples: Option<Spanned<i64>>,
+    block: Option<Spanned<i64>>,
     #[serde(default, deserialize_with = "axis_list")]
     axis: Vec<AxisSpec>,
 }
@@ -452,6 +453,7 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
             mode: Mode::Grid,
             axes: Vec::new(),
             samples: 0,
+            block: DEFAULT_BLOCK,
         },
         Some(s) => convert_sweep(src, &base, s)?,
     };
@@ -999,6 +1001,24 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
         }
         (None, false) => 0,
     };
+    // A block of more points than any plan holds is one block, as MAX_EVALUATIONS is.
+    let block = match &s.block {
+        None => DEFAULT_BLOCK,
+        Some(n) => {
+            let v = *n.get_ref();
+            if !(1..=MAX_EVALUATIONS as i64).contains(&v) {
+                return Err(src.error(
+                    n.span().start,
+                    format!(
+                        "`sweep.block` = {v}: expected a positive integer, the points per \
+                         continuation block (at most {MAX_EVALUATIONS}; 1 evaluates every \
+                         point from the cold start)"
+                    ),
+                ));
+            }
+            v as usize
+        }
+    };
     let mut axes: Vec<Axis> = Vec::new();
     for a in &s.axis {
         let key = known_key(src, "sweep.axis.key", &a.key)?;
@@ -1055,6 +1075,7 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
         mode,
         axes,
         samples,
+        block,
     })
 }
 

@@ -231,6 +231,9 @@ pub struct Sweep {
     pub axes: Vec<Axis>,
     /// The number of samples of a sampled mode.
     pub samples: usize,
+    /// The points per continuation block (`[sweep] block`, [`DEFAULT_BLOCK`] unless the
+    /// study file sets it): see [`Plan::block_size`].
+    pub block: usize,
 }
 
 /// The points a sweep expands to: `len()` rows of one value per axis, computed on demand
@@ -240,6 +243,8 @@ pub struct Sweep {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
     len: usize,
+    /// Points per block, at least 1.
+    block: usize,
     source: Source,
 }
 
@@ -330,32 +335,53 @@ impl Plan {
     }
 }
 
-/// The points of a plan are evaluated in blocks of this many consecutive points (block `b`
-/// holds points `b * BLOCK ..`, the last block the rest): inside a block each point starts
-/// from its predecessor's fixed point where [`ridelab_model::evaluate_from`] admits it, and
-/// a block's first point starts cold. The blocks are fixed by the plan alone, so a point's
-/// result does not depend on the thread or shard count; shards take whole blocks. On
-/// throughput.toml's grid a point takes 3.87 passes in blocks of 40 and of 256 alike, 3.90
-/// in blocks of 32, 3.94 in blocks of 16 and 4.99 cold; a block of 40 is a few milliseconds
-/// of work, small enough to share among threads and shards (a plan of `len` points has at
-/// most `len / 40`, rounded up, shards).
-pub const BLOCK: usize = 40;
+/// The points per continuation block of a study that does not set `[sweep] block`.
+///
+/// The points of a plan are evaluated in blocks of [`Plan::block_size`] consecutive points
+/// (block `b` holds points `b * size ..`, the last block the rest): inside a block each
+/// point starts from its predecessor's fixed point where [`ridelab_model::evaluate_from`]
+/// admits it, and a block's first point starts cold. The blocks are fixed by the study file
+/// alone, so a point's result does not depend on the thread or shard count; shards take
+/// whole blocks. On throughput.toml's grid a point takes 3.87 passes in blocks of 40 and of
+/// 256 alike, 3.90 in blocks of 32, 3.94 in blocks of 16 and 4.99 cold; a block of 40 is a
+/// few milliseconds of work, small enough to share among threads and shards (in blocks of
+/// 40 a plan of `len` points has at most `len / 40`, rounded up, shards). A study whose
+/// points are expensive for another reason (every point simulated by Monte Carlo, where
+/// continuation saves nothing) sets `block = 1`: every point cold, exactly as
+/// [`ridelab_model::evaluate`], and up to one shard a point.
+pub const DEFAULT_BLOCK: usize = 40;
 
 impl Plan {
-    /// The number of blocks of [`BLOCK`] points.
+    /// The points per block (`[sweep] block`, at least 1; 1 is every point cold).
+    pub fn block_size(&self) -> usize {
+        self.block
+    }
+
+    /// The number of blocks of [`Plan::block_size`] points.
     pub fn blocks(&self) -> usize {
-        self.len.div_ceil(BLOCK)
+        self.len.div_ceil(self.block)
     }
 
     /// The points of block `b`, in increasing order.
     pub fn block(&self, b: usize) -> std::ops::Range<usize> {
-        (b * BLOCK).min(self.len)..((b + 1) * BLOCK).min(self.len)
+        block_range(b, self.len, self.block)
+    }
+
+    /// The block that point `p` lies in.
+    pub fn block_of(&self, p: usize) -> usize {
+        p / self.block
     }
 }
 
-/// Part `index` of `count` (1-based) of a plan: the points of the blocks ([`BLOCK`]) whose
-/// index is `index - 1` modulo `count`. Shards of one plan are disjoint and together hold
-/// every point once.
+/// The points of block `b` of a plan of `len` points in blocks of `block`.
+fn block_range(b: usize, len: usize, block: usize) -> std::ops::Range<usize> {
+    b.saturating_mul(block).min(len)..(b + 1).saturating_mul(block).min(len)
+}
+
+/// Part `index` of `count` (1-based) of a plan: the points of the blocks
+/// ([`Plan::block_size`] points each) whose index is `index - 1` modulo `count`. Shards of
+/// one plan are disjoint and together hold every point once. The methods that place points
+/// take the plan's block size, `block` (at least 1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Shard {
     pub index: usize,
@@ -366,23 +392,24 @@ impl Shard {
     /// The whole plan as one shard.
     pub const ALL: Shard = Shard { index: 1, count: 1 };
 
-    /// `I/N` with 1 <= I <= N <= the number of blocks of a plan of `points` points (every
-    /// shard has work).
+    /// `I/N` with 1 <= I <= N <= the number of blocks of `block` points of a plan of
+    /// `points` points (every shard has work).
     ///
     /// # Errors
     ///
     /// A message naming the text and what was expected.
-    pub fn parse(s: &str, points: usize) -> Result<Shard, String> {
+    pub fn parse(s: &str, points: usize, block: usize) -> Result<Shard, String> {
         let parsed = s
             .split_once('/')
             .and_then(|(i, n)| Some((i.trim().parse().ok()?, n.trim().parse().ok()?)));
         match parsed {
             Some((index, count)) if count >= 1 && (1..=count).contains(&index) => {
-                let blocks = points.div_ceil(BLOCK);
+                let blocks = points.div_ceil(block);
                 if count > blocks {
                     return Err(format!(
                         "`--shard {s}`: N = {count} is more than the study's {blocks} block(s) \
-                         of {BLOCK} points ({points} points); use at most {blocks} shard(s)"
+                         ({points} points in blocks of `[sweep] block` = {block}); use at most \
+                         {blocks} shard(s)"
                     ));
                 }
                 Ok(Shard { index, count })
@@ -393,41 +420,43 @@ impl Shard {
         }
     }
 
-    /// Whether point `p` belongs to this shard.
-    pub fn contains(self, p: usize) -> bool {
-        (p / BLOCK) % self.count == self.index - 1
+    /// Whether point `p` belongs to this shard (blocks of `block` points).
+    pub fn contains(self, p: usize, block: usize) -> bool {
+        (p / block) % self.count == self.index - 1
     }
 
-    /// The shard that point `p` belongs to among `count` shards.
-    pub fn of(p: usize, count: usize) -> Shard {
+    /// The shard that point `p` belongs to among `count` shards (blocks of `block` points).
+    pub fn of(p: usize, count: usize, block: usize) -> Shard {
         Shard {
-            index: (p / BLOCK) % count + 1,
+            index: (p / block) % count + 1,
             count,
         }
     }
 
-    /// The blocks of this shard of a plan of `len` points, in increasing order.
-    pub fn blocks(self, len: usize) -> impl Iterator<Item = usize> + Clone {
-        (self.index - 1..len.div_ceil(BLOCK)).step_by(self.count)
+    /// The blocks of this shard of a plan of `len` points in blocks of `block`, in
+    /// increasing order.
+    pub fn blocks(self, len: usize, block: usize) -> impl Iterator<Item = usize> + Clone {
+        (self.index - 1..len.div_ceil(block)).step_by(self.count)
     }
 
-    /// The points of this shard of a plan of `len` points, in increasing order.
-    pub fn points(self, len: usize) -> impl Iterator<Item = usize> + Clone {
-        self.blocks(len)
-            .flat_map(move |b| b * BLOCK..((b + 1) * BLOCK).min(len))
+    /// The points of this shard of a plan of `len` points in blocks of `block`, in
+    /// increasing order.
+    pub fn points(self, len: usize, block: usize) -> impl Iterator<Item = usize> + Clone {
+        self.blocks(len, block)
+            .flat_map(move |b| block_range(b, len, block))
     }
 
-    /// The number of points of this shard of a plan of `len` points.
-    pub fn len(self, len: usize) -> usize {
-        let blocks = len.div_ceil(BLOCK);
+    /// The number of points of this shard of a plan of `len` points in blocks of `block`.
+    pub fn len(self, len: usize, block: usize) -> usize {
+        let blocks = len.div_ceil(block);
         let mine = (blocks + self.count - self.index) / self.count;
         // Every block of the shard is whole but possibly the plan's last.
         let short = if blocks > 0 && (blocks - 1) % self.count == self.index - 1 {
-            blocks * BLOCK - len
+            blocks * block - len
         } else {
             0
         };
-        mine * BLOCK - short
+        mine * block - short
     }
 
     /// Whether this is the whole plan.
@@ -518,6 +547,7 @@ impl Sweep {
         if self.axes.is_empty() {
             return Plan {
                 len: 1,
+                block: self.block.max(1),
                 source: Source::Base,
             };
         }
@@ -556,7 +586,11 @@ impl Sweep {
                 }
             }
         };
-        Plan { len, source }
+        Plan {
+            len,
+            block: self.block.max(1),
+            source,
+        }
     }
 }
 

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 use ridelab_study::{
     checkpoint, pareto, parse, write_rows, Case, Collector, Drawn, Row, Shard, ShardSetError,
-    BLOCK, METRICS,
+    DEFAULT_BLOCK, METRICS,
 };
 
 /// The eager expansion of a sampled sweep as ridelab 0.1.0 computed it before plans were
@@ -301,32 +301,45 @@ fn a_tag_names_what_it_belongs_to() {
 
 #[test]
 fn shards_partition_a_plan_into_whole_blocks() {
-    for len in [1, 2, BLOCK - 1, BLOCK, BLOCK + 1, 7 * BLOCK, 9 * BLOCK + 13] {
-        let blocks = len.div_ceil(BLOCK);
-        for count in 1..=blocks.min(9) {
-            let mut seen = vec![0; len];
-            for index in 1..=count {
-                let s = Shard { index, count };
-                let points: Vec<usize> = s.points(len).collect();
-                assert_eq!(points.len(), s.len(len));
-                assert!(
-                    points.windows(2).all(|w| w[0] < w[1]),
-                    "in increasing order"
-                );
-                let mine: Vec<usize> = s.blocks(len).collect();
-                assert_eq!(mine.first(), Some(&(index - 1)), "every shard has work");
-                let from_blocks: Vec<usize> = mine
-                    .iter()
-                    .flat_map(|&b| b * BLOCK..((b + 1) * BLOCK).min(len))
-                    .collect();
-                assert_eq!(points, from_blocks, "whole blocks");
-                for p in points {
-                    assert!(s.contains(p));
-                    assert_eq!(Shard::of(p, count), s);
-                    seen[p] += 1;
+    for block in [1, 3, DEFAULT_BLOCK] {
+        for len in [
+            1,
+            2,
+            DEFAULT_BLOCK - 1,
+            DEFAULT_BLOCK,
+            DEFAULT_BLOCK + 1,
+            7 * DEFAULT_BLOCK,
+            9 * DEFAULT_BLOCK + 13,
+        ] {
+            let blocks = len.div_ceil(block);
+            for count in (1..=blocks.min(9)).chain([blocks]) {
+                let mut seen = vec![0; len];
+                for index in 1..=count {
+                    let s = Shard { index, count };
+                    let points: Vec<usize> = s.points(len, block).collect();
+                    assert_eq!(points.len(), s.len(len, block));
+                    assert!(
+                        points.windows(2).all(|w| w[0] < w[1]),
+                        "in increasing order"
+                    );
+                    let mine: Vec<usize> = s.blocks(len, block).collect();
+                    assert_eq!(mine.first(), Some(&(index - 1)), "every shard has work");
+                    let from_blocks: Vec<usize> = mine
+                        .iter()
+                        .flat_map(|&b| b * block..((b + 1) * block).min(len))
+                        .collect();
+                    assert_eq!(points, from_blocks, "whole blocks");
+                    for p in points {
+                        assert!(s.contains(p, block));
+                        assert_eq!(Shard::of(p, count, block), s);
+                        seen[p] += 1;
+                    }
                 }
+                assert!(
+                    seen.iter().all(|&n| n == 1),
+                    "{len} in {count} (blocks of {block})"
+                );
             }
-            assert!(seen.iter().all(|&n| n == 1), "{len} in {count}");
         }
     }
     let sh = |index, count| Shard { index, count };
@@ -343,15 +356,25 @@ fn shards_partition_a_plan_into_whole_blocks() {
         Shard::check_set(&[sh(2, 4)]),
         Err(ShardSetError::Missing(vec![1, 3, 4]))
     );
-    assert!(Shard::parse("3/8", 8 * BLOCK).is_ok());
-    assert!(Shard::parse("3/8", 7 * BLOCK + 1).is_ok());
+    const B: usize = DEFAULT_BLOCK;
+    assert!(Shard::parse("3/8", 8 * B, B).is_ok());
+    assert!(Shard::parse("3/8", 7 * B + 1, B).is_ok());
     for bad in ["0/3", "4/3", "x", "1/9"] {
-        assert!(Shard::parse(bad, 8 * BLOCK).is_err(), "{bad}");
+        assert!(Shard::parse(bad, 8 * B, B).is_err(), "{bad}");
     }
     // More shards than blocks would leave a shard without work.
-    let err = Shard::parse("2/2", BLOCK).unwrap_err();
+    let err = Shard::parse("2/2", B, B).unwrap_err();
     assert!(
-        err.contains(&format!("1 block(s) of {BLOCK} points")),
+        err.contains(&format!(
+            "1 block(s) ({B} points in blocks of `[sweep] block` = {B})"
+        )),
+        "{err}"
+    );
+    // With blocks of one point (`[sweep] block = 1`), as many shards as points.
+    assert!(Shard::parse("48/48", 48, 1).is_ok());
+    let err = Shard::parse("1/49", 48, 1).unwrap_err();
+    assert!(
+        err.contains("48 block(s) (48 points in blocks of `[sweep] block` = 1)"),
         "{err}"
     );
 }
@@ -360,6 +383,8 @@ fn shards_partition_a_plan_into_whole_blocks() {
 fn scan_keeps_whole_blocks_and_names_the_line_of_a_row_of_another_plan() {
     let study = parse("c.toml", FIGURES).unwrap();
     let plan = study.plan();
+    const BLOCK: usize = DEFAULT_BLOCK;
+    assert_eq!(plan.block_size(), BLOCK);
     assert!(plan.len() > 3 * BLOCK);
     let rows = fake_rows(&study, 4);
     let csv = write_rows(&rows[..3 * BLOCK * 2]); // blocks 0, 1 and 2, two cases a point
@@ -437,6 +462,61 @@ fn scan_keeps_whole_blocks_and_names_the_line_of_a_row_of_another_plan() {
         err.contains("line 7") && err.contains("differ from the plan"),
         "{err}"
     );
+}
+
+#[test]
+fn with_blocks_of_one_point_a_scan_keeps_every_whole_point() {
+    // `[sweep] block = 1`: a damaged row costs its own point only, a checkpoint cut inside
+    // a point keeps every point before it, and a shard holds every N-th point.
+    let text = FIGURES.replacen("[[sweep.axis]]", "[sweep]\nblock = 1\n[[sweep.axis]]", 1);
+    let study = parse("c.toml", &text).unwrap();
+    let plan = study.plan();
+    assert_eq!((plan.block_size(), plan.blocks()), (1, plan.len()));
+    let rows = fake_rows(&study, 5);
+    let mut lines = Vec::new();
+    checkpoint::protect(&write_rows(&rows[..100 * 2]), &mut lines);
+    let text = String::from_utf8(lines).unwrap();
+    let all: Vec<&str> = text.split_inclusive('\n').collect();
+    let run = |body: String, shard: Shard| {
+        let mut done = vec![false; plan.len()];
+        let mut kept = Vec::new();
+        let scan = checkpoint::scan(
+            &study,
+            &plan,
+            shard,
+            checkpoint::Lines {
+                file: "ck",
+                protected: true,
+                reader: body.as_bytes(),
+            },
+            &mut done,
+            |rows, _| {
+                kept.push(rows[0].point);
+                Ok(())
+            },
+        )
+        .unwrap();
+        (scan, kept)
+    };
+    let mut damaged = all.clone();
+    damaged[83] = "00000000 garbage\n";
+    let (scan, kept) = run(damaged.concat(), Shard::ALL);
+    let expected: Vec<usize> = (0..100).filter(|&p| p != 41).collect();
+    assert_eq!(kept, expected);
+    assert_eq!((scan.points, scan.damaged, scan.dropped), (99, 1, 1));
+    let (scan, kept) = run(all[..2 * 7 + 1].concat(), Shard::ALL);
+    assert_eq!(kept, (0..7).collect::<Vec<_>>());
+    assert_eq!(scan.dropped, 1);
+    let shard = Shard { index: 2, count: 3 };
+    let mine: String = all
+        .chunks(2)
+        .enumerate()
+        .filter(|(p, _)| shard.contains(*p, 1))
+        .flat_map(|(_, l)| l.iter().copied())
+        .collect();
+    let (scan, kept) = run(mine, shard);
+    assert_eq!(kept, (1..100).step_by(3).collect::<Vec<_>>());
+    assert_eq!(scan.dropped, 0);
 }
 
 #[test]

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use ridelab_model::{evaluate, Settings};
 use ridelab_study::{
     evaluate_block, evaluate_point, evaluate_points, header, parse, read_rows, write_rows,
-    write_table, Case, Row, StudyError, BLOCK, METRICS,
+    write_table, Case, Row, StudyError, DEFAULT_BLOCK, METRICS,
 };
 
 const STUDY: &str = r#"
@@ -123,6 +123,56 @@ fn thread_count_and_order_do_not_change_the_rows() {
     );
 }
 
+#[test]
+fn blocks_of_one_point_are_the_cold_evaluation_bit_for_bit() {
+    // `[sweep] block = 1`: no warm start anywhere, every row's metrics the bits of
+    // `evaluate` at its point (and its iterations, convergence and last change), whatever
+    // the threads; with the default blocks the same plan continues (fewer passes).
+    let cold_study = parse(
+        "t.toml",
+        &STUDY.replacen("[[sweep.axis]]", "[sweep]\nblock = 1\n[[sweep.axis]]", 1),
+    )
+    .unwrap();
+    let warm_study = parse("t.toml", STUDY).unwrap();
+    let plan = cold_study.plan();
+    assert_eq!((plan.block_size(), plan.blocks()), (1, plan.len()));
+    assert_eq!(warm_study.plan().blocks(), 1);
+    let all: Vec<usize> = (0..plan.len()).collect();
+    let rows = evaluate_points(&cold_study, &plan, &all);
+    assert_eq!(rows.len(), plan.len() * cold_study.cases.len());
+    for row in &rows {
+        let p = row
+            .case
+            .params(&plan.params(&cold_study.base, &cold_study.sweep.axes, row.point));
+        let e = evaluate(&p, row.case.control, row.case.model, &cold_study.settings).unwrap();
+        let mut expected: Vec<Option<f64>> = e.named_values().iter().map(|v| v.1).collect();
+        expected.push(Some(e.report.iterations as f64));
+        expected.push(Some(if e.report.converged() { 1.0 } else { 0.0 }));
+        let change = e.report.last_change();
+        expected.push(change.is_finite().then_some(change));
+        let bits = |v: &[Option<f64>]| v.iter().map(|x| x.map(f64::to_bits)).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&row.metrics),
+            bits(&expected),
+            "point {} {}",
+            row.point,
+            row.case.name()
+        );
+    }
+    for b in 0..plan.blocks() {
+        assert_eq!(
+            rows_bits(&evaluate_block(&cold_study, &plan, b)),
+            rows_bits(&evaluate_point(&cold_study, &plan, b))
+        );
+    }
+    let warm = evaluate_points(&warm_study, &warm_study.plan(), &all);
+    let passes = |rows: &[Row]| rows.iter().map(|r| r.metrics[16].unwrap()).sum::<f64>();
+    assert!(
+        passes(&warm) < passes(&rows),
+        "continuation saves passes in one block"
+    );
+}
+
 /// The largest relative difference between a row's metrics and a cold evaluation's: over
 /// the metric `only`, or without it over every named value but lift_off_probability
 /// (infinite where one of the two has a value and the other not).
@@ -154,7 +204,7 @@ fn blocks_agree_with_cold_starts_at_every_point_of_the_shipped_studies() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../studies");
     let mut chained = 0;
     for (name, limit) in [
-        ("throughput", 25 * BLOCK),
+        ("throughput", 25 * DEFAULT_BLOCK),
         ("weights-pareto", usize::MAX),
         ("iso-comfort", usize::MAX),
         ("hysteresis", usize::MAX),
@@ -167,7 +217,8 @@ fn blocks_agree_with_cold_starts_at_every_point_of_the_shipped_studies() {
         let mut study = parse(&path.display().to_string(), &text).unwrap();
         study.monte_carlo = None;
         let plan = study.plan();
-        let blocks: Vec<usize> = (0..plan.blocks().min(limit.div_ceil(BLOCK))).collect();
+        let blocks: Vec<usize> =
+            (0..plan.blocks().min(limit.div_ceil(plan.block_size()))).collect();
         let (warm, cold, seen) = blocks
             .par_iter()
             .map(|&b| {

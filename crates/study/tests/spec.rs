@@ -2,7 +2,9 @@
 //! expected plan.
 
 use ridelab_model::{Control, ModelKind, Params, KEYS};
-use ridelab_study::{parse, AxisValues, Case, FigureKind, Location, Mode, StudyError};
+use ridelab_study::{
+    parse, AxisValues, Case, FigureKind, Location, Mode, StudyError, DEFAULT_BLOCK,
+};
 
 fn error_at(text: &str) -> (Location, String) {
     match parse("s.toml", text) {
@@ -345,6 +347,52 @@ fn axes_keep_their_description() {
 }
 
 #[test]
+fn the_block_size_is_a_positive_integer_of_the_sweep() {
+    // Unset (with or without a `[sweep]` table): blocks of DEFAULT_BLOCK points.
+    for text in [
+        MINIMAL.to_string(),
+        format!("{MINIMAL}[sweep]\nmode = \"grid\"\n"),
+    ] {
+        let s = parse("s.toml", &text).unwrap();
+        assert_eq!(s.sweep.block, DEFAULT_BLOCK);
+        assert_eq!(s.plan().block_size(), DEFAULT_BLOCK);
+    }
+    let axis = "[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 20\nsteps = 7\n";
+    for (block, blocks) in [(1, 7), (3, 3), (7, 1), (5_000_000, 1)] {
+        let s = parse(
+            "s.toml",
+            &format!("{MINIMAL}[sweep]\nblock = {block}\n{axis}"),
+        )
+        .unwrap();
+        let plan = s.plan();
+        assert_eq!((plan.block_size(), plan.blocks()), (block, blocks));
+        assert_eq!(plan.block(blocks - 1).end, 7);
+    }
+    // Refused, naming `sweep.block`, the value and what is expected, at the value.
+    for (value, needles) in [
+        ("0", &["`sweep.block` = 0", "positive integer"][..]),
+        ("-3", &["`sweep.block` = -3", "positive integer"]),
+        ("5000001", &["`sweep.block` = 5000001", "at most 5000000"]),
+        ("2.5", &["`sweep.block`", "2.5", "an integer"]),
+        ("\"x\"", &["`sweep.block`", "\"x\"", "an integer"]),
+        ("true", &["`sweep.block`", "true", "an integer"]),
+    ] {
+        let (at, msg) = error_at(&format!("{MINIMAL}[sweep]\nblock = {value}\n{axis}"));
+        assert_eq!(at, Location { line: 3, column: 9 }, "{value}: {msg}");
+        for needle in needles {
+            assert!(msg.contains(needle), "{value}: {needle:?} in {msg}");
+        }
+    }
+    // Unknown keys of `[sweep]` stay errors, and list `block` among the fields.
+    let (at, msg) = error_at(&format!("{MINIMAL}[sweep]\nblocks = 1\n"));
+    assert_eq!(at.line, 3);
+    assert!(
+        msg.contains("unknown field `blocks`") && msg.contains("`block`"),
+        "{msg}"
+    );
+}
+
+#[test]
 fn type_errors_name_the_field() {
     let (at, msg) = error_at(
         "name = \"x\"\n[[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 1\nto = 2\nsteps = \"3\"\n",
@@ -508,6 +556,8 @@ mod never_panics {
         "[sweep]\nmode = \"zip\"\n",
         "[sweep]\nmode = \"random\"\nsamples = 5\n",
         "[sweep]\nmode = \"latin-hypercube\"\nsamples = 0\n",
+        "[sweep]\nblock = 1\n",
+        "[sweep]\nblock = 0\n",
         "[[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [1, 2]\n",
         "[[sweep.axis]]\nkey = \"weights.rho3\"\nfrom = 1\nto = 1e6\nsteps = 7\nscale = \"log\"\n",
         "[[sweep.axis]]\nkey = \"weights.rho4\"\nfrom = 0\nto = 1\n",
