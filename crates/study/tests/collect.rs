@@ -379,6 +379,39 @@ fn shards_partition_a_plan_into_whole_blocks() {
     );
 }
 
+/// Scans the checkpoint `body` of `shard`: the result and the points whose rows were kept,
+/// checked to be the points the scan marks done.
+fn scan_kept(
+    study: &ridelab_study::Study,
+    plan: &ridelab_study::Plan,
+    shard: Shard,
+    body: &str,
+) -> (
+    Result<checkpoint::Scan, ridelab_study::StudyError>,
+    Vec<usize>,
+) {
+    let mut done = vec![false; plan.len()];
+    let mut kept = Vec::new();
+    let result = checkpoint::scan(
+        study,
+        plan,
+        shard,
+        checkpoint::Lines {
+            file: "ck",
+            protected: true,
+            reader: body.as_bytes(),
+        },
+        &mut done,
+        |rows, _| {
+            kept.push(rows[0].point);
+            Ok(())
+        },
+    );
+    let marked: Vec<usize> = (0..plan.len()).filter(|&p| done[p]).collect();
+    assert_eq!(kept, marked, "done marks the points kept");
+    (result, kept)
+}
+
 #[test]
 fn scan_keeps_whole_blocks_and_names_the_line_of_a_row_of_another_plan() {
     let study = parse("c.toml", FIGURES).unwrap();
@@ -393,25 +426,7 @@ fn scan_keeps_whole_blocks_and_names_the_line_of_a_row_of_another_plan() {
     let text = String::from_utf8(lines).unwrap();
     let all: Vec<&str> = text.split_inclusive('\n').collect();
     let run = |body: String| {
-        let mut done = vec![false; plan.len()];
-        let mut kept = Vec::new();
-        let result = checkpoint::scan(
-            &study,
-            &plan,
-            Shard::ALL,
-            checkpoint::Lines {
-                file: "ck",
-                protected: true,
-                reader: body.as_bytes(),
-            },
-            &mut done,
-            |rows, _| {
-                kept.push(rows[0].point);
-                Ok(())
-            },
-        );
-        let marked: Vec<usize> = (0..plan.len()).filter(|&p| done[p]).collect();
-        assert_eq!(kept, marked, "done marks the points kept");
+        let (result, kept) = scan_kept(&study, &plan, Shard::ALL, &body);
         (result, kept)
     };
     let range = |r: std::ops::Range<usize>| r.collect::<Vec<usize>>();
@@ -478,25 +493,8 @@ fn with_blocks_of_one_point_a_scan_keeps_every_whole_point() {
     let text = String::from_utf8(lines).unwrap();
     let all: Vec<&str> = text.split_inclusive('\n').collect();
     let run = |body: String, shard: Shard| {
-        let mut done = vec![false; plan.len()];
-        let mut kept = Vec::new();
-        let scan = checkpoint::scan(
-            &study,
-            &plan,
-            shard,
-            checkpoint::Lines {
-                file: "ck",
-                protected: true,
-                reader: body.as_bytes(),
-            },
-            &mut done,
-            |rows, _| {
-                kept.push(rows[0].point);
-                Ok(())
-            },
-        )
-        .unwrap();
-        (scan, kept)
+        let (scan, kept) = scan_kept(&study, &plan, shard, &body);
+        (scan.unwrap(), kept)
     };
     let mut damaged = all.clone();
     damaged[83] = "00000000 garbage\n";
