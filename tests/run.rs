@@ -191,8 +191,8 @@ fn the_paper_study_reproduces_the_reference_values() {
                 "{control} {model}: {g} vs {r}"
             );
         }
-        // And what `ridelab eval --json` prints for that point, to the iteration's tolerance:
-        // eval starts cold, the run from the point before in its block (V = 19 m/s).
+        // And exactly what `ridelab eval --json` prints for that point: the study's blocks are
+        // of one point (`block = 1`), so every point starts cold, as eval does.
         let e: serde_json::Value = serde_json::from_slice(
             &ok(&[
                 "eval",
@@ -207,14 +207,12 @@ fn the_paper_study_reproduces_the_reference_values() {
             .stdout,
         )
         .unwrap();
-        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * x.abs().max(y.abs());
-        for name in ["rms_acceleration", "rms_stroke", "J1", "J"] {
+        for name in ["rms_acceleration", "rms_stroke", "J1", "J", "iterations"] {
             let v: f64 = row[col(name)].parse().unwrap();
-            let cold = e[name].as_f64().unwrap();
-            assert!(close(v, cold), "{name}: {v} vs {cold}");
+            assert_eq!(v, e[name].as_f64().unwrap(), "{name}");
         }
         let c_eq: f64 = row[col("c_eq")].parse().unwrap();
-        assert!(close(c_eq, e["equivalent"]["c_eq"].as_f64().unwrap()));
+        assert_eq!(c_eq, e["equivalent"]["c_eq"].as_f64().unwrap());
         assert_eq!(row[col("c_h")].is_empty(), e["equivalent"]["c_h"].is_null());
     }
 
