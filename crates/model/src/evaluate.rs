@@ -560,9 +560,8 @@ pub const NEAR: f64 = 0.25;
 pub struct WarmStart {
     control: Control,
     model: ModelKind,
-    comfort: Comfort,
-    regime: Regime,
-    /// The parameters of the design the start was taken from.
+    /// The parameters of the design the start was taken from (its regime and comfort
+    /// measure with them).
     params: Params,
     pub equivalent: Equivalent,
     pub riccati: Option<DMatrix<f64>>,
@@ -574,8 +573,6 @@ impl WarmStart {
         e.report.converged().then(|| WarmStart {
             control: e.control,
             model: e.model,
-            comfort: e.params.weights.comfort,
-            regime: Regime::of(&e.params),
             params: e.params,
             equivalent: e.equivalent,
             riccati: e.riccati.clone(),
@@ -587,8 +584,13 @@ impl WarmStart {
     /// would not start `self`'s point ([`evaluate_from`]), the two designs are the same (the
     /// coefficients then differ by rounding alone) or a coefficient would change sign.
     pub fn extrapolated(&self, previous: &WarmStart) -> WarmStart {
-        let fits = previous.fits(&self.params, self.control, self.model, self.regime)
-            && design(&previous.params, self.control) != design(&self.params, self.control);
+        let fits = previous.fits(
+            &self.params,
+            self.control,
+            self.model,
+            Regime::of(&self.params),
+        ) && design(&previous.params, self.control)
+            != design(&self.params, self.control);
         let (a, b) = (&previous.equivalent, &self.equivalent);
         let next = |x: f64, y: f64| 2.0 * y - x;
         let e = Equivalent {
@@ -610,8 +612,8 @@ impl WarmStart {
     fn fits(&self, p: &Params, control: Control, model: ModelKind, regime: Regime) -> bool {
         self.control == control
             && self.model == model
-            && self.regime == regime
-            && self.comfort == p.weights.comfort
+            && Regime::of(&self.params) == regime
+            && self.params.weights.comfort == p.weights.comfort
             && continues(p, regime)
             && continues(&self.params, regime)
             && near(&self.params, p, control)

@@ -17,6 +17,7 @@ use std::sync::OnceLock;
 
 use rand_core::Rng;
 
+use crate::road::BLOCK;
 use crate::streams::Streams;
 
 const LAYERS: usize = 256;
@@ -134,7 +135,7 @@ impl Ziggurat {
 }
 
 impl Ziggurat {
-    /// `out.len()` (at most 16) draws of [`Self::sample_lanes`] in a row, the same numbers:
+    /// `out.len()` (at most [`BLOCK`]) draws of [`Self::sample_lanes`] in a row, the same numbers:
     /// the words of every draw first (the generators' vector steps), then the deviates one
     /// lane and draw at a time in scalar code. The Ziggurat's table lookups are per lane in
     /// any case, and a scalar loop keeps them off the vector registers: no moves between
@@ -146,7 +147,7 @@ impl Ziggurat {
         out: &mut [[f64; L]],
     ) {
         let t = self.0;
-        let mut words = [[0u64; L]; 16];
+        let mut words = [[0u64; L]; BLOCK];
         let words = &mut words[..out.len()];
         for w in words.iter_mut() {
             *w = streams.take();
