@@ -395,7 +395,7 @@ impl<const L: usize> Lanes<L> {
                 Ziggurat::get().fill_lanes(streams, xi);
                 for (o, xi) in out.iter_mut().zip(xi.iter()) {
                     for l in 0..L {
-                        h[l] = *rho * h[l] + *innovation * xi[l];
+                        h[l] = h[l].mul_add(*rho, *innovation * xi[l]);
                     }
                     *o = *h;
                 }

@@ -14,8 +14,9 @@
 //! generator, seeded from stream i of ChaCha8 seeded with [`Settings::seed`] (one word a
 //! draw) and, for the Ziggurat's rare extra words, from ChaCha8 stream 2^63 + i
 //! (`streams.rs`); each lane performs the same IEEE operations whatever the lane
-//! count or instruction set (Rust never contracts `a * b + c`; the one fused
-//! multiply-add, `shinozuka`'s recurrence, is `mul_add`, correctly rounded everywhere), the only
+//! count or instruction set (Rust never contracts `a * b + c`; every fused multiply-add is
+//! an explicit `mul_add`, correctly rounded everywhere: FMA3 on the vector paths, libm's
+//! `fma` on the baseline), the only
 //! transcendentals are libm's (`powf` for a Bouc-Wen n other than 1 and 2, and the
 //! generators' set-up), and every reduction runs in sample order after the parallel part.
 //! The same seed gives the same bits for any thread count and code path.
@@ -521,7 +522,9 @@ macro_rules! lanes {
 
 /// The right side at one stage: `d = x'` (docs/model.md section 2), in the folded form of
 /// [`Consts::accel`]: `y1''` one linear form, `y2''` from it and the tyre, `z'` with `q'`
-/// factored out.
+/// factored out. Products are fused into sums with `mul_add` (correctly rounded, so the
+/// same bits on every code path) and the linear form is summed as a tree, which halves
+/// the latency of a stage.
 #[inline(always)]
 fn derivative<const L: usize, const N: u8>(
     k: &Consts,
@@ -535,63 +538,76 @@ fn derivative<const L: usize, const N: u8>(
     let aqd = lanes!(l, qd[l].abs());
     let acc = lanes!(
         l,
-        a[0] * y1[l]
-            + a[1] * v1[l]
-            + a[2] * y2[l]
-            + a[3] * v2[l]
-            + a[4] * z[l]
-            + a[5] * h[l]
-            + a[6] * (aqd[l] * qd[l])
+        (v1[l].mul_add(a[1], a[0] * y1[l]) + v2[l].mul_add(a[3], a[2] * y2[l]))
+            + (h[l].mul_add(a[5], a[4] * z[l]) + a[6] * (aqd[l] * qd[l]))
     );
     d[0] = *v1;
     d[1] = acc;
     d[2] = *v2;
-    d[3] = lanes!(l, k.ratio * acc[l] + k.tyre * (h[l] - y2[l]));
+    d[3] = lanes!(l, acc[l].mul_add(k.ratio, k.tyre * (h[l] - y2[l])));
     let az = lanes!(l, z[l].abs());
+    // z' = q' (A - eta |z|^n) - gamma |q'| z |z|^(n-1).
     d[4] = match N {
         1 => lanes!(
             l,
-            qd[l] * (k.amplitude - k.eta * az[l]) - k.gamma * (aqd[l] * z[l])
+            qd[l].mul_add(
+                az[l].mul_add(-k.eta, k.amplitude),
+                -k.gamma * (aqd[l] * z[l])
+            )
         ),
         2 => lanes!(
             l,
-            qd[l] * (k.amplitude - k.eta * (z[l] * z[l])) - k.gamma * (aqd[l] * z[l]) * az[l]
+            qd[l].mul_add(
+                (z[l] * z[l]).mul_add(-k.eta, k.amplitude),
+                -k.gamma * ((aqd[l] * z[l]) * az[l])
+            )
         ),
         _ => {
             let power = lanes!(l, az[l].powf(k.n - 1.0));
             lanes!(
                 l,
-                qd[l] * (k.amplitude - k.eta * (power[l] * az[l]))
-                    - k.gamma * (aqd[l] * z[l]) * power[l]
+                qd[l].mul_add(
+                    (power[l] * az[l]).mul_add(-k.eta, k.amplitude),
+                    -k.gamma * ((aqd[l] * z[l]) * power[l])
+                )
             )
         }
     };
 }
 
-/// The control force `u = -K [x, h]`.
+/// The control force `u = -K [x, h]`, summed as a tree of fused products.
 #[inline(always)]
 fn force<const L: usize>(k: &Consts, s: &State<L>, h: &[f64; L]) -> [f64; L] {
     let g = &k.gain;
     let [y1, v1, y2, v2, z] = s;
     lanes!(
         l,
-        -(g[0] * y1[l] + g[1] * v1[l] + g[2] * y2[l] + g[3] * v2[l] + g[4] * z[l] + g[5] * h[l])
+        -((v1[l].mul_add(g[1], g[0] * y1[l]) + v2[l].mul_add(g[3], g[2] * y2[l]))
+            + h[l].mul_add(g[5], g[4] * z[l]))
     )
 }
 
-/// `out = s + f d`.
+/// `out = s + f d`, fused.
 #[inline(always)]
 fn axpy<const L: usize>(s: &State<L>, f: f64, d: &State<L>, out: &mut State<L>) {
     for i in 0..5 {
-        out[i] = lanes!(l, s[i][l] + f * d[i][l]);
+        out[i] = lanes!(l, d[i][l].mul_add(f, s[i][l]));
     }
 }
 
-/// `acc += f d` (`f = 1` adds exactly: `1 * d` is `d`).
+/// `acc += 2 d`, fused.
 #[inline(always)]
-fn accumulate<const L: usize>(acc: &mut State<L>, f: f64, d: &State<L>) {
+fn accumulate_twice<const L: usize>(acc: &mut State<L>, d: &State<L>) {
     for i in 0..5 {
-        acc[i] = lanes!(l, acc[i][l] + f * d[i][l]);
+        acc[i] = lanes!(l, d[i][l].mul_add(2.0, acc[i][l]));
+    }
+}
+
+/// `acc += d`.
+#[inline(always)]
+fn accumulate<const L: usize>(acc: &mut State<L>, d: &State<L>) {
+    for i in 0..5 {
+        acc[i] = lanes!(l, acc[i][l] + d[i][l]);
     }
 }
 
@@ -651,11 +667,11 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
                 let u = force(k, &s, road_h);
                 let stroke = lanes!(l, s[0][l] - s[2][l]);
                 let tyre = lanes!(l, s[2][l] - road_h[l]);
-                sum[0] = lanes!(l, sum[0][l] + slope[1][l] * slope[1][l]);
-                sum[1] = lanes!(l, sum[1][l] + stroke[l] * stroke[l]);
-                sum[2] = lanes!(l, sum[2][l] + tyre[l] * tyre[l]);
-                sum[3] = lanes!(l, sum[3][l] + u[l] * u[l]);
-                sum[4] = lanes!(l, sum[4][l] + road_h[l] * road_h[l]);
+                sum[0] = lanes!(l, slope[1][l].mul_add(slope[1][l], sum[0][l]));
+                sum[1] = lanes!(l, stroke[l].mul_add(stroke[l], sum[1][l]));
+                sum[2] = lanes!(l, tyre[l].mul_add(tyre[l], sum[2][l]));
+                sum[3] = lanes!(l, u[l].mul_add(u[l], sum[3][l]));
+                sum[4] = lanes!(l, road_h[l].mul_add(road_h[l], sum[4][l]));
                 for (l, record) in series.iter_mut().enumerate() {
                     record.push(road_h[l]);
                 }
@@ -666,13 +682,13 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
             let mut acc = slope;
             axpy(&s, half, &slope, &mut stage);
             derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut slope);
-            accumulate(&mut acc, 2.0, &slope);
+            accumulate_twice(&mut acc, &slope);
             axpy(&s, half, &slope, &mut stage);
             derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut slope);
-            accumulate(&mut acc, 2.0, &slope);
+            accumulate_twice(&mut acc, &slope);
             axpy(&s, dt, &slope, &mut stage);
             derivative::<L, N>(k, &stage, &h[2 * i + 2], &mut slope);
-            accumulate(&mut acc, 1.0, &slope);
+            accumulate(&mut acc, &slope);
             let previous = s;
             axpy(&previous, sixth, &acc, &mut s);
         }
