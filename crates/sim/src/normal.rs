@@ -31,6 +31,36 @@ struct Tables {
     x: [f64; LAYERS + 1],
     /// f(x[i]) = exp(-x[i]^2 / 2).
     f: [f64; LAYERS + 1],
+    /// The fast path's test in integers: for the 53-bit `n = bits >> 11` of a word in layer
+    /// i, `unit(bits) * x[i] < x[i + 1]` exactly when `n < threshold[i]` (the product is
+    /// monotonic in n; the threshold is found by bisection on that very product).
+    threshold: [u64; LAYERS],
+    /// `+-x[i] 2^-53` by the layer and sign bits (`bits & 0x1ff`): `n * signed[j]` is the
+    /// fast path's deviate, bit for bit (the scaling by 2^-53 is exact and rounding is
+    /// symmetric, so one rounded product gives what `unit`, `* x[i]` and the sign do).
+    signed: [f64; 2 * LAYERS],
+}
+
+/// 2^-53, the weight of the last bit of [`unit`].
+const ULP53: f64 = 1.0 / (1u64 << 53) as f64;
+
+/// The smallest 53-bit n whose deviate `n 2^-53 x` is not below `edge` (2^53 if none).
+fn threshold(x: f64, edge: f64) -> u64 {
+    let inside = |n: u64| (n as f64 * ULP53) * x < edge;
+    let (mut lo, mut hi) = (0u64, 1u64 << 53);
+    if !inside(0) {
+        return 0;
+    }
+    // inside(lo), and hi is outside or past the end.
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if inside(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
 }
 
 fn tables() -> &'static Tables {
@@ -48,7 +78,21 @@ fn tables() -> &'static Tables {
         for i in 0..=LAYERS {
             f[i] = pdf(x[i]);
         }
-        Tables { x, f }
+        let threshold = std::array::from_fn(|i| threshold(x[i], x[i + 1]));
+        let signed = std::array::from_fn(|j| {
+            let v = x[j % LAYERS] * ULP53;
+            if j >= LAYERS {
+                -v
+            } else {
+                v
+            }
+        });
+        Tables {
+            x,
+            f,
+            threshold,
+            signed,
+        }
     })
 }
 
@@ -155,11 +199,11 @@ impl Ziggurat {
         for (o, w) in out.iter_mut().zip(words.iter()) {
             for l in 0..L {
                 let bits = w[l];
-                let i = (bits & 0xff) as usize;
-                // `(bits >> 11) as f64` is `unit`'s exact conversion (a scalar instruction).
-                let v = (bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64) * t.x[i];
-                o[l] = if v < t.x[i + 1] {
-                    f64::from_bits(v.to_bits() ^ ((bits & 0x100) << 55))
+                let n = bits >> 11;
+                // The fast path of `sample` in integers and one product (see `Tables`);
+                // `n as f64` is `unit`'s exact conversion (a scalar instruction).
+                o[l] = if n < t.threshold[(bits & 0xff) as usize] {
+                    n as f64 * t.signed[(bits & 0x1ff) as usize]
                 } else {
                     slow(t, &mut streams.side(l), bits)
                 };
@@ -265,6 +309,34 @@ mod tests {
             }
         }
         assert!(slow_words > 100, "{slow_words} words from the side streams");
+    }
+
+    #[test]
+    fn the_integer_thresholds_decide_as_the_floating_point_test() {
+        let t = tables();
+        for i in 0..LAYERS {
+            let k = t.threshold[i];
+            let deviate = |n: u64| unit(n << 11) * t.x[i];
+            if k > 0 {
+                assert!(deviate(k - 1) < t.x[i + 1], "layer {i}: {k} - 1 is outside");
+            }
+            if k < 1 << 53 {
+                assert!(deviate(k) >= t.x[i + 1], "layer {i}: {k} is inside");
+            }
+            // Every layer but the last (whose inner edge is 0) accepts most of its words.
+            if i < LAYERS - 1 {
+                assert!(k > 1 << 52, "layer {i}: threshold {k}");
+            }
+            for n in [0, 1, k.saturating_sub(1), (1 << 53) - 1] {
+                for sign in [0, LAYERS] {
+                    let v = deviate(n);
+                    let v = if sign > 0 { -v } else { v };
+                    let got = n as f64 * t.signed[i + sign];
+                    assert_eq!(got.to_bits(), v.to_bits(), "layer {i}, n {n}, sign {sign}");
+                }
+            }
+        }
+        assert_eq!(t.threshold[LAYERS - 1], 0, "the top layer has no inside");
     }
 
     #[test]
