@@ -37,6 +37,12 @@ pub(crate) struct Streams<const L: usize> {
     /// `state[j][l]`: word j of lane l's xoshiro256++ state.
     state: [[u64; L]; 4],
     side: [Option<ChaCha8Rng>; L],
+    /// 45 and 19, the shifts of xoshiro's rotation of `state[3]`, hidden from the optimizer
+    /// (`black_box` at construction): with constant shifts LLVM recognizes the rotation,
+    /// which AVX2 lacks for 64-bit lanes, and computes it one lane at a time (an extraction
+    /// and an insertion a lane, a quarter of a draw's instructions); as two shifts by
+    /// amounts it cannot see it stays two vector shifts and an or.
+    rotation: (u32, u32),
 }
 
 impl<const L: usize> Streams<L> {
@@ -66,6 +72,7 @@ impl<const L: usize> Streams<L> {
             stream,
             state,
             side: std::array::from_fn(|_| None),
+            rotation: std::hint::black_box((45, 19)),
         }
     }
 
@@ -85,7 +92,8 @@ impl<const L: usize> Streams<L> {
             s1[l] ^= s2[l];
             s0[l] ^= s3[l];
             s2[l] ^= t;
-            s3[l] = s3[l].rotate_left(45);
+            // `s3.rotate_left(45)`.
+            s3[l] = (s3[l] << self.rotation.0) | (s3[l] >> self.rotation.1);
         }
         out
     }
