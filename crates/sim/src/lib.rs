@@ -19,6 +19,7 @@ mod settings;
 mod simulate;
 mod stats;
 mod streams;
+mod vector;
 
 pub use error::SimError;
 pub use road::{BLOCK, RESYNC};

@@ -164,8 +164,9 @@ pub(crate) enum Lanes<const L: usize> {
     },
 }
 
-/// `(cos 2 pi u, sin 2 pi u)` for `u = unit(word)` in [0, 1), from IEEE additions and multiplications
-/// alone (no libm, no FMA), so that every lane and code path gives the same bits: `4u` is
+/// `(cos 2 pi u, sin 2 pi u)` for `u = unit(word)` in [0, 1), from IEEE additions,
+/// multiplications and fused multiply-adds alone (`mul_add`, correctly rounded; no libm
+/// transcendental), so that every lane and code path gives the same bits: `4u` is
 /// split into the nearest quarter turn `q` and a remainder `r` in [-1/2, 1/2] (both exact,
 /// by the 1.5 * 2^52 rounding trick), the angle `a = r pi / 2` (|a| <= pi/4) has its sine
 /// and cosine from their Taylor series to degree 17 and 18 (truncation below 1e-19), and the
@@ -204,9 +205,10 @@ fn turn(word: u64) -> (f64, f64) {
     let z = a * a;
     let mut ps = S[0];
     let mut pc = C[0];
+    // Horner's steps fused (`mul_add`, correctly rounded: the same bits on every path).
     for k in 1..8 {
-        ps = ps * z + S[k];
-        pc = pc * z + C[k];
+        ps = ps.mul_add(z, S[k]);
+        pc = pc.mul_add(z, C[k]);
     }
     let s = (a + a * (z * ps)).to_bits();
     let c = (1.0 - z * (0.5 - z * pc)).to_bits();

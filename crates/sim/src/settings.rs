@@ -78,14 +78,16 @@ pub enum Start {
     Rest,
 }
 
-/// Which SIMD code path runs the lanes. Every path gives the same bits (no FMA anywhere:
-/// each lane performs the same sequence of IEEE operations); the choice is for tests and
-/// benchmarks.
+/// Which SIMD code path runs the lanes. Every path gives the same bits (each lane performs
+/// the same sequence of IEEE operations, every fused multiply-add an explicit, correctly
+/// rounded `mul_add`); the choice is for tests and benchmarks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kernel {
-    /// The best the CPU offers, detected once at run time (AVX-512F, AVX2, or baseline).
+    /// The best the CPU offers, detected once at run time: AVX2 and FMA3 intrinsics, 4 lanes;
+    /// without them the baseline.
     Auto,
-    /// Baseline x86-64 (SSE2) or the target's default, 4 lanes.
+    /// Element-wise lanes compiled for baseline x86-64 (SSE2) or the target's default, 8
+    /// lanes (`mul_add` from libm's `fma`).
     Baseline,
 }
 

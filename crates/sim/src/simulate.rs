@@ -36,6 +36,9 @@ use crate::road::{Lanes, Shared, BLOCK};
 use crate::settings::{Generator, Kernel, Settings, Start};
 use crate::stats::Statistics;
 use crate::streams::Streams;
+#[cfg(target_arch = "x86_64")]
+use crate::vector::Avx2x4;
+use crate::vector::{Portable, Vector};
 use crate::SimError;
 
 /// The largest `dt |lambda|` admitted, with lambda the fastest eigenvalue of the
@@ -183,13 +186,14 @@ pub fn simulate(
         samples: settings.samples,
         traces: settings.traces.min(settings.samples),
     };
-    let lanes = lanes(settings.kernel);
+    let path = Path::of(settings.kernel);
+    let lanes = path.lanes();
     let blocks = settings.samples.div_ceil(lanes);
     let work = || {
         (0..blocks)
             .into_par_iter()
             .map(|b| {
-                let out = run(&ctx, b * lanes, settings.kernel);
+                let out = run(&ctx, b * lanes, path);
                 progress(((settings.samples - b * lanes).min(lanes) as u64) * steps);
                 out
             })
@@ -455,170 +459,166 @@ struct SampleOut {
 
 type Block = Result<Vec<SampleOut>, SimError>;
 
-/// The lane count of a code path (the block size; results do not depend on it).
-fn lanes(kernel: Kernel) -> usize {
-    match kernel {
-        Kernel::Baseline => 4,
-        Kernel::Auto => 8,
-    }
-}
-
-/// Runs the block of samples from `first` on the chosen code path.
-fn run(ctx: &Context, first: usize, kernel: Kernel) -> Block {
+/// The code path a run takes, decided once (the block size is its lane count; results do
+/// not depend on either).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Path {
+    /// AVX2 and FMA3 intrinsics, 4 lanes: only where the CPU has both.
     #[cfg(target_arch = "x86_64")]
-    if kernel == Kernel::Auto {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, checked just above.
-            return unsafe { block_avx512(ctx, first) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    Avx2,
+    /// Element-wise lanes, 8 of them.
+    Portable,
+}
+
+impl Path {
+    fn of(kernel: Kernel) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if kernel == Kernel::Auto
+            && std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
         {
-            // SAFETY: the CPU has AVX2 and FMA, checked just above.
-            return unsafe { block_avx2(ctx, first) };
+            return Self::Avx2;
         }
-        return by_exponent::<8>(ctx, first);
+        let _ = kernel;
+        Self::Portable
     }
-    match kernel {
-        Kernel::Baseline => by_exponent::<4>(ctx, first),
-        Kernel::Auto => by_exponent::<8>(ctx, first),
+
+    fn lanes(self) -> usize {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx2 => 4,
+            Self::Portable => 8,
+        }
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn block_avx512(ctx: &Context, first: usize) -> Block {
-    by_exponent::<8>(ctx, first)
+/// Runs the block of samples from `first` on the path.
+fn run(ctx: &Context, first: usize, path: Path) -> Block {
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Path::of` chose this path after detecting AVX2 and FMA.
+        Path::Avx2 => unsafe { block_avx2(ctx, first) },
+        Path::Portable => by_exponent::<8, _>(ctx, first, Portable([0.0; 8])),
+    }
 }
 
+/// The AVX2 path, four lanes in one register (CPUs with AVX-512 take it too). Eight lanes
+/// in two registers, two independent chains, measured 6% slower: their 30 live vectors
+/// spill from Zen's 16 registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn block_avx2(ctx: &Context, first: usize) -> Block {
-    by_exponent::<8>(ctx, first)
+    // SAFETY: this function runs only where the CPU has AVX2 and FMA (its contract).
+    let zero = unsafe { Avx2x4::zero() };
+    by_exponent::<4, _>(ctx, first, zero)
 }
 
 #[inline(always)]
-fn by_exponent<const L: usize>(ctx: &Context, first: usize) -> Block {
+fn by_exponent<const L: usize, V: Vector<L>>(ctx: &Context, first: usize, zero: V) -> Block {
     match ctx.consts.exponent {
-        Exponent::One => block::<L, 1>(ctx, first),
-        Exponent::Two => block::<L, 2>(ctx, first),
-        Exponent::General => block::<L, 0>(ctx, first),
+        Exponent::One => block::<L, 1, V>(ctx, first, zero),
+        Exponent::Two => block::<L, 2, V>(ctx, first, zero),
+        Exponent::General => block::<L, 0, V>(ctx, first, zero),
     }
 }
 
-type State<const L: usize> = [[f64; L]; 5];
+/// `[y1, y1', y2, y2', z]` of the lanes.
+type State<V> = [V; 5];
 
-/// Element-wise operations on lanes, written so that the compiler emits one vector
-/// instruction per operation at the width of the code path (each lane's result is the
-/// scalar IEEE operation's).
-macro_rules! lanes {
-    ($l:ident, $e:expr) => {{
-        let mut out = [0.0; L];
-        for $l in 0..L {
-            out[$l] = $e;
+/// [`Consts`] in every lane of the code path's vectors.
+#[derive(Clone, Copy)]
+struct Splat<V> {
+    accel: [V; 7],
+    ratio: V,
+    tyre: V,
+    amplitude: V,
+    neg_eta: V,
+    neg_gamma: V,
+    /// `-K`.
+    neg_gain: [V; 6],
+    exponent: f64,
+}
+
+impl<V: Copy> Splat<V> {
+    #[inline(always)]
+    fn new<const L: usize>(k: &Consts, zero: V) -> Self
+    where
+        V: Vector<L>,
+    {
+        let v = |x: f64| zero.splat(x);
+        Self {
+            accel: k.accel.map(v),
+            ratio: v(k.ratio),
+            tyre: v(k.tyre),
+            amplitude: v(k.amplitude),
+            neg_eta: v(-k.eta),
+            neg_gamma: v(-k.gamma),
+            neg_gain: k.gain.map(|g| v(-g)),
+            exponent: k.n,
         }
-        out
-    }};
+    }
 }
 
 /// The right side at one stage: `d = x'` (docs/model.md section 2), in the folded form of
 /// [`Consts::accel`]: `y1''` one linear form, `y2''` from it and the tyre, `z'` with `q'`
-/// factored out. Products are fused into sums with `mul_add` (correctly rounded, so the
-/// same bits on every code path) and the linear form is summed as a tree, which halves
-/// the latency of a stage.
+/// factored out. Products are fused into sums with `mul_add` (rounded once, so the same
+/// bits on every code path) and the linear form is summed as a tree, which shortens a
+/// stage's dependency chain.
 #[inline(always)]
-fn derivative<const L: usize, const N: u8>(
-    k: &Consts,
-    s: &State<L>,
-    h: &[f64; L],
-    d: &mut State<L>,
-) {
+fn derivative<const L: usize, const N: u8, V: Vector<L>>(
+    k: &Splat<V>,
+    s: &State<V>,
+    h: V,
+) -> State<V> {
     let a = &k.accel;
-    let [y1, v1, y2, v2, z] = s;
-    let qd = lanes!(l, v1[l] - v2[l]);
-    let aqd = lanes!(l, qd[l].abs());
-    let acc = lanes!(
-        l,
-        (v1[l].mul_add(a[1], a[0] * y1[l]) + v2[l].mul_add(a[3], a[2] * y2[l]))
-            + (h[l].mul_add(a[5], a[4] * z[l]) + a[6] * (aqd[l] * qd[l]))
-    );
-    d[0] = *v1;
-    d[1] = acc;
-    d[2] = *v2;
-    d[3] = lanes!(l, acc[l].mul_add(k.ratio, k.tyre * (h[l] - y2[l])));
-    let az = lanes!(l, z[l].abs());
+    let [y1, v1, y2, v2, z] = *s;
+    let qd = v1 - v2;
+    let aqd = qd.abs();
+    let acc = (v1.mul_add(a[1], a[0] * y1) + v2.mul_add(a[3], a[2] * y2))
+        + (h.mul_add(a[5], a[4] * z) + a[6] * (aqd * qd));
+    let tyre = acc.mul_add(k.ratio, k.tyre * (h - y2));
+    let az = z.abs();
     // z' = q' (A - eta |z|^n) - gamma |q'| z |z|^(n-1).
-    d[4] = match N {
-        1 => lanes!(
-            l,
-            qd[l].mul_add(
-                az[l].mul_add(-k.eta, k.amplitude),
-                -k.gamma * (aqd[l] * z[l])
-            )
-        ),
-        2 => lanes!(
-            l,
-            qd[l].mul_add(
-                (z[l] * z[l]).mul_add(-k.eta, k.amplitude),
-                -k.gamma * ((aqd[l] * z[l]) * az[l])
-            )
+    let dz = match N {
+        1 => qd.mul_add(az.mul_add(k.neg_eta, k.amplitude), k.neg_gamma * (aqd * z)),
+        2 => qd.mul_add(
+            (z * z).mul_add(k.neg_eta, k.amplitude),
+            k.neg_gamma * ((aqd * z) * az),
         ),
         _ => {
-            let power = lanes!(l, az[l].powf(k.n - 1.0));
-            lanes!(
-                l,
-                qd[l].mul_add(
-                    (power[l] * az[l]).mul_add(-k.eta, k.amplitude),
-                    -k.gamma * ((aqd[l] * z[l]) * power[l])
-                )
+            let power = az.map(|x| x.powf(k.exponent - 1.0));
+            qd.mul_add(
+                (power * az).mul_add(k.neg_eta, k.amplitude),
+                k.neg_gamma * ((aqd * z) * power),
             )
         }
     };
+    [v1, acc, v2, tyre, dz]
 }
 
 /// The control force `u = -K [x, h]`, summed as a tree of fused products.
 #[inline(always)]
-fn force<const L: usize>(k: &Consts, s: &State<L>, h: &[f64; L]) -> [f64; L] {
-    let g = &k.gain;
-    let [y1, v1, y2, v2, z] = s;
-    lanes!(
-        l,
-        -((v1[l].mul_add(g[1], g[0] * y1[l]) + v2[l].mul_add(g[3], g[2] * y2[l]))
-            + h[l].mul_add(g[5], g[4] * z[l]))
-    )
+fn force<const L: usize, V: Vector<L>>(k: &Splat<V>, s: &State<V>, h: V) -> V {
+    let g = &k.neg_gain;
+    let [y1, v1, y2, v2, z] = *s;
+    (v1.mul_add(g[1], g[0] * y1) + v2.mul_add(g[3], g[2] * y2)) + h.mul_add(g[5], g[4] * z)
 }
 
-/// `out = s + f d`, fused.
+/// `s + f d`, fused.
 #[inline(always)]
-fn axpy<const L: usize>(s: &State<L>, f: f64, d: &State<L>, out: &mut State<L>) {
-    for i in 0..5 {
-        out[i] = lanes!(l, d[i][l].mul_add(f, s[i][l]));
-    }
+fn axpy<const L: usize, V: Vector<L>>(s: &State<V>, f: V, d: &State<V>) -> State<V> {
+    std::array::from_fn(|i| d[i].mul_add(f, s[i]))
 }
 
-/// `acc += 2 d`, fused.
+/// Simulates samples `first .. first + L` (those past the last are simulated and dropped)
+/// on the vectors of `zero`'s type.
 #[inline(always)]
-fn accumulate_twice<const L: usize>(acc: &mut State<L>, d: &State<L>) {
-    for i in 0..5 {
-        acc[i] = lanes!(l, d[i][l].mul_add(2.0, acc[i][l]));
-    }
-}
-
-/// `acc += d`.
-#[inline(always)]
-fn accumulate<const L: usize>(acc: &mut State<L>, d: &State<L>) {
-    for i in 0..5 {
-        acc[i] = lanes!(l, acc[i][l] + d[i][l]);
-    }
-}
-
-/// Simulates samples `first .. first + L` (those past the last are simulated and dropped).
-#[inline(always)]
-fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
-    let k = &ctx.consts;
+fn block<const L: usize, const N: u8, V: Vector<L>>(ctx: &Context, first: usize, zero: V) -> Block {
+    let k = Splat::new(&ctx.consts, zero);
     let dt = ctx.dt;
     let mut streams = Streams::<L>::new(ctx.seed, first);
     let (mut road, h0) = Lanes::<L>::new(&ctx.shared, &mut streams, dt);
-    let mut s: State<L> = [[0.0; L]; 5];
+    let mut start: [[f64; L]; 5] = [[0.0; L]; 5];
     if ctx.start == Start::Stationary {
         let c = &ctx.chol;
         let z = Ziggurat::get();
@@ -630,12 +630,13 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
             let mut xi: [f64; 6] = std::array::from_fn(|i| deviates[i][l]);
             xi[0] = if c[0][0] > 0.0 { h0[l] / c[0][0] } else { 0.0 };
             for i in 1..6 {
-                s[i - 1][l] = (0..=i).map(|j| c[i][j] * xi[j]).sum();
+                start[i - 1][l] = (0..=i).map(|j| c[i][j] * xi[j]).sum();
             }
         }
     }
+    let mut s: State<V> = start.map(|x| zero.load(&x));
     let count = ctx.samples.saturating_sub(first).min(L);
-    let mut sums = vec![[[0.0; L]; 5]; ctx.window_ends.len()];
+    let mut sums = vec![[zero; 5]; ctx.window_ends.len()];
     let mut window = 0;
     let recorded = ctx.psd_samples.saturating_sub(first).min(L);
     // Each record with its own capacity (`vec![v; n]` would clone v without it).
@@ -647,60 +648,66 @@ fn block<const L: usize, const N: u8>(ctx: &Context, first: usize) -> Block {
     let mut traces: Vec<Vec<f64>> = (0..traced).map(|_| Vec::with_capacity(measured)).collect();
     let mut h = [[0.0; L]; BLOCK + 1];
     h[0] = h0;
-    // The stages' slopes are summed as they come (`acc = k1 + 2 k2 + 2 k3 + k4`), so that
-    // only the state, the stage point, the slope and the sum are live.
-    let (mut slope, mut stage): (State<L>, State<L>) = ([[0.0; L]; 5], [[0.0; L]; 5]);
-    let (half, sixth) = (0.5 * dt, dt / 6.0);
+    let (half, sixth, two) = (zero.splat(0.5 * dt), zero.splat(dt / 6.0), zero.splat(2.0));
+    let full = zero.splat(dt);
     let mut step = 0u64;
     while step < ctx.steps {
         let n = (BLOCK as u64 / 2).min(ctx.steps - step) as usize;
         road.fill(&ctx.shared, &mut streams, &mut h[1..=2 * n]);
         for i in 0..n {
             let j = step + i as u64;
-            derivative::<L, N>(k, &s, &h[2 * i], &mut slope);
+            let (h_start, h_mid, h_end) = (
+                zero.load(&h[2 * i]),
+                zero.load(&h[2 * i + 1]),
+                zero.load(&h[2 * i + 2]),
+            );
+            // The stages' slopes are summed as they come (`acc = k1 + 2 k2 + 2 k3 + k4`),
+            // so that only the state, the stage point and the sum are live.
+            let slope = derivative::<L, N, V>(&k, &s, h_start);
             if j >= ctx.burn {
                 if j == ctx.window_ends[window] {
                     window += 1;
                 }
                 let sum = &mut sums[window];
-                let road_h = &h[2 * i];
-                let u = force(k, &s, road_h);
-                let stroke = lanes!(l, s[0][l] - s[2][l]);
-                let tyre = lanes!(l, s[2][l] - road_h[l]);
-                sum[0] = lanes!(l, slope[1][l].mul_add(slope[1][l], sum[0][l]));
-                sum[1] = lanes!(l, stroke[l].mul_add(stroke[l], sum[1][l]));
-                sum[2] = lanes!(l, tyre[l].mul_add(tyre[l], sum[2][l]));
-                sum[3] = lanes!(l, u[l].mul_add(u[l], sum[3][l]));
-                sum[4] = lanes!(l, road_h[l].mul_add(road_h[l], sum[4][l]));
+                let u = force(&k, &s, h_start);
+                let stroke = s[0] - s[2];
+                let tyre = s[2] - h_start;
+                sum[0] = slope[1].mul_add(slope[1], sum[0]);
+                sum[1] = stroke.mul_add(stroke, sum[1]);
+                sum[2] = tyre.mul_add(tyre, sum[2]);
+                sum[3] = u.mul_add(u, sum[3]);
+                sum[4] = h_start.mul_add(h_start, sum[4]);
                 for (l, record) in series.iter_mut().enumerate() {
-                    record.push(road_h[l]);
+                    record.push(h[2 * i][l]);
                 }
-                for (l, record) in traces.iter_mut().enumerate() {
-                    record.push(slope[1][l]);
+                if !traces.is_empty() {
+                    let acceleration = slope[1].to_array();
+                    for (l, record) in traces.iter_mut().enumerate() {
+                        record.push(acceleration[l]);
+                    }
                 }
             }
             let mut acc = slope;
-            axpy(&s, half, &slope, &mut stage);
-            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut slope);
-            accumulate_twice(&mut acc, &slope);
-            axpy(&s, half, &slope, &mut stage);
-            derivative::<L, N>(k, &stage, &h[2 * i + 1], &mut slope);
-            accumulate_twice(&mut acc, &slope);
-            axpy(&s, dt, &slope, &mut stage);
-            derivative::<L, N>(k, &stage, &h[2 * i + 2], &mut slope);
-            accumulate(&mut acc, &slope);
-            let previous = s;
-            axpy(&previous, sixth, &acc, &mut s);
+            let slope = derivative::<L, N, V>(&k, &axpy(&s, half, &slope), h_mid);
+            acc = axpy(&acc, two, &slope);
+            let slope = derivative::<L, N, V>(&k, &axpy(&s, half, &slope), h_mid);
+            acc = axpy(&acc, two, &slope);
+            let slope = derivative::<L, N, V>(&k, &axpy(&s, full, &slope), h_end);
+            // `1 * d` is `d`: a plain sum.
+            acc = std::array::from_fn(|q| acc[q] + slope[q]);
+            s = axpy(&s, sixth, &acc);
         }
         h[0] = h[2 * n];
         step += n as u64;
-        if let Some(l) = (0..count).find(|&l| !s.iter().all(|q| q[l].is_finite())) {
+        let state = s.map(V::to_array);
+        if let Some(l) = (0..count).find(|&l| !state.iter().all(|q| q[l].is_finite())) {
             return Err(SimError::Diverged {
                 sample: first + l,
                 time: step as f64 * dt,
             });
         }
     }
+    let sums: Vec<[[f64; L]; 5]> = sums.iter().map(|w| w.map(V::to_array)).collect();
     // A loop, not a closure, so that the estimate is compiled into this code path.
     let mut psd = Vec::with_capacity(series.len());
     if let Some(plan) = &ctx.psd {
