@@ -1,41 +1,65 @@
-//! The fast Fourier transform on lanes: `L` independent complex sequences of a power-of-two
-//! length side by side (`[f64; L]` per element), radix 2, decimation in time (Cooley &
-//! Tukey 1965), two stages a pass. Each lane performs exactly the operations a scalar
-//! transform would, so the result of a lane does not depend on `L` or on the instruction
-//! set. Used by the `fft`
-//! road generator (inverse, `L` samples at once) and by the Welch estimate of the road PSD
-//! (forward, one lane).
+//! The fast Fourier transform on lanes: `L` independent complex sequences side by side
+//! (`[f64; L]` per element), of a length `2^k` or `3 2^k`. Radix 2, decimation in time
+//! (Cooley & Tukey 1965), two stages a pass; a length `3 2^k` is first decimated by 3 (three
+//! transforms of length `2^k` on the strided thirds, then a twiddled 3-point DFT), so that
+//! the road generator's period can be chosen within a factor 4/3 of the run instead of 2.
+//! Each lane performs exactly the operations a scalar transform would, so the result of a
+//! lane does not depend on `L` or on the instruction set. Used by the `fft` road generator
+//! (inverse, `L` samples at once) and by the Welch estimate of the road PSD (forward, one
+//! lane).
 
 /// Twiddle factors and the bit-reversal permutation of one length and direction.
 #[derive(Debug, Clone)]
 pub struct Plan {
     n: usize,
-    /// `exp(sign i 2 pi k / n)` for `k < n / 2`, real and imaginary parts.
+    /// The length of the radix-2 transforms: `n`, or `n / 3`.
+    m: usize,
+    /// `exp(sign i 2 pi k / m)` for `k < m / 2`, real and imaginary parts.
     twiddle: Vec<(f64, f64)>,
     reverse: Vec<u32>,
+    /// For `n = 3 m`: `exp(sign i 2 pi k / n)` and `exp(sign i 2 pi 2k / n)`, `k < m`, and
+    /// `sign sqrt(3) / 2`; empty for a power of two.
+    thirds: Vec<((f64, f64), (f64, f64))>,
+    root3: f64,
 }
 
 impl Plan {
     /// A plan for `sum_k x_k exp(sign i 2 pi j k / n)` (`inverse`: sign +1, unnormalized).
-    /// `n` must be a power of two >= 2.
+    /// `n` must be `2^k >= 2` or `3 2^k >= 6`.
     pub fn new(n: usize, inverse: bool) -> Self {
-        assert!(n.is_power_of_two() && n >= 2, "FFT length {n}");
+        let m = if n % 3 == 0 { n / 3 } else { n };
+        assert!(m.is_power_of_two() && m >= 2, "FFT length {n}");
         let sign = if inverse { 1.0 } else { -1.0 };
-        let twiddle = (0..n / 2)
-            .map(|k| {
-                let angle = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-                (angle.cos(), sign * angle.sin())
-            })
-            .collect();
-        let bits = n.trailing_zeros();
-        let reverse = (0..n as u32)
+        let turn = |k: usize, n: usize| {
+            let angle = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+            (angle.cos(), sign * angle.sin())
+        };
+        let twiddle = (0..m / 2).map(|k| turn(k, m)).collect();
+        let bits = m.trailing_zeros();
+        let reverse = (0..m as u32)
             .map(|i| i.reverse_bits() >> (32 - bits))
             .collect();
+        let thirds = if m == n {
+            Vec::new()
+        } else {
+            (0..m).map(|k| (turn(k, n), turn(2 * k, n))).collect()
+        };
         Self {
             n,
+            m,
             twiddle,
             reverse,
+            thirds,
+            root3: sign * 0.75f64.sqrt(),
         }
+    }
+
+    /// The length of `n` or more that a plan takes (`2^k` or `3 2^k`, at least 2): the
+    /// smallest.
+    pub fn length_at_least(n: usize) -> usize {
+        let two = n.max(2).next_power_of_two();
+        let three = 3 * n.max(6).div_ceil(3).next_power_of_two();
+        two.min(three)
     }
 
     pub fn len(&self) -> usize {
@@ -49,8 +73,56 @@ impl Plan {
     /// Transforms `re + i im` in place, lane by lane.
     #[inline(always)]
     pub fn transform<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
-        let n = self.n;
+        let (n, m) = (self.n, self.m);
         assert!(re.len() == n && im.len() == n);
+        if m == n {
+            self.radix2(re, im);
+            return;
+        }
+        // X_(k + q m) = sum_s w^(s (k + q m)) Y_s(k), w = exp(sign i 2 pi / n), with Y_s
+        // the transform of length m of x_(3 j + s): the thirds into a scratch buffer, three
+        // radix-2 transforms, then per k the twiddles of thirds 1 and 2 and a 3-point DFT.
+        let mut sr = vec![[0.0; L]; n];
+        let mut si = vec![[0.0; L]; n];
+        for s in 0..3 {
+            for j in 0..m {
+                sr[s * m + j] = re[3 * j + s];
+                si[s * m + j] = im[3 * j + s];
+            }
+        }
+        for s in 0..3 {
+            let block = s * m..(s + 1) * m;
+            self.radix2(&mut sr[block.clone()], &mut si[block]);
+        }
+        for k in 0..m {
+            let ((w1r, w1i), (w2r, w2i)) = self.thirds[k];
+            for l in 0..L {
+                let (ar, ai) = (sr[k][l], si[k][l]);
+                let (yr, yi) = (sr[m + k][l], si[m + k][l]);
+                let (br, bi) = (yr * w1r - yi * w1i, yr * w1i + yi * w1r);
+                let (yr, yi) = (sr[2 * m + k][l], si[2 * m + k][l]);
+                let (cr, ci) = (yr * w2r - yi * w2i, yr * w2i + yi * w2r);
+                // X_k = a + b + c and X_(k + m), X_(k + 2m) = a - (b + c) / 2 +- i d,
+                // d = sign sqrt(3) / 2 (b - c), from exp(sign i 2 pi / 3) = -1/2 + sign i
+                // sqrt(3) / 2.
+                let (tr, ti) = (br + cr, bi + ci);
+                let (dr, di) = ((br - cr) * self.root3, (bi - ci) * self.root3);
+                let (ur, ui) = (ar - 0.5 * tr, ai - 0.5 * ti);
+                re[k][l] = ar + tr;
+                im[k][l] = ai + ti;
+                re[k + m][l] = ur - di;
+                im[k + m][l] = ui + dr;
+                re[k + 2 * m][l] = ur + di;
+                im[k + 2 * m][l] = ui - dr;
+            }
+        }
+    }
+
+    /// The radix-2 transform of length `m` in place.
+    #[inline(always)]
+    fn radix2<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
+        let n = self.m;
+        debug_assert!(re.len() == n && im.len() == n);
         for i in 0..n {
             let j = self.reverse[i] as usize;
             if j > i {
@@ -237,9 +309,36 @@ mod tests {
     }
 
     #[test]
+    fn lengths_are_the_smallest_power_of_two_or_three_times_one() {
+        for (n, want) in [
+            (1, 2),
+            (2, 2),
+            (3, 4),
+            (5, 6),
+            (7, 8),
+            (9, 12),
+            (13, 16),
+            (17, 24),
+            (4201, 6144),
+            (5000, 6144),
+            (6145, 8192),
+            (44001, 49152),
+        ] {
+            assert_eq!(Plan::length_at_least(n), want, "{n}");
+            assert_eq!(Plan::new(want, true).len(), want);
+        }
+    }
+
+    #[test]
     fn the_lane_transform_is_the_direct_sum_in_every_lane() {
-        let n = 64;
-        let plan = Plan::new(n, true);
+        for (n, inverse) in [(64, true), (48, true), (96, false), (6, true), (12, false)] {
+            direct_sum(n, inverse);
+        }
+    }
+
+    fn direct_sum(n: usize, inverse: bool) {
+        let sign = if inverse { 1.0 } else { -1.0 };
+        let plan = Plan::new(n, inverse);
         let input: Vec<[f64; 2]> = (0..n)
             .map(|j| [(j as f64 * 0.7).sin(), (j * j % 7) as f64])
             .collect();
@@ -251,11 +350,16 @@ mod tests {
             for j in 0..n {
                 let (mut sr, mut si) = (0.0, 0.0);
                 for k in 0..n {
-                    let a = 2.0 * std::f64::consts::PI * (j * k) as f64 / n as f64;
+                    let a = sign * 2.0 * std::f64::consts::PI * ((j * k) % n) as f64 / n as f64;
                     sr += input[k][l] * a.cos() - im0[k][l] * a.sin();
                     si += input[k][l] * a.sin() + im0[k][l] * a.cos();
                 }
-                assert!((re[j][l] - sr).abs() < 1e-11 && (im[j][l] - si).abs() < 1e-11);
+                assert!(
+                    (re[j][l] - sr).abs() < 1e-11 && (im[j][l] - si).abs() < 1e-11,
+                    "n = {n}, inverse {inverse}, j = {j}: {} {} vs {sr} {si}",
+                    re[j][l],
+                    im[j][l]
+                );
             }
         }
     }

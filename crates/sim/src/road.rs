@@ -6,7 +6,8 @@
 //!   `h(t + Delta) = rho h(t) + sigma sqrt(1 - rho^2) xi`, `rho = exp(-aV Delta)`.
 //! - `fft`: the spectral representation (Shinozuka & Deodatis 1991)
 //!   `h_j = sum_k sqrt(2) A_k cos(w_k j Delta + phi_k)` with `w_k = k dw`,
-//!   `dw = 2 pi / (M Delta)` and `M` a power of two above the number of half steps, so that
+//!   `dw = 2 pi / (M Delta)` and `M` above the number of half steps (twice `2^k` or `3 2^k`, the
+//!   smallest; [`Plan::length_at_least`]), so that
 //!   no period falls inside the simulated time. The amplitudes `A_k^2 = 2 S(w_k) dw` use the
 //!   PSD of the road *sampled* every `Delta`, the folded (aliased) S_h
 //!   `S(w) = sigma^2 Delta / (2 pi) sinh(aV Delta) / (cosh(aV Delta) - cos(w Delta))`,
@@ -84,7 +85,10 @@ impl Shared {
                 }
             }
             Generator::Fft => {
-                let points = ((half_steps + 1) as usize).next_power_of_two().max(16);
+                // M / 2 is the transform's length: 2^k or 3 2^k, the smallest that covers
+                // the half steps (within a factor 4/3 instead of 2).
+                let points =
+                    2 * Plan::length_at_least(((half_steps + 1) as usize).div_ceil(2)).max(8);
                 let dw = 2.0 * std::f64::consts::PI / (points as f64 * delta);
                 let a = pole * delta;
                 let folded = |w: f64| {
