@@ -82,13 +82,11 @@ impl Plan {
         // X_(k + q m) = sum_s w^(s (k + q m)) Y_s(k), w = exp(sign i 2 pi / n), with Y_s
         // the transform of length m of x_(3 j + s): the thirds into a scratch buffer, three
         // radix-2 transforms, then per k the twiddles of thirds 1 and 2 and a 3-point DFT.
-        let mut sr = vec![[0.0; L]; n];
-        let mut si = vec![[0.0; L]; n];
+        // Filled in order, not zeroed first.
+        let (mut sr, mut si) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for s in 0..3 {
-            for j in 0..m {
-                sr[s * m + j] = re[3 * j + s];
-                si[s * m + j] = im[3 * j + s];
-            }
+            sr.extend(re[s..].iter().step_by(3));
+            si.extend(im[s..].iter().step_by(3));
         }
         for s in 0..3 {
             let block = s * m..(s + 1) * m;
