@@ -97,15 +97,15 @@ impl Plan {
             for l in 0..L {
                 let (ar, ai) = (sr[k][l], si[k][l]);
                 let (yr, yi) = (sr[m + k][l], si[m + k][l]);
-                let (br, bi) = (yr * w1r - yi * w1i, yr * w1i + yi * w1r);
+                let (br, bi) = (yr.mul_add(w1r, -(yi * w1i)), yr.mul_add(w1i, yi * w1r));
                 let (yr, yi) = (sr[2 * m + k][l], si[2 * m + k][l]);
-                let (cr, ci) = (yr * w2r - yi * w2i, yr * w2i + yi * w2r);
+                let (cr, ci) = (yr.mul_add(w2r, -(yi * w2i)), yr.mul_add(w2i, yi * w2r));
                 // X_k = a + b + c and X_(k + m), X_(k + 2m) = a - (b + c) / 2 +- i d,
                 // d = sign sqrt(3) / 2 (b - c), from exp(sign i 2 pi / 3) = -1/2 + sign i
                 // sqrt(3) / 2.
                 let (tr, ti) = (br + cr, bi + ci);
                 let (dr, di) = ((br - cr) * self.root3, (bi - ci) * self.root3);
-                let (ur, ui) = (ar - 0.5 * tr, ai - 0.5 * ti);
+                let (ur, ui) = (tr.mul_add(-0.5, ar), ti.mul_add(-0.5, ai));
                 re[k][l] = ar + tr;
                 im[k][l] = ai + ti;
                 re[k + m][l] = ur - di;
@@ -180,8 +180,9 @@ fn butterfly<const L: usize>(
 ) -> (Lane<L>, Lane<L>) {
     let (mut ra2, mut ia2, mut rb2, mut ib2) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
     for l in 0..L {
-        let tr = rb[l] * wr - ib[l] * wi;
-        let ti = rb[l] * wi + ib[l] * wr;
+        // w b with fused products (`mul_add` is rounded once: the same bits on every path).
+        let tr = rb[l].mul_add(wr, -(ib[l] * wi));
+        let ti = rb[l].mul_add(wi, ib[l] * wr);
         rb2[l] = ra[l] - tr;
         ib2[l] = ia[l] - ti;
         ra2[l] = ra[l] + tr;
