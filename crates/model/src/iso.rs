@@ -6,7 +6,10 @@
 //! the closed-loop state, drives a realization of Wk (a cascade of its four second-order
 //! sections, each in controllable canonical form: well conditioned, where one eighth-order
 //! transfer function would put the 100 Hz pole pair against the 0.4 Hz one), and the
-//! stationary covariance of the augmented state solves one larger Lyapunov equation.
+//! stationary covariance of the augmented state solves one larger Lyapunov equation. For the
+//! quarter car's orders the variance is computed in Wk's modes instead, its partial
+//! fractions over the sections' poles (residues from the factored form, so the spread of
+//! the poles costs no accuracy), and checked against that equation.
 //!
 //! ## Reference
 //!
@@ -154,19 +157,18 @@ fn cascade(
 /// The stationary variance of the output `c x` of `x' = A x + noise` (whose covariance
 /// `p` solves `A P + P A' + W = 0`) passed through Wk.
 ///
-/// The augmented state's covariance `[[P, X'], [X, Pf]]` is solved block by block: the
-/// filter's matrix `A_f` is block lower triangular (a cascade of 2x2 sections) and driven
-/// by `E x`, so `A_f X + X A' = -E P` gives `X` one section at a time (a system of 2n
-/// unknowns each), and `A_f Pf + Pf A_f' = -(E X' + X E')` gives `Pf` one 2x2 block at a
-/// time: a small fraction of the work of the augmented Lyapunov equation
-/// ([`weighted_variance_by_lyapunov`], which the tests check it against). Orders up to
-/// [`MAX_BLOCK_ORDER`] are solved on the stack ([`weighted_variance_of`]); larger systems
-/// take the augmented Lyapunov equation.
+/// Solved in Wk's modes ([`wk_modes`]): Wk is a sum of eight first-order filters
+/// `r_i / (s - lambda_i)` (its poles are distinct), so the weighted output's variance needs
+/// only each mode's cross-covariance with the state (one complex system of order n per
+/// conjugate pair of poles) and a closed form for the modes' covariances: a small fraction
+/// of the work of the augmented Lyapunov equation ([`weighted_variance_by_lyapunov`], which
+/// the tests check it against). Orders up to [`MAX_BLOCK_ORDER`] are solved on the stack
+/// ([`weighted_variance_of`]); larger systems take the augmented Lyapunov equation.
 ///
 /// # Errors
 ///
-/// `SolverError::SingularLyapunov` should a block system be singular (an eigenvalue of a
-/// section against one of `-A`: never for a stable `A`).
+/// `SolverError::SingularLyapunov` should a mode's system be singular (a pole of Wk against
+/// an eigenvalue of `-A`: never for a stable `A`).
 pub fn weighted_variance(
     a: &DMatrix<f64>,
     p: &DMatrix<f64>,
@@ -192,8 +194,8 @@ pub fn weighted_variance(
     }
 }
 
-/// The largest order [`weighted_variance`] solves block by block on the stack (the
-/// quarter car's six states).
+/// The largest order [`weighted_variance`] solves in modes on the stack (the quarter car's
+/// six states).
 pub const MAX_BLOCK_ORDER: usize = 6;
 
 /// [`weighted_variance`] on row-major arrays of order `N <= MAX_BLOCK_ORDER`.
@@ -210,17 +212,11 @@ pub fn weighted_variance_of<const N: usize>(
     p: &[[f64; N]; N],
     c: &[f64; N],
 ) -> Result<f64, SolverError> {
-    // Each section's system has U = 2N unknowns, a const generic of its own.
-    let v = match N {
-        1 => blocks::<N, 2>(a, p, c),
-        2 => blocks::<N, 4>(a, p, c),
-        3 => blocks::<N, 6>(a, p, c),
-        4 => blocks::<N, 8>(a, p, c),
-        5 => blocks::<N, 10>(a, p, c),
-        6 => blocks::<N, 12>(a, p, c),
-        _ => panic!("the block solution takes orders 1 to {MAX_BLOCK_ORDER}, not {N}"),
-    };
-    v.ok_or(SolverError::SingularLyapunov {
+    assert!(
+        (1..=MAX_BLOCK_ORDER).contains(&N),
+        "the modal solution takes orders 1 to {MAX_BLOCK_ORDER}, not {N}"
+    );
+    modal(a, p, c).ok_or(SolverError::SingularLyapunov {
         re_i: 0.0,
         im_i: 0.0,
         re_j: 0.0,
@@ -228,187 +224,108 @@ pub fn weighted_variance_of<const N: usize>(
     })
 }
 
-/// The Wk cascade driven by `c x` over a state of order `N`: its coupling `E` (filter
-/// rows over `x`), its matrix `A_f`, and the weighted output's rows over `x` and over the
-/// filter's states; the same arithmetic as [`cascade`].
-struct Cascade<const N: usize> {
-    e: [[f64; N]; FILTER_STATES],
-    af: [[f64; FILTER_STATES]; FILTER_STATES],
-    out_x: [f64; N],
-    out_f: [f64; FILTER_STATES],
+/// Wk in partial fractions, `Wk(s) = sum_i r_i / (s - lambda_i)` over its eight poles
+/// (four conjugate pairs, one per section; Wk is strictly proper, relative degree 3, and its
+/// poles are distinct): `(lambda_i, r_i)` for the pole of positive imaginary part of each
+/// pair, the other being the conjugate. Each residue is the product of the sections'
+/// numerators over the product of the pole's distances to the other seven poles, all from
+/// the factored form (no polynomial is expanded).
+fn wk_modes() -> &'static [(Complex<f64>, Complex<f64>); FILTER_STATES / 2] {
+    static MODES: std::sync::OnceLock<[(Complex<f64>, Complex<f64>); FILTER_STATES / 2]> =
+        std::sync::OnceLock::new();
+    MODES.get_or_init(|| {
+        let sections = wk_sections();
+        let poles: Vec<Complex<f64>> = sections
+            .iter()
+            .flat_map(|sec| {
+                let [a1, a0] = sec.a;
+                // s^2 + a1 s + a0 with a1^2 < 4 a0 (every section of Wk is underdamped).
+                let (re, im) = (-0.5 * a1, (a0 - 0.25 * a1 * a1).sqrt());
+                [Complex::new(re, im), Complex::new(re, -im)]
+            })
+            .collect();
+        std::array::from_fn(|k| {
+            let lambda = poles[2 * k];
+            let numerator = sections.iter().fold(Complex::new(1.0, 0.0), |acc, sec| {
+                let [b2, b1, b0] = sec.b;
+                acc * ((lambda * b2 + b1) * lambda + b0)
+            });
+            let distance = poles
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != 2 * k)
+                .fold(Complex::new(1.0, 0.0), |acc, (_, &mu)| acc * (lambda - mu));
+            (lambda, numerator / distance)
+        })
+    })
 }
 
-fn cascade_of<const N: usize>(c: &[f64; N]) -> Cascade<N> {
-    let mut e = [[0.0; N]; FILTER_STATES];
-    let mut af = [[0.0; FILTER_STATES]; FILTER_STATES];
-    let (mut in_x, mut in_f) = (*c, [0.0; FILTER_STATES]);
-    for (k, sec) in wk_sections().iter().enumerate() {
-        let z = 2 * k;
-        let [b2, b1, b0] = sec.b;
-        let [a1, a0] = sec.a;
-        af[z][z + 1] = 1.0;
-        af[z + 1][z] = -a0;
-        af[z + 1][z + 1] = -a1;
-        for (v, &i) in e[z + 1].iter_mut().zip(&in_x) {
-            *v += i;
-        }
-        for (v, &i) in af[z + 1].iter_mut().zip(&in_f) {
-            *v += i;
-        }
-        let mut out_f = in_f.map(|v| b2 * v);
-        out_f[z] += b0 - b2 * a0;
-        out_f[z + 1] += b1 - b2 * a1;
-        in_x = in_x.map(|v| b2 * v);
-        in_f = out_f;
-    }
-    Cascade {
-        e,
-        af,
-        out_x: in_x,
-        out_f: in_f,
-    }
-}
-
-/// The block solution of [`weighted_variance`] at order `N` (`U = 2 N`); `None` for a
-/// singular block system or a variance that is not finite.
-fn blocks<const N: usize, const U: usize>(
-    a: &[[f64; N]; N],
-    p: &[[f64; N]; N],
-    c: &[f64; N],
-) -> Option<f64> {
-    debug_assert_eq!(U, 2 * N);
+/// The modal solution of [`weighted_variance`]: with `Wk = sum_i r_i / (s - lambda_i)` the
+/// weighted output is `sum_i r_i xi_i`, `xi_i' = lambda_i xi_i + c x`. The cross-covariances
+/// `g_i = E[xi_i x']` solve `(A + lambda_i I) g_i = -P c` (one complex system of order N per
+/// conjugate pair), the modes' covariances are `E[xi_i conj(xi_j)] = -(g_i c + conj(g_j c)) /
+/// (lambda_i + conj(lambda_j))`, and the variance is `sum_ij r_i conj(r_j) E[xi_i
+/// conj(xi_j)]`. `None` for a singular system or a variance that is not finite.
+fn modal<const N: usize>(a: &[[f64; N]; N], p: &[[f64; N]; N], c: &[f64; N]) -> Option<f64> {
     const M: usize = FILTER_STATES;
-    let Cascade {
-        e,
-        af,
-        out_x,
-        out_f,
-    } = cascade_of(c);
-    // Only the first sections see x directly (E's other rows are zero).
-    let driven: [bool; M] = std::array::from_fn(|i| e[i].iter().any(|&v| v != 0.0));
-    // X, section by section: A_kk X_k + X_k A' = -(E P)_k - sum_{j<k} A_kj X_j.
-    let mut x = [[0.0; N]; M];
-    for k in 0..M / 2 {
-        let r = 2 * k;
-        // Unknowns X_k[i, c] at i + 2 c: (I_N (x) A_kk + A (x) I_2) vec(X_k) = vec(rhs).
-        let mut lhs = [[0.0; U]; U];
-        let mut b = [0.0; U];
-        for col in 0..N {
-            for i in 0..2 {
-                let row = i + 2 * col;
-                let mut s = 0.0;
-                if driven[r + i] {
-                    for (l, &pl) in p.iter().enumerate() {
-                        s += e[r + i][l] * pl[col];
-                    }
-                }
-                let mut rhs = -s;
-                for j in 0..k {
-                    for i2 in 0..2 {
-                        rhs -= af[r + i][2 * j + i2] * x[2 * j + i2][col];
-                    }
-                }
-                b[row] = rhs;
-                for i2 in 0..2 {
-                    lhs[row][i2 + 2 * col] += af[r + i][r + i2];
-                }
-                for col2 in 0..N {
-                    lhs[row][i + 2 * col2] += a[col][col2];
-                }
-            }
-        }
-        if !gauss::<U>(&mut lhs, &mut b) {
-            return None;
-        }
-        for col in 0..N {
-            for i in 0..2 {
-                x[r + i][col] = b[i + 2 * col];
-            }
-        }
-    }
-    // Pf, block (k, l) for l <= k: A_kk P_kl + P_kl A_ll' = -Q_kl - sum_{j<k} A_kj P_jl
-    // - sum_{j<l} P_kj A_lj', with Q = E X' + X E' and P_lk = P_kl'.
-    let mut q = [[0.0; M]; M];
-    for i in 0..M {
-        for j in 0..M {
-            if !(driven[i] || driven[j]) {
-                continue;
-            }
-            let (mut ex, mut xe) = (0.0, 0.0);
-            for l in 0..N {
-                ex += e[i][l] * x[j][l];
-                xe += e[j][l] * x[i][l];
-            }
-            q[i][j] = ex + xe;
-        }
-    }
-    let mut pf = [[0.0; M]; M];
-    for k in 0..M / 2 {
-        for l in 0..=k {
-            let (rk, rl) = (2 * k, 2 * l);
-            let mut lhs = [[0.0; 4]; 4];
-            let mut b = [0.0; 4];
-            for j in 0..2 {
-                for i in 0..2 {
-                    let row = i + 2 * j;
-                    let mut rhs = -q[rk + i][rl + j];
-                    for jj in 0..k {
-                        for t in 0..2 {
-                            rhs -= af[rk + i][2 * jj + t] * pf[2 * jj + t][rl + j];
-                        }
-                    }
-                    for jj in 0..l {
-                        for t in 0..2 {
-                            rhs -= pf[rk + i][2 * jj + t] * af[rl + j][2 * jj + t];
-                        }
-                    }
-                    b[row] = rhs;
-                    for i2 in 0..2 {
-                        lhs[row][i2 + 2 * j] += af[rk + i][rk + i2];
-                    }
-                    for j2 in 0..2 {
-                        lhs[row][i + 2 * j2] += af[rl + j][rl + j2];
-                    }
-                }
-            }
-            if !gauss::<4>(&mut lhs, &mut b) {
-                return None;
-            }
-            for j in 0..2 {
-                for i in 0..2 {
-                    pf[rk + i][rl + j] = b[i + 2 * j];
-                    pf[rl + j][rk + i] = b[i + 2 * j];
-                }
-            }
-        }
-    }
-    let quad = |u: &[f64], rows: &[&[f64]], v: &[f64]| -> f64 {
+    let modes = wk_modes();
+    // P c, the right side shared by every mode.
+    let pc: [f64; N] = std::array::from_fn(|i| {
         let mut s = 0.0;
-        for (ui, row) in u.iter().zip(rows) {
-            for (vj, mij) in v.iter().zip(row.iter()) {
-                s += ui * mij * vj;
-            }
+        for (pij, cj) in p[i].iter().zip(c) {
+            s += pij * cj;
         }
         s
+    });
+    // The eight modes: each pair's pole, then its conjugate; h_i = g_i c.
+    let mut lambda = [Complex::new(0.0, 0.0); M];
+    let mut r = [Complex::new(0.0, 0.0); M];
+    let mut h = [Complex::new(0.0, 0.0); M];
+    for (k, &(l, res)) in modes.iter().enumerate() {
+        let mut m: [[Complex<f64>; N]; N] =
+            std::array::from_fn(|i| std::array::from_fn(|j| Complex::new(a[i][j], 0.0)));
+        for (i, row) in m.iter_mut().enumerate() {
+            row[i] += l;
+        }
+        let mut g: [Complex<f64>; N] = pc.map(|v| Complex::new(-v, 0.0));
+        if !complex_gauss(&mut m, &mut g) {
+            return None;
+        }
+        let mut gc = Complex::new(0.0, 0.0);
+        for (gi, ci) in g.iter().zip(c) {
+            gc += gi * ci;
+        }
+        (lambda[2 * k], r[2 * k], h[2 * k]) = (l, res, gc);
+        (lambda[2 * k + 1], r[2 * k + 1], h[2 * k + 1]) = (l.conj(), res.conj(), gc.conj());
+    }
+    // The (i, j) and (j, i) terms are conjugates: the diagonal once, twice the real part
+    // of each term above it.
+    let term = |i: usize, j: usize| {
+        r[i] * r[j].conj() * (-(h[i] + h[j].conj()) / (lambda[i] + lambda[j].conj()))
     };
-    let rows_p: [&[f64]; N] = std::array::from_fn(|i| &p[i][..]);
-    let rows_x: [&[f64]; M] = std::array::from_fn(|i| &x[i][..]);
-    let rows_f: [&[f64]; M] = std::array::from_fn(|i| &pf[i][..]);
-    let v = quad(&out_x, &rows_p, &out_x)
-        + 2.0 * quad(&out_f, &rows_x, &out_x)
-        + quad(&out_f, &rows_f, &out_f);
+    let mut v = 0.0;
+    for i in 0..M {
+        v += term(i, i).re;
+        for j in i + 1..M {
+            v += 2.0 * term(i, j).re;
+        }
+    }
     v.is_finite().then_some(v.max(0.0))
 }
 
 /// Solves `m y = b` in place (`b` becomes `y`) by Gaussian elimination with partial
-/// pivoting; `false` for a zero (or NaN) pivot.
-fn gauss<const U: usize>(m: &mut [[f64; U]; U], b: &mut [f64; U]) -> bool {
+/// pivoting (by the largest modulus); `false` for a zero (or NaN) pivot.
+fn complex_gauss<const U: usize>(
+    m: &mut [[Complex<f64>; U]; U],
+    b: &mut [Complex<f64>; U],
+) -> bool {
     for c in 0..U {
         let mut piv = c;
-        let mut best = m[c][c].abs();
+        let mut best = m[c][c].norm_sqr();
         for (r, row) in m.iter().enumerate().skip(c + 1) {
-            if row[c].abs() > best {
-                best = row[c].abs();
+            let size = row[c].norm_sqr();
+            if size > best {
+                best = size;
                 piv = r;
             }
         }
@@ -418,20 +335,22 @@ fn gauss<const U: usize>(m: &mut [[f64; U]; U], b: &mut [f64; U]) -> bool {
         m.swap(c, piv);
         b.swap(c, piv);
         let pivot_row = m[c];
-        let inv = 1.0 / pivot_row[c];
-        for r in (c + 1)..U {
+        let inv = pivot_row[c].inv();
+        for r in c + 1..U {
             let f = m[r][c] * inv;
-            if f != 0.0 {
-                for j in (c + 1)..U {
-                    m[r][j] -= f * pivot_row[j];
+            if f != Complex::new(0.0, 0.0) {
+                for j in c + 1..U {
+                    let d = f * pivot_row[j];
+                    m[r][j] -= d;
                 }
-                b[r] -= f * b[c];
+                let d = f * b[c];
+                b[r] -= d;
             }
         }
     }
     for r in (0..U).rev() {
         let mut s = b[r];
-        for j in (r + 1)..U {
+        for j in r + 1..U {
             s -= m[r][j] * b[j];
         }
         b[r] = s / m[r][r];

@@ -89,7 +89,7 @@ fn load_ratio_and_lift_off_follow_their_definitions() {
 }
 
 #[test]
-fn the_block_solution_equals_the_augmented_lyapunov_equation() {
+fn the_modal_solution_equals_the_augmented_lyapunov_equation() {
     use ridelab_model::iso::{weighted_variance, weighted_variance_by_lyapunov};
     for (v, rho3, alpha) in [
         (5.0, 1e4, 0.2),
@@ -110,11 +110,11 @@ fn the_block_solution_equals_the_augmented_lyapunov_equation() {
                 // z is decoupled with k_h = 1: a stable mode, both methods apply.
                 assert_eq!(e.gain[4], 0.0);
             }
-            let blocks = weighted_variance(&closed, &e.covariance, &acc).unwrap();
+            let modal = weighted_variance(&closed, &e.covariance, &acc).unwrap();
             let whole = weighted_variance_by_lyapunov(&closed, &e.system.noise(), &acc).unwrap();
             assert!(
-                (blocks / whole - 1.0).abs() < 1e-9,
-                "V {v}: {blocks} vs {whole}"
+                (modal / whole - 1.0).abs() < 1e-9,
+                "V {v}: {modal} vs {whole}"
             );
         }
     }
