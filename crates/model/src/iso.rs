@@ -472,6 +472,33 @@ fn erfc(x: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The modes sum back to the product of the sections, from 0.01 Hz to 1 kHz, to
+    /// rounding of the sum's terms (far below 0.4 Hz and above 100 Hz, where |Wk| is small,
+    /// the terms cancel; the sum is then good to about 1e-15 of its largest term).
+    #[test]
+    fn wk_modes_are_its_partial_fractions() {
+        for f in [0.01, 0.1, 0.4, 1.0, 2.37, 5.0, 12.5, 30.0, 100.0, 1000.0] {
+            let s = Complex::new(0.0, 2.0 * std::f64::consts::PI * f);
+            let product = wk_sections()
+                .iter()
+                .fold(Complex::new(1.0, 0.0), |h, sec| h * sec.at(s));
+            let terms: Vec<Complex<f64>> = wk_modes()
+                .iter()
+                .flat_map(|&(l, r)| [r / (s - l), r.conj() / (s - l.conj())])
+                .collect();
+            let sum: Complex<f64> = terms.iter().sum();
+            let size: f64 = terms.iter().map(|t| t.norm()).sum();
+            assert!(
+                (sum - product).norm() <= 1e-14 * size,
+                "{f} Hz: {sum} vs {product} (terms of total size {size})"
+            );
+            // Where the acceleration's power lies, the sum is accurate relative to Wk.
+            if (0.4..=100.0).contains(&f) {
+                assert!((sum - product).norm() <= 1e-13 * product.norm(), "{f} Hz");
+            }
+        }
+    }
+
     /// ISO 2631-1 Table 3's |Wk| (x 1000) at one-third-octave frequencies, to the
     /// printed digits.
     #[test]
