@@ -162,7 +162,7 @@ fn cascade(
 /// only each mode's cross-covariance with the state (one complex system of order n per
 /// conjugate pair of poles) and a closed form for the modes' covariances: a small fraction
 /// of the work of the augmented Lyapunov equation ([`weighted_variance_by_lyapunov`], which
-/// the tests check it against). Orders up to [`MAX_BLOCK_ORDER`] are solved on the stack
+/// the tests check it against). Orders up to [`MAX_MODAL_ORDER`] are solved on the stack
 /// ([`weighted_variance_of`]); larger systems take the augmented Lyapunov equation.
 ///
 /// # Errors
@@ -196,9 +196,9 @@ pub fn weighted_variance(
 
 /// The largest order [`weighted_variance`] solves in modes on the stack (the quarter car's
 /// six states).
-pub const MAX_BLOCK_ORDER: usize = 6;
+pub const MAX_MODAL_ORDER: usize = 6;
 
-/// [`weighted_variance`] on row-major arrays of order `N <= MAX_BLOCK_ORDER`.
+/// [`weighted_variance`] on row-major arrays of order `N <= MAX_MODAL_ORDER`.
 ///
 /// # Errors
 ///
@@ -206,15 +206,15 @@ pub const MAX_BLOCK_ORDER: usize = 6;
 ///
 /// # Panics
 ///
-/// If `N` is 0 or above [`MAX_BLOCK_ORDER`].
+/// If `N` is 0 or above [`MAX_MODAL_ORDER`].
 pub fn weighted_variance_of<const N: usize>(
     a: &[[f64; N]; N],
     p: &[[f64; N]; N],
     c: &[f64; N],
 ) -> Result<f64, SolverError> {
     assert!(
-        (1..=MAX_BLOCK_ORDER).contains(&N),
-        "the modal solution takes orders 1 to {MAX_BLOCK_ORDER}, not {N}"
+        (1..=MAX_MODAL_ORDER).contains(&N),
+        "the modal solution takes orders 1 to {MAX_MODAL_ORDER}, not {N}"
     );
     modal(a, p, c).ok_or(SolverError::SingularLyapunov {
         re_i: 0.0,

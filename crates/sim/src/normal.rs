@@ -135,47 +135,30 @@ impl Ziggurat {
     /// One standard normal deviate: the fast path inline, the rare rest out of line.
     #[inline(always)]
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> f64 {
-        let t = self.0;
         let bits = rng.next_u64();
-        let i = (bits & 0xff) as usize;
-        let x = unit(bits) * t.x[i];
-        if x < t.x[i + 1] {
-            if bits & 0x100 != 0 {
-                -x
-            } else {
-                x
-            }
-        } else {
-            slow(t, rng, bits)
-        }
+        fast(self.0, bits).unwrap_or_else(|| slow(self.0, rng, bits))
     }
 
     /// One standard normal deviate in every lane, each from its own stream: one word of
     /// every lane's stream, and for a lane outside its layer (about 1% of draws) the scalar
     /// slow path of [`Self::sample`] with its further words from the lane's side stream, so
-    /// that the lanes stay in step. The fast path runs on all lanes at once.
+    /// that the lanes stay in step.
     #[inline(always)]
     pub(crate) fn sample_lanes<const L: usize>(&self, streams: &mut Streams<L>) -> [f64; L] {
         let t = self.0;
         let bits = streams.take();
-        let mut x = [0.0; L];
-        let mut inside = [false; L];
-        for l in 0..L {
-            let i = (bits[l] & 0xff) as usize;
-            let v = unit(bits[l]) * t.x[i];
-            inside[l] = v < t.x[i + 1];
-            // The sign bit from bit 8, as `-v` would set it.
-            x[l] = f64::from_bits(v.to_bits() ^ ((bits[l] & 0x100) << 55));
-        }
-        if !inside.iter().all(|&a| a) {
-            for l in 0..L {
-                if !inside[l] {
-                    x[l] = slow(t, &mut streams.side(l), bits[l]);
-                }
-            }
-        }
-        x
+        let inside = bits.map(|b| fast(t, b));
+        std::array::from_fn(|l| inside[l].unwrap_or_else(|| slow(t, &mut streams.side(l), bits[l])))
     }
+}
+
+/// The fast path of every draw (about 99% of words): the deviate of a word inside its
+/// layer, by the integer test and the one product of [`Tables`].
+#[inline(always)]
+fn fast(t: &Tables, bits: u64) -> Option<f64> {
+    let n = bits >> 11;
+    // `n as f64` is `unit`'s exact conversion (a scalar instruction).
+    (n < t.threshold[(bits & 0xff) as usize]).then(|| n as f64 * t.signed[(bits & 0x1ff) as usize])
 }
 
 impl Ziggurat {
@@ -199,14 +182,7 @@ impl Ziggurat {
         for (o, w) in out.iter_mut().zip(words.iter()) {
             for l in 0..L {
                 let bits = w[l];
-                let n = bits >> 11;
-                // The fast path of `sample` in integers and one product (see `Tables`);
-                // `n as f64` is `unit`'s exact conversion (a scalar instruction).
-                o[l] = if n < t.threshold[(bits & 0xff) as usize] {
-                    n as f64 * t.signed[(bits & 0x1ff) as usize]
-                } else {
-                    slow(t, &mut streams.side(l), bits)
-                };
+                o[l] = fast(t, bits).unwrap_or_else(|| slow(t, &mut streams.side(l), bits));
             }
         }
     }
