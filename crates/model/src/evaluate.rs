@@ -553,6 +553,41 @@ pub fn evaluate(
 /// the accuracy that the tolerance on the change then gives.
 pub const NEAR: f64 = 0.25;
 
+/// The largest order of the polynomial extrapolation of [`WarmStart::predicted`]. On the
+/// throughput study, orders 1, 2 and 3 took 3.86, 3.71 and 3.49 passes per point.
+pub const PREDICTION_ORDER: usize = 3;
+
+/// The weights `w_j` of the values at `0..=k` (the oldest first) whose sum extrapolates the
+/// polynomial of degree `k` through them to the index `k + 1`:
+/// `w_j = (-1)^(k - j) C(k + 1, j)`.
+fn extrapolation_weights(k: usize) -> Vec<f64> {
+    let binomial =
+        |n: usize, r: usize| (0..r).fold(1.0, |c, i| c * (n - i) as f64 / (i + 1) as f64);
+    (0..=k)
+        .map(|j| {
+            let sign = if (k - j) % 2 == 0 { 1.0 } else { -1.0 };
+            sign * binomial(k + 1, j)
+        })
+        .collect()
+}
+
+/// Whether every parameter of the iteration is constant over `designs`, or in arithmetic or
+/// geometric progression (to 1e-9 relative: the rounding of a study plan's values).
+fn evenly_spaced(designs: &[Params]) -> bool {
+    const SPACING: f64 = 1e-9;
+    crate::params::PARAMETERS.iter().all(|k| {
+        let x: Vec<f64> = designs.iter().map(|d| k.get(d)).collect();
+        let close = |a: f64, b: f64| (a - b).abs() <= SPACING * a.abs().max(b.abs());
+        let scale = x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+        let arithmetic = x
+            .windows(3)
+            .all(|w| ((w[2] - w[1]) - (w[1] - w[0])).abs() <= SPACING * scale);
+        let geometric = x.iter().all(|&v| v > 0.0) || x.iter().all(|&v| v < 0.0);
+        let geometric = geometric && x.windows(3).all(|w| close(w[2] * w[0], w[1] * w[1]));
+        x.windows(2).all(|w| w[0] == w[1]) || arithmetic || geometric
+    })
+}
+
 /// Where an iteration starts, taken from a neighbouring design's fixed point (continuation
 /// along a sweep): its equivalent coefficients and, for active control, its Riccati
 /// solution, instead of the linear passive start.
@@ -565,6 +600,8 @@ pub struct WarmStart {
     params: Params,
     pub equivalent: Equivalent,
     pub riccati: Option<DMatrix<f64>>,
+    /// Whether the start was extrapolated ([`WarmStart::predicted`]).
+    predicted: bool,
 }
 
 impl WarmStart {
@@ -576,34 +613,88 @@ impl WarmStart {
             params: e.params,
             equivalent: e.equivalent,
             riccati: e.riccati.clone(),
+            predicted: false,
         })
     }
 
-    /// The coefficients extrapolated linearly from `previous` through `self` (the next
-    /// point of an evenly spaced sweep), `self`'s Riccati solution; `self` where `previous`
-    /// would not start `self`'s point ([`evaluate_from`]), the two designs are the same (the
-    /// coefficients then differ by rounding alone) or a coefficient would change sign.
-    pub fn extrapolated(&self, previous: &WarmStart) -> WarmStart {
-        let fits = previous.fits(
-            &self.params,
-            self.control,
-            self.model,
-            Regime::of(&self.params),
-        ) && design(&previous.params, self.control)
-            != design(&self.params, self.control);
-        let (a, b) = (&previous.equivalent, &self.equivalent);
-        let next = |x: f64, y: f64| 2.0 * y - x;
-        let e = Equivalent {
-            c_eq: next(a.c_eq, b.c_eq),
-            c_h: next(a.c_h, b.c_h),
-            k_h: next(a.k_h, b.k_h),
+    /// A start for the design `next` predicted from the fixed points `history` of the
+    /// designs before it along a sweep (the oldest first): the coefficients and the
+    /// Riccati solution extrapolated by the polynomial through the last `k + 1` of them, in
+    /// their index. `k` is the largest order up to [`PREDICTION_ORDER`] at which those
+    /// designs and `next` are evenly spaced (every parameter the iteration depends on
+    /// constant, or in arithmetic or in geometric progression: a linear or a logarithmic
+    /// axis), each design fits the one after it, the designs differ, and no coefficient
+    /// changes sign; at `k = 0` it is the last fixed point as it is. `None` for an empty
+    /// history.
+    ///
+    /// A start of order `k >= 1` is *predicted*: its first pass takes one Newton step on
+    /// the Riccati equation from the predicted solution instead of solving it to rounding
+    /// (see [`iterate`]). On the throughput study (rho2 in 40 steps over four decades) the
+    /// first pass's change falls from about 1e-4 (linear) to 1e-5 (cubic).
+    pub fn predicted(history: &[WarmStart], next: &Params) -> Option<WarmStart> {
+        let last = history.last()?;
+        let regime = Regime::of(next);
+        let chain = |k: usize| {
+            let tail = &history[history.len() - 1 - k..];
+            let fit = tail.windows(2).all(|w| {
+                w[0].fits(
+                    &w[1].params,
+                    w[1].control,
+                    w[1].model,
+                    Regime::of(&w[1].params),
+                ) && design(&w[0].params, w[0].control) != design(&w[1].params, w[1].control)
+            }) && last.fits(next, last.control, last.model, regime)
+                && design(&last.params, last.control) != design(next, last.control);
+            let designs: Vec<Params> = tail
+                .iter()
+                .map(|s| design(&s.params, last.control))
+                .chain([design(next, last.control)])
+                .collect();
+            fit && evenly_spaced(&designs)
         };
-        let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
-        let mut out = self.clone();
-        if fits && same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h) {
-            out.equivalent = e;
+        let max = PREDICTION_ORDER.min(history.len() - 1);
+        for k in (1..=max).rev() {
+            if !chain(k) {
+                continue;
+            }
+            let tail = &history[history.len() - 1 - k..];
+            let weights = extrapolation_weights(k);
+            // sum_j w_j y_j over the tail, the oldest first.
+            let extrapolate = |f: &dyn Fn(&WarmStart) -> f64| -> f64 {
+                tail.iter().zip(&weights).map(|(s, w)| w * f(s)).sum()
+            };
+            let e = Equivalent {
+                c_eq: extrapolate(&|s| s.equivalent.c_eq),
+                c_h: extrapolate(&|s| s.equivalent.c_h),
+                k_h: extrapolate(&|s| s.equivalent.k_h),
+            };
+            let b = &last.equivalent;
+            let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
+            if !(same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h)) {
+                continue;
+            }
+            let riccati = match tail
+                .iter()
+                .map(|s| s.riccati.as_ref())
+                .collect::<Option<Vec<_>>>()
+            {
+                Some(xs) if xs.iter().all(|x| x.shape() == xs[0].shape()) => {
+                    let mut x = xs[0] * weights[0];
+                    for (xj, w) in xs.iter().zip(&weights).skip(1) {
+                        x += *xj * *w;
+                    }
+                    Some(x)
+                }
+                _ => last.riccati.clone(),
+            };
+            return Some(WarmStart {
+                equivalent: e,
+                riccati,
+                predicted: true,
+                ..last.clone()
+            });
         }
-        out
+        Some(last.clone())
     }
 
     /// Whether this start may start the point `p` (the parameters the iteration uses) of
@@ -1186,8 +1277,13 @@ fn iterate(
         if regime == Regime::Algebraic {
             eq.k_h = 0.0;
         }
-        let inexact =
-            !confirm && riccati.is_some() && history.last().is_some_and(|&c| c > INEXACT_ABOVE);
+        // A predicted start's first pass is inexact too: its Riccati solution is
+        // extrapolated along the sweep, and one Newton step from it is as accurate as the
+        // predicted coefficients.
+        let predicted = iteration == 1 && from.is_some_and(|s| s.predicted);
+        let inexact = !confirm
+            && riccati.is_some()
+            && (predicted || history.last().is_some_and(|&c| c > INEXACT_ABOVE));
         confirm = false;
         let care_settings = if inexact {
             &inexact_settings
@@ -1575,8 +1671,11 @@ fn solver_error(
 }
 
 /// The change per pass above which the Riccati equation is solved inexactly (one Newton
-/// step from the previous pass's solution).
-const INEXACT_ABOVE: f64 = 1e-7;
+/// step from the previous pass's solution, whose error is then of the order of the
+/// square of the change). On the throughput study 1e-6 took 3.20 passes per point and 28%
+/// fewer instructions than 1e-7 (3.49 passes, the last often only confirming a fixed point
+/// found inexactly); 1e-5 took as many passes as 1e-6 but more Newton steps.
+const INEXACT_ABOVE: f64 = 1e-6;
 
 /// What one pass computes.
 struct Pass {
@@ -2002,8 +2101,100 @@ impl Evaluation {
 
 #[cfg(test)]
 mod tests {
-    use super::{decided, SolverReport, Status};
+    use super::{
+        decided, extrapolation_weights, Equivalent, SolverReport, Status, WarmStart,
+        PREDICTION_ORDER,
+    };
+    use crate::params::{Control, ModelKind, Params};
+    use nalgebra::DMatrix;
     use ridelab_solver::Status as Solver;
+
+    #[test]
+    fn the_extrapolation_weights_continue_a_polynomial_of_their_degree() {
+        // p(t) = 3 - 2 t + t^2 / 2 - t^3 / 8 + t^4 / 16, truncated to degree k.
+        let c = [3.0, -2.0, 0.5, -0.125, 0.0625];
+        for k in 0..=PREDICTION_ORDER + 1 {
+            let p = |t: f64| (0..=k).map(|d| c[d] * t.powi(d as i32)).sum::<f64>();
+            let w = extrapolation_weights(k);
+            let next: f64 = w.iter().enumerate().map(|(j, w)| w * p(j as f64)).sum();
+            assert!((next - p((k + 1) as f64)).abs() <= 1e-12, "k = {k}: {next}");
+            // One degree more is not continued exactly.
+            let q = |t: f64| p(t) + t.powi(k as i32 + 1);
+            let next: f64 = w.iter().enumerate().map(|(j, w)| w * q(j as f64)).sum();
+            assert!((next - q((k + 1) as f64)).abs() > 0.5, "k = {k}");
+        }
+    }
+
+    /// Fixed points at rho2 = `rho2s` whose coefficients and Riccati solution are cubic in
+    /// the index.
+    fn history(rho2s: &[f64]) -> Vec<WarmStart> {
+        rho2s
+            .iter()
+            .enumerate()
+            .map(|(i, &rho2)| {
+                let t = i as f64;
+                let mut params = Params::default();
+                params.weights.rho2 = rho2;
+                WarmStart {
+                    control: Control::Active,
+                    model: ModelKind::Nonlinear,
+                    params,
+                    equivalent: Equivalent {
+                        c_eq: 500.0 + 10.0 * t + t * t * t,
+                        c_h: 0.5 - 0.01 * t * t,
+                        k_h: 2.0 + 0.1 * t,
+                    },
+                    riccati: Some(DMatrix::from_element(6, 6, 1.0 + t * t * t)),
+                    predicted: false,
+                }
+            })
+            .collect()
+    }
+
+    fn at(rho2: f64) -> Params {
+        let mut p = Params::default();
+        p.weights.rho2 = rho2;
+        p
+    }
+
+    #[test]
+    fn a_prediction_is_of_the_highest_order_at_which_the_designs_are_evenly_spaced() {
+        let geometric = [1e3, 1.2e3, 1.44e3, 1.728e3];
+        let next = at(1.728e3 * 1.2);
+        // Four evenly spaced designs: the cubic, exactly.
+        let p = WarmStart::predicted(&history(&geometric), &next).unwrap();
+        assert!(p.predicted);
+        assert!((p.equivalent.c_eq - (500.0 + 40.0 + 64.0)).abs() < 1e-9);
+        assert!((p.equivalent.c_h - (0.5 - 0.16)).abs() < 1e-12);
+        assert!((p.riccati.unwrap()[(2, 3)] - 65.0).abs() < 1e-9);
+        // The next design off the progression: no order fits, the last fixed point as is.
+        let off = WarmStart::predicted(&history(&geometric), &at(2.5e3)).unwrap();
+        assert!(!off.predicted);
+        assert_eq!(off.equivalent, history(&geometric)[3].equivalent);
+        // The oldest design off the progression: order 2, through the last three.
+        let mut uneven = geometric;
+        uneven[0] = 0.9e3;
+        let h = history(&uneven);
+        let p = WarmStart::predicted(&h, &next).unwrap();
+        let quadratic: f64 = [1.0, -3.0, 3.0]
+            .iter()
+            .zip(&h[1..])
+            .map(|(w, s)| w * s.equivalent.c_eq)
+            .sum();
+        assert!(p.predicted);
+        assert!((p.equivalent.c_eq - quadratic).abs() < 1e-9);
+        // One fixed point: itself; none: no start.
+        assert!(!WarmStart::predicted(&h[3..], &next).unwrap().predicted);
+        assert!(WarmStart::predicted(&[], &next).is_none());
+        // A coefficient that would change sign lowers the order until it does not.
+        let mut h = history(&geometric);
+        for (i, s) in h.iter_mut().enumerate() {
+            s.equivalent.k_h = [4.0, 3.0, 2.0, 1.0][i];
+        }
+        let p = WarmStart::predicted(&h, &next).unwrap();
+        assert!(!p.predicted);
+        assert_eq!(p.equivalent.k_h, 1.0);
+    }
 
     #[test]
     fn an_inaccurate_solve_flags_a_converged_iteration_and_the_worst_report_wins() {

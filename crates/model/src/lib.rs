@@ -25,7 +25,7 @@ pub mod system;
 pub use error::ModelError;
 pub use evaluate::{
     evaluate, evaluate_constrained, evaluate_from, metrics, moments, ConstrainedEvaluation,
-    Evaluation, Iso, IterationReport, Metrics, Settings, Status, WarmStart, NEAR,
+    Evaluation, Iso, IterationReport, Metrics, Settings, Status, WarmStart, NEAR, PREDICTION_ORDER,
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{

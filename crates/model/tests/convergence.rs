@@ -240,12 +240,22 @@ fn a_warm_start_from_a_near_design_agrees_with_the_cold_start_and_others_are_ign
         }
     }
     assert!(warm.report.iterations < cold.report.iterations);
-    // Extrapolated from two neighbours: the same again.
+    // Predicted from two and from four neighbours (rho2 in geometric progression): the
+    // same again.
     let r = at(1.44e3, 0.5);
-    let next = from(&q).extrapolated(&from(&p));
+    let next = WarmStart::predicted(&[from(&p), from(&q)], &r).unwrap();
     let warm = evaluate_from(&r, active, nonlinear, &s, Some(&next)).unwrap();
     let cold = evaluate(&r, active, nonlinear, &s).unwrap();
     assert!((warm.metrics.j - cold.metrics.j).abs() <= 1e-9 * cold.metrics.j);
+    let rho2 = |k: i32| 1e3 * 1.2f64.powi(k);
+    let history: Vec<WarmStart> = (0..4).map(|k| from(&at(rho2(k), 0.5))).collect();
+    let t = at(rho2(4), 0.5);
+    let next = WarmStart::predicted(&history, &t).unwrap();
+    let warm = evaluate_from(&t, active, nonlinear, &s, Some(&next)).unwrap();
+    let cold = evaluate(&t, active, nonlinear, &s).unwrap();
+    assert!(warm.report.converged());
+    assert!((warm.metrics.j - cold.metrics.j).abs() <= 1e-9 * cold.metrics.j);
+    assert!(warm.report.iterations < cold.report.iterations);
     // Starts that are ignored, so that the result is the cold start's bit for bit: a design
     // more than NEAR away, another control, and a Bouc-Wen element that is not dissipative.
     let far = at(1e3 * (1.0 + 2.0 * NEAR), 0.5);

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::ops::Range;
 
 use rayon::prelude::*;
-use ridelab_model::{evaluate_from, Params, WarmStart};
+use ridelab_model::{evaluate_from, Params, WarmStart, PREDICTION_ORDER};
 
 use crate::study::{Case, MonteCarlo, Plan, Study};
 use crate::StudyError;
@@ -304,8 +304,8 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
 
 /// Evaluates every case at the points of block `b` of the plan ([`Plan::block`], of the
 /// study's `[sweep] block` points), in order: each case's evaluation starts from the same
-/// case's at the point before (its coefficients extrapolated from the two points before)
-/// where [`evaluate_from`] admits that start, from the cold start at the block's first
+/// case's fixed points at the points before (extrapolated from up to four of them,
+/// [`WarmStart::predicted`]) where [`evaluate_from`] admits that start, from the cold start at the block's first
 /// point and at a point after one that did not converge. These are the rows a run writes
 /// for the block, cases in study order.
 pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
@@ -315,25 +315,26 @@ pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
 /// The rows of the consecutive `points` of one block, each case's evaluation continuing
 /// from its own at the points before.
 fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
-    // Per case, the fixed points of the two points before (the older first).
-    let mut starts: Vec<[Option<WarmStart>; 2]> = vec![[None, None]; study.cases.len()];
+    // Per case, the fixed points of the points before (the oldest first), as many as the
+    // prediction uses; emptied where a point does not converge.
+    let mut starts: Vec<Vec<WarmStart>> = vec![Vec::new(); study.cases.len()];
     let mut rows = Vec::with_capacity(points.len() * study.cases.len());
     for i in points {
         let params = plan.params(&study.base, &study.sweep.axes, i);
         let swept = plan.point(i);
-        for (&case, start) in study.cases.iter().zip(&mut starts) {
-            let (row, next) = {
-                let extrapolated = match &*start {
-                    [Some(older), Some(last)] => Some(last.extrapolated(older)),
-                    _ => None,
-                };
-                let from = extrapolated.as_ref().or(start[1].as_ref());
-                evaluate_case(study, i, &swept, &params, case, from)
-            };
-            *start = match next {
-                Some(next) => [start[1].take(), Some(next)],
-                None => [None, None],
-            };
+        for (&case, history) in study.cases.iter().zip(&mut starts) {
+            let case_params = case.params(&params);
+            let from = WarmStart::predicted(history, &case_params);
+            let (row, next) = evaluate_case(study, i, &swept, &params, case, from.as_ref());
+            match next {
+                Some(next) => {
+                    if history.len() > PREDICTION_ORDER {
+                        history.remove(0);
+                    }
+                    history.push(next);
+                }
+                None => history.clear(),
+            }
             rows.push(row);
         }
     }
