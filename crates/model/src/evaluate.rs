@@ -554,7 +554,9 @@ pub fn evaluate(
 pub const NEAR: f64 = 0.25;
 
 /// The largest order of the polynomial extrapolation of [`WarmStart::predicted`]. On the
-/// throughput study, orders 1, 2 and 3 took 3.86, 3.71 and 3.49 passes per point.
+/// throughput study's first 1000 points (rho2 in 40 steps over four decades), orders 1, 2
+/// and 3 took 280, 254 and 208 million instructions (3.86, 3.71 and 3.49 passes per point;
+/// order 3 with its first pass inexact).
 pub const PREDICTION_ORDER: usize = 3;
 
 /// The weights `w_j` of the values at `0..=k` (the oldest first) whose sum extrapolates the
@@ -629,8 +631,7 @@ impl WarmStart {
     ///
     /// A start of order `k >= 1` is *predicted*: its first pass takes one Newton step on
     /// the Riccati equation from the predicted solution instead of solving it to rounding
-    /// (see [`iterate`]). On the throughput study (rho2 in 40 steps over four decades) the
-    /// first pass's change falls from about 1e-4 (linear) to 1e-5 (cubic).
+    /// (see [`iterate`]).
     pub fn predicted(history: &[WarmStart], next: &Params) -> Option<WarmStart> {
         let last = history.last()?;
         let regime = Regime::of(next);
@@ -1672,9 +1673,10 @@ fn solver_error(
 
 /// The change per pass above which the Riccati equation is solved inexactly (one Newton
 /// step from the previous pass's solution, whose error is then of the order of the
-/// square of the change). On the throughput study 1e-6 took 3.20 passes per point and 28%
-/// fewer instructions than 1e-7 (3.49 passes, the last often only confirming a fixed point
-/// found inexactly); 1e-5 took as many passes as 1e-6 but more Newton steps.
+/// square of the change). On the throughput study's first 1000 points, 1e-6 took 3.20
+/// passes per point and 3% fewer instructions than 1e-7 (3.49 passes, the last of them
+/// often only confirming a fixed point found inexactly); 1e-5 took as many passes as 1e-6
+/// but more Newton steps (+4%).
 const INEXACT_ABOVE: f64 = 1e-6;
 
 /// What one pass computes.
