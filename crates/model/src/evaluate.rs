@@ -10,7 +10,7 @@ use crate::anderson::Anderson;
 use crate::constrained::{self, DualFailure, Limits, Method, Multipliers};
 use crate::iso::FILTER_STATES;
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
-use crate::params::{Comfort, Control, ModelKind, Params};
+use crate::params::{Comfort, Control, ModelKind, Params, PARAMETERS};
 use crate::system::{state, System, STATES};
 use crate::ModelError;
 
@@ -560,34 +560,81 @@ pub const NEAR: f64 = 0.25;
 pub const PREDICTION_ORDER: usize = 3;
 
 /// The weights `w_j` of the values at `0..=k` (the oldest first) whose sum extrapolates the
-/// polynomial of degree `k` through them to the index `k + 1`:
-/// `w_j = (-1)^(k - j) C(k + 1, j)`.
-fn extrapolation_weights(k: usize) -> Vec<f64> {
-    let binomial =
-        |n: usize, r: usize| (0..r).fold(1.0, |c, i| c * (n - i) as f64 / (i + 1) as f64);
-    (0..=k)
-        .map(|j| {
-            let sign = if (k - j) % 2 == 0 { 1.0 } else { -1.0 };
-            sign * binomial(k + 1, j)
-        })
-        .collect()
-}
+/// polynomial of degree `k` through them to the index `k + 1`,
+/// `w_j = (-1)^(k - j) C(k + 1, j)`, for `k = 1..=PREDICTION_ORDER` (row `k - 1`).
+const EXTRAPOLATION: [[f64; PREDICTION_ORDER + 1]; PREDICTION_ORDER] = [
+    [-1.0, 2.0, 0.0, 0.0],
+    [1.0, -3.0, 3.0, 0.0],
+    [-1.0, 4.0, -6.0, 4.0],
+];
 
-/// Whether every parameter of the iteration is constant over `designs`, or in arithmetic or
-/// geometric progression (to 1e-9 relative: the rounding of a study plan's values).
-fn evenly_spaced(designs: &[Params]) -> bool {
+/// The largest order `k <= history.len() - 1` at which the last `k + 1` designs of
+/// `history` and `next` are evenly spaced: each fits the one after it and differs from it,
+/// and every parameter the iteration depends on is constant over them or in arithmetic or
+/// in geometric progression (to 1e-9 relative: the rounding of a study plan's values).
+fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
     const SPACING: f64 = 1e-9;
-    crate::params::PARAMETERS.iter().all(|k| {
-        let x: Vec<f64> = designs.iter().map(|d| k.get(d)).collect();
-        let close = |a: f64, b: f64| (a - b).abs() <= SPACING * a.abs().max(b.abs());
-        let scale = x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        let arithmetic = x
-            .windows(3)
-            .all(|w| ((w[2] - w[1]) - (w[1] - w[0])).abs() <= SPACING * scale);
-        let geometric = x.iter().all(|&v| v > 0.0) || x.iter().all(|&v| v < 0.0);
-        let geometric = geometric && x.windows(3).all(|w| close(w[2] * w[0], w[1] * w[1]));
-        x.windows(2).all(|w| w[0] == w[1]) || arithmetic || geometric
-    })
+    let Some(last) = history.last() else {
+        return 0;
+    };
+    let control = last.control;
+    let n = history.len();
+    // The designs' values, the oldest first, `next` last.
+    let mut values = [[0.0; PARAMETERS.len()]; PREDICTION_ORDER + 2];
+    for (v, p) in values
+        .iter_mut()
+        .zip(history.iter().map(|s| &s.params).chain([next]))
+    {
+        *v = crate::params::values(&design(p, control));
+    }
+    let values = &values[..=n];
+    // The pairs of consecutive designs from the newest back while each fits the one after
+    // it (as `evaluate_from` takes a start) and differs from it.
+    let pair = |j: usize| {
+        let a = &history[j];
+        let fits = match history.get(j + 1) {
+            Some(b) => a.fits_but_nearness(&b.params, b.control, b.model, Regime::of(&b.params)),
+            None => {
+                let base = match a.model {
+                    ModelKind::Linear => next.linear(),
+                    ModelKind::Nonlinear => *next,
+                };
+                a.fits_but_nearness(&base, a.control, a.model, Regime::of(&base))
+            }
+        };
+        fits && near_values(&values[j], &values[j + 1]) && values[j] != values[j + 1]
+    };
+    let mut order = (0..n)
+        .rev()
+        .take_while(|&j| pair(j))
+        .count()
+        .saturating_sub(1);
+    for i in 0..PARAMETERS.len() {
+        let x = |j: usize| values[j][i];
+        if order == 0 {
+            break;
+        }
+        if (1..=n).all(|j| x(j) == x(0)) {
+            continue;
+        }
+        // The windows of three designs from the newest back while they keep a progression
+        // (a constant is an arithmetic one); `w` windows allow order `w`.
+        let scale = values.iter().fold(0.0_f64, |m, v| m.max(v[i].abs()));
+        let arithmetic = (2..=n)
+            .rev()
+            .take_while(|&j| ((x(j) - x(j - 1)) - (x(j - 1) - x(j - 2))).abs() <= SPACING * scale)
+            .count();
+        let geometric = (2..=n)
+            .rev()
+            .take_while(|&j| {
+                let same_sign = x(j) * x(j - 1) > 0.0 && x(j - 1) * x(j - 2) > 0.0;
+                let (a, b) = (x(j) * x(j - 2), x(j - 1) * x(j - 1));
+                same_sign && (a - b).abs() <= SPACING * a.abs().max(b.abs())
+            })
+            .count();
+        order = order.min(arithmetic.max(geometric));
+    }
+    order
 }
 
 /// Where an iteration starts, taken from a neighbouring design's fixed point (continuation
@@ -634,57 +681,41 @@ impl WarmStart {
     /// (see [`iterate`]).
     pub fn predicted(history: &[WarmStart], next: &Params) -> Option<WarmStart> {
         let last = history.last()?;
-        let regime = Regime::of(next);
-        let chain = |k: usize| {
+        let history = &history[history.len().saturating_sub(PREDICTION_ORDER + 1)..];
+        let order = evenly_spaced_order(history, next);
+        for k in (1..=order).rev() {
             let tail = &history[history.len() - 1 - k..];
-            let fit = tail.windows(2).all(|w| {
-                w[0].fits(
-                    &w[1].params,
-                    w[1].control,
-                    w[1].model,
-                    Regime::of(&w[1].params),
-                ) && design(&w[0].params, w[0].control) != design(&w[1].params, w[1].control)
-            }) && last.fits(next, last.control, last.model, regime)
-                && design(&last.params, last.control) != design(next, last.control);
-            let designs: Vec<Params> = tail
-                .iter()
-                .map(|s| design(&s.params, last.control))
-                .chain([design(next, last.control)])
-                .collect();
-            fit && evenly_spaced(&designs)
-        };
-        let max = PREDICTION_ORDER.min(history.len() - 1);
-        for k in (1..=max).rev() {
-            if !chain(k) {
-                continue;
-            }
-            let tail = &history[history.len() - 1 - k..];
-            let weights = extrapolation_weights(k);
+            let weights = &EXTRAPOLATION[k - 1][..=k];
             // sum_j w_j y_j over the tail, the oldest first.
-            let extrapolate = |f: &dyn Fn(&WarmStart) -> f64| -> f64 {
-                tail.iter().zip(&weights).map(|(s, w)| w * f(s)).sum()
+            let extrapolate = |f: fn(&Equivalent) -> f64| -> f64 {
+                tail.iter()
+                    .zip(weights)
+                    .map(|(s, w)| w * f(&s.equivalent))
+                    .sum()
             };
             let e = Equivalent {
-                c_eq: extrapolate(&|s| s.equivalent.c_eq),
-                c_h: extrapolate(&|s| s.equivalent.c_h),
-                k_h: extrapolate(&|s| s.equivalent.k_h),
+                c_eq: extrapolate(|e| e.c_eq),
+                c_h: extrapolate(|e| e.c_h),
+                k_h: extrapolate(|e| e.k_h),
             };
             let b = &last.equivalent;
             let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
             if !(same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h)) {
                 continue;
             }
-            let riccati = match tail
-                .iter()
-                .map(|s| s.riccati.as_ref())
-                .collect::<Option<Vec<_>>>()
-            {
-                Some(xs) if xs.iter().all(|x| x.shape() == xs[0].shape()) => {
-                    let mut x = xs[0] * weights[0];
-                    for (xj, w) in xs.iter().zip(&weights).skip(1) {
-                        x += *xj * *w;
+            let riccati = match &last.riccati {
+                Some(x)
+                    if tail
+                        .iter()
+                        .all(|s| s.riccati.as_ref().is_some_and(|y| y.shape() == x.shape())) =>
+                {
+                    let mut sum = x * weights[k];
+                    for (s, w) in tail.iter().zip(weights).take(k) {
+                        if let Some(y) = &s.riccati {
+                            sum.zip_apply(y, |a, b| *a += w * b);
+                        }
                     }
-                    Some(x)
+                    Some(sum)
                 }
                 _ => last.riccati.clone(),
             };
@@ -702,13 +733,23 @@ impl WarmStart {
     /// `control`, `model` and `regime`: the same control, model, regime and comfort
     /// measure, the designs within [`NEAR`], and both Bouc-Wen elements dissipative.
     fn fits(&self, p: &Params, control: Control, model: ModelKind, regime: Regime) -> bool {
+        self.fits_but_nearness(p, control, model, regime) && near(&self.params, p, control)
+    }
+
+    /// [`Self::fits`] but for the nearness of the designs.
+    fn fits_but_nearness(
+        &self,
+        p: &Params,
+        control: Control,
+        model: ModelKind,
+        regime: Regime,
+    ) -> bool {
         self.control == control
             && self.model == model
             && Regime::of(&self.params) == regime
             && self.params.weights.comfort == p.weights.comfort
             && continues(p, regime)
             && continues(&self.params, regime)
-            && near(&self.params, p, control)
     }
 }
 
@@ -726,11 +767,17 @@ fn continues(p: &Params, regime: Regime) -> bool {
 /// Whether the designs `a` and `b` of `control` differ by at most [`NEAR`] in every
 /// parameter the iteration depends on (a passive design's does not depend on the weights).
 fn near(a: &Params, b: &Params, control: Control) -> bool {
-    let (a, b) = (design(a, control), design(b, control));
-    crate::params::PARAMETERS.iter().all(|k| {
-        let (x, y) = (k.get(&a), k.get(&b));
-        x == y || (x - y).abs() <= NEAR * x.abs().max(y.abs())
-    })
+    near_values(
+        &crate::params::values(&design(a, control)),
+        &crate::params::values(&design(b, control)),
+    )
+}
+
+/// [`near`] on the designs' parameter values.
+fn near_values(a: &[f64; PARAMETERS.len()], b: &[f64; PARAMETERS.len()]) -> bool {
+    a.iter()
+        .zip(b)
+        .all(|(&x, &y)| x == y || (x - y).abs() <= NEAR * x.abs().max(y.abs()))
 }
 
 /// The parameters the iteration of `control` depends on: `p`, with the default weights for
@@ -2104,8 +2151,7 @@ impl Evaluation {
 #[cfg(test)]
 mod tests {
     use super::{
-        decided, extrapolation_weights, Equivalent, SolverReport, Status, WarmStart,
-        PREDICTION_ORDER,
+        decided, Equivalent, SolverReport, Status, WarmStart, EXTRAPOLATION, PREDICTION_ORDER,
     };
     use crate::params::{Control, ModelKind, Params};
     use nalgebra::DMatrix;
@@ -2115,9 +2161,9 @@ mod tests {
     fn the_extrapolation_weights_continue_a_polynomial_of_their_degree() {
         // p(t) = 3 - 2 t + t^2 / 2 - t^3 / 8 + t^4 / 16, truncated to degree k.
         let c = [3.0, -2.0, 0.5, -0.125, 0.0625];
-        for k in 0..=PREDICTION_ORDER + 1 {
+        for k in 1..=PREDICTION_ORDER {
             let p = |t: f64| (0..=k).map(|d| c[d] * t.powi(d as i32)).sum::<f64>();
-            let w = extrapolation_weights(k);
+            let w = &EXTRAPOLATION[k - 1][..=k];
             let next: f64 = w.iter().enumerate().map(|(j, w)| w * p(j as f64)).sum();
             assert!((next - p((k + 1) as f64)).abs() <= 1e-12, "k = {k}: {next}");
             // One degree more is not continued exactly.

@@ -241,6 +241,13 @@ pub struct Parameter {
     field: fn(&mut Params) -> &mut f64,
 }
 
+/// The values of every parameter of `params`, in [`PARAMETERS`]' order (one copy of
+/// `params`, not one per key as [`Parameter::get`]).
+pub fn values(params: &Params) -> [f64; PARAMETERS.len()] {
+    let mut copy = *params;
+    PARAMETERS.map(|k| *(k.field)(&mut copy))
+}
+
 impl Parameter {
     /// The value of this parameter in `params`.
     pub fn get(&self, params: &Params) -> f64 {
