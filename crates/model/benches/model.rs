@@ -1,9 +1,13 @@
 //! Criterion benchmarks of one full design point (docs/model.md section 11's cases), iterated to
-//! the default tolerance of 1e-10.
+//! the default tolerance of 1e-10, and of a block of the throughput study's sweep (40 points
+//! along rho2, each started from the points before, as a study run evaluates a block).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ridelab_model::constrained::{Limits, Method};
-use ridelab_model::{evaluate, evaluate_constrained, Control, ModelKind, Params, Settings};
+use ridelab_model::{
+    evaluate, evaluate_constrained, evaluate_from, Control, ModelKind, Params, Settings, WarmStart,
+    PREDICTION_ORDER,
+};
 
 fn benches(c: &mut Criterion) {
     let p = Params::default();
@@ -19,6 +23,31 @@ fn benches(c: &mut Criterion) {
             |b| b.iter(|| evaluate(&p, control, model, &s).expect("evaluates")),
         );
     }
+    // One block of studies/throughput.toml: rho2 from 10 to 1e5 in 40 logarithmic steps at
+    // V = 20 m/s and rho3 = 1e4, active non-linear; the time is the block's (40 points).
+    let block: Vec<Params> = (0..40)
+        .map(|i| {
+            let mut q = p;
+            q.road.velocity = 20.0;
+            q.weights.rho3 = 1e4;
+            q.weights.rho2 = 10.0 * 1e4f64.powf(f64::from(i) / 39.0);
+            q
+        })
+        .collect();
+    c.bench_function("evaluate sweep block of 40 active nonlinear", |b| {
+        b.iter(|| {
+            let mut history: Vec<WarmStart> = Vec::new();
+            for q in &block {
+                let from = WarmStart::predicted(&history, q);
+                let e = evaluate_from(q, Control::Active, ModelKind::Nonlinear, &s, from.as_ref())
+                    .expect("evaluates");
+                if history.len() > PREDICTION_ORDER {
+                    history.remove(0);
+                }
+                history.push(WarmStart::of(&e).expect("converges"));
+            }
+        })
+    });
     // The constrained design at the paper's point, the limits at 90 % of the LQR design's
     // RMS stroke and tyre deflection, by each method.
     let lqr = evaluate(&p, Control::Active, ModelKind::Nonlinear, &s).expect("evaluates");
