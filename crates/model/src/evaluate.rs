@@ -553,19 +553,24 @@ pub fn evaluate(
 /// the accuracy that the tolerance on the change then gives.
 pub const NEAR: f64 = 0.25;
 
-/// The largest order of the polynomial extrapolation of [`WarmStart::predicted`]. On the
-/// throughput study's first 1000 points (rho2 in 40 steps over four decades), orders 1, 2
-/// and 3 took 280, 254 and 208 million instructions (3.86, 3.71 and 3.49 passes per point;
-/// order 3 with its first pass inexact).
-pub const PREDICTION_ORDER: usize = 3;
+/// The largest order of the polynomial extrapolation of [`WarmStart::predicted`]. On a
+/// 4000-point cut of the throughput study (4 speeds, rho2 in 40 steps over four decades),
+/// orders 3, 5, 7, 9 and 11 took 3.42, 3.02, 2.82, 2.78 and 2.82 passes per point (750, 689,
+/// 647, 643 and 657 million instructions); beyond 7 the gain is within a percent, and the
+/// weights, up to C(k + 1, (k + 1) / 2), amplify the fixed points' own errors.
+pub const PREDICTION_ORDER: usize = 7;
 
 /// The weights `w_j` of the values at `0..=k` (the oldest first) whose sum extrapolates the
 /// polynomial of degree `k` through them to the index `k + 1`,
 /// `w_j = (-1)^(k - j) C(k + 1, j)`, for `k = 1..=PREDICTION_ORDER` (row `k - 1`).
 const EXTRAPOLATION: [[f64; PREDICTION_ORDER + 1]; PREDICTION_ORDER] = [
-    [-1.0, 2.0, 0.0, 0.0],
-    [1.0, -3.0, 3.0, 0.0],
-    [-1.0, 4.0, -6.0, 4.0],
+    [-1.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, -3.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [-1.0, 4.0, -6.0, 4.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0, -5.0, 10.0, -10.0, 5.0, 0.0, 0.0, 0.0],
+    [-1.0, 6.0, -15.0, 20.0, -15.0, 6.0, 0.0, 0.0],
+    [1.0, -7.0, 21.0, -35.0, 35.0, -21.0, 7.0, 0.0],
+    [-1.0, 8.0, -28.0, 56.0, -70.0, 56.0, -28.0, 8.0],
 ];
 
 /// The largest order `k <= history.len() - 1` at which the last `k + 1` designs of
@@ -2159,13 +2164,23 @@ mod tests {
 
     #[test]
     fn the_extrapolation_weights_continue_a_polynomial_of_their_degree() {
-        // p(t) = 3 - 2 t + t^2 / 2 - t^3 / 8 + t^4 / 16, truncated to degree k.
-        let c = [3.0, -2.0, 0.5, -0.125, 0.0625];
+        // p(t) = 3 - 2 t + t^2 / 2 - t^3 / 8 + ..., truncated to degree k.
+        let c: [f64; PREDICTION_ORDER + 1] = std::array::from_fn(|d| {
+            if d == 0 {
+                3.0
+            } else {
+                -2.0 * (-0.25f64).powi(d as i32 - 1)
+            }
+        });
         for k in 1..=PREDICTION_ORDER {
             let p = |t: f64| (0..=k).map(|d| c[d] * t.powi(d as i32)).sum::<f64>();
             let w = &EXTRAPOLATION[k - 1][..=k];
             let next: f64 = w.iter().enumerate().map(|(j, w)| w * p(j as f64)).sum();
-            assert!((next - p((k + 1) as f64)).abs() <= 1e-12, "k = {k}: {next}");
+            let exact = p((k + 1) as f64);
+            assert!(
+                (next - exact).abs() <= 1e-12 * exact.abs().max(1.0),
+                "k = {k}: {next}"
+            );
             // One degree more is not continued exactly.
             let q = |t: f64| p(t) + t.powi(k as i32 + 1);
             let next: f64 = w.iter().enumerate().map(|(j, w)| w * q(j as f64)).sum();

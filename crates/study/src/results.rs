@@ -304,7 +304,7 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
 
 /// Evaluates every case at the points of block `b` of the plan ([`Plan::block`], of the
 /// study's `[sweep] block` points), in order: each case's evaluation starts from the same
-/// case's fixed points at the points before (extrapolated from up to four of them,
+/// case's fixed points at the points before (extrapolated from up to eight of them,
 /// [`WarmStart::predicted`]) where [`evaluate_from`] admits that start, from the cold start at the block's first
 /// point and at a point after one that did not converge. These are the rows a run writes
 /// for the block, cases in study order.
