@@ -201,6 +201,41 @@ fn the_result_is_an_exact_fixed_point() {
     }
 }
 
+/// Two points of the hysteresis study far from dissipative (eta = 1e4, gamma = 1e3), whose
+/// iterations take 189 and 59 passes: with the Newton steps' Lyapunov solves unrefined
+/// above the direct kernel's refinement threshold, neither converged within 200 passes.
+#[test]
+fn strongly_non_dissipative_hysteresis_converges_to_an_exact_fixed_point() {
+    use ridelab_model::linearization::equivalent;
+    use ridelab_model::moments;
+    for alpha in [0.05, 0.2] {
+        let mut p = Params::default();
+        p.hysteresis.alpha = alpha;
+        p.hysteresis.gamma = 1e3;
+        p.hysteresis.eta = 1e4;
+        p.hysteresis.amplitude = 0.5;
+        let e = evaluate(
+            &p,
+            Control::Active,
+            ModelKind::Nonlinear,
+            &Settings::default(),
+        )
+        .expect("evaluates");
+        assert!(e.report.converged(), "alpha = {alpha}: {:?}", e.report);
+        let next = equivalent(&p.vehicle, &p.hysteresis, &moments(&e.covariance));
+        for (what, a, b) in [
+            ("c_eq", e.equivalent.c_eq, next.c_eq),
+            ("c_h", e.equivalent.c_h, next.c_h),
+            ("k_h", e.equivalent.k_h, next.k_h),
+        ] {
+            assert!(
+                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()),
+                "alpha = {alpha}: {what} {a} vs {b}"
+            );
+        }
+    }
+}
+
 /// The bits of an evaluation's results (its metrics, coefficients and iteration count).
 fn bits(e: &ridelab_model::Evaluation) -> Vec<u64> {
     e.named_values()

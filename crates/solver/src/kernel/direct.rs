@@ -17,9 +17,8 @@
 //!   Gramian is singular to rounding.
 //! - **Conditioning.** `||Q||` bounds the inverse of the Lyapunov operator from below, so
 //!   `||Q||_F ||A_RR||_F` estimates its condition. Above `REFINE_ABOVE` (1e6, where the
-//!   LU's forward error would pass 1e-10) a solve with a residual tolerance (a covariance;
-//!   not a Newton step's, whose error the next step corrects) takes one step of iterative
-//!   refinement with residuals summed in double-double; above the condition limit (a setting, by
+//!   LU's forward error would pass 1e-10) the solve takes one step of iterative refinement
+//!   with residuals summed in double-double; above the condition limit (a setting, by
 //!   default `CONDITION_LIMIT` = 1e10: an eigenvalue within about 1e-10 relative of the
 //!   imaginary axis, or a nearly singular operator) the kernel gives up.
 //!
@@ -136,12 +135,6 @@ fn lyap_on<const N: usize>(
         }
     }
     let mut p = [[0.0; N]; N];
-    // Only a solve whose residual is checked (a covariance) is refined: a Newton step's
-    // error is corrected by the next step, and the Riccati residual checks the result.
-    let limits = Limits {
-        condition: condition_limit,
-        refine: residual_tolerance.is_some(),
-    };
     // The isolated diagonal entries are eigenvalues: stable iff negative.
     for &k in parts.iso().iter().chain(parts.col()) {
         if a[k][k].is_nan() || a[k][k] >= 0.0 {
@@ -158,13 +151,13 @@ fn lyap_on<const N: usize>(
         }
     }
     let solved = match parts.m {
-        0 => rest_block::<N, 0, 0>(a, w, &parts, &mut p, limits),
-        1 => rest_block::<N, 1, 1>(a, w, &parts, &mut p, limits),
-        2 => rest_block::<N, 2, 3>(a, w, &parts, &mut p, limits),
-        3 => rest_block::<N, 3, 6>(a, w, &parts, &mut p, limits),
-        4 => rest_block::<N, 4, 10>(a, w, &parts, &mut p, limits),
-        5 => rest_block::<N, 5, 15>(a, w, &parts, &mut p, limits),
-        _ => rest_block::<N, 6, 21>(a, w, &parts, &mut p, limits),
+        0 => rest_block::<N, 0, 0>(a, w, &parts, &mut p, condition_limit),
+        1 => rest_block::<N, 1, 1>(a, w, &parts, &mut p, condition_limit),
+        2 => rest_block::<N, 2, 3>(a, w, &parts, &mut p, condition_limit),
+        3 => rest_block::<N, 3, 6>(a, w, &parts, &mut p, condition_limit),
+        4 => rest_block::<N, 4, 10>(a, w, &parts, &mut p, condition_limit),
+        5 => rest_block::<N, 5, 15>(a, w, &parts, &mut p, condition_limit),
+        _ => rest_block::<N, 6, 21>(a, w, &parts, &mut p, condition_limit),
     };
     solved?;
     if !p.iter().flatten().all(|v| v.is_finite()) {
@@ -271,14 +264,6 @@ where
     Some((pd, Some(residual)))
 }
 
-/// What the Kronecker solve may accept: the condition limit, and whether it refines above
-/// [`REFINE_ABOVE`].
-#[derive(Clone, Copy)]
-struct Limits {
-    condition: f64,
-    refine: bool,
-}
-
 /// The partition of the states of [`lyap`]: the first `m` of `rest`, `ni` of `iso`
 /// (isolated rows) and `nc` of `col` (isolated columns).
 struct Parts<const N: usize> {
@@ -311,7 +296,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
     w: &Mat<N>,
     parts: &Parts<N>,
     p: &mut Mat<N>,
-    limits: Limits,
+    condition_limit: f64,
 ) -> Option<()> {
     let (rest, iso, col) = (parts.rest(), parts.iso(), parts.col());
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
@@ -355,7 +340,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
             }
         }
         // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-        let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, limits)?;
+        let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
         for (r, &i) in rest.iter().enumerate() {
             for (c, &j) in rest.iter().enumerate() {
                 p[i][j] = p_rr[r][c];
@@ -437,7 +422,7 @@ fn reduced<const M: usize, const U: usize>(
     a: &Mat<M>,
     w: &Mat<M>,
     scale: f64,
-    limits: Limits,
+    condition_limit: f64,
 ) -> Option<Mat<M>> {
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
     let mut k = [[0.0; U]; U];
@@ -478,7 +463,7 @@ fn reduced<const M: usize, const U: usize>(
     let norm_a = norm(a);
     let (mut p, q) = (unpack(&xy, 0), unpack(&xy, 1));
     let condition = norm(&q) * norm_a;
-    if condition.is_nan() || condition > limits.condition {
+    if condition.is_nan() || condition > condition_limit {
         return None;
     }
     // Lyapunov's theorem for the computed Q: with E = A Q + Q A' + I, A Q + Q A' = -(I - E)
@@ -489,7 +474,10 @@ fn reduced<const M: usize, const U: usize>(
     // Above REFINE_ABOVE the residual of P is compensated (double-double) and refines P:
     // a residual in working precision cannot bring the forward error below the condition
     // times rounding.
-    let refine = limits.refine && condition > REFINE_ABOVE;
+    // (A Newton step's solve is refined too: its error is corrected by the next step only
+    // while it is small, and without refinement the hysteresis study's iterations at
+    // eta = 1e4, gamma = 1e3 no longer converged.)
+    let refine = condition > REFINE_ABOVE;
     if e_norm.is_nan() || e_norm > 0.5 || !positive_definite_shifted(&matrix(&q), -0.25 / norm_a) {
         return None;
     }
