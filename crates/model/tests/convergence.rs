@@ -127,8 +127,6 @@ fn the_study_ranges_converge_but_for_nearly_non_hysteretic_loops() {
 #[test]
 fn the_result_is_an_exact_fixed_point() {
     use rand_chacha::rand_core::{Rng, SeedableRng};
-    use ridelab_model::linearization::equivalent;
-    use ridelab_model::moments;
     use ridelab_solver::{care, lyap, CareSettings, Kernel, LyapSettings};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
     let mut uniform =
@@ -141,15 +139,8 @@ fn the_result_is_an_exact_fixed_point() {
         p.hysteresis.eta = 10f64.powf(uniform(-1.0, 3.0));
         p.hysteresis.amplitude = uniform(0.5, 3.0);
         p.vehicle.quadratic_damping = uniform(0.0, 1e4);
-        let e = evaluate(
-            &p,
-            Control::Active,
-            ModelKind::Nonlinear,
-            &Settings::default(),
-        )
-        .expect("evaluates");
         let tag = format!("{p:?}");
-        assert!(e.report.converged(), "{tag}: {:?}", e.report);
+        let e = converged_fixed_point(&p, &tag);
         let s = &e.system;
         let sol = care(
             &s.f,
@@ -187,17 +178,6 @@ fn the_result_is_an_exact_fixed_point() {
             (&cov - &e.covariance).amax() <= 1e-9 * cov.amax(),
             "{tag}: covariance"
         );
-        let next = equivalent(&p.vehicle, &p.hysteresis, &moments(&e.covariance));
-        for (what, a, b) in [
-            ("c_eq", e.equivalent.c_eq, next.c_eq),
-            ("c_h", e.equivalent.c_h, next.c_h),
-            ("k_h", e.equivalent.k_h, next.k_h),
-        ] {
-            assert!(
-                (a - b).abs() <= 1e-10 * a.abs().max(b.abs()),
-                "{tag}: {what} {a} vs {b}"
-            );
-        }
     }
 }
 
@@ -206,34 +186,41 @@ fn the_result_is_an_exact_fixed_point() {
 /// above the direct kernel's refinement threshold, neither converged within 200 passes.
 #[test]
 fn strongly_non_dissipative_hysteresis_converges_to_an_exact_fixed_point() {
-    use ridelab_model::linearization::equivalent;
-    use ridelab_model::moments;
     for alpha in [0.05, 0.2] {
         let mut p = Params::default();
         p.hysteresis.alpha = alpha;
         p.hysteresis.gamma = 1e3;
         p.hysteresis.eta = 1e4;
         p.hysteresis.amplitude = 0.5;
-        let e = evaluate(
-            &p,
-            Control::Active,
-            ModelKind::Nonlinear,
-            &Settings::default(),
-        )
-        .expect("evaluates");
-        assert!(e.report.converged(), "alpha = {alpha}: {:?}", e.report);
-        let next = equivalent(&p.vehicle, &p.hysteresis, &moments(&e.covariance));
-        for (what, a, b) in [
-            ("c_eq", e.equivalent.c_eq, next.c_eq),
-            ("c_h", e.equivalent.c_h, next.c_h),
-            ("k_h", e.equivalent.k_h, next.k_h),
-        ] {
-            assert!(
-                (a - b).abs() <= 1e-9 * a.abs().max(b.abs()),
-                "alpha = {alpha}: {what} {a} vs {b}"
-            );
-        }
+        converged_fixed_point(&p, &format!("alpha = {alpha}"));
     }
+}
+
+/// The active non-linear evaluation of `p`, checked converged and a fixed point: the
+/// equivalent coefficients of its covariance are its own, to 1e-10 relative.
+fn converged_fixed_point(p: &Params, tag: &str) -> ridelab_model::Evaluation {
+    use ridelab_model::linearization::equivalent;
+    use ridelab_model::moments;
+    let e = evaluate(
+        p,
+        Control::Active,
+        ModelKind::Nonlinear,
+        &Settings::default(),
+    )
+    .expect("evaluates");
+    assert!(e.report.converged(), "{tag}: {:?}", e.report);
+    let next = equivalent(&p.vehicle, &p.hysteresis, &moments(&e.covariance));
+    for (what, a, b) in [
+        ("c_eq", e.equivalent.c_eq, next.c_eq),
+        ("c_h", e.equivalent.c_h, next.c_h),
+        ("k_h", e.equivalent.k_h, next.k_h),
+    ] {
+        assert!(
+            (a - b).abs() <= 1e-10 * a.abs().max(b.abs()),
+            "{tag}: {what} {a} vs {b}"
+        );
+    }
+    e
 }
 
 /// The bits of an evaluation's results (its metrics, coefficients and iteration count).
