@@ -708,17 +708,16 @@ impl WarmStart {
             if !(same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h)) {
                 continue;
             }
-            let riccati = match &last.riccati {
-                Some(x)
-                    if tail
-                        .iter()
-                        .all(|s| s.riccati.as_ref().is_some_and(|y| y.shape() == x.shape())) =>
-                {
-                    let mut sum = x * weights[k];
-                    for (s, w) in tail.iter().zip(weights).take(k) {
-                        if let Some(y) = &s.riccati {
-                            sum.zip_apply(y, |a, b| *a += w * b);
-                        }
+            // The newest term first, then the older ones in order.
+            let riccati = match tail
+                .iter()
+                .map(|s| s.riccati.as_ref())
+                .collect::<Option<Vec<_>>>()
+            {
+                Some(xs) if xs.iter().all(|y| y.shape() == xs[k].shape()) => {
+                    let mut sum = xs[k] * weights[k];
+                    for (y, w) in xs.iter().zip(weights).take(k) {
+                        sum.zip_apply(y, |a, b| *a += w * b);
                     }
                     Some(sum)
                 }
@@ -1725,7 +1724,8 @@ fn solver_error(
 
 /// The change per pass above which the Riccati equation is solved inexactly (one Newton
 /// step from the previous pass's solution, whose error is then of the order of the
-/// square of the change). On the throughput study's first 1000 points, 1e-6 took 3.20
+/// square of the change). On the throughput study's first 1000 points (with a cubic
+/// prediction, `PREDICTION_ORDER` = 3 then), 1e-6 took 3.20
 /// passes per point and 3% fewer instructions than 1e-7 (3.49 passes, the last of them
 /// often only confirming a fixed point found inexactly); 1e-5 took as many passes as 1e-6
 /// but more Newton steps (+4%).
