@@ -7,6 +7,12 @@
 //! lane does not depend on `L` or on the instruction set. Used by the `fft` road generator
 //! (inverse, `L` samples at once) and by the Welch estimate of the road PSD (forward, one
 //! lane).
+//!
+//! [`Plan::transform_placed`] takes its input already permuted ([`Plan::position`]: bit
+//! reversed, within each third for `3 2^k`), so that a caller that writes its input once
+//! anyway (the road generator) saves the permutation's pass of random accesses and the
+//! thirds' scratch copy, and the transform runs in place; [`Plan::transform`] is the same
+//! transform of an input in natural order. Both give the same bits.
 
 /// Twiddle factors and the bit-reversal permutation of one length and direction.
 #[derive(Debug, Clone)]
@@ -70,35 +76,72 @@ impl Plan {
         self.n == 0
     }
 
+    /// Where input `k` goes for [`Self::transform_placed`]: `rev(k)` for a power of two,
+    /// `(k mod 3) m + rev(k div 3)` for `n = 3 m`, with `rev` the bit reversal of length `m`
+    /// (the thirds `x_(3 j + s)` side by side, each in bit-reversed order).
+    #[inline(always)]
+    pub fn position(&self, k: usize) -> usize {
+        if self.m == self.n {
+            self.reverse[k] as usize
+        } else {
+            (k % 3) * self.m + self.reverse[k / 3] as usize
+        }
+    }
+
     /// Transforms `re + i im` in place, lane by lane.
     #[inline(always)]
     pub fn transform<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
+        let n = self.n;
+        assert!(re.len() == n && im.len() == n);
+        if self.m == n {
+            for i in 0..n {
+                let j = self.reverse[i] as usize;
+                if j > i {
+                    re.swap(i, j);
+                    im.swap(i, j);
+                }
+            }
+        } else {
+            let (sr, si) = (re.to_vec(), im.to_vec());
+            for k in 0..n {
+                let at = self.position(k);
+                re[at] = sr[k];
+                im[at] = si[k];
+            }
+        }
+        self.transform_placed(re, im);
+    }
+
+    /// The transform of the input `x_k` stored at [`Self::position`]`(k)`, in place, the
+    /// output in natural order; the bits of [`Self::transform`].
+    #[inline(always)]
+    pub fn transform_placed<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
         let (n, m) = (self.n, self.m);
         assert!(re.len() == n && im.len() == n);
         if m == n {
-            self.radix2(re, im);
+            self.passes(re, im);
             return;
         }
         // X_(k + q m) = sum_s w^(s (k + q m)) Y_s(k), w = exp(sign i 2 pi / n), with Y_s
-        // the transform of length m of x_(3 j + s): the thirds into a scratch buffer, three
-        // radix-2 transforms, then per k the twiddles of thirds 1 and 2 and a 3-point DFT.
-        // Filled in order, not zeroed first.
-        let (mut sr, mut si) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for s in 0..3 {
-            sr.extend(re[s..].iter().step_by(3));
-            si.extend(im[s..].iter().step_by(3));
-        }
+        // the transform of length m of x_(3 j + s) (third s, in place): three radix-2
+        // transforms, then per k the twiddles of thirds 1 and 2 and a 3-point DFT, which
+        // reads and writes the same three places.
         for s in 0..3 {
             let block = s * m..(s + 1) * m;
-            self.radix2(&mut sr[block.clone()], &mut si[block]);
+            self.passes(&mut re[block.clone()], &mut im[block]);
         }
         for k in 0..m {
             let ((w1r, w1i), (w2r, w2i)) = self.thirds[k];
+            let (a_r, a_i) = (re[k], im[k]);
+            let (y1r, y1i) = (re[m + k], im[m + k]);
+            let (y2r, y2i) = (re[2 * m + k], im[2 * m + k]);
+            let (mut x0r, mut x0i, mut x1r, mut x1i, mut x2r, mut x2i) =
+                ([0.0; L], [0.0; L], [0.0; L], [0.0; L], [0.0; L], [0.0; L]);
             for l in 0..L {
-                let (ar, ai) = (sr[k][l], si[k][l]);
-                let (yr, yi) = (sr[m + k][l], si[m + k][l]);
+                let (ar, ai) = (a_r[l], a_i[l]);
+                let (yr, yi) = (y1r[l], y1i[l]);
                 let (br, bi) = (yr.mul_add(w1r, -(yi * w1i)), yr.mul_add(w1i, yi * w1r));
-                let (yr, yi) = (sr[2 * m + k][l], si[2 * m + k][l]);
+                let (yr, yi) = (y2r[l], y2i[l]);
                 let (cr, ci) = (yr.mul_add(w2r, -(yi * w2i)), yr.mul_add(w2i, yi * w2r));
                 // X_k = a + b + c and X_(k + m), X_(k + 2m) = a - (b + c) / 2 +- i d,
                 // d = sign sqrt(3) / 2 (b - c), from exp(sign i 2 pi / 3) = -1/2 + sign i
@@ -106,28 +149,25 @@ impl Plan {
                 let (tr, ti) = (br + cr, bi + ci);
                 let (dr, di) = ((br - cr) * self.root3, (bi - ci) * self.root3);
                 let (ur, ui) = (tr.mul_add(-0.5, ar), ti.mul_add(-0.5, ai));
-                re[k][l] = ar + tr;
-                im[k][l] = ai + ti;
-                re[k + m][l] = ur - di;
-                im[k + m][l] = ui + dr;
-                re[k + 2 * m][l] = ur + di;
-                im[k + 2 * m][l] = ui - dr;
+                x0r[l] = ar + tr;
+                x0i[l] = ai + ti;
+                x1r[l] = ur - di;
+                x1i[l] = ui + dr;
+                x2r[l] = ur + di;
+                x2i[l] = ui - dr;
             }
+            (re[k], im[k]) = (x0r, x0i);
+            (re[k + m], im[k + m]) = (x1r, x1i);
+            (re[k + 2 * m], im[k + 2 * m]) = (x2r, x2i);
         }
     }
 
-    /// The radix-2 transform of length `m` in place.
+    /// The butterflies of the radix-2 transform of length `m`, in place, on an input in
+    /// bit-reversed order.
     #[inline(always)]
-    fn radix2<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
+    fn passes<const L: usize>(&self, re: &mut [[f64; L]], im: &mut [[f64; L]]) {
         let n = self.m;
         debug_assert!(re.len() == n && im.len() == n);
-        for i in 0..n {
-            let j = self.reverse[i] as usize;
-            if j > i {
-                re.swap(i, j);
-                im.swap(i, j);
-            }
-        }
         // Radix 2, two stages per pass where it can: the butterflies of spans len and 2 len
         // on the four elements they share, in registers, are the butterflies of the two
         // stages on the same values (the same bits), with half the passes over memory.
@@ -303,6 +343,38 @@ mod tests {
                 };
                 assert_eq!(bits(&re), bits(&r2), "n = {n}");
                 assert_eq!(bits(&im), bits(&i2), "n = {n}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_placed_input_gives_the_bits_of_the_natural_one() {
+        for n in [2, 4, 8, 64, 6, 12, 48, 96, 3072] {
+            for inverse in [false, true] {
+                let plan = Plan::new(n, inverse);
+                let mut taken = vec![false; n];
+                for k in 0..n {
+                    let at = plan.position(k);
+                    assert!(!taken[at], "n = {n}: position {at} twice");
+                    taken[at] = true;
+                }
+                let re: Vec<[f64; 2]> = (0..n)
+                    .map(|j| [(j as f64 * 0.37).sin(), -(j as f64).sqrt()])
+                    .collect();
+                let im: Vec<[f64; 2]> = (0..n).map(|j| [0.1 * j as f64, (j % 3) as f64]).collect();
+                let (mut pr, mut pi) = (re.clone(), im.clone());
+                for k in 0..n {
+                    pr[plan.position(k)] = re[k];
+                    pi[plan.position(k)] = im[k];
+                }
+                let (mut nr, mut ni) = (re, im);
+                plan.transform(&mut nr, &mut ni);
+                plan.transform_placed(&mut pr, &mut pi);
+                let bits = |v: &Vec<[f64; 2]>| -> Vec<u64> {
+                    v.iter().flat_map(|x| x.map(f64::to_bits)).collect()
+                };
+                assert_eq!(bits(&pr), bits(&nr), "n = {n}");
+                assert_eq!(bits(&pi), bits(&ni), "n = {n}");
             }
         }
     }

@@ -142,6 +142,32 @@ impl Shared {
     }
 }
 
+/// Buffers of lanes a thread keeps between the blocks it runs. The `fft` road takes four
+/// of half a megabyte or more a block (at the paper's duration); allocated afresh, each
+/// was mapped, faulted in page by page and unmapped again every block, and the kernel's
+/// page faults took a quarter of an `fft` run's time.
+#[derive(Default)]
+pub(crate) struct Pool(Vec<Box<dyn std::any::Any + Send>>);
+
+impl Pool {
+    /// An empty buffer (its capacity kept from an earlier use).
+    pub(crate) fn take<const L: usize>(&mut self) -> Vec<[f64; L]> {
+        let found = self.0.iter().position(|b| b.is::<Vec<[f64; L]>>());
+        match found.map(|i| self.0.swap_remove(i).downcast::<Vec<[f64; L]>>()) {
+            Some(Ok(mut v)) => {
+                v.clear();
+                *v
+            }
+            _ => Vec::new(),
+        }
+    }
+
+    /// Keeps `v` for a later [`Self::take`].
+    pub(crate) fn give<const L: usize>(&mut self, v: Vec<[f64; L]>) {
+        self.0.push(Box::new(v));
+    }
+}
+
 /// The generator's state for one block of `L` samples.
 pub(crate) enum Lanes<const L: usize> {
     Exact {
@@ -230,7 +256,12 @@ impl<const L: usize> Lanes<L> {
     /// Draws each lane's randomness from its stream and returns the state with the road
     /// height at t = 0.
     #[inline(always)]
-    pub fn new(shared: &Shared, streams: &mut Streams<L>, dt: f64) -> (Self, [f64; L]) {
+    pub fn new(
+        shared: &Shared,
+        streams: &mut Streams<L>,
+        dt: f64,
+        pool: &mut Pool,
+    ) -> (Self, [f64; L]) {
         match shared {
             Shared::Exact { sigma, .. } => {
                 let xi = Ziggurat::get().sample_lanes(streams);
@@ -247,8 +278,7 @@ impl<const L: usize> Lanes<L> {
                 // X_k = A_k / sqrt(2) e^(i phi_k) for k >= 1, X_0 = sqrt(2) A_0 cos(phi_0).
                 // Filled in order below, not zeroed first (2 MB a block of 8 at the paper's
                 // settings).
-                let mut re = Vec::with_capacity(half);
-                let mut im = Vec::with_capacity(half);
+                let (mut xr, mut xi) = (pool.take::<L>(), pool.take::<L>());
                 let scale: Vec<f64> = amplitude
                     .iter()
                     .enumerate()
@@ -279,45 +309,52 @@ impl<const L: usize> Lanes<L> {
                         (*c, *s) = turn(*w);
                     }
                     for (i, k) in (k0..k0 + rows).enumerate() {
-                        re.push(std::array::from_fn(|l| scale[k] * c[i][l]));
-                        im.push(std::array::from_fn(|l| scale[k] * s[i][l]));
+                        xr.push(std::array::from_fn(|l| scale[k] * c[i][l]));
+                        xi.push(std::array::from_fn(|l| scale[k] * s[i][l]));
                     }
                 }
                 // X_0 is real.
-                im[0] = [0.0; L];
+                xi[0] = [0.0; L];
                 // Y_k = E_k + i O_k, E_k = X_k + conj X_(M/2-k), O_k = (X_k - conj
-                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; in place by pairs (k, M/2 - k)
-                // for 0 < k < M/4, the ends apart so that the middle runs without branches.
+                // X_(M/2-k)) e^(i 2 pi k / M), with X_(M/2) = 0; by pairs (k, M/2 - k) for
+                // 0 < k < M/4, the ends apart so that the middle runs without branches, each
+                // written where the transform takes it (`Plan::position`: no permutation
+                // pass, and the transform runs in place).
                 let pack = |xr: f64, xi: f64, cr: f64, ci: f64, (wr, wi): (f64, f64)| {
                     let (er, ei) = (xr + cr, xi - ci);
                     let (dr, di) = (xr - cr, xi + ci);
                     let (or, oi) = (dr * wr - di * wi, dr * wi + di * wr);
                     (er - oi, ei + or)
                 };
+                let (mut re, mut im) = (pool.take::<L>(), pool.take::<L>());
+                re.resize(half, [0.0; L]);
+                im.resize(half, [0.0; L]);
+                let (p0, pm) = (plan.position(0), plan.position(half / 2));
+                let m = half / 2;
                 for l in 0..L {
-                    let y0 = pack(re[0][l], im[0][l], 0.0, 0.0, rotation[0]);
-                    re[0][l] = y0.0;
-                    im[0][l] = y0.1;
+                    let y0 = pack(xr[0][l], xi[0][l], 0.0, 0.0, rotation[0]);
+                    re[p0][l] = y0.0;
+                    im[p0][l] = y0.1;
+                    let ym = pack(xr[m][l], xi[m][l], xr[m][l], xi[m][l], rotation[m]);
+                    re[pm][l] = ym.0;
+                    im[pm][l] = ym.1;
                 }
-                for k in 1..half / 2 {
+                for k in 1..m {
                     let j = half - k;
                     let (wk, wj) = (rotation[k], rotation[j]);
-                    let (xr, xi, cr, ci) = (re[k], im[k], re[j], im[j]);
+                    let (xkr, xki, cr, ci) = (xr[k], xi[k], xr[j], xi[j]);
                     let (mut ykr, mut yki, mut yjr, mut yji) =
                         ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
                     for l in 0..L {
-                        (ykr[l], yki[l]) = pack(xr[l], xi[l], cr[l], ci[l], wk);
-                        (yjr[l], yji[l]) = pack(cr[l], ci[l], xr[l], xi[l], wj);
+                        (ykr[l], yki[l]) = pack(xkr[l], xki[l], cr[l], ci[l], wk);
+                        (yjr[l], yji[l]) = pack(cr[l], ci[l], xkr[l], xki[l], wj);
                     }
-                    (re[k], im[k], re[j], im[j]) = (ykr, yki, yjr, yji);
+                    let (pk, pj) = (plan.position(k), plan.position(j));
+                    (re[pk], im[pk], re[pj], im[pj]) = (ykr, yki, yjr, yji);
                 }
-                let m = half / 2;
-                for l in 0..L {
-                    let ym = pack(re[m][l], im[m][l], re[m][l], im[m][l], rotation[m]);
-                    re[m][l] = ym.0;
-                    im[m][l] = ym.1;
-                }
-                plan.transform(&mut re, &mut im);
+                pool.give(xr);
+                pool.give(xi);
+                plan.transform_placed(&mut re, &mut im);
                 let h0 = re[0];
                 (Self::Fft { re, im, next: 1 }, h0)
             }
@@ -382,6 +419,14 @@ impl<const L: usize> Lanes<L> {
                     h0,
                 )
             }
+        }
+    }
+
+    /// Returns the buffers worth keeping to the pool.
+    pub fn recycle(self, pool: &mut Pool) {
+        if let Self::Fft { re, im, .. } = self {
+            pool.give(re);
+            pool.give(im);
         }
     }
 
@@ -487,6 +532,21 @@ impl<const L: usize> Lanes<L> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pool_hands_back_a_buffer_of_the_same_lanes_empty_with_its_capacity() {
+        let mut pool = Pool::default();
+        let mut four: Vec<[f64; 4]> = pool.take();
+        four.extend([[1.0; 4]; 100]);
+        pool.give(four);
+        pool.give(vec![[2.0; 8]; 7]);
+        let eight: Vec<[f64; 8]> = pool.take();
+        assert!(eight.is_empty() && eight.capacity() >= 7);
+        let four: Vec<[f64; 4]> = pool.take();
+        assert!(four.is_empty() && four.capacity() >= 100);
+        let fresh: Vec<[f64; 4]> = pool.take();
+        assert_eq!(fresh.capacity(), 0);
+    }
 
     #[test]
     fn a_turn_is_libms_cosine_and_sine_of_two_pi_u_to_rounding() {

@@ -32,7 +32,7 @@ use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params};
 
 use crate::fft::{welch_lanes, Plan};
 use crate::normal::Ziggurat;
-use crate::road::{Lanes, Shared, BLOCK};
+use crate::road::{Lanes, Pool, Shared, BLOCK};
 use crate::settings::{Generator, Kernel, Settings, Start};
 use crate::stats::Statistics;
 use crate::streams::Streams;
@@ -190,10 +190,15 @@ pub fn simulate(
     let lanes = path.lanes();
     let blocks = settings.samples.div_ceil(lanes);
     let work = || {
+        // Each rayon job keeps one pool of buffers for its blocks; jobs of at least an
+        // eighth of a thread's share keep the pools few (each faults its buffers in once)
+        // and the threads' loads within about 1/8 of a share of each other.
+        let jobs = 8 * rayon::current_num_threads();
         (0..blocks)
             .into_par_iter()
-            .map(|b| {
-                let out = run(&ctx, b * lanes, path);
+            .with_min_len(blocks.div_ceil(jobs).max(1))
+            .map_init(Pool::default, |pool, b| {
+                let out = run(&ctx, b * lanes, path, pool);
                 progress(((settings.samples - b * lanes).min(lanes) as u64) * steps);
                 out
             })
@@ -493,12 +498,12 @@ impl Path {
 }
 
 /// Runs the block of samples from `first` on the path.
-fn run(ctx: &Context, first: usize, path: Path) -> Block {
+fn run(ctx: &Context, first: usize, path: Path, pool: &mut Pool) -> Block {
     match path {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Path::of` chose this path after detecting AVX2 and FMA.
-        Path::Avx2 => unsafe { block_avx2(ctx, first) },
-        Path::Portable => by_exponent::<8, _>(ctx, first, Portable([0.0; 8])),
+        Path::Avx2 => unsafe { block_avx2(ctx, first, pool) },
+        Path::Portable => by_exponent::<8, _>(ctx, first, Portable([0.0; 8]), pool),
     }
 }
 
@@ -507,18 +512,23 @@ fn run(ctx: &Context, first: usize, path: Path) -> Block {
 /// spill from Zen's 16 registers.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn block_avx2(ctx: &Context, first: usize) -> Block {
+fn block_avx2(ctx: &Context, first: usize, pool: &mut Pool) -> Block {
     // SAFETY: this function runs only where the CPU has AVX2 and FMA (its contract).
     let zero = unsafe { Avx2x4::zero() };
-    by_exponent::<4, _>(ctx, first, zero)
+    by_exponent::<4, _>(ctx, first, zero, pool)
 }
 
 #[inline(always)]
-fn by_exponent<const L: usize, V: Vector<L>>(ctx: &Context, first: usize, zero: V) -> Block {
+fn by_exponent<const L: usize, V: Vector<L>>(
+    ctx: &Context,
+    first: usize,
+    zero: V,
+    pool: &mut Pool,
+) -> Block {
     match ctx.consts.exponent {
-        Exponent::One => block::<L, 1, V>(ctx, first, zero),
-        Exponent::Two => block::<L, 2, V>(ctx, first, zero),
-        Exponent::General => block::<L, 0, V>(ctx, first, zero),
+        Exponent::One => block::<L, 1, V>(ctx, first, zero, pool),
+        Exponent::Two => block::<L, 2, V>(ctx, first, zero, pool),
+        Exponent::General => block::<L, 0, V>(ctx, first, zero, pool),
     }
 }
 
@@ -613,11 +623,16 @@ fn axpy<const L: usize, V: Vector<L>>(s: &State<V>, f: V, d: &State<V>) -> State
 /// Simulates samples `first .. first + L` (those past the last are simulated and dropped)
 /// on the vectors of `zero`'s type.
 #[inline(always)]
-fn block<const L: usize, const N: u8, V: Vector<L>>(ctx: &Context, first: usize, zero: V) -> Block {
+fn block<const L: usize, const N: u8, V: Vector<L>>(
+    ctx: &Context,
+    first: usize,
+    zero: V,
+    pool: &mut Pool,
+) -> Block {
     let k = Splat::new(&ctx.consts, zero);
     let dt = ctx.dt;
     let mut streams = Streams::<L>::new(ctx.seed, first);
-    let (mut road, h0) = Lanes::<L>::new(&ctx.shared, &mut streams, dt);
+    let (mut road, h0) = Lanes::<L>::new(&ctx.shared, &mut streams, dt, pool);
     let mut start: [[f64; L]; 5] = [[0.0; L]; 5];
     if ctx.start == Start::Stationary {
         let c = &ctx.chol;
@@ -707,6 +722,7 @@ fn block<const L: usize, const N: u8, V: Vector<L>>(ctx: &Context, first: usize,
             });
         }
     }
+    road.recycle(pool);
     let sums: Vec<[[f64; L]; 5]> = sums.iter().map(|w| w.map(V::to_array)).collect();
     // A loop, not a closure, so that the estimate is compiled into this code path.
     let mut psd = Vec::with_capacity(series.len());
