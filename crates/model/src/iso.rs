@@ -260,15 +260,37 @@ fn wk_modes() -> &'static [(Complex<f64>, Complex<f64>); FILTER_STATES / 2] {
     })
 }
 
+/// The weights of the variance's closed form, one per pole of [`wk_modes`]: `D_k = sum_j
+/// r_k conj(r_j) / (lambda_k + conj(lambda_j))` over all eight poles j. With `h_i = g_i c`
+/// the variance `sum_ij r_i conj(r_j) E[xi_i conj(xi_j)]`, `E[xi_i conj(xi_j)] = -(h_i +
+/// conj(h_j)) / (lambda_i + conj(lambda_j))`, is `-2 Re sum_i h_i D_i` (the (i, j) and (j,
+/// i) weights are conjugates), and as the conjugate poles have the conjugate `h` and `D`,
+/// `-4 Re sum_k h_k D_k` over the four of positive imaginary part: the same sum as the 64
+/// terms, rearranged, with the divisions by the poles' sums done once.
+fn wk_weights() -> &'static [Complex<f64>; FILTER_STATES / 2] {
+    static WEIGHTS: std::sync::OnceLock<[Complex<f64>; FILTER_STATES / 2]> =
+        std::sync::OnceLock::new();
+    WEIGHTS.get_or_init(|| {
+        let all: Vec<(Complex<f64>, Complex<f64>)> = wk_modes()
+            .iter()
+            .flat_map(|&(l, r)| [(l, r), (l.conj(), r.conj())])
+            .collect();
+        wk_modes().map(|(l, r)| {
+            all.iter()
+                .map(|&(mu, q)| r * q.conj() / (l + mu.conj()))
+                .sum()
+        })
+    })
+}
+
 /// The modal solution of [`weighted_variance`]: with `Wk = sum_i r_i / (s - lambda_i)` the
 /// weighted output is `sum_i r_i xi_i`, `xi_i' = lambda_i xi_i + c x`. The cross-covariances
 /// `g_i = E[xi_i x']` solve `(A + lambda_i I) g_i = -P c` (one complex system of order N per
 /// conjugate pair), the modes' covariances are `E[xi_i conj(xi_j)] = -(g_i c + conj(g_j c)) /
 /// (lambda_i + conj(lambda_j))`, and the variance is `sum_ij r_i conj(r_j) E[xi_i
-/// conj(xi_j)]`. `None` for a singular system or a variance that is not finite.
+/// conj(xi_j)]`, summed in the form of [`wk_weights`]. `None` for a singular system or a
+/// variance that is not finite.
 fn modal<const N: usize>(a: &[[f64; N]; N], p: &[[f64; N]; N], c: &[f64; N]) -> Option<f64> {
-    const M: usize = FILTER_STATES;
-    let modes = wk_modes();
     // P c, the right side shared by every mode.
     let pc: [f64; N] = std::array::from_fn(|i| {
         let mut s = 0.0;
@@ -277,11 +299,10 @@ fn modal<const N: usize>(a: &[[f64; N]; N], p: &[[f64; N]; N], c: &[f64; N]) -> 
         }
         s
     });
-    // The eight modes: each pair's pole, then its conjugate; h_i = g_i c.
-    let mut lambda = [Complex::new(0.0, 0.0); M];
-    let mut r = [Complex::new(0.0, 0.0); M];
-    let mut h = [Complex::new(0.0, 0.0); M];
-    for (k, &(l, res)) in modes.iter().enumerate() {
+    // For each pole of positive imaginary part, h = g c with (A + lambda I) g = -P c, and
+    // the variance -4 Re sum_k h_k D_k ([`wk_weights`]).
+    let mut sum = 0.0;
+    for (&(l, _), weight) in wk_modes().iter().zip(wk_weights()) {
         let mut m: [[Complex<f64>; N]; N] =
             std::array::from_fn(|i| std::array::from_fn(|j| Complex::new(a[i][j], 0.0)));
         for (i, row) in m.iter_mut().enumerate() {
@@ -291,25 +312,13 @@ fn modal<const N: usize>(a: &[[f64; N]; N], p: &[[f64; N]; N], c: &[f64; N]) -> 
         if !complex_gauss(&mut m, &mut g) {
             return None;
         }
-        let mut gc = Complex::new(0.0, 0.0);
+        let mut h = Complex::new(0.0, 0.0);
         for (gi, ci) in g.iter().zip(c) {
-            gc += gi * ci;
+            h += gi * ci;
         }
-        (lambda[2 * k], r[2 * k], h[2 * k]) = (l, res, gc);
-        (lambda[2 * k + 1], r[2 * k + 1], h[2 * k + 1]) = (l.conj(), res.conj(), gc.conj());
+        sum += (h * weight).re;
     }
-    // The (i, j) and (j, i) terms are conjugates: the diagonal once, twice the real part
-    // of each term above it.
-    let term = |i: usize, j: usize| {
-        r[i] * r[j].conj() * (-(h[i] + h[j].conj()) / (lambda[i] + lambda[j].conj()))
-    };
-    let mut v = 0.0;
-    for i in 0..M {
-        v += term(i, i).re;
-        for j in i + 1..M {
-            v += 2.0 * term(i, j).re;
-        }
-    }
+    let v = -4.0 * sum;
     v.is_finite().then_some(v.max(0.0))
 }
 
@@ -332,8 +341,10 @@ fn complex_gauss<const U: usize>(
         if best.is_nan() || best == 0.0 {
             return false;
         }
-        m.swap(c, piv);
-        b.swap(c, piv);
+        if piv != c {
+            m.swap(c, piv);
+            b.swap(c, piv);
+        }
         let pivot_row = m[c];
         let inv = pivot_row[c].inv();
         for r in c + 1..U {
@@ -496,6 +507,40 @@ mod tests {
             if (0.4..=100.0).contains(&f) {
                 assert!((sum - product).norm() <= 1e-13 * product.norm(), "{f} Hz");
             }
+        }
+    }
+
+    /// The weights' closed form is the sum over the 64 pairs of modes it rearranges, for
+    /// any cross-covariances h (the conjugate poles' h being the conjugates).
+    #[test]
+    fn the_weighted_sum_is_the_sum_over_all_pairs_of_modes() {
+        for seed in 0..5u32 {
+            let h: Vec<Complex<f64>> = (0..FILTER_STATES / 2)
+                .map(|k| {
+                    let x = f64::from(seed * 7 + k as u32);
+                    Complex::new((0.3 * x).sin() * 1e-3, (1.1 * x).cos() * 2e-3)
+                })
+                .collect();
+            let modes: Vec<(Complex<f64>, Complex<f64>, Complex<f64>)> = wk_modes()
+                .iter()
+                .zip(&h)
+                .flat_map(|(&(l, r), &h)| [(l, r, h), (l.conj(), r.conj(), h.conj())])
+                .collect();
+            let mut pairs = 0.0;
+            for &(li, ri, hi) in &modes {
+                for &(lj, rj, hj) in &modes {
+                    pairs += (ri * rj.conj() * (-(hi + hj.conj()) / (li + lj.conj()))).re;
+                }
+            }
+            let weighted: f64 = -4.0
+                * h.iter()
+                    .zip(wk_weights())
+                    .map(|(h, d)| (h * d).re)
+                    .sum::<f64>();
+            assert!(
+                (weighted - pairs).abs() <= 1e-12 * pairs.abs(),
+                "{weighted} vs {pairs}"
+            );
         }
     }
 
