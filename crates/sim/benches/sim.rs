@@ -1,5 +1,8 @@
 //! Throughput of the Monte Carlo in sample-steps per second (one RK4 step of one sample):
-//! each generator, passive and active, non-linear model at the paper's values.
+//! each generator, passive and active, non-linear model at the paper's values; and the
+//! `exact` and `fft` roads active at the paper study's Monte Carlo settings (100 s at dt =
+//! 0.005 s, where the `fft` road's transform has 24 576 points a sample and its memory
+//! traffic shows).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use ridelab_model::{evaluate, Control, ModelKind, Params};
@@ -37,6 +40,34 @@ fn throughput(c: &mut Criterion) {
                 b.iter(|| simulate(&e, &s, &|_| {}).unwrap())
             });
         }
+    }
+    group.finish();
+    let mut group = c.benchmark_group("sample_steps_paper_duration");
+    group.sample_size(10);
+    let e = evaluate(
+        &Params::default(),
+        Control::Active,
+        ModelKind::Nonlinear,
+        &Default::default(),
+    )
+    .unwrap();
+    for generator in [Generator::Exact, Generator::Fft] {
+        let s = Settings {
+            samples: 64,
+            duration: 100.0,
+            burn_in: 10.0,
+            dt: 0.005,
+            generator,
+            psd: PsdSettings {
+                samples: 0,
+                ..PsdSettings::default()
+            },
+            ..Settings::default()
+        };
+        group.throughput(Throughput::Elements(64 * 20_000));
+        group.bench_function(format!("{}/active", generator.name()), |b| {
+            b.iter(|| simulate(&e, &s, &|_| {}).unwrap())
+        });
     }
     group.finish();
 }

@@ -142,7 +142,7 @@ impl Shared {
     }
 }
 
-/// Buffers of lanes a thread keeps between the blocks it runs. The `fft` road takes four
+/// Buffers of lanes kept between the blocks a thread runs. The `fft` road takes four
 /// of half a megabyte or more a block (at the paper's duration); allocated afresh, each
 /// was mapped, faulted in page by page and unmapped again every block, and the kernel's
 /// page faults took a quarter of an `fft` run's time.
@@ -165,6 +165,39 @@ impl Pool {
     /// Keeps `v` for a later [`Self::take`].
     pub(crate) fn give<const L: usize>(&mut self, v: Vec<[f64; L]>) {
         self.0.push(Box::new(v));
+    }
+}
+
+/// The pools of one run. Each rayon job leases one for its blocks and hands it back when it
+/// ends, so that the run faults its buffers in about once per thread however many jobs
+/// rayon splits it into, and frees them all when it ends.
+#[derive(Default)]
+pub(crate) struct Pools(std::sync::Mutex<Vec<Pool>>);
+
+impl Pools {
+    pub(crate) fn lease(&self) -> Lease<'_> {
+        let pool = self
+            .0
+            .lock()
+            .ok()
+            .and_then(|mut free| free.pop())
+            .unwrap_or_default();
+        Lease { pool, home: self }
+    }
+}
+
+/// A [`Pool`] of [`Pools`], handed back when dropped.
+pub(crate) struct Lease<'a> {
+    pub(crate) pool: Pool,
+    home: &'a Pools,
+}
+
+impl Drop for Lease<'_> {
+    fn drop(&mut self) {
+        // A poisoned lock (a panicking job) only loses the pool.
+        if let Ok(mut free) = self.home.0.lock() {
+            free.push(std::mem::take(&mut self.pool));
+        }
     }
 }
 

@@ -32,7 +32,7 @@ use ridelab_model::{evaluate, Control, Evaluation, ModelKind, Params};
 
 use crate::fft::{welch_lanes, Plan};
 use crate::normal::Ziggurat;
-use crate::road::{Lanes, Pool, Shared, BLOCK};
+use crate::road::{Lanes, Pool, Pools, Shared, BLOCK};
 use crate::settings::{Generator, Kernel, Settings, Start};
 use crate::stats::Statistics;
 use crate::streams::Streams;
@@ -189,19 +189,18 @@ pub fn simulate(
     let path = Path::of(settings.kernel);
     let lanes = path.lanes();
     let blocks = settings.samples.div_ceil(lanes);
+    let pools = Pools::default();
     let work = || {
-        // Each rayon job keeps one pool of buffers for its blocks; jobs of at least an
-        // eighth of a thread's share keep the pools few (each faults its buffers in once)
-        // and the threads' loads within about 1/8 of a share of each other.
-        let jobs = 8 * rayon::current_num_threads();
         (0..blocks)
             .into_par_iter()
-            .with_min_len(blocks.div_ceil(jobs).max(1))
-            .map_init(Pool::default, |pool, b| {
-                let out = run(&ctx, b * lanes, path, pool);
-                progress(((settings.samples - b * lanes).min(lanes) as u64) * steps);
-                out
-            })
+            .map_init(
+                || pools.lease(),
+                |lease, b| {
+                    let out = run(&ctx, b * lanes, path, &mut lease.pool);
+                    progress(((settings.samples - b * lanes).min(lanes) as u64) * steps);
+                    out
+                },
+            )
             .collect::<Vec<_>>()
     };
     let results = if settings.threads > 0 {
