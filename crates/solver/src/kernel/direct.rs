@@ -548,26 +548,26 @@ fn identity_residual_norm<const M: usize>(a: &Mat<M>, q: &Mat<M>) -> f64 {
     sum.sqrt()
 }
 
-/// The factors of [`lu`]: the row permutation, the multipliers (`L` below its unit
-/// diagonal, zero elsewhere) and the reciprocals of the pivots; `U` stays in the matrix.
+/// The factors of [`lu`] besides the matrix: the row permutation and the reciprocals of
+/// the pivots.
 struct Pivots<const U: usize> {
     perm: [usize; U],
-    lower: Mat<U>,
     inverse: [f64; U],
 }
 
-/// LU with partial pivoting, `U` in place (zeros below its diagonal) and `L` in the
-/// [`Pivots`]; `None` for a pivot at rounding level of `scale`, a bound on the entries.
+/// LU with partial pivoting in place: `U` on and above the diagonal, the multipliers of
+/// `L` (unit diagonal) below it; `None` for a pivot at rounding level of `scale`, a bound
+/// on the entries.
 ///
-/// Each row update runs over the whole row, a loop of fixed length that vectorizes: `U`'s
-/// row of the pivot is zero left of it, so the entries there are unchanged (`x - f 0`), and
-/// the one under the pivot is set to zero. The entries right of the pivot get the
-/// operations of the textbook loop over them alone, so the factors are the same bits.
+/// Each row update runs over the whole row, a loop of fixed length that vectorizes: it
+/// subtracts a copy of the pivot's row with zeros left of the pivot, so the multipliers
+/// stored there are unchanged (`x - f 0`), and the entry under the pivot then takes its
+/// multiplier. The entries right of the pivot get the operations of the textbook loop over
+/// them alone, so the factors are the same bits.
 #[inline(always)]
 fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
     let tiny = scale * f64::EPSILON * U as f64;
     let mut perm = [0usize; U];
-    let mut lower = [[0.0; U]; U];
     let mut inverses = [0.0; U];
     for c in 0..U {
         let mut best = c;
@@ -585,27 +585,25 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
         perm[c] = best;
         if best != c {
             k.swap(c, best);
-            lower.swap(c, best);
         }
         let inverse = 1.0 / k[c][c];
         inverses[c] = inverse;
-        let (top, bottom) = k.split_at_mut(c + 1);
-        let row_c = &top[c];
-        for (row, l) in bottom.iter_mut().zip(&mut lower[c + 1..]) {
+        let mut pivot = k[c];
+        pivot[..c].fill(0.0);
+        for row in &mut k[c + 1..] {
             let f = row[c] * inverse;
             if f == 0.0 {
+                row[c] = 0.0;
                 continue;
             }
-            l[c] = f;
-            for (x, &y) in row.iter_mut().zip(row_c) {
+            for (x, &y) in row.iter_mut().zip(&pivot) {
                 *x -= f * y;
             }
-            row[c] = 0.0;
+            row[c] = f;
         }
     }
     Some(Pivots {
         perm,
-        lower,
         inverse: inverses,
     })
 }
@@ -627,7 +625,7 @@ fn lu_solve<const U: usize, const L: usize>(
         let mut v = b[r];
         for j in 0..r {
             for (x, y) in v.iter_mut().zip(&b[j]) {
-                *x -= pivots.lower[r][j] * y;
+                *x -= k[r][j] * y;
             }
         }
         b[r] = v;
