@@ -151,13 +151,13 @@ fn lyap_on<const N: usize>(
         }
     }
     let solved = match parts.m {
-        0 => rest_block::<N, 0, 0>(a, w, &parts, &mut p, condition_limit),
-        1 => rest_block::<N, 1, 1>(a, w, &parts, &mut p, condition_limit),
-        2 => rest_block::<N, 2, 3>(a, w, &parts, &mut p, condition_limit),
-        3 => rest_block::<N, 3, 6>(a, w, &parts, &mut p, condition_limit),
-        4 => rest_block::<N, 4, 10>(a, w, &parts, &mut p, condition_limit),
-        5 => rest_block::<N, 5, 15>(a, w, &parts, &mut p, condition_limit),
-        _ => rest_block::<N, 6, 21>(a, w, &parts, &mut p, condition_limit),
+        0 => rest_block::<N, 0, 0, 0>(a, w, &parts, &mut p, condition_limit),
+        1 => rest_block::<N, 1, 1, 4>(a, w, &parts, &mut p, condition_limit),
+        2 => rest_block::<N, 2, 3, 4>(a, w, &parts, &mut p, condition_limit),
+        3 => rest_block::<N, 3, 6, 8>(a, w, &parts, &mut p, condition_limit),
+        4 => rest_block::<N, 4, 10, 12>(a, w, &parts, &mut p, condition_limit),
+        5 => rest_block::<N, 5, 15, 16>(a, w, &parts, &mut p, condition_limit),
+        _ => rest_block::<N, 6, 21, 24>(a, w, &parts, &mut p, condition_limit),
     };
     solved?;
     if !p.iter().flatten().all(|v| v.is_finite()) {
@@ -289,9 +289,11 @@ impl<const N: usize> Parts<N> {
 
 /// The covariances of the `M` states `R` of `parts` given those of the isolated rows `I`
 /// (already in `p`), then those of the isolated columns `C`, written into `p`;
-/// `U = M (M + 1) / 2`.
+/// `U = M (M + 1) / 2`, and `W` is `U` rounded up to a multiple of 4: the width of the
+/// Kronecker operator's rows, padded with zeros (which stay zero) so that its LU's row
+/// updates are whole AVX2 vectors (15 columns took three vectors and three scalars).
 #[inline(always)]
-fn rest_block<const N: usize, const M: usize, const U: usize>(
+fn rest_block<const N: usize, const M: usize, const U: usize, const W: usize>(
     a: &Mat<N>,
     w: &Mat<N>,
     parts: &Parts<N>,
@@ -299,7 +301,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
     condition_limit: f64,
 ) -> Option<()> {
     let (rest, iso, col) = (parts.rest(), parts.iso(), parts.col());
-    debug_assert!(rest.len() == M && U == M * (M + 1) / 2);
+    debug_assert!(rest.len() == M && U == M * (M + 1) / 2 && W >= U && W % 4 == 0);
     let a_rr: Mat<M> = std::array::from_fn(|r| std::array::from_fn(|c| a[rest[r]][rest[c]]));
     let largest = super::amax(&matrix(&a_rr));
     // (A_RR + d I) y = rhs, for the shifts d of the isolated states.
@@ -340,7 +342,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize>(
             }
         }
         // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-        let p_rr = reduced::<M, U>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
+        let p_rr = reduced::<M, U, W>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
         for (r, &i) in rest.iter().enumerate() {
             for (c, &j) in rest.iter().enumerate() {
                 p[i][j] = p_rr[r][c];
@@ -418,14 +420,14 @@ fn index(m: usize, i: usize, j: usize) -> usize {
 /// operator of `U = M (M + 1) / 2` unknowns; `None` without the certificate or when the
 /// operator is too ill-conditioned; `scale` bounds the operator's entries.
 #[inline(always)]
-fn reduced<const M: usize, const U: usize>(
+fn reduced<const M: usize, const U: usize, const W: usize>(
     a: &Mat<M>,
     w: &Mat<M>,
     scale: f64,
     condition_limit: f64,
 ) -> Option<Mat<M>> {
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
-    let mut k = [[0.0; U]; U];
+    let mut k = [[0.0; W]; U];
     let mut rhs_p = [0.0; U];
     let mut rhs_q = [0.0; U];
     for i in 0..M {
@@ -557,7 +559,8 @@ struct Pivots<const U: usize> {
 
 /// LU with partial pivoting in place: `U` on and above the diagonal, the multipliers of
 /// `L` (unit diagonal) below it; `None` for a pivot at rounding level of `scale`, a bound
-/// on the entries.
+/// on the entries. Rows may be wider than `U` (`W`): the columns past `U` must be zero,
+/// and stay zero.
 ///
 /// Each row update runs over the whole row, a loop of fixed length that vectorizes: it
 /// subtracts a copy of the pivot's row with zeros left of the pivot, so the multipliers
@@ -565,7 +568,7 @@ struct Pivots<const U: usize> {
 /// multiplier. The entries right of the pivot get the operations of the textbook loop over
 /// them alone, so the factors are the same bits.
 #[inline(always)]
-fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
+fn lu<const U: usize, const W: usize>(k: &mut [[f64; W]; U], scale: f64) -> Option<Pivots<U>> {
     let tiny = scale * f64::EPSILON * U as f64;
     let mut perm = [0usize; U];
     let mut inverses = [0.0; U];
@@ -611,8 +614,8 @@ fn lu<const U: usize>(k: &mut Mat<U>, scale: f64) -> Option<Pivots<U>> {
 /// Solves for `L` right sides with the factors of [`lu`]: every row swap first, then both
 /// substitutions (the right sides side by side, for instruction-level parallelism).
 #[inline(always)]
-fn lu_solve<const U: usize, const L: usize>(
-    k: &Mat<U>,
+fn lu_solve<const U: usize, const W: usize, const L: usize>(
+    k: &[[f64; W]; U],
     pivots: &Pivots<U>,
     mut b: [[f64; L]; U],
 ) -> [[f64; L]; U] {
