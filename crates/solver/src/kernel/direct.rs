@@ -591,8 +591,8 @@ fn lu<const U: usize, const W: usize>(k: &mut [[f64; W]; U], scale: f64) -> Opti
         }
         let inverse = 1.0 / k[c][c];
         inverses[c] = inverse;
-        let mut pivot = k[c];
-        pivot[..c].fill(0.0);
+        // (A select a column, not `fill`, which is a call to memset at a variable length.)
+        let pivot: [f64; W] = std::array::from_fn(|j| if j < c { 0.0 } else { k[c][j] });
         for row in &mut k[c + 1..] {
             let f = row[c] * inverse;
             if f == 0.0 {
