@@ -160,7 +160,9 @@ fn lyap_on<const N: usize>(
         _ => rest_block::<N, 6, 21, 24>(a, w, &parts, &mut p, condition_limit),
     };
     solved?;
-    if !p.iter().flatten().all(|v| v.is_finite()) {
+    // Every entry finite: the sum of the entries times zero is zero, and NaN otherwise
+    // (inf 0 is NaN), in a loop without branches.
+    if p.iter().flatten().fold(0.0, |sum, v| sum + v * 0.0) != 0.0 {
         return None;
     }
     let Some(tolerance) = residual_tolerance else {
@@ -231,16 +233,14 @@ where
     }
     let mut af = [[0.0; N]; N];
     let mut wf = [[0.0; N]; N];
-    for r in 0..N {
-        for c in 0..N {
-            if r < n && c < n {
-                af[r][c] = if transposed { a[(c, r)] } else { a[(r, c)] };
-                wf[r][c] = w[(r, c)];
-            }
+    for r in 0..n {
+        for c in 0..n {
+            af[r][c] = if transposed { a[(c, r)] } else { a[(r, c)] };
+            wf[r][c] = w[(r, c)];
         }
-        if r >= n {
-            af[r][r] = -1.0;
-        }
+    }
+    for (r, row) in af.iter_mut().enumerate().skip(n) {
+        row[r] = -1.0;
     }
     let (p, padded_residual) = lyap(&af, &wf, residual_tolerance, condition_limit)?;
     let d = a.shape_generic().0;
@@ -661,6 +661,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A covariance that overflows is refused, not returned with infinities in it.
+    #[test]
+    fn an_overflowing_solution_is_refused() {
+        // A slow coupled pair (the kernel's Kronecker path) and four decoupled states.
+        let mut a: Mat<6> = [[0.0; 6]; 6];
+        for (i, row) in a.iter_mut().enumerate() {
+            row[i] = -1e-3;
+        }
+        (a[0][1], a[1][0]) = (1e-3, -1e-3);
+        let mut w: Mat<6> = [[0.0; 6]; 6];
+        for (i, row) in w.iter_mut().enumerate() {
+            row[i] = 1e308;
+        }
+        let finite = lyap_on(&a, &[[0.0; 6]; 6], None, CONDITION_LIMIT);
+        assert!(finite.is_some_and(|(p, _)| p.iter().flatten().all(|v| *v == 0.0)));
+        assert!(lyap_on(&a, &w, None, CONDITION_LIMIT).is_none());
     }
 
     /// Both code paths (baseline, and AVX2 where the CPU has it) give the same bits: the
