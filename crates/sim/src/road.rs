@@ -150,16 +150,18 @@ impl Shared {
 pub(crate) struct Pool(Vec<Box<dyn std::any::Any + Send>>);
 
 impl Pool {
-    /// An empty buffer (its capacity kept from an earlier use).
-    pub(crate) fn take<const L: usize>(&mut self) -> Vec<[f64; L]> {
+    /// A buffer of `len` elements, its memory kept from an earlier use where it can be:
+    /// what they hold is unspecified (zeros or an earlier block's values), so the caller
+    /// writes every element it reads; `len` 0 for a buffer to push into.
+    pub(crate) fn take<const L: usize>(&mut self, len: usize) -> Vec<[f64; L]> {
         let found = self.0.iter().position(|b| b.is::<Vec<[f64; L]>>());
-        match found.map(|i| self.0.swap_remove(i).downcast::<Vec<[f64; L]>>()) {
-            Some(Ok(mut v)) => {
-                v.clear();
-                *v
-            }
+        let mut v = match found.map(|i| self.0.swap_remove(i).downcast::<Vec<[f64; L]>>()) {
+            Some(Ok(v)) => *v,
             _ => Vec::new(),
-        }
+        };
+        v.truncate(len);
+        v.resize(len, [0.0; L]);
+        v
     }
 
     /// Keeps `v` for a later [`Self::take`].
@@ -311,7 +313,7 @@ impl<const L: usize> Lanes<L> {
                 // X_k = A_k / sqrt(2) e^(i phi_k) for k >= 1, X_0 = sqrt(2) A_0 cos(phi_0).
                 // Filled in order below, not zeroed first (2 MB a block of 8 at the paper's
                 // settings).
-                let (mut xr, mut xi) = (pool.take::<L>(), pool.take::<L>());
+                let (mut xr, mut xi) = (pool.take::<L>(0), pool.take::<L>(0));
                 let scale: Vec<f64> = amplitude
                     .iter()
                     .enumerate()
@@ -359,9 +361,9 @@ impl<const L: usize> Lanes<L> {
                     let (or, oi) = (dr * wr - di * wi, dr * wi + di * wr);
                     (er - oi, ei + or)
                 };
-                let (mut re, mut im) = (pool.take::<L>(), pool.take::<L>());
-                re.resize(half, [0.0; L]);
-                im.resize(half, [0.0; L]);
+                // Every place is written below (the positions are a permutation), so a
+                // buffer kept from an earlier block is not zeroed first.
+                let (mut re, mut im) = (pool.take::<L>(half), pool.take::<L>(half));
                 let (p0, pm) = (plan.position(0), plan.position(half / 2));
                 let m = half / 2;
                 for l in 0..L {
@@ -567,18 +569,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_pool_hands_back_a_buffer_of_the_same_lanes_empty_with_its_capacity() {
+    fn the_pool_hands_back_a_buffer_of_the_same_lanes_and_the_length_asked() {
         let mut pool = Pool::default();
-        let mut four: Vec<[f64; 4]> = pool.take();
-        four.extend([[1.0; 4]; 100]);
+        let mut four: Vec<[f64; 4]> = pool.take(3);
+        assert_eq!(four, vec![[0.0; 4]; 3]);
+        four.resize(100, [1.0; 4]);
+        let memory = four.as_ptr();
         pool.give(four);
         pool.give(vec![[2.0; 8]; 7]);
-        let eight: Vec<[f64; 8]> = pool.take();
-        assert!(eight.is_empty() && eight.capacity() >= 7);
-        let four: Vec<[f64; 4]> = pool.take();
-        assert!(four.is_empty() && four.capacity() >= 100);
-        let fresh: Vec<[f64; 4]> = pool.take();
-        assert_eq!(fresh.capacity(), 0);
+        let eight: Vec<[f64; 8]> = pool.take(9);
+        assert_eq!(eight.len(), 9);
+        let four: Vec<[f64; 4]> = pool.take(50);
+        assert!(four.len() == 50 && four.as_ptr() == memory);
+        let fresh: Vec<[f64; 4]> = pool.take(0);
+        assert!(fresh.is_empty());
     }
 
     #[test]
