@@ -24,17 +24,7 @@ fn throughput(c: &mut Criterion) {
                 Generator::Shinozuka(_) => 32,
                 _ => 256,
             };
-            let s = Settings {
-                samples,
-                duration: 20.0,
-                burn_in: 1.0,
-                generator,
-                psd: PsdSettings {
-                    samples: 0,
-                    ..PsdSettings::default()
-                },
-                ..Settings::default()
-            };
+            let s = settings(samples, 20.0, 1.0, Settings::default().dt, generator);
             group.throughput(Throughput::Elements(samples as u64 * 2000));
             group.bench_function(format!("{}/{}", generator.name(), control.name()), |b| {
                 b.iter(|| simulate(&e, &s, &|_| {}).unwrap())
@@ -52,24 +42,36 @@ fn throughput(c: &mut Criterion) {
     )
     .unwrap();
     for generator in [Generator::Exact, Generator::Fft] {
-        let s = Settings {
-            samples: 64,
-            duration: 100.0,
-            burn_in: 10.0,
-            dt: 0.005,
-            generator,
-            psd: PsdSettings {
-                samples: 0,
-                ..PsdSettings::default()
-            },
-            ..Settings::default()
-        };
+        let s = settings(64, 100.0, 10.0, 0.005, generator);
         group.throughput(Throughput::Elements(64 * 20_000));
         group.bench_function(format!("{}/active", generator.name()), |b| {
             b.iter(|| simulate(&e, &s, &|_| {}).unwrap())
         });
     }
     group.finish();
+}
+
+/// A run of `samples` of `duration` s (the first `burn_in` s not measured) at `dt` on
+/// `generator`'s road, without the road's PSD estimate.
+fn settings(
+    samples: usize,
+    duration: f64,
+    burn_in: f64,
+    dt: f64,
+    generator: Generator,
+) -> Settings {
+    Settings {
+        samples,
+        duration,
+        burn_in,
+        dt,
+        generator,
+        psd: PsdSettings {
+            samples: 0,
+            ..PsdSettings::default()
+        },
+        ..Settings::default()
+    }
 }
 
 criterion_group!(benches, throughput);
