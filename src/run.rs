@@ -4,9 +4,11 @@
 //!
 //! Rows stream: each chunk of evaluated blocks of points is appended to the checkpoint
 //! (`results.csv.partial`, every line behind its checksum) and taken into the figures'
-//! [`Collector`], which keeps only what it draws; results.csv is then assembled from the
-//! checkpoint in point order. A merge streams its shards the same way. Memory is bounded
-//! by a chunk and the figures, not by the size of the study.
+//! [`Collector`], which keeps only what it draws, and in a run that resumed nothing
+//! written to results.csv as it comes (blocks finish in point order); after a resume
+//! results.csv is assembled from the checkpoint in point order instead. Each chunk is
+//! taken in while the next one is evaluated. A merge streams its shards the same way.
+//! Memory is bounded by two chunks and the figures, not by the size of the study.
 
 use std::fs;
 use std::io::{BufRead, BufReader, IsTerminal, Read, Seek, SeekFrom, Write};
@@ -305,6 +307,94 @@ impl CheckpointWriter {
     }
 }
 
+/// A chunk of evaluated blocks: each block's rows, their results.csv lines and the same
+/// lines behind their checksums (the checkpoint's).
+struct Evaluated(Vec<(Vec<Row>, Vec<u8>, Vec<u8>)>);
+
+impl Evaluated {
+    fn protected_len(&self) -> usize {
+        self.0.iter().map(|b| b.2.len()).sum()
+    }
+    fn points(&self) -> usize {
+        self.0.iter().map(|b| b.0.len()).sum()
+    }
+}
+
+/// Evaluates `blocks` of `plan` in parallel, formatting and protecting their lines there.
+fn evaluate_chunk(study: &Study, plan: &Plan, blocks: &[usize]) -> Evaluated {
+    Evaluated(
+        blocks
+            .par_iter()
+            .map(|&b| {
+                let rows = evaluate_block(study, plan, b);
+                let plain = write_rows(&rows);
+                let mut lines = Vec::with_capacity(plain.len() + 16 * rows.len());
+                checkpoint::protect(&plain, &mut lines);
+                (rows, plain, lines)
+            })
+            .collect(),
+    )
+}
+
+/// Takes a chunk in: its rows into the collector, its protected lines onto the
+/// checkpoint (flushed, so that a resume finds them) and, when results.csv is written as
+/// the rows come, its lines into the table.
+fn take_in(
+    evaluated: &Evaluated,
+    collector: &mut Collector,
+    appender: &mut fs::File,
+    ck_path: &Path,
+    table: Option<&mut Table>,
+) -> Result<()> {
+    let mut bytes = Vec::with_capacity(evaluated.protected_len());
+    for (rows, _, lines) in &evaluated.0 {
+        bytes.extend_from_slice(lines);
+        for r in rows {
+            collector.push(r);
+        }
+    }
+    appender
+        .write_all(&bytes)
+        .and_then(|()| appender.flush())
+        .with_context(|| format!("cannot write {}", ck_path.display()))?;
+    if let Some(table) = table {
+        for (_, plain, _) in &evaluated.0 {
+            table.write_all(plain)?;
+        }
+    }
+    Ok(())
+}
+
+/// results.csv written in point order as the rows come, hashed on the way.
+struct Table {
+    file: AtomicFile,
+    hash: Sha256,
+}
+
+impl Table {
+    /// The file under its temporary name, with the header written.
+    fn create(study: &Study, dir: &Path) -> Result<Self> {
+        let mut table = Self {
+            file: AtomicFile::create(dir, "results.csv")?,
+            hash: Sha256::new(),
+        };
+        table.write_all(&write_table(study, &[]))?;
+        Ok(table)
+    }
+
+    fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        self.hash.update(bytes);
+        self.file.write_all(bytes)
+    }
+
+    /// Renames the file into place; returns its SHA-256.
+    fn commit(self) -> Result<String> {
+        let sha = hex(&self.hash.finalize());
+        self.file.commit()?;
+        Ok(sha)
+    }
+}
+
 /// What a resume found, for its message.
 fn resume_message(kept: usize, of: usize, scan: &checkpoint::Scan, source: &str) -> String {
     let mut s = format!("ridelab: resuming: {kept} of {of} points already evaluated ({source})");
@@ -401,45 +491,70 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     let selected = shard.len(plan.len(), plan.block_size());
     let remaining: usize = todo.iter().map(|&b| plan.block(b).len()).sum();
     let mut progress = Progress::new(selected, selected - remaining);
+    // A run that kept no rows evaluates its blocks in point order, so results.csv is
+    // written (and hashed) as they come; after a resume it is assembled from the
+    // checkpoint's sorted runs at the end.
+    let mut table = if ck.runs.is_empty() {
+        Some(Table::create(&loaded.study, &dir)?)
+    } else {
+        None
+    };
     if !todo.is_empty() {
         ck.runs.push(ck.offset);
     }
+    // While one chunk is evaluated, the chunk before it is taken in (the collector, the
+    // checkpoint, the table): the serial work overlaps the parallel one.
     let chunk = (todo.len() / 50).clamp(8, 100);
-    for blocks in todo.chunks(chunk) {
-        let evaluated: Vec<(Vec<Row>, Vec<u8>)> = blocks
-            .par_iter()
-            .map(|&b| {
-                let rows = evaluate_block(study, &plan, b);
-                let mut lines = Vec::new();
-                checkpoint::protect(&write_rows(&rows), &mut lines);
-                (rows, lines)
-            })
-            .collect();
-        let mut bytes = Vec::with_capacity(evaluated.iter().map(|e| e.1.len()).sum());
-        for (rows, lines) in &evaluated {
-            bytes.extend_from_slice(lines);
-            for r in rows {
-                collector.push(r);
-            }
+    let mut taken: Option<Evaluated> = None;
+    let mut chunks = todo.chunks(chunk);
+    loop {
+        let next = chunks.next();
+        if next.is_none() && taken.is_none() {
+            break;
         }
-        appender
-            .write_all(&bytes)
-            .and_then(|()| appender.flush())
-            .with_context(|| format!("cannot write {}", ck_path.display()))?;
-        ck.offset += bytes.len() as u64;
-        progress.advance(blocks.iter().map(|&b| plan.block(b).len()).sum());
+        let (evaluated, took) = rayon::join(
+            || next.map(|blocks| evaluate_chunk(study, &plan, blocks)),
+            || -> Result<()> {
+                let Some(evaluated) = taken.take() else {
+                    return Ok(());
+                };
+                take_in(
+                    &evaluated,
+                    &mut collector,
+                    &mut appender,
+                    &ck_path,
+                    table.as_mut(),
+                )?;
+                ck.offset += evaluated.protected_len() as u64;
+                progress.advance(evaluated.points());
+                Ok(())
+            },
+        );
+        took?;
+        taken = evaluated;
     }
     progress.finish();
     drop(appender);
 
-    let results_sha256 = assemble(&loaded, &dir, &ck)?;
-    let collected = collector.finish()?;
-    let files = if shard.is_all() {
-        write_report(&loaded, &plan, &collected, &dir)?
-    } else {
-        outdir::write_atomic(&dir, "study.toml", loaded.text.as_bytes())?;
-        vec!["results.csv".to_string(), "study.toml".to_string()]
-    };
+    // results.csv is committed (synced to disk) while the figures and the page are made.
+    let (results_sha256, report) = rayon::join(
+        || match table {
+            Some(t) => t.commit(),
+            None => assemble(&loaded, &dir, &ck),
+        },
+        || -> Result<_> {
+            let collected = collector.finish()?;
+            let files = if shard.is_all() {
+                write_report(&loaded, &plan, &collected, &dir)?
+            } else {
+                outdir::write_atomic(&dir, "study.toml", loaded.text.as_bytes())?;
+                vec!["results.csv".to_string(), "study.toml".to_string()]
+            };
+            Ok((collected, files))
+        },
+    );
+    let results_sha256 = results_sha256?;
+    let (collected, files) = report?;
     finish(
         &loaded,
         &plan,
