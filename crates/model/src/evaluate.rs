@@ -6,7 +6,7 @@ use ridelab_solver::{
     care_lyap, lyap, CareSettings, Kernel, LyapSettings, NoStabilizingCause, SolverError,
 };
 
-use crate::anderson::Anderson;
+use crate::anderson::{Anderson, Secants};
 use crate::constrained::{self, DualFailure, Limits, Method, Multipliers};
 use crate::iso::FILTER_STATES;
 use crate::linearization::{algebraic_c_h, equivalent, Equivalent, Moments};
@@ -223,6 +223,8 @@ pub struct Evaluation {
     /// The outputs ride engineers report ([`crate::iso`]).
     pub iso: Iso,
     pub report: IterationReport,
+    /// The iteration's last secants, which a neighbouring design's iteration starts from.
+    pub(crate) secants: Secants,
 }
 
 /// ISO 2631-1 weighted comfort and road holding as dynamic tyre load.
@@ -656,6 +658,8 @@ pub struct WarmStart {
     pub riccati: Option<DMatrix<f64>>,
     /// Whether the start was extrapolated ([`WarmStart::predicted`]).
     predicted: bool,
+    /// The fixed point's iteration's last secants, which seed the acceleration.
+    secants: Secants,
 }
 
 impl WarmStart {
@@ -668,6 +672,7 @@ impl WarmStart {
             equivalent: e.equivalent,
             riccati: e.riccati.clone(),
             predicted: false,
+            secants: e.secants,
         })
     }
 
@@ -1307,6 +1312,10 @@ fn iterate(
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
     let mut accelerator = Anderson::new(&eq);
+    if let Some(s) = from {
+        accelerator.seed(&s.secants);
+    }
+    let mut secants = Secants::default();
     // The plain (relaxed) update that an accelerated point replaced: if the equivalent
     // system at the accelerated point cannot be solved, the iteration goes on from it.
     let mut fallback: Option<Equivalent> = None;
@@ -1428,6 +1437,7 @@ fn iterate(
                 }
             } else if change <= settings.tolerance {
                 unsettled = None;
+                secants = accelerator.secants(&eq, &next);
                 Some(Status::Converged)
             } else if iteration >= settings.max_iterations {
                 Some(Status::MaxIterations)
@@ -1464,7 +1474,8 @@ fn iterate(
                 cov,
                 solver,
             };
-            return finish(&p, control, model, regime, eq, pass, report).map(|e| (e, multipliers));
+            return finish(&p, control, model, regime, eq, pass, report, secants)
+                .map(|e| (e, multipliers));
         }
     }
 }
@@ -1482,6 +1493,7 @@ fn decided(status: Status, solver: SolverReport) -> Status {
 
 /// The evaluation at the pass that decided: the system (assembled once, here, for a
 /// passive pass), the gain, the outputs and their checks.
+#[allow(clippy::too_many_arguments)]
 fn finish(
     p: &Params,
     control: Control,
@@ -1490,6 +1502,7 @@ fn finish(
     eq: Equivalent,
     pass: Pass,
     report: IterationReport,
+    secants: Secants,
 ) -> Result<Evaluation, ModelError> {
     let sys = pass.sys.unwrap_or_else(|| System::new(p, &eq));
     let mut k = [0.0; STATES];
@@ -1530,6 +1543,7 @@ fn finish(
             lift_off_probability: 0.0,
         },
         report,
+        secants,
     };
     let weighted = if e.filter_gain.is_some() {
         // The design's own loop holds a_w: its variance is a quadratic form of the
@@ -2209,6 +2223,7 @@ mod tests {
                     },
                     riccati: Some(DMatrix::from_element(6, 6, 1.0 + t * t * t)),
                     predicted: false,
+                    secants: crate::anderson::Secants::default(),
                 }
             })
             .collect()

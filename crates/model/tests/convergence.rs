@@ -292,3 +292,52 @@ fn a_warm_start_from_a_near_design_agrees_with_the_cold_start_and_others_are_ign
         assert_eq!(bits(&warm), bits(&cold));
     }
 }
+
+/// Along a block of the throughput study's sweep (rho2 over four decades in 40 geometric
+/// steps, rho3 = 1e4, 20 m/s), each point continued from the ones before it (predicted
+/// coefficients and Riccati solution, and the acceleration seeded with the last point's
+/// secants) reaches the cold start's fixed point to the iteration's tolerance (two starts
+/// agree to about twice it), in 2.6 passes a point where the cold start takes five: the
+/// seeded first step brings most points down to two passes (without it: 3.0 a point).
+#[test]
+fn a_sweep_continued_point_by_point_agrees_with_its_cold_starts_in_fewer_passes() {
+    let s = Settings::default();
+    let (active, nonlinear) = (Control::Active, ModelKind::Nonlinear);
+    let mut history: Vec<WarmStart> = Vec::new();
+    let (mut warm_passes, mut cold_passes) = (0, 0);
+    for k in 0..40 {
+        let mut p = Params::default();
+        p.road.velocity = 20.0;
+        p.weights.rho3 = 1e4;
+        p.weights.rho2 = 10.0 * 1e4f64.powf(f64::from(k) / 39.0);
+        let start = WarmStart::predicted(&history, &p);
+        let warm = evaluate_from(&p, active, nonlinear, &s, start.as_ref()).unwrap();
+        let cold = evaluate(&p, active, nonlinear, &s).unwrap();
+        assert!(warm.report.converged() && cold.report.converged());
+        for ((name, a), (_, b)) in warm.named_values().iter().zip(cold.named_values()) {
+            if let (Some(a), Some(b)) = (a, b) {
+                let tolerance = if *name == "lift_off_probability" {
+                    1e-6
+                } else {
+                    3e-10
+                };
+                assert!(
+                    (a - b).abs() <= tolerance * a.abs().max(b.abs()),
+                    "point {k}, {name}: {a} vs {b}"
+                );
+            }
+        }
+        warm_passes += warm.report.iterations;
+        cold_passes += cold.report.iterations;
+        if history.len() == 8 {
+            history.remove(0);
+        }
+        history.push(WarmStart::of(&warm).unwrap());
+    }
+    let mean = warm_passes as f64 / 40.0;
+    assert!(
+        mean <= 2.75,
+        "{mean} passes a point continued, {cold_passes} cold"
+    );
+    assert!(cold_passes >= 4 * 40, "{cold_passes}");
+}
