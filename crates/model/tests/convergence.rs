@@ -232,6 +232,29 @@ fn bits(e: &ridelab_model::Evaluation) -> Vec<u64> {
         .collect()
 }
 
+/// Asserts that two evaluations' results agree to `tolerance` relative (the lift-off
+/// probability, a Gaussian tail that magnifies its argument's changes, to 1e-6).
+fn agree(
+    warm: &ridelab_model::Evaluation,
+    cold: &ridelab_model::Evaluation,
+    tolerance: f64,
+    context: &str,
+) {
+    for ((name, a), (_, b)) in warm.named_values().iter().zip(cold.named_values()) {
+        if let (Some(a), Some(b)) = (a, b) {
+            let tolerance = if *name == "lift_off_probability" {
+                1e-6
+            } else {
+                tolerance
+            };
+            assert!(
+                (a - b).abs() <= tolerance * a.abs().max(b.abs()),
+                "{context}{name}: {a} vs {b}"
+            );
+        }
+    }
+}
+
 #[test]
 fn a_warm_start_from_a_near_design_agrees_with_the_cold_start_and_others_are_ignored() {
     let s = Settings::default();
@@ -248,19 +271,7 @@ fn a_warm_start_from_a_near_design_agrees_with_the_cold_start_and_others_are_ign
     let cold = evaluate(&q, active, nonlinear, &s).unwrap();
     let warm = evaluate_from(&q, active, nonlinear, &s, Some(&from(&p))).unwrap();
     assert!(warm.report.converged());
-    for ((name, a), (_, b)) in warm.named_values().iter().zip(cold.named_values()) {
-        if let (Some(a), Some(b)) = (a, b) {
-            let tolerance = if *name == "lift_off_probability" {
-                1e-6
-            } else {
-                1e-9
-            };
-            assert!(
-                (a - b).abs() <= tolerance * a.abs().max(b.abs()),
-                "{name}: {a} vs {b}"
-            );
-        }
-    }
+    agree(&warm, &cold, 1e-9, "");
     assert!(warm.report.iterations < cold.report.iterations);
     // Predicted from two and from four neighbours (rho2 in geometric progression): the
     // same again.
@@ -314,19 +325,7 @@ fn a_sweep_continued_point_by_point_agrees_with_its_cold_starts_in_fewer_passes(
         let warm = evaluate_from(&p, active, nonlinear, &s, start.as_ref()).unwrap();
         let cold = evaluate(&p, active, nonlinear, &s).unwrap();
         assert!(warm.report.converged() && cold.report.converged());
-        for ((name, a), (_, b)) in warm.named_values().iter().zip(cold.named_values()) {
-            if let (Some(a), Some(b)) = (a, b) {
-                let tolerance = if *name == "lift_off_probability" {
-                    1e-6
-                } else {
-                    3e-10
-                };
-                assert!(
-                    (a - b).abs() <= tolerance * a.abs().max(b.abs()),
-                    "point {k}, {name}: {a} vs {b}"
-                );
-            }
-        }
+        agree(&warm, &cold, 3e-10, &format!("point {k}, "));
         warm_passes += warm.report.iterations;
         cold_passes += cold.report.iterations;
         if history.len() == 8 {
