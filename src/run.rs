@@ -308,22 +308,23 @@ impl CheckpointWriter {
 }
 
 /// A chunk of evaluated blocks: each block's rows, their results.csv lines and the same
-/// lines behind their checksums (the checkpoint's).
-struct Evaluated(Vec<(Vec<Row>, Vec<u8>, Vec<u8>)>);
+/// lines behind their checksums (the checkpoint's), and the number of its points (each
+/// point has a row per case).
+struct Evaluated {
+    blocks: Vec<(Vec<Row>, Vec<u8>, Vec<u8>)>,
+    points: usize,
+}
 
 impl Evaluated {
     fn protected_len(&self) -> usize {
-        self.0.iter().map(|b| b.2.len()).sum()
-    }
-    fn points(&self) -> usize {
-        self.0.iter().map(|b| b.0.len()).sum()
+        self.blocks.iter().map(|b| b.2.len()).sum()
     }
 }
 
 /// Evaluates `blocks` of `plan` in parallel, formatting and protecting their lines there.
 fn evaluate_chunk(study: &Study, plan: &Plan, blocks: &[usize]) -> Evaluated {
-    Evaluated(
-        blocks
+    Evaluated {
+        blocks: blocks
             .par_iter()
             .map(|&b| {
                 let rows = evaluate_block(study, plan, b);
@@ -333,7 +334,8 @@ fn evaluate_chunk(study: &Study, plan: &Plan, blocks: &[usize]) -> Evaluated {
                 (rows, plain, lines)
             })
             .collect(),
-    )
+        points: blocks.iter().map(|&b| plan.block(b).len()).sum(),
+    }
 }
 
 /// Takes a chunk in: its rows into the collector, its protected lines onto the
@@ -347,7 +349,7 @@ fn take_in(
     table: Option<&mut Table>,
 ) -> Result<()> {
     let mut bytes = Vec::with_capacity(evaluated.protected_len());
-    for (rows, _, lines) in &evaluated.0 {
+    for (rows, _, lines) in &evaluated.blocks {
         bytes.extend_from_slice(lines);
         for r in rows {
             collector.push(r);
@@ -358,7 +360,7 @@ fn take_in(
         .and_then(|()| appender.flush())
         .with_context(|| format!("cannot write {}", ck_path.display()))?;
     if let Some(table) = table {
-        for (_, plain, _) in &evaluated.0 {
+        for (_, plain, _) in &evaluated.blocks {
             table.write_all(plain)?;
         }
     }
@@ -526,7 +528,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                     table.as_mut(),
                 )?;
                 ck.offset += evaluated.protected_len() as u64;
-                progress.advance(evaluated.points());
+                progress.advance(evaluated.points);
                 Ok(())
             },
         );

@@ -281,6 +281,34 @@ fn the_paper_study_reproduces_the_reference_values() {
     }));
 }
 
+/// The progress counts points, not rows: a study of two cases reports 130 of 130 points
+/// at its end, and never more points done than it has.
+#[test]
+fn progress_counts_points_up_to_the_total() {
+    let tmp = tempfile::tempdir().unwrap();
+    let study = blocks_study(tmp.path());
+    let out = ok(&["run", s(&study), "--out", s(&tmp.path().join("out"))]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let counts: Vec<(usize, usize)> = err
+        .lines()
+        .filter_map(|l| {
+            l.strip_prefix("ridelab: ")?
+                .split_once(" points (")?
+                .0
+                .split_once('/')
+        })
+        .map(|(done, total)| (done.parse().unwrap(), total.parse().unwrap()))
+        .collect();
+    assert!(!counts.is_empty(), "{err}");
+    assert!(
+        counts
+            .iter()
+            .all(|&(done, total)| total == 130 && done <= total),
+        "{err}"
+    );
+    assert_eq!(counts.last(), Some(&(130, 130)), "{err}");
+}
+
 #[test]
 fn the_thread_count_does_not_change_a_byte() {
     let tmp = tempfile::tempdir().unwrap();
