@@ -8,7 +8,8 @@
 //! written to results.csv as it comes (blocks finish in point order); after a resume
 //! results.csv is assembled from the checkpoint in point order instead. Each chunk is
 //! taken in while the next one is evaluated. A merge streams its shards the same way.
-//! Memory is bounded by two chunks and the figures, not by the size of the study.
+//! Memory is bounded by two chunks, the figures and the Pareto fronts (every non-dominated
+//! row is kept for its table), not by the number of points.
 
 use std::fs;
 use std::io::{BufRead, BufReader, IsTerminal, Read, Seek, SeekFrom, Write};
