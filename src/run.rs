@@ -316,12 +316,6 @@ struct Evaluated {
     points: usize,
 }
 
-impl Evaluated {
-    fn protected_len(&self) -> usize {
-        self.blocks.iter().map(|b| b.2.len()).sum()
-    }
-}
-
 /// Evaluates `blocks` of `plan` in parallel, formatting and protecting their lines there.
 fn evaluate_chunk(study: &Study, plan: &Plan, blocks: &[usize]) -> Evaluated {
     Evaluated {
@@ -341,15 +335,15 @@ fn evaluate_chunk(study: &Study, plan: &Plan, blocks: &[usize]) -> Evaluated {
 
 /// Takes a chunk in: its rows into the collector, its protected lines onto the
 /// checkpoint (flushed, so that a resume finds them) and, when results.csv is written as
-/// the rows come, its lines into the table.
+/// the rows come, its lines into the table; returns the bytes appended to the checkpoint.
 fn take_in(
     evaluated: &Evaluated,
     collector: &mut Collector,
     appender: &mut fs::File,
     ck_path: &Path,
     table: Option<&mut Table>,
-) -> Result<()> {
-    let mut bytes = Vec::with_capacity(evaluated.protected_len());
+) -> Result<usize> {
+    let mut bytes = Vec::with_capacity(evaluated.blocks.iter().map(|b| b.2.len()).sum());
     for (rows, _, lines) in &evaluated.blocks {
         bytes.extend_from_slice(lines);
         for r in rows {
@@ -365,7 +359,7 @@ fn take_in(
             table.write_all(plain)?;
         }
     }
-    Ok(())
+    Ok(bytes.len())
 }
 
 /// results.csv written in point order as the rows come, hashed on the way.
@@ -521,14 +515,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 let Some(evaluated) = taken.take() else {
                     return Ok(());
                 };
-                take_in(
+                let appended = take_in(
                     &evaluated,
                     &mut collector,
                     &mut appender,
                     &ck_path,
                     table.as_mut(),
                 )?;
-                ck.offset += evaluated.protected_len() as u64;
+                ck.offset += appended as u64;
                 progress.advance(evaluated.points);
                 Ok(())
             },

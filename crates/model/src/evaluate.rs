@@ -1474,8 +1474,10 @@ fn iterate(
                 cov,
                 solver,
             };
-            return finish(&p, control, model, regime, eq, pass, report, secants)
-                .map(|e| (e, multipliers));
+            return finish(&p, control, model, regime, eq, pass, report).map(|mut e| {
+                e.secants = secants;
+                (e, multipliers)
+            });
         }
     }
 }
@@ -1493,7 +1495,6 @@ fn decided(status: Status, solver: SolverReport) -> Status {
 
 /// The evaluation at the pass that decided: the system (assembled once, here, for a
 /// passive pass), the gain, the outputs and their checks.
-#[allow(clippy::too_many_arguments)]
 fn finish(
     p: &Params,
     control: Control,
@@ -1502,7 +1503,6 @@ fn finish(
     eq: Equivalent,
     pass: Pass,
     report: IterationReport,
-    secants: Secants,
 ) -> Result<Evaluation, ModelError> {
     let sys = pass.sys.unwrap_or_else(|| System::new(p, &eq));
     let mut k = [0.0; STATES];
@@ -1543,7 +1543,7 @@ fn finish(
             lift_off_probability: 0.0,
         },
         report,
-        secants,
+        secants: Secants::default(),
     };
     let weighted = if e.filter_gain.is_some() {
         // The design's own loop holds a_w: its variance is a quadratic form of the
@@ -2170,7 +2170,8 @@ impl Evaluation {
 #[cfg(test)]
 mod tests {
     use super::{
-        decided, Equivalent, SolverReport, Status, WarmStart, EXTRAPOLATION, PREDICTION_ORDER,
+        decided, Equivalent, Secants, SolverReport, Status, WarmStart, EXTRAPOLATION,
+        PREDICTION_ORDER,
     };
     use crate::params::{Control, ModelKind, Params};
     use nalgebra::DMatrix;
@@ -2223,7 +2224,7 @@ mod tests {
                     },
                     riccati: Some(DMatrix::from_element(6, 6, 1.0 + t * t * t)),
                     predicted: false,
-                    secants: crate::anderson::Secants::default(),
+                    secants: Secants::default(),
                 }
             })
             .collect()
