@@ -209,6 +209,7 @@ fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, settings: &LyapSettings) -> O
         false,
         Some(settings.residual_tolerance),
         settings.direct_condition_limit,
+        None,
     )?;
     let residual = residual?;
     Some(Lyap {

@@ -73,6 +73,7 @@ pub(crate) fn lyap<const N: usize>(
     w: &Mat<N>,
     residual_tolerance: Option<f64>,
     condition_limit: f64,
+    cache: Option<Cache<'_>>,
 ) -> Option<(Mat<N>, Option<f64>)> {
     // AVX2 where the CPU has it (AVX-512F measured no faster than the baseline on rows of
     // at most 21 entries); the same operations in the same order on both paths, never a
@@ -82,9 +83,9 @@ pub(crate) fn lyap<const N: usize>(
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU has AVX2 and FMA, checked just above.
-        return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit) };
+        return unsafe { lyap_avx2(a, w, residual_tolerance, condition_limit, cache) };
     }
-    lyap_on(a, w, residual_tolerance, condition_limit)
+    lyap_on(a, w, residual_tolerance, condition_limit, cache)
 }
 
 /// [`lyap`] compiled for AVX2 and FMA3 (for `mul_add` only).
@@ -95,8 +96,9 @@ fn lyap_avx2<const N: usize>(
     w: &Mat<N>,
     residual_tolerance: Option<f64>,
     condition_limit: f64,
+    cache: Option<Cache<'_>>,
 ) -> Option<(Mat<N>, Option<f64>)> {
-    lyap_on(a, w, residual_tolerance, condition_limit)
+    lyap_on(a, w, residual_tolerance, condition_limit, cache)
 }
 
 /// [`lyap`] on the code path of its caller (every function below is inlined into it).
@@ -106,6 +108,7 @@ fn lyap_on<const N: usize>(
     w: &Mat<N>,
     residual_tolerance: Option<f64>,
     condition_limit: f64,
+    cache: Option<Cache<'_>>,
 ) -> Option<(Mat<N>, Option<f64>)> {
     if N > MAX_ORDER || N == 0 {
         return None;
@@ -151,13 +154,13 @@ fn lyap_on<const N: usize>(
         }
     }
     let solved = match parts.m {
-        0 => rest_block::<N, 0, 0, 0>(a, w, &parts, &mut p, condition_limit),
-        1 => rest_block::<N, 1, 1, 4>(a, w, &parts, &mut p, condition_limit),
-        2 => rest_block::<N, 2, 3, 4>(a, w, &parts, &mut p, condition_limit),
-        3 => rest_block::<N, 3, 6, 8>(a, w, &parts, &mut p, condition_limit),
-        4 => rest_block::<N, 4, 10, 12>(a, w, &parts, &mut p, condition_limit),
-        5 => rest_block::<N, 5, 15, 16>(a, w, &parts, &mut p, condition_limit),
-        _ => rest_block::<N, 6, 21, 24>(a, w, &parts, &mut p, condition_limit),
+        0 => rest_block::<N, 0, 0, 0>(a, w, &parts, &mut p, condition_limit, cache),
+        1 => rest_block::<N, 1, 1, 4>(a, w, &parts, &mut p, condition_limit, cache),
+        2 => rest_block::<N, 2, 3, 4>(a, w, &parts, &mut p, condition_limit, cache),
+        3 => rest_block::<N, 3, 6, 8>(a, w, &parts, &mut p, condition_limit, cache),
+        4 => rest_block::<N, 4, 10, 12>(a, w, &parts, &mut p, condition_limit, cache),
+        5 => rest_block::<N, 5, 15, 16>(a, w, &parts, &mut p, condition_limit, cache),
+        _ => rest_block::<N, 6, 21, 24>(a, w, &parts, &mut p, condition_limit, cache),
     };
     solved?;
     // Every entry finite: the sum of the entries times zero is zero, and NaN otherwise
@@ -222,6 +225,7 @@ pub(crate) fn solve<D: Dim>(
     transposed: bool,
     residual_tolerance: Option<f64>,
     condition_limit: f64,
+    factors: Option<&mut Factors>,
 ) -> Option<(Square<D>, Option<f64>)>
 where
     DefaultAllocator: Allocator<D, D>,
@@ -242,7 +246,12 @@ where
     for (r, row) in af.iter_mut().enumerate().skip(n) {
         row[r] = -1.0;
     }
-    let (p, padded_residual) = lyap(&af, &wf, residual_tolerance, condition_limit)?;
+    let cache = factors.map(|factors| Cache {
+        factors,
+        transposed,
+        accurate: residual_tolerance.is_some(),
+    });
+    let (p, padded_residual) = lyap(&af, &wf, residual_tolerance, condition_limit, cache)?;
     let d = a.shape_generic().0;
     let pd = Square::<D>::from_fn_generic(d, d, |r, c| p[r][c]);
     // The padding changes the residual's normalization, not the equation: the kernel's
@@ -299,6 +308,7 @@ fn rest_block<const N: usize, const M: usize, const U: usize, const W: usize>(
     parts: &Parts<N>,
     p: &mut Mat<N>,
     condition_limit: f64,
+    cache: Option<Cache<'_>>,
 ) -> Option<()> {
     let (rest, iso, col) = (parts.rest(), parts.iso(), parts.col());
     debug_assert!(rest.len() == M && U == M * (M + 1) / 2 && W >= U && W % 4 == 0);
@@ -342,7 +352,8 @@ fn rest_block<const N: usize, const M: usize, const U: usize, const W: usize>(
             }
         }
         // Every entry of the Kronecker operator is a sum of at most two entries of `A_RR`.
-        let p_rr = reduced::<M, U, W>(&a_rr, &w_rr, 2.0 * largest, condition_limit)?;
+        let cached = cache.map(|cache| (cache, rest));
+        let p_rr = reduced::<M, U, W>(&a_rr, &w_rr, 2.0 * largest, condition_limit, cached)?;
         for (r, &i) in rest.iter().enumerate() {
             for (c, &j) in rest.iter().enumerate() {
                 p[i][j] = p_rr[r][c];
@@ -425,7 +436,18 @@ fn reduced<const M: usize, const U: usize, const W: usize>(
     w: &Mat<M>,
     scale: f64,
     condition_limit: f64,
+    mut cache: Option<(Cache<'_>, &[usize])>,
 ) -> Option<Mat<M>> {
+    if let Some((cache, rest)) = &mut cache {
+        let factors = &mut *cache.factors;
+        if factors.holds(rest) {
+            let flip = factors.transposed != cache.transposed;
+            if let Some(p) = reuse::<M, U>(factors, flip, cache.accurate, a, w) {
+                return Some(p);
+            }
+        }
+        factors.valid = false;
+    }
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
     let mut k = [[0.0; W]; U];
     let mut rhs_p = [0.0; U];
@@ -496,6 +518,10 @@ fn reduced<const M: usize, const U: usize, const W: usize>(
             xy[r][0] += correction[r][0];
         }
         p = unpack(&xy, 0);
+    } else if let Some((cache, rest)) = cache {
+        cache
+            .factors
+            .keep(rest, cache.transposed, &k, &pivots, &q, condition);
     }
     Some(p)
 }
@@ -645,6 +671,273 @@ fn lu_solve<const U: usize, const W: usize, const L: usize>(
     b
 }
 
+/// The unknowns of the largest Kronecker system ([`MAX_ORDER`]) and its padded row width.
+const MAX_UNKNOWNS: usize = MAX_ORDER * (MAX_ORDER + 1) / 2;
+const MAX_WIDTH: usize = MAX_UNKNOWNS.next_multiple_of(4);
+
+/// Refinement steps that a solve on earlier factors may take ([`reuse`]).
+const REUSE_STEPS: usize = 6;
+
+/// The largest `||E||_F` of [`reuse`] at which kept factors are used: each step of its
+/// refinement gains about three digits there (five steps to rounding, about the cost of a
+/// fresh factorization). It matters for more than speed: an equivalent-linearization
+/// iteration that wanders far from its fixed point for a hundred passes before it settles
+/// (the hysteresis study at alpha = 0.1, gamma = 1e3, eta = 1e4) follows its rounding, and
+/// with factors used up to `||E|| = 1/2` that point no longer converged within the pass
+/// limit; at 1e-3 every point of that study converges as with fresh solves, to 1e-10.
+const REUSE_LIMIT: f64 = 1e-3;
+
+/// The LU factors of one solve's Kronecker operator and its stability certificate `Q`,
+/// kept by a caller whose next equations are near (the Newton steps of one Riccati solve
+/// and the covariance of its closed loop): a later solve of the same partition refines on
+/// them instead of factoring again ([`reuse`]), and factors afresh when that does not
+/// converge fast. Only solves that needed no refinement of their own are kept (condition
+/// at most `REFINE_ABOVE`).
+#[derive(Clone)]
+pub(crate) struct Factors {
+    /// Whether it holds factors.
+    valid: bool,
+    /// The states of the rest block that was factored.
+    rest: [usize; MAX_ORDER],
+    m: usize,
+    /// The `transposed` of the [`solve`] that factored it.
+    transposed: bool,
+    /// The LU's matrix ([`lu`]), allocated on the stack at the first factorization kept
+    /// (`None` costs no writes: a caller makes a `Factors` per Riccati solve).
+    lu: Option<[[f64; MAX_WIDTH]; MAX_UNKNOWNS]>,
+    perm: [usize; MAX_UNKNOWNS],
+    inverse: [f64; MAX_UNKNOWNS],
+    /// `A Q + Q A' + I = 0` for the factored `A`, proven positive definite.
+    q: [[f64; MAX_ORDER]; MAX_ORDER],
+    /// `||Q||_F ||A||_F`, the operator's condition estimate.
+    condition: f64,
+}
+
+impl Default for Factors {
+    fn default() -> Self {
+        Factors {
+            valid: false,
+            rest: [0; MAX_ORDER],
+            m: 0,
+            transposed: false,
+            lu: None,
+            perm: [0; MAX_UNKNOWNS],
+            inverse: [0.0; MAX_UNKNOWNS],
+            q: [[0.0; MAX_ORDER]; MAX_ORDER],
+            condition: 0.0,
+        }
+    }
+}
+
+impl Factors {
+    /// Forgets the factors.
+    pub(crate) fn clear(&mut self) {
+        self.valid = false;
+    }
+
+    /// Whether it holds the factors of a rest block of these states.
+    fn holds(&self, rest: &[usize]) -> bool {
+        self.valid && self.lu.is_some() && self.m == rest.len() && self.rest[..self.m] == *rest
+    }
+
+    /// Keeps a fresh factorization.
+    fn keep<const M: usize, const U: usize, const W: usize>(
+        &mut self,
+        rest: &[usize],
+        transposed: bool,
+        k: &[[f64; W]; U],
+        pivots: &Pivots<U>,
+        q: &Mat<M>,
+        condition: f64,
+    ) {
+        self.valid = true;
+        self.m = M;
+        self.rest[..M].copy_from_slice(rest);
+        self.transposed = transposed;
+        let row = |r: usize, c: usize| if r < U && c < W { k[r][c] } else { 0.0 };
+        match &mut self.lu {
+            Some(lu) => {
+                for (kept, row) in lu.iter_mut().zip(k) {
+                    kept[..W].copy_from_slice(row);
+                }
+            }
+            None => self.lu = Some(std::array::from_fn(|r| std::array::from_fn(|c| row(r, c)))),
+        }
+        self.perm[..U].copy_from_slice(&pivots.perm);
+        self.inverse[..U].copy_from_slice(&pivots.inverse);
+        for (kept, row) in self.q.iter_mut().zip(q) {
+            kept[..M].copy_from_slice(row);
+        }
+        self.condition = condition;
+    }
+}
+
+/// A solve's access to kept [`Factors`]: the `transposed` of the solve (whether its `A` is
+/// the caller's matrix or its transpose) and whether it must be accurate.
+pub(crate) struct Cache<'a> {
+    pub(crate) factors: &'a mut Factors,
+    pub(crate) transposed: bool,
+    /// Whether the solve must be accurate to rounding (it has a residual tolerance).
+    pub(crate) accurate: bool,
+}
+
+/// `A P + P A' + W = 0` of order `M` on the kept factors of a nearby operator `F` (`F`
+/// near `A`, or near `A'` when `flip`): iterative refinement, each step's correction
+/// solved with `F`'s factors and its residual formed with `A`, so the error shrinks by a
+/// factor `rho` of about `||A - F|| ||Q||` per step. `None` (the caller factors afresh)
+/// when `A` is too far from `F` for the certificate or for `REUSE_LIMIT`, or when the
+/// steps do not converge fast within `REUSE_STEPS`.
+///
+/// - **Stability.** `F Q + Q F' = -I` with `Q` proven positive definite when it was
+///   factored; `A Q + Q A' = -(I - E)` (of `A'` when `flip`, which has the eigenvalues of
+///   `A`) with `||E||_F < 1` proves `A` stable by the same theorem as a fresh solve, and
+///   `REUSE_LIMIT` is far below 1.
+/// - **The transpose.** The symmetric Kronecker operators of `F` and `F'` are related by
+///   `K(F') = D^-1 K(F)' D`, `D` = 2 at the unknowns off the diagonal and 1 on it (both
+///   are `L (F (+) F) D_n` for the duplication `D_n`, and `D_n' D_n = D`), so `K(F')` is
+///   solved with the transposed factors of `K(F)`.
+/// - **Accuracy.** `E = (A - F) Q + Q (A - F)'` is of the size of `rho` (the inverse
+///   operator's norm is `||Q||_2`), and so is the ratio of successive corrections; the
+///   steps stop when the larger of the two times the last correction is within 16
+///   rounding units of the solution; steps that stagnate above it give up (a fresh LU is
+///   then more accurate). Without `accurate` (a Newton step, whose error the next step
+///   corrects) one step is taken: its error is `rho^2` of the step.
+#[inline(always)]
+fn reuse<const M: usize, const U: usize>(
+    f: &Factors,
+    flip: bool,
+    accurate: bool,
+    a: &Mat<M>,
+    w: &Mat<M>,
+) -> Option<Mat<M>> {
+    let lu = f.lu.as_ref()?;
+    let q: Mat<M> = std::array::from_fn(|i| std::array::from_fn(|j| f.q[i][j]));
+    let e_norm = if flip {
+        let at: Mat<M> = std::array::from_fn(|i| std::array::from_fn(|j| a[j][i]));
+        identity_residual_norm(&at, &q)
+    } else {
+        identity_residual_norm(a, &q)
+    };
+    if e_norm.is_nan() || e_norm > REUSE_LIMIT {
+        return None;
+    }
+    let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
+    let weight: [f64; U] = {
+        let mut d = [2.0; U];
+        for i in 0..M {
+            d[at[i][i]] = 1.0;
+        }
+        d
+    };
+    let mut b = [0.0; U];
+    for i in 0..M {
+        for j in i..M {
+            b[at[i][j]] = -w[i][j];
+        }
+    }
+    let unpack =
+        |x: &[f64; U]| -> Mat<M> { std::array::from_fn(|i| std::array::from_fn(|j| x[at[i][j]])) };
+    let squares = |v: &[f64; U]| v.iter().map(|x| x * x).sum::<f64>();
+    let mut x = apply::<U>(f, lu, flip, &weight, b);
+    let tight = 16.0 * f64::EPSILON;
+    let mut last = squares(&x);
+    for _ in 0..REUSE_STEPS {
+        let p = unpack(&x);
+        let mut ap = [[0.0; M]; M];
+        for (row, a_row) in ap.iter_mut().zip(a) {
+            for (&ail, p_row) in a_row.iter().zip(&p) {
+                for (v, &y) in row.iter_mut().zip(p_row) {
+                    *v += ail * y;
+                }
+            }
+        }
+        let mut r = [0.0; U];
+        for i in 0..M {
+            for j in i..M {
+                r[at[i][j]] = -(w[i][j] + ap[i][j] + ap[j][i]);
+            }
+        }
+        let c = apply::<U>(f, lu, flip, &weight, r);
+        let (cc, xx) = (squares(&c), squares(&x));
+        for (x, c) in x.iter_mut().zip(&c) {
+            *x += c;
+        }
+        if cc.is_nan() {
+            return None;
+        }
+        // The error left is about rho times this correction (squared norms here).
+        let rho = (cc / last).max(e_norm * e_norm);
+        if !accurate || cc * rho <= tight * tight * xx {
+            return Some(unpack(&x));
+        }
+        // Slower than a factor of 2 a step: rounding stops it above 16 units (a fresh LU
+        // does better) or the operator is too far from the factored one.
+        if cc > 0.25 * last {
+            return None;
+        }
+        last = cc;
+    }
+    None
+}
+
+/// `K(F) x = b` on the kept factors of `K(F)`, or `K(F') x = b` when `flip` (`weight` the
+/// diagonal `D` of [`reuse`]).
+#[inline(always)]
+fn apply<const U: usize>(
+    f: &Factors,
+    k: &[[f64; MAX_WIDTH]; MAX_UNKNOWNS],
+    flip: bool,
+    weight: &[f64; U],
+    mut b: [f64; U],
+) -> [f64; U] {
+    if !flip {
+        for c in 0..U {
+            b.swap(c, f.perm[c]);
+        }
+        for r in 1..U {
+            let mut v = b[r];
+            for j in 0..r {
+                v -= k[r][j] * b[j];
+            }
+            b[r] = v;
+        }
+        for r in (0..U).rev() {
+            let mut v = b[r];
+            for j in (r + 1)..U {
+                v -= k[r][j] * b[j];
+            }
+            b[r] = v * f.inverse[r];
+        }
+        return b;
+    }
+    // P K = L U, so K' = U' L' P: U' (forward), L' (backward), then the swaps undone in
+    // reverse order.
+    for (x, d) in b.iter_mut().zip(weight) {
+        *x *= d;
+    }
+    for r in 0..U {
+        let mut v = b[r];
+        for j in 0..r {
+            v -= k[j][r] * b[j];
+        }
+        b[r] = v * f.inverse[r];
+    }
+    for r in (0..U).rev() {
+        let mut v = b[r];
+        for j in (r + 1)..U {
+            v -= k[j][r] * b[j];
+        }
+        b[r] = v;
+    }
+    for c in (0..U).rev() {
+        b.swap(c, f.perm[c]);
+    }
+    for (x, d) in b.iter_mut().zip(weight) {
+        *x /= d;
+    }
+    b
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -676,9 +969,101 @@ mod tests {
         for (i, row) in w.iter_mut().enumerate() {
             row[i] = 1e308;
         }
-        let finite = lyap_on(&a, &[[0.0; 6]; 6], None, CONDITION_LIMIT);
+        let finite = lyap_on(&a, &[[0.0; 6]; 6], None, CONDITION_LIMIT, None);
         assert!(finite.is_some_and(|(p, _)| p.iter().flatten().all(|v| *v == 0.0)));
-        assert!(lyap_on(&a, &w, None, CONDITION_LIMIT).is_none());
+        assert!(lyap_on(&a, &w, None, CONDITION_LIMIT, None).is_none());
+    }
+
+    /// A solve on kept factors (of the same matrix's neighbour, in either orientation)
+    /// agrees with a fresh solve to rounding, takes the kept factors only when they
+    /// converge, and refuses a matrix that the certificate does not carry over to.
+    #[test]
+    fn a_solve_on_kept_factors_agrees_with_a_fresh_one() {
+        let mut state = 0x1dea_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let transpose =
+            |m: &Mat<6>| -> Mat<6> { std::array::from_fn(|i| std::array::from_fn(|j| m[j][i])) };
+        let relative = |p: &Mat<6>, q: &Mat<6>| {
+            let (mut d, mut n) = (0.0_f64, 0.0_f64);
+            for (x, y) in p.iter().flatten().zip(q.iter().flatten()) {
+                d = d.max((x - y).abs());
+                n = n.max(x.abs());
+            }
+            d / n
+        };
+        let (mut reused, mut refused) = (0, 0);
+        for case in 0..100 {
+            // A stable matrix with an isolated row (a road filter), as the quarter car's.
+            let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] = -(3.0 + uniform());
+            }
+            for j in 0..5 {
+                a[5][j] = 0.0;
+            }
+            let w: Mat<6> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
+            // A neighbour 1e-7 away, and one far enough to be unstable.
+            let size = if case % 10 == 9 { 10.0 } else { 1e-7 };
+            let mut near = a;
+            for row in near.iter_mut().take(5) {
+                for v in row.iter_mut() {
+                    *v += size * uniform();
+                }
+            }
+            if case % 10 == 9 {
+                near[0][0] = 50.0;
+            }
+            for kept_transposed in [false, true] {
+                for transposed in [false, true] {
+                    let mut factors = Factors::default();
+                    let kept_a = if kept_transposed { transpose(&a) } else { a };
+                    let cache = Cache {
+                        factors: &mut factors,
+                        transposed: kept_transposed,
+                        accurate: true,
+                    };
+                    lyap_on(&kept_a, &w, Some(1e-10), CONDITION_LIMIT, Some(cache))
+                        .expect("solves");
+                    assert!(factors.valid, "case {case}: factors kept");
+                    let kept = factors.lu;
+                    let near_a = if transposed { transpose(&near) } else { near };
+                    let fresh = lyap_on(&near_a, &w, Some(1e-10), CONDITION_LIMIT, None);
+                    let cache = Cache {
+                        factors: &mut factors,
+                        transposed,
+                        accurate: true,
+                    };
+                    let on_kept = lyap_on(&near_a, &w, Some(1e-10), CONDITION_LIMIT, Some(cache));
+                    match (fresh, on_kept) {
+                        (Some((p, _)), Some((q, _))) => {
+                            assert!(
+                                relative(&p, &q) < 1e-13,
+                                "case {case}: {:e}",
+                                relative(&p, &q)
+                            );
+                            // A matrix 1e-7 away converges on the kept factors, which
+                            // stay (a solve that factored would have kept its own).
+                            assert!(factors.valid && factors.transposed == kept_transposed);
+                            assert!(factors.lu == kept, "case {case}: factored again");
+                            reused += 1;
+                        }
+                        (None, None) => refused += 1,
+                        (p, q) => panic!(
+                            "case {case}: fresh {:?}, on kept factors {:?}",
+                            p.is_some(),
+                            q.is_some()
+                        ),
+                    }
+                }
+            }
+        }
+        assert_eq!(reused, 360);
+        assert_eq!(refused, 40);
     }
 
     /// Both code paths (baseline, and AVX2 where the CPU has it) give the same bits: the
@@ -692,7 +1077,7 @@ mod tests {
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let mut solved = 0;
+        let (mut solved, mut reused) = (0, 0);
         for case in 0..200 {
             // Stable by a dominant negative diagonal; some states isolated (rows or
             // columns), and some operators ill-conditioned enough to take the refinement.
@@ -714,7 +1099,7 @@ mod tests {
             let w: Mat<6> = std::array::from_fn(|i| {
                 std::array::from_fn(|j| f64::from(i == j) + 0.1 * f64::from(i + j == 5))
             });
-            let base = lyap_on(&a, &w, Some(1e-10), CONDITION_LIMIT);
+            let base = lyap_on(&a, &w, Some(1e-10), CONDITION_LIMIT, None);
             solved += usize::from(base.is_some());
             #[cfg(target_arch = "x86_64")]
             {
@@ -733,11 +1118,49 @@ mod tests {
                     && std::arch::is_x86_feature_detected!("fma")
                 {
                     // SAFETY: the CPU has AVX2 and FMA, checked just above.
-                    let avx2 = unsafe { lyap_avx2(&a, &w, Some(1e-10), CONDITION_LIMIT) };
+                    let avx2 = unsafe { lyap_avx2(&a, &w, Some(1e-10), CONDITION_LIMIT, None) };
                     assert!(same(avx2), "case {case}: AVX2 differs");
+                    // A solve on the kept factors of `a`, of a matrix near it.
+                    let mut factors = Factors::default();
+                    let cache = Cache {
+                        factors: &mut factors,
+                        transposed: false,
+                        accurate: true,
+                    };
+                    lyap_on(&a, &w, Some(1e-10), CONDITION_LIMIT, Some(cache));
+                    // (Its transpose: the solve takes the transposed factors.)
+                    let mut near: Mat<6> =
+                        std::array::from_fn(|i| std::array::from_fn(|j| a[j][i]));
+                    near[0][1] += 1e-8;
+                    let mut copy = factors.clone();
+                    let cache = Cache {
+                        factors: &mut factors,
+                        transposed: true,
+                        accurate: true,
+                    };
+                    let baseline = lyap_on(&near, &w, Some(1e-10), CONDITION_LIMIT, Some(cache));
+                    let cache = Cache {
+                        factors: &mut copy,
+                        transposed: true,
+                        accurate: true,
+                    };
+                    // SAFETY: as above.
+                    let avx2 =
+                        unsafe { lyap_avx2(&near, &w, Some(1e-10), CONDITION_LIMIT, Some(cache)) };
+                    let bits = |r: &Option<(Mat<6>, Option<f64>)>| {
+                        r.map(|(p, _)| p.map(|row| row.map(f64::to_bits)))
+                    };
+                    assert_eq!(bits(&baseline), bits(&avx2), "case {case}: on kept factors");
+                    reused +=
+                        usize::from(baseline.is_some() && factors.valid && !factors.transposed);
                 }
             }
         }
         assert!(solved > 150, "{solved} of 200 solved");
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            assert!(reused > 100, "{reused} of 200 solved on kept factors");
+        }
     }
 }

@@ -215,6 +215,7 @@ pub(crate) fn refine<D: Dim, M: Dim>(
     settings: &Settings,
     warm: bool,
     w: Option<&Square<D>>,
+    factors: &mut direct::Factors,
 ) -> Option<Refined<D>>
 where
     DefaultAllocator:
@@ -231,9 +232,18 @@ where
     // The direct kernel's answer to `A P + P A' + W = 0` (of `A'` when `transposed`, a
     // Newton step, whose accuracy the Riccati residual checks: its own residual is not
     // formed).
-    let direct = |a: &Square<D>, w: &Square<D>, transposed: bool| {
+    // Every solve after the first refines on the factors of an earlier one where it can:
+    // the closed loops of the steps differ by the steps.
+    let mut direct = |a: &Square<D>, w: &Square<D>, transposed: bool| {
         let tolerance = (!transposed).then_some(settings.residual_tolerance);
-        direct::solve(a, w, transposed, tolerance, DIRECT_CONDITION_LIMIT)
+        direct::solve(
+            a,
+            w,
+            transposed,
+            tolerance,
+            DIRECT_CONDITION_LIMIT,
+            Some(&mut *factors),
+        )
     };
     // The Schur form of the closed loop, if it is not clearly unstable.
     let schur_of = |closed: &Square<D>| -> Option<Option<Box<Schur<D>>>> {

@@ -159,7 +159,10 @@ where
     M: Dim,
     DefaultAllocator: Allocators<D, M>,
 {
-    let warm = warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true, w));
+    // The factors of the refinement's direct solves, for the covariance at its solution.
+    let mut factors = direct::Factors::default();
+    let warm =
+        warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true, w, &mut factors));
     let (chosen, scaled) = match warm {
         Some(refined) => (
             Candidate {
@@ -169,7 +172,10 @@ where
             },
             false,
         ),
-        None => solve_cold(p, w, settings)?,
+        None => {
+            factors.clear();
+            solve_cold(p, w, settings)?
+        }
     };
     let Candidate {
         refined,
@@ -187,7 +193,7 @@ where
     // The refinement's last residual is Res(X) at this X (`Reduced::relative_residual`).
     let residual = relative_residual(p, &x, &refined.residual);
     let closed = p.closed_with(&k);
-    let direct_covariance = || {
+    let mut direct_covariance = || {
         let w = w.filter(|_| settings.newton.direct)?;
         let (p, residual) = direct::solve(
             &closed,
@@ -195,6 +201,7 @@ where
             false,
             Some(settings.newton.residual_tolerance),
             direct::CONDITION_LIMIT,
+            Some(&mut factors),
         )?;
         Some((p, residual?))
     };
@@ -247,7 +254,8 @@ where
     DefaultAllocator: Allocators<D, M>,
 {
     let candidate = |x: Square<D>, sign_iterations: usize, sign_limited: bool| {
-        newton::refine(p, x, &settings.newton, false, w).map(|refined| Candidate {
+        let mut factors = direct::Factors::default();
+        newton::refine(p, x, &settings.newton, false, w, &mut factors).map(|refined| Candidate {
             refined,
             sign_iterations,
             sign_limited,
