@@ -3,7 +3,8 @@
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
-    care_lyap, lyap, CareSettings, Kernel, LyapSettings, NoStabilizingCause, SolverError,
+    care_lyap, care_lyap_in, lyap_in, CareSettings, Kernel, LyapSettings, NoStabilizingCause,
+    SolverError, Workspace,
 };
 
 use crate::anderson::{Anderson, Secants};
@@ -493,16 +494,20 @@ fn start(p: &Params, regime: Regime, noise: &DMatrix<f64>) -> Result<Equivalent,
     if regime == Regime::Linear {
         return Ok(DECOUPLED);
     }
-    let p0 = covariance(&System::dynamics(&p.linear(), &DECOUPLED), noise)
-        .map_err(|source| {
-            let e = ModelError::Solver {
-                stage: "Lyapunov equation of the linear passive start",
-                iteration: 0,
-                source,
-            };
-            out_of_scale_or(e, &p.linear(), &DECOUPLED, Control::Passive)
-        })?
-        .p;
+    let p0 = covariance(
+        &System::dynamics(&p.linear(), &DECOUPLED),
+        noise,
+        &mut Workspace::new(),
+    )
+    .map_err(|source| {
+        let e = ModelError::Solver {
+            stage: "Lyapunov equation of the linear passive start",
+            iteration: 0,
+            source,
+        };
+        out_of_scale_or(e, &p.linear(), &DECOUPLED, Control::Passive)
+    })?
+    .p;
     // |z| never exceeds the Bouc-Wen ultimate value (A / (gamma + eta))^(1/n); capping the
     // guess there keeps a strongly hysteretic start (gamma sigma_z >> 1) from giving a
     // destabilizing c_h. At the paper's values the cap is 1.5 m and inactive.
@@ -943,9 +948,26 @@ fn design_metrics(
 ) -> Result<Metrics, ModelError> {
     let settings = CareSettings::default();
     let pass = if regime == Regime::Algebraic {
-        solve_pass_algebraic(q, eq, Control::Active, &settings, riccati, iteration)?
+        solve_pass_algebraic(
+            q,
+            eq,
+            Control::Active,
+            &settings,
+            riccati,
+            iteration,
+            &mut Workspace::new(),
+        )?
     } else {
-        solve_pass(q, eq, Control::Active, noise, &settings, riccati, iteration)?
+        solve_pass(
+            q,
+            eq,
+            Control::Active,
+            noise,
+            &settings,
+            riccati,
+            iteration,
+            &mut Workspace::new(),
+        )?
     };
     let sys = pass.sys.unwrap_or_else(|| System::new(q, eq));
     let mut k = [0.0; STATES];
@@ -1106,7 +1128,15 @@ fn sdp_pass(
     let lqr = |m: Multipliers, riccati: Option<&DMatrix<f64>>| {
         let q = with_multipliers(base, m);
         if regime == Regime::Algebraic {
-            solve_pass_algebraic(&q, eq, Control::Active, &settings, riccati, iteration)
+            solve_pass_algebraic(
+                &q,
+                eq,
+                Control::Active,
+                &settings,
+                riccati,
+                iteration,
+                &mut Workspace::new(),
+            )
         } else {
             solve_pass(
                 &q,
@@ -1116,6 +1146,7 @@ fn sdp_pass(
                 &settings,
                 riccati,
                 iteration,
+                &mut Workspace::new(),
             )
         }
     };
@@ -1222,7 +1253,7 @@ fn sdp_pass(
     }
     // The SDP's own design: its covariance by a Lyapunov solve of its closed loop.
     let closed = &f - &g * &solution.gain;
-    let lyap = covariance(&closed, &w).map_err(|source| {
+    let lyap = covariance(&closed, &w, &mut Workspace::new()).map_err(|source| {
         solver_error(
             "Lyapunov equation of the SDP design's closed loop",
             iteration,
@@ -1308,6 +1339,10 @@ fn iterate(
         ..CareSettings::default()
     };
     let mut history = Vec::new();
+    // The solver's factors from pass to pass: the equations of successive passes are near
+    // (the same partition, coefficients that settle), and each pass's solves refine on the
+    // factors of an earlier one while they are near enough.
+    let mut workspace = Workspace::new();
     let mut riccati: Option<DMatrix<f64>> = from.and_then(|n| n.riccati.clone());
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
@@ -1385,7 +1420,15 @@ fn iterate(
         } else if control == Control::Active && p.weights.comfort == Comfort::Iso2631 {
             solve_pass_shaped(&p, &eq, regime, care_settings, riccati.as_ref(), iteration)
         } else if regime == Regime::Algebraic {
-            solve_pass_algebraic(&p, &eq, control, care_settings, riccati.as_ref(), iteration)
+            solve_pass_algebraic(
+                &p,
+                &eq,
+                control,
+                care_settings,
+                riccati.as_ref(),
+                iteration,
+                &mut workspace,
+            )
         } else {
             solve_pass(
                 &p,
@@ -1395,6 +1438,7 @@ fn iterate(
                 care_settings,
                 riccati.as_ref(),
                 iteration,
+                &mut workspace,
             )
         };
         let Pass {
@@ -1775,17 +1819,24 @@ impl SolverReport {
 }
 
 /// The stationary covariance of a passive pass: the direct (Kronecker) kernel, which skips
-/// the Schur form; the solver's Schur path decides whenever it cannot certify its answer.
-fn covariance(f: &DMatrix<f64>, w: &DMatrix<f64>) -> Result<ridelab_solver::Lyap, SolverError> {
+/// the Schur form (on the factors of `workspace` where they are near); the solver's Schur
+/// path decides whenever it cannot certify its answer.
+fn covariance(
+    f: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    workspace: &mut Workspace,
+) -> Result<ridelab_solver::Lyap, SolverError> {
     let settings = LyapSettings {
         kernel: Kernel::Direct,
         ..LyapSettings::default()
     };
-    lyap(f, w, &settings)
+    lyap_in(f, w, &settings, workspace)
 }
 
 /// One pass: the equivalent-linear system for `eq`, its gain (active: the Riccati solution,
-/// warm-started from `riccati`) and the stationary covariance.
+/// warm-started from `riccati`) and the stationary covariance, on the solver's `workspace`
+/// of the passes before.
+#[allow(clippy::too_many_arguments)]
 fn solve_pass(
     p: &Params,
     eq: &Equivalent,
@@ -1794,10 +1845,11 @@ fn solve_pass(
     care_settings: &CareSettings,
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
+    workspace: &mut Workspace,
 ) -> Result<Pass, ModelError> {
     match control {
         Control::Passive => {
-            let lyap = covariance(&System::dynamics(p, eq), noise)
+            let lyap = covariance(&System::dynamics(p, eq), noise, workspace)
                 .map_err(|source| solver_error("Lyapunov equation", iteration, p, eq, source))?;
             Ok(Pass {
                 sys: None,
@@ -1811,7 +1863,7 @@ fn solve_pass(
             let sys = System::new(p, eq);
             // The Riccati solution and the covariance of its closed loop, on one Schur form
             // of the closed loop.
-            let (sol, cov) = care_lyap(
+            let (sol, cov) = care_lyap_in(
                 &sys.f,
                 &sys.g,
                 &sys.a,
@@ -1822,6 +1874,7 @@ fn solve_pass(
                     warm_start: riccati.cloned(),
                     ..care_settings.clone()
                 },
+                workspace,
             )
             .map_err(|source| {
                 solver_error(
@@ -1854,6 +1907,7 @@ fn solve_pass_algebraic(
     care_settings: &CareSettings,
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
+    workspace: &mut Workspace,
 ) -> Result<Pass, ModelError> {
     let sys = System::new(p, eq);
     let (t, l) = reduction(Regime::Algebraic, eq).expect("gamma = 0 has five states");
@@ -1862,7 +1916,7 @@ fn solve_pass_algebraic(
     let w5 = &l * sys.noise() * l.transpose();
     let (gain, s, cov5, solver) = match control {
         Control::Passive => {
-            let lyap = covariance(&f5, &w5).map_err(|source| ModelError::Solver {
+            let lyap = covariance(&f5, &w5, workspace).map_err(|source| ModelError::Solver {
                 stage: "Lyapunov equation (gamma = 0: z = -c_h q eliminated)",
                 iteration,
                 source,
@@ -1886,7 +1940,7 @@ fn solve_pass_algebraic(
                 });
             }
             let start = riccati.map(|s| t.transpose() * s * &t);
-            let (sol, cov) = care_lyap(
+            let (sol, cov) = care_lyap_in(
                 &f5,
                 &g5,
                 &a5,
@@ -1897,6 +1951,7 @@ fn solve_pass_algebraic(
                     warm_start: start,
                     ..care_settings.clone()
                 },
+                workspace,
             )
             .map_err(|source| ModelError::Solver {
                 stage: "Riccati equation and closed-loop covariance (gamma = 0: z = -c_h q \

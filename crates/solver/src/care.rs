@@ -41,7 +41,7 @@ use crate::kernel::riccati::{self, Certificate, Failure};
 use crate::kernel::schur::{sweep_limit, Schur};
 use crate::kernel::{self, dispatch, load, positive_definite_shifted, sign, store, Kernel};
 use crate::lyap::{self, Lyap, LyapReport, LyapSettings};
-use crate::{NoStabilizingCause, SolverError, Status};
+use crate::{NoStabilizingCause, SolverError, Status, Workspace};
 
 /// Defaults of [`CareSettings`].
 const DEFAULT_SYMMETRY_TOLERANCE: f64 = 1e-10;
@@ -166,7 +166,7 @@ pub fn care(
 ) -> Result<Care, SolverError> {
     let (nx, nu) = validate(a, b, q, r, n, settings)?;
     dispatch!(settings.kernel, nx, nu, |D, M| {
-        solve::<D, M>(a, b, q, r, n, None, settings).map(|(sol, _)| sol)
+        solve::<D, M>(a, b, q, r, n, None, settings, &mut Workspace::new()).map(|(sol, _)| sol)
     })
 }
 
@@ -194,13 +194,34 @@ pub fn care_lyap(
     w: &DMatrix<f64>,
     settings: &CareSettings,
 ) -> Result<(Care, Lyap), SolverError> {
+    care_lyap_in(a, b, q, r, n, w, settings, &mut Workspace::new())
+}
+
+/// [`care_lyap`] on a [`Workspace`] kept from earlier solves of nearby problems (with
+/// [`Kernel::Direct`]: the Newton steps and the covariance refine on its factors where
+/// they are near, and it keeps the last factors made).
+///
+/// # Errors
+///
+/// As [`care_lyap`].
+#[allow(clippy::too_many_arguments)]
+pub fn care_lyap_in(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    w: &DMatrix<f64>,
+    settings: &CareSettings,
+    workspace: &mut Workspace,
+) -> Result<(Care, Lyap), SolverError> {
     let nx = check::square("A", a)?;
     check::shape("W", w, nx, nx)?;
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
     let (nx, nu) = validate(a, b, q, r, n, settings)?;
     let (sol, cov) = dispatch!(settings.kernel, nx, nu, |D, M| {
-        solve::<D, M>(a, b, q, r, n, Some(w), settings)?
+        solve::<D, M>(a, b, q, r, n, Some(w), settings, workspace)?
     });
     Ok((sol, cov.expect("W was given")))
 }
@@ -258,7 +279,7 @@ fn validate(
 
 /// The Riccati solve at the instantiation `D` (states), `M` (inputs) on validated data,
 /// and with `w` the covariance of the closed loop on its Schur form.
-#[allow(clippy::type_complexity)]
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 fn solve<D, M>(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -267,6 +288,7 @@ fn solve<D, M>(
     n: Option<&DMatrix<f64>>,
     w: Option<&DMatrix<f64>>,
     settings: &CareSettings,
+    workspace: &mut Workspace,
 ) -> Result<(Care, Option<Lyap>), SolverError>
 where
     D: Dim + DimAdd<D>,
@@ -313,16 +335,20 @@ where
     };
     let warm = settings.warm_start.as_ref().map(load::<D, D>);
     let wf = w.map(load::<D, D>);
-    let sol =
-        riccati::solve(&p, warm, wf.as_ref(), &kernel_settings).map_err(
-            |failure| match failure {
-                Failure::Overflow(what) => SolverError::Overflow { what },
-                Failure::SchurNotConverged => SolverError::SchurNotConverged { n: a.nrows() },
-                Failure::NotStabilizing { residual } => {
-                    diagnose(&p, b, residual, settings.diagnosis_tolerance)
-                }
-            },
-        )?;
+    let sol = riccati::solve(
+        &p,
+        warm,
+        wf.as_ref(),
+        &kernel_settings,
+        &mut workspace.factors,
+    )
+    .map_err(|failure| match failure {
+        Failure::Overflow(what) => SolverError::Overflow { what },
+        Failure::SchurNotConverged => SolverError::SchurNotConverged { n: a.nrows() },
+        Failure::NotStabilizing { residual } => {
+            diagnose(&p, b, residual, settings.diagnosis_tolerance)
+        }
+    })?;
     let care = Care {
         x: store(&sol.x),
         k: store(&sol.k),

@@ -22,13 +22,15 @@ mod error;
 mod kernel;
 mod lyap;
 mod report;
+mod workspace;
 
-pub use care::{care, care_lyap, Care, CareReport, CareSettings};
+pub use care::{care, care_lyap, care_lyap_in, Care, CareReport, CareSettings};
 pub use error::{NoStabilizingCause, SolverError};
 pub use kernel::Kernel;
 pub use lyap::{
-    discretize, lyap, lyap_transient, relative_residual as lyap_relative_residual, Lyap,
+    discretize, lyap, lyap_in, lyap_transient, relative_residual as lyap_relative_residual, Lyap,
     LyapReport, LyapSettings,
 };
 pub use nalgebra::{Complex, DMatrix};
 pub use report::Status;
+pub use workspace::Workspace;

@@ -13,6 +13,7 @@
 //! - C. F. Van Loan, "Computing integrals involving the matrix exponential", IEEE TAC
 //!   23(3), 1978 (the exact discretization used by the transient solution).
 
+use crate::Workspace;
 use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim};
 
@@ -105,6 +106,22 @@ pub fn lyap(
     w: &DMatrix<f64>,
     settings: &LyapSettings,
 ) -> Result<Lyap, SolverError> {
+    lyap_in(a, w, settings, &mut Workspace::new())
+}
+
+/// [`lyap`] on a [`Workspace`] kept from earlier solves of nearby equations (with
+/// [`Kernel::Direct`]: refined on its factors where they are near; it keeps the last
+/// factors made).
+///
+/// # Errors
+///
+/// As [`lyap`].
+pub fn lyap_in(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    settings: &LyapSettings,
+    workspace: &mut Workspace,
+) -> Result<Lyap, SolverError> {
     check::positive_setting("symmetry_tolerance", settings.symmetry_tolerance)?;
     check::positive_setting("residual_tolerance", settings.residual_tolerance)?;
     check::positive_setting("direct_condition_limit", settings.direct_condition_limit)?;
@@ -114,7 +131,7 @@ pub fn lyap(
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
     if settings.kernel == Kernel::Direct && settings.require_stable && n <= direct::MAX_ORDER {
-        if let Some(sol) = lyap_direct(a, w, settings) {
+        if let Some(sol) = lyap_direct(a, w, settings, workspace) {
             return Ok(sol);
         }
     }
@@ -202,14 +219,19 @@ where
 }
 
 /// [`Kernel::Direct`]: the kernel at order `direct::MAX_ORDER` ([`direct::solve`]).
-fn lyap_direct(a: &DMatrix<f64>, w: &DMatrix<f64>, settings: &LyapSettings) -> Option<Lyap> {
+fn lyap_direct(
+    a: &DMatrix<f64>,
+    w: &DMatrix<f64>,
+    settings: &LyapSettings,
+    workspace: &mut Workspace,
+) -> Option<Lyap> {
     let (p, residual) = direct::solve(
         a,
         w,
         false,
         Some(settings.residual_tolerance),
         settings.direct_condition_limit,
-        None,
+        Some(&mut workspace.factors),
     )?;
     let residual = residual?;
     Some(Lyap {

@@ -11,7 +11,10 @@ use proptest::prelude::*;
 mod common;
 
 use common::TestRng;
-use ridelab_solver::{care, care_lyap, lyap, CareSettings, Kernel, LyapSettings, Status};
+use ridelab_solver::{
+    care, care_lyap, care_lyap_in, lyap, lyap_in, CareSettings, Kernel, LyapSettings, Status,
+    Workspace,
+};
 
 /// `settings` on another kernel.
 fn with_kernel(settings: &LyapSettings, kernel: Kernel) -> LyapSettings {
@@ -268,6 +271,46 @@ proptest! {
             prop_assert!(d <= bound, "P differs by {:e} (bound {:e})", d, bound);
             // Solved without a Schur form, or by the Schur path it falls back on.
             prop_assert_eq!(fast_cov.eigenvalues.is_empty(), fast.closed_loop_eigenvalues.is_empty());
+        }
+    }
+
+    /// A `Workspace` kept along a sequence of nearby problems (the passes of equivalent
+    /// linearization: coefficients that settle, each Riccati solve warm-started from the
+    /// last) gives the answers of fresh solves within the conditioning, Riccati and
+    /// covariance, active and passive.
+    #[test]
+    fn a_kept_workspace_matches_fresh_solves_along_nearby_problems(p in car()) {
+        let direct = CareSettings { kernel: Kernel::Direct, ..CareSettings::default() };
+        let lyap_direct = LyapSettings { kernel: Kernel::Direct, ..LyapSettings::default() };
+        let (mut active, mut passive) = (Workspace::new(), Workspace::new());
+        let mut warm: Option<DMatrix<f64>> = None;
+        for step in 0..6 {
+            let mut q = p.clone();
+            q.c_h *= 1.0 + 1e-4 * 0.1f64.powi(step);
+            q.c *= 1.0 - 1e-4 * 0.1f64.powi(step);
+            let [f, g, a, b, n, w] = matrices(&q);
+            let settings = CareSettings { warm_start: warm.clone(), ..direct.clone() };
+            let (fresh, fresh_cov) = care_lyap(&f, &g, &a, &b, Some(&n), &w, &settings).expect("solvable");
+            let (kept, kept_cov) =
+                care_lyap_in(&f, &g, &a, &b, Some(&n), &w, &settings, &mut active).expect("solvable");
+            prop_assert_eq!(kept.report.status, fresh.report.status);
+            prop_assert_eq!(kept_cov.report.status, fresh_cov.report.status);
+            let schur = care(&f, &g, &a, &b, Some(&n), &CareSettings::default()).expect("solvable");
+            let closed = &f - &g * &kept.k;
+            let tol = tolerance(&closed, &schur.closed_loop_eigenvalues);
+            let (dx, dk) = (elementwise(&kept.x, &fresh.x), elementwise(&kept.k, &fresh.k));
+            prop_assert!(dx <= tol && dk <= tol, "step {}: X {:e}, K {:e} (tolerance {:e})", step, dx, dk, tol);
+            let separate = lyap(&closed, &w, &LyapSettings::default()).expect("stable");
+            let bound = lyap_distance_bound(&closed, &w, &kept_cov.p, &separate.p);
+            let d = (&kept_cov.p - &separate.p).norm();
+            prop_assert!(d <= bound, "step {}: P differs by {:e} (bound {:e})", step, d, bound);
+            warm = Some(kept.x);
+            let fresh = lyap(&f, &w, &lyap_direct).expect("stable");
+            let kept = lyap_in(&f, &w, &lyap_direct, &mut passive).expect("stable");
+            let bound = lyap_distance_bound(&f, &w, &kept.p, &fresh.p);
+            let d = (&kept.p - &fresh.p).norm();
+            prop_assert!(d <= bound, "step {}: passive P differs by {:e} (bound {:e})", step, d, bound);
+            prop_assert!(kept.report.residual <= 1e-12, "{:?}", kept.report);
         }
     }
 

@@ -440,13 +440,13 @@ fn reduced<const M: usize, const U: usize, const W: usize>(
 ) -> Option<Mat<M>> {
     if let Some((cache, rest)) = &mut cache {
         let factors = &mut *cache.factors;
-        if factors.holds(rest) {
-            let flip = factors.transposed != cache.transposed;
-            if let Some(p) = reuse::<M, U>(factors, flip, cache.accurate, a, w) {
+        if let Some(kept) = factors.of(rest) {
+            let flip = kept.transposed != cache.transposed;
+            if let Some(p) = reuse::<M, U>(kept, flip, cache.accurate, a, w) {
                 return Some(p);
             }
         }
-        factors.valid = false;
+        factors.clear();
     }
     let at: [[usize; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| index(M, i, j)));
     let mut k = [[0.0; W]; U];
@@ -519,9 +519,7 @@ fn reduced<const M: usize, const U: usize, const W: usize>(
         }
         p = unpack(&xy, 0);
     } else if let Some((cache, rest)) = cache {
-        cache
-            .factors
-            .keep(rest, cache.transposed, &k, &pivots, &q, condition);
+        cache.factors.keep(rest, cache.transposed, &k, &pivots, &q);
     }
     Some(p)
 }
@@ -693,40 +691,29 @@ const REUSE_LIMIT: f64 = 1e-3;
 /// them instead of factoring again ([`reuse`]), and factors afresh when that does not
 /// converge fast. Only solves that needed no refinement of their own are kept (condition
 /// at most `REFINE_ABOVE`).
-#[derive(Clone)]
+#[derive(Clone, Default)]
 pub(crate) struct Factors {
-    /// Whether it holds factors.
+    /// Whether `kept` holds factors that may be used.
     valid: bool,
+    /// Written at the first factorization kept (`None` costs no writes: a caller may make
+    /// a `Factors` per solve).
+    kept: Option<Kept>,
+}
+
+/// The factors of [`Factors`].
+#[derive(Clone)]
+struct Kept {
     /// The states of the rest block that was factored.
     rest: [usize; MAX_ORDER],
     m: usize,
     /// The `transposed` of the [`solve`] that factored it.
     transposed: bool,
-    /// The LU's matrix ([`lu`]), allocated on the stack at the first factorization kept
-    /// (`None` costs no writes: a caller makes a `Factors` per Riccati solve).
-    lu: Option<[[f64; MAX_WIDTH]; MAX_UNKNOWNS]>,
+    /// The LU's matrix and pivots ([`lu`]).
+    lu: [[f64; MAX_WIDTH]; MAX_UNKNOWNS],
     perm: [usize; MAX_UNKNOWNS],
     inverse: [f64; MAX_UNKNOWNS],
     /// `A Q + Q A' + I = 0` for the factored `A`, proven positive definite.
     q: [[f64; MAX_ORDER]; MAX_ORDER],
-    /// `||Q||_F ||A||_F`, the operator's condition estimate.
-    condition: f64,
-}
-
-impl Default for Factors {
-    fn default() -> Self {
-        Factors {
-            valid: false,
-            rest: [0; MAX_ORDER],
-            m: 0,
-            transposed: false,
-            lu: None,
-            perm: [0; MAX_UNKNOWNS],
-            inverse: [0.0; MAX_UNKNOWNS],
-            q: [[0.0; MAX_ORDER]; MAX_ORDER],
-            condition: 0.0,
-        }
-    }
 }
 
 impl Factors {
@@ -735,9 +722,10 @@ impl Factors {
         self.valid = false;
     }
 
-    /// Whether it holds the factors of a rest block of these states.
-    fn holds(&self, rest: &[usize]) -> bool {
-        self.valid && self.lu.is_some() && self.m == rest.len() && self.rest[..self.m] == *rest
+    /// The factors, if they are of a rest block of these states.
+    fn of(&self, rest: &[usize]) -> Option<&Kept> {
+        let kept = self.kept.as_ref().filter(|_| self.valid)?;
+        (kept.rest[..kept.m] == *rest).then_some(kept)
     }
 
     /// Keeps a fresh factorization.
@@ -748,27 +736,35 @@ impl Factors {
         k: &[[f64; W]; U],
         pivots: &Pivots<U>,
         q: &Mat<M>,
-        condition: f64,
     ) {
         self.valid = true;
-        self.m = M;
-        self.rest[..M].copy_from_slice(rest);
-        self.transposed = transposed;
-        let row = |r: usize, c: usize| if r < U && c < W { k[r][c] } else { 0.0 };
-        match &mut self.lu {
-            Some(lu) => {
-                for (kept, row) in lu.iter_mut().zip(k) {
-                    kept[..W].copy_from_slice(row);
-                }
-            }
-            None => self.lu = Some(std::array::from_fn(|r| std::array::from_fn(|c| row(r, c)))),
+        let Some(kept) = &mut self.kept else {
+            // Built from the factors (a zeroed array then a copy would write it twice).
+            let pad = |r: usize, c: usize| if r < U && c < W { k[r][c] } else { 0.0 };
+            self.kept = Some(Kept {
+                rest: std::array::from_fn(|i| rest.get(i).copied().unwrap_or(0)),
+                m: M,
+                transposed,
+                lu: std::array::from_fn(|r| std::array::from_fn(|c| pad(r, c))),
+                perm: std::array::from_fn(|i| pivots.perm.get(i).copied().unwrap_or(0)),
+                inverse: std::array::from_fn(|i| pivots.inverse.get(i).copied().unwrap_or(0.0)),
+                q: std::array::from_fn(|i| {
+                    std::array::from_fn(|j| if i < M && j < M { q[i][j] } else { 0.0 })
+                }),
+            });
+            return;
+        };
+        kept.m = M;
+        kept.rest[..M].copy_from_slice(rest);
+        kept.transposed = transposed;
+        for (kept, row) in kept.lu.iter_mut().zip(k) {
+            kept[..W].copy_from_slice(row);
         }
-        self.perm[..U].copy_from_slice(&pivots.perm);
-        self.inverse[..U].copy_from_slice(&pivots.inverse);
-        for (kept, row) in self.q.iter_mut().zip(q) {
+        kept.perm[..U].copy_from_slice(&pivots.perm);
+        kept.inverse[..U].copy_from_slice(&pivots.inverse);
+        for (kept, row) in kept.q.iter_mut().zip(q) {
             kept[..M].copy_from_slice(row);
         }
-        self.condition = condition;
     }
 }
 
@@ -804,13 +800,12 @@ pub(crate) struct Cache<'a> {
 ///   corrects) one step is taken: its error is `rho^2` of the step.
 #[inline(always)]
 fn reuse<const M: usize, const U: usize>(
-    f: &Factors,
+    f: &Kept,
     flip: bool,
     accurate: bool,
     a: &Mat<M>,
     w: &Mat<M>,
 ) -> Option<Mat<M>> {
-    let lu = f.lu.as_ref()?;
     let q: Mat<M> = std::array::from_fn(|i| std::array::from_fn(|j| f.q[i][j]));
     let e_norm = if flip {
         let at: Mat<M> = std::array::from_fn(|i| std::array::from_fn(|j| a[j][i]));
@@ -838,7 +833,7 @@ fn reuse<const M: usize, const U: usize>(
     let unpack =
         |x: &[f64; U]| -> Mat<M> { std::array::from_fn(|i| std::array::from_fn(|j| x[at[i][j]])) };
     let squares = |v: &[f64; U]| v.iter().map(|x| x * x).sum::<f64>();
-    let mut x = apply::<U>(f, lu, flip, &weight, b);
+    let mut x = apply::<U>(f, flip, &weight, b);
     let tight = 16.0 * f64::EPSILON;
     let mut last = squares(&x);
     for _ in 0..REUSE_STEPS {
@@ -857,7 +852,7 @@ fn reuse<const M: usize, const U: usize>(
                 r[at[i][j]] = -(w[i][j] + ap[i][j] + ap[j][i]);
             }
         }
-        let c = apply::<U>(f, lu, flip, &weight, r);
+        let c = apply::<U>(f, flip, &weight, r);
         let (cc, xx) = (squares(&c), squares(&x));
         for (x, c) in x.iter_mut().zip(&c) {
             *x += c;
@@ -883,13 +878,8 @@ fn reuse<const M: usize, const U: usize>(
 /// `K(F) x = b` on the kept factors of `K(F)`, or `K(F') x = b` when `flip` (`weight` the
 /// diagonal `D` of [`reuse`]).
 #[inline(always)]
-fn apply<const U: usize>(
-    f: &Factors,
-    k: &[[f64; MAX_WIDTH]; MAX_UNKNOWNS],
-    flip: bool,
-    weight: &[f64; U],
-    mut b: [f64; U],
-) -> [f64; U] {
+fn apply<const U: usize>(f: &Kept, flip: bool, weight: &[f64; U], mut b: [f64; U]) -> [f64; U] {
+    let k = &f.lu;
     if !flip {
         for c in 0..U {
             b.swap(c, f.perm[c]);
@@ -1030,7 +1020,7 @@ mod tests {
                     lyap_on(&kept_a, &w, Some(1e-10), CONDITION_LIMIT, Some(cache))
                         .expect("solves");
                     assert!(factors.valid, "case {case}: factors kept");
-                    let kept = factors.lu;
+                    let kept = factors.kept.as_ref().expect("kept").lu;
                     let near_a = if transposed { transpose(&near) } else { near };
                     let fresh = lyap_on(&near_a, &w, Some(1e-10), CONDITION_LIMIT, None);
                     let cache = Cache {
@@ -1048,8 +1038,12 @@ mod tests {
                             );
                             // A matrix 1e-7 away converges on the kept factors, which
                             // stay (a solve that factored would have kept its own).
-                            assert!(factors.valid && factors.transposed == kept_transposed);
-                            assert!(factors.lu == kept, "case {case}: factored again");
+                            let now = factors.kept.as_ref().filter(|_| factors.valid);
+                            assert!(now.is_some_and(|f| f.transposed == kept_transposed));
+                            assert!(
+                                now.is_some_and(|f| f.lu == kept),
+                                "case {case}: factored again"
+                            );
                             reused += 1;
                         }
                         (None, None) => refused += 1,
@@ -1151,8 +1145,14 @@ mod tests {
                         r.map(|(p, _)| p.map(|row| row.map(f64::to_bits)))
                     };
                     assert_eq!(bits(&baseline), bits(&avx2), "case {case}: on kept factors");
-                    reused +=
-                        usize::from(baseline.is_some() && factors.valid && !factors.transposed);
+                    reused += usize::from(
+                        baseline.is_some()
+                            && factors
+                                .kept
+                                .as_ref()
+                                .filter(|_| factors.valid)
+                                .is_some_and(|f| !f.transposed),
+                    );
                 }
             }
         }

@@ -153,16 +153,16 @@ pub(crate) fn solve<D, M>(
     warm_start: Option<Square<D>>,
     w: Option<&Square<D>>,
     settings: &Settings,
+    factors: &mut direct::Factors,
 ) -> Result<Solution<D, M>, Failure>
 where
     D: Dim + DimAdd<D>,
     M: Dim,
     DefaultAllocator: Allocators<D, M>,
 {
-    // The factors of the refinement's direct solves, for the covariance at its solution.
-    let mut factors = direct::Factors::default();
-    let warm =
-        warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true, w, &mut factors));
+    // The refinement's direct solves and the covariance at its solution refine on the
+    // factors kept by the caller and by each other where they are near.
+    let warm = warm_start.and_then(|x0| newton::refine(p, x0, &settings.newton, true, w, factors));
     let (chosen, scaled) = match warm {
         Some(refined) => (
             Candidate {
@@ -201,7 +201,7 @@ where
             false,
             Some(settings.newton.residual_tolerance),
             direct::CONDITION_LIMIT,
-            Some(&mut factors),
+            Some(&mut *factors),
         )?;
         Some((p, residual?))
     };
