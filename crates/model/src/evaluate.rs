@@ -936,6 +936,42 @@ pub fn evaluate_constrained(
 /// variances by about its tolerance.
 const KKT_CHECK: f64 = 1e-6;
 
+/// The LQR design of one pass at the weights of `q` (an oracle of the multipliers'
+/// searches), with exact solves on the default kernel.
+fn lqr_pass(
+    q: &Params,
+    eq: &Equivalent,
+    regime: Regime,
+    noise: &DMatrix<f64>,
+    riccati: Option<&DMatrix<f64>>,
+    iteration: usize,
+) -> Result<Pass, ModelError> {
+    let settings = CareSettings::default();
+    let workspace = &mut Workspace::new();
+    if regime == Regime::Algebraic {
+        solve_pass_algebraic(
+            q,
+            eq,
+            Control::Active,
+            &settings,
+            riccati,
+            iteration,
+            workspace,
+        )
+    } else {
+        solve_pass(
+            q,
+            eq,
+            Control::Active,
+            noise,
+            &settings,
+            riccati,
+            iteration,
+            workspace,
+        )
+    }
+}
+
 /// The metrics of the LQR design of one pass at the weights of `q` (for the multipliers'
 /// search), with exact solves.
 fn design_metrics(
@@ -946,29 +982,7 @@ fn design_metrics(
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
 ) -> Result<Metrics, ModelError> {
-    let settings = CareSettings::default();
-    let pass = if regime == Regime::Algebraic {
-        solve_pass_algebraic(
-            q,
-            eq,
-            Control::Active,
-            &settings,
-            riccati,
-            iteration,
-            &mut Workspace::new(),
-        )?
-    } else {
-        solve_pass(
-            q,
-            eq,
-            Control::Active,
-            noise,
-            &settings,
-            riccati,
-            iteration,
-            &mut Workspace::new(),
-        )?
-    };
+    let pass = lqr_pass(q, eq, regime, noise, riccati, iteration)?;
     let sys = pass.sys.unwrap_or_else(|| System::new(q, eq));
     let mut k = [0.0; STATES];
     if let Some(gain) = &pass.gain {
@@ -1124,31 +1138,15 @@ fn sdp_pass(
         rho3: base.weights.rho3,
         rho_u: 0.0,
     });
-    let settings = CareSettings::default();
     let lqr = |m: Multipliers, riccati: Option<&DMatrix<f64>>| {
-        let q = with_multipliers(base, m);
-        if regime == Regime::Algebraic {
-            solve_pass_algebraic(
-                &q,
-                eq,
-                Control::Active,
-                &settings,
-                riccati,
-                iteration,
-                &mut Workspace::new(),
-            )
-        } else {
-            solve_pass(
-                &q,
-                eq,
-                Control::Active,
-                noise,
-                &settings,
-                riccati,
-                iteration,
-                &mut Workspace::new(),
-            )
-        }
+        lqr_pass(
+            &with_multipliers(base, m),
+            eq,
+            regime,
+            noise,
+            riccati,
+            iteration,
+        )
     };
     let sys = System::new(base, eq);
     let gain_of = |pass: &Pass| {
