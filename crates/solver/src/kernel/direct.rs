@@ -188,16 +188,7 @@ fn lyap_on<const N: usize>(
 /// rescales the norms) where the squares leave the safe range.
 #[inline(always)]
 fn residual_of<const N: usize>(a: &Mat<N>, p: &Mat<N>, w: &Mat<N>) -> f64 {
-    let mut ap = [[0.0; N]; N];
-    for (row, a_row) in ap.iter_mut().zip(a) {
-        for (&ail, p_row) in a_row.iter().zip(p) {
-            if ail != 0.0 {
-                for (x, &y) in row.iter_mut().zip(p_row) {
-                    *x += ail * y;
-                }
-            }
-        }
-    }
+    let ap = product(a, p);
     let (mut res, mut ww) = (0.0, 0.0);
     for i in 0..N {
         for j in 0..N {
@@ -558,20 +549,27 @@ fn compensated_residual<const M: usize>(a: &Mat<M>, x: &Mat<M>, w: &Mat<M>) -> M
     r
 }
 
-/// `||A Q + Q A' + I||_F`, skipping the zeros of `A` (the certificate's cheap case).
+/// `A P`, skipping the zeros of `A` (the products of the residuals: `A P + P A'` is `A P`
+/// plus its transpose for a symmetric `P`).
 #[inline(always)]
-fn identity_residual_norm<const M: usize>(a: &Mat<M>, q: &Mat<M>) -> f64 {
-    let mut aq = [[0.0; M]; M];
-    for i in 0..M {
-        for l in 0..M {
-            let ail = a[i][l];
+fn product<const M: usize>(a: &Mat<M>, p: &Mat<M>) -> Mat<M> {
+    let mut ap = [[0.0; M]; M];
+    for (row, a_row) in ap.iter_mut().zip(a) {
+        for (&ail, p_row) in a_row.iter().zip(p) {
             if ail != 0.0 {
-                for j in 0..M {
-                    aq[i][j] += ail * q[l][j];
+                for (x, &y) in row.iter_mut().zip(p_row) {
+                    *x += ail * y;
                 }
             }
         }
     }
+    ap
+}
+
+/// `||A Q + Q A' + I||_F`, skipping the zeros of `A` (the certificate's cheap case).
+#[inline(always)]
+fn identity_residual_norm<const M: usize>(a: &Mat<M>, q: &Mat<M>) -> f64 {
+    let aq = product(a, q);
     let mut sum = 0.0;
     for i in 0..M {
         for j in 0..M {
@@ -846,14 +844,7 @@ fn reuse<const M: usize, const U: usize>(
     let mut last = squares(&x);
     for _ in 0..REUSE_STEPS {
         let p = unpack(&x);
-        let mut ap = [[0.0; M]; M];
-        for (row, a_row) in ap.iter_mut().zip(a) {
-            for (&ail, p_row) in a_row.iter().zip(&p) {
-                for (v, &y) in row.iter_mut().zip(p_row) {
-                    *v += ail * y;
-                }
-            }
-        }
+        let ap = product(a, &p);
         let mut r = [0.0; U];
         for i in 0..M {
             for j in i..M {
