@@ -27,8 +27,9 @@
 //!   covariance of a Riccati solve, the passes of equivalent linearization): a matrix whose
 //!   certificate residual with the kept `Q` is at most `REUSE_LIMIT` is solved by iterative
 //!   refinement on the kept factors, of it or of its transpose ([`reuse`]); any other
-//!   factors afresh and is kept in turn. On the throughput sweep this cut the
-//!   factorizations from every solve (5.3 a point) to about one a point.
+//!   factors afresh and is kept in turn (ill-conditioned factors too, refined with
+//!   compensated residuals). On the throughput sweep this cut the factorizations from
+//!   every solve (5.3 a point) to 1.3 a point.
 //!
 //! It is a fast path only: it returns `None` whenever it
 //! cannot certify its answer (a pivot below rounding, no certificate, an ill-conditioned
@@ -517,8 +518,11 @@ fn reduced<const M: usize, const U: usize, const W: usize>(
             xy[r][0] += correction[r][0];
         }
         p = unpack(&xy, 0);
-    } else if let Some((cache, rest)) = cache {
-        cache.factors.keep(rest, cache.transposed, &k, &pivots, &q);
+    }
+    if let Some((cache, rest)) = cache {
+        cache
+            .factors
+            .keep(rest, cache.transposed, refine, &k, &pivots, &q);
     }
     Some(p)
 }
@@ -695,8 +699,9 @@ const REUSE_LIMIT: f64 = 1e-3;
 /// kept by a caller whose next equations are near (the Newton steps of one Riccati solve
 /// and the covariance of its closed loop): a later solve of the same partition refines on
 /// them instead of factoring again ([`reuse`]), and factors afresh when that does not
-/// converge fast. Only solves that needed no refinement of their own are kept (condition
-/// at most `REFINE_ABOVE`).
+/// converge fast. Factors of a condition above `REFINE_ABOVE` are kept too: the
+/// refinement on them forms its residuals compensated, as the fresh solve forms its one
+/// step's.
 #[derive(Clone, Default)]
 pub(crate) struct Factors {
     /// Whether `kept` holds factors that may be used.
@@ -714,6 +719,9 @@ struct Kept {
     m: usize,
     /// The `transposed` of the [`solve`] that factored it.
     transposed: bool,
+    /// Whether its condition was above `REFINE_ABOVE`: the residuals of the refinement on
+    /// it are then compensated, as the fresh solve's was.
+    compensated: bool,
     /// The LU's matrix and pivots ([`lu`]).
     lu: [[f64; MAX_WIDTH]; MAX_UNKNOWNS],
     perm: [usize; MAX_UNKNOWNS],
@@ -739,6 +747,7 @@ impl Factors {
         &mut self,
         rest: &[usize],
         transposed: bool,
+        compensated: bool,
         k: &[[f64; W]; U],
         pivots: &Pivots<U>,
         q: &Mat<M>,
@@ -751,6 +760,7 @@ impl Factors {
                 rest: std::array::from_fn(|i| rest.get(i).copied().unwrap_or(0)),
                 m: M,
                 transposed,
+                compensated,
                 lu: std::array::from_fn(|r| std::array::from_fn(|c| pad(r, c))),
                 perm: std::array::from_fn(|i| pivots.perm.get(i).copied().unwrap_or(0)),
                 inverse: std::array::from_fn(|i| pivots.inverse.get(i).copied().unwrap_or(0.0)),
@@ -763,6 +773,7 @@ impl Factors {
         kept.m = M;
         kept.rest[..M].copy_from_slice(rest);
         kept.transposed = transposed;
+        kept.compensated = compensated;
         for (kept, row) in kept.lu.iter_mut().zip(k) {
             kept[..W].copy_from_slice(row);
         }
@@ -804,6 +815,10 @@ pub(crate) struct Cache<'a> {
 ///   rounding units of the solution; steps that stagnate above it give up (a fresh LU is
 ///   then more accurate). Without `accurate` (a Newton step, whose error the next step
 ///   corrects) one step is taken: its error is `rho^2` of the step.
+/// - **Ill-conditioned factors.** Where `F`'s condition was above `REFINE_ABOVE`, each
+///   residual is summed in double-double ([`compensated_residual`]): a residual in working
+///   precision would leave a forward error of the condition times rounding, and the
+///   refinement then converges to rounding as a fresh solve's compensated step does.
 #[inline(always)]
 fn reuse<const M: usize, const U: usize>(
     f: &Kept,
@@ -844,11 +859,20 @@ fn reuse<const M: usize, const U: usize>(
     let mut last = squares(&x);
     for _ in 0..REUSE_STEPS {
         let p = unpack(&x);
-        let ap = product(a, &p);
         let mut r = [0.0; U];
-        for i in 0..M {
-            for j in i..M {
-                r[at[i][j]] = -(w[i][j] + ap[i][j] + ap[j][i]);
+        if f.compensated {
+            let e = compensated_residual(a, &p, w);
+            for i in 0..M {
+                for j in i..M {
+                    r[at[i][j]] = -e[i][j];
+                }
+            }
+        } else {
+            let ap = product(a, &p);
+            for i in 0..M {
+                for j in i..M {
+                    r[at[i][j]] = -(w[i][j] + ap[i][j] + ap[j][i]);
+                }
             }
         }
         let c = apply::<U>(f, flip, &weight, r);
@@ -1057,6 +1081,86 @@ mod tests {
         }
         assert_eq!(reused, 360);
         assert_eq!(refused, 40);
+    }
+
+    #[test]
+    fn ill_conditioned_kept_factors_refine_with_compensated_residuals() {
+        let mut state = 0x51_0e_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let transpose =
+            |m: &Mat<6>| -> Mat<6> { std::array::from_fn(|i| std::array::from_fn(|j| m[j][i])) };
+        // Entry by entry: the small entries are where a residual in working precision
+        // loses its digits.
+        let relative = |p: &Mat<6>, q: &Mat<6>| {
+            p.iter()
+                .flatten()
+                .zip(q.iter().flatten())
+                .map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(f64::MIN_POSITIVE))
+                .fold(0.0_f64, f64::max)
+        };
+        for case in 0..40 {
+            // A road filter (the isolated last row) and a slow mode (state 4, as the
+            // hysteretic state with a small stiffness): a condition near 1e7.
+            let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
+            for (i, row) in a.iter_mut().enumerate() {
+                row[i] = -(3.0 + uniform());
+            }
+            for j in 0..5 {
+                a[5][j] = 0.0;
+                a[4][j] *= 1e-6;
+            }
+            a[4][4] = -1e-6 * (1.0 + uniform());
+            let w: Mat<6> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
+            let mut near = a;
+            for row in near.iter_mut().take(4) {
+                for v in row.iter_mut() {
+                    *v += 1e-9 * uniform();
+                }
+            }
+            let transposed = case % 2 == 1;
+            let mut factors = Factors::default();
+            let cache = Cache {
+                factors: &mut factors,
+                transposed: false,
+                accurate: true,
+            };
+            lyap_on(&a, &w, Some(1e-10), CONDITION_LIMIT, Some(cache)).expect("solves");
+            let kept = factors
+                .kept
+                .as_ref()
+                .filter(|_| factors.valid)
+                .expect("kept");
+            assert!(
+                kept.compensated,
+                "case {case}: condition above REFINE_ABOVE"
+            );
+            let kept_lu = kept.lu;
+            let near_a = if transposed { transpose(&near) } else { near };
+            let (fresh, _) =
+                lyap_on(&near_a, &w, Some(1e-10), CONDITION_LIMIT, None).expect("solves");
+            let cache = Cache {
+                factors: &mut factors,
+                transposed,
+                accurate: true,
+            };
+            let (on_kept, _) = lyap_on(&near_a, &w, Some(1e-10), CONDITION_LIMIT, Some(cache))
+                .expect("solves on the kept factors");
+            assert!(
+                factors.kept.as_ref().is_some_and(|f| f.lu == kept_lu),
+                "case {case}: factored again"
+            );
+            // Both are accurate to rounding, entry by entry (a fresh solve's compensated
+            // step leaves the condition times rounding squared); with residuals in working
+            // precision the refinement on the kept factors left entries up to 2.5e-14
+            // apart here.
+            let d = relative(&fresh, &on_kept);
+            assert!(d < 2e-15, "case {case}: {d:e}");
+        }
     }
 
     /// Both code paths (baseline, and AVX2 where the CPU has it) give the same bits: the
