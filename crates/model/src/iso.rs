@@ -290,6 +290,10 @@ fn wk_weights() -> &'static [Complex<f64>; FILTER_STATES / 2] {
 /// (lambda_i + conj(lambda_j))`, and the variance is `sum_ij r_i conj(r_j) E[xi_i
 /// conj(xi_j)]`, summed in the form of [`wk_weights`]. `None` for a singular system or a
 /// variance that is not finite.
+///
+/// Only `h_i = g_i c` is needed, so the four systems are solved on one Hessenberg form
+/// `H = U' A U` (Householder, backward stable): `h_i = -(U' c)' (H + lambda_i I)^-1 (U' P
+/// c)`, each an elimination of order N^2 instead of N^3.
 fn modal<const N: usize>(a: &[[f64; N]; N], p: &[[f64; N]; N], c: &[f64; N]) -> Option<f64> {
     // P c, the right side shared by every mode.
     let pc: [f64; N] = std::array::from_fn(|i| {
@@ -299,63 +303,120 @@ fn modal<const N: usize>(a: &[[f64; N]; N], p: &[[f64; N]; N], c: &[f64; N]) -> 
         }
         s
     });
+    let (h, u, v) = hessenberg(a, *c, pc);
     // For each pole of positive imaginary part, h = g c with (A + lambda I) g = -P c, and
     // the variance -4 Re sum_k h_k D_k ([`wk_weights`]).
     let mut sum = 0.0;
     for (&(l, _), weight) in wk_modes().iter().zip(wk_weights()) {
         let mut m: [[Complex<f64>; N]; N] =
-            std::array::from_fn(|i| std::array::from_fn(|j| Complex::new(a[i][j], 0.0)));
+            std::array::from_fn(|i| std::array::from_fn(|j| Complex::new(h[i][j], 0.0)));
         for (i, row) in m.iter_mut().enumerate() {
             row[i] += l;
         }
-        let mut g: [Complex<f64>; N] = pc.map(|v| Complex::new(-v, 0.0));
-        if !complex_gauss(&mut m, &mut g) {
+        let mut g: [Complex<f64>; N] = v.map(|x| Complex::new(-x, 0.0));
+        if !hessenberg_solve(&mut m, &mut g) {
             return None;
         }
-        let mut h = Complex::new(0.0, 0.0);
-        for (gi, ci) in g.iter().zip(c) {
-            h += gi * ci;
+        let mut hk = Complex::new(0.0, 0.0);
+        for (gi, ui) in g.iter().zip(&u) {
+            hk += gi * ui;
         }
-        sum += (h * weight).re;
+        sum += (hk * weight).re;
     }
     let v = -4.0 * sum;
     v.is_finite().then_some(v.max(0.0))
 }
 
-/// Solves `m y = b` in place (`b` becomes `y`) by Gaussian elimination with partial
-/// pivoting (by the largest modulus); `false` for a zero (or NaN) pivot.
-fn complex_gauss<const U: usize>(
+/// The upper Hessenberg form `H = U' A U` by Householder reflections, with `U' x` and `U' y`.
+fn hessenberg<const N: usize>(
+    a: &[[f64; N]; N],
+    mut x: [f64; N],
+    mut y: [f64; N],
+) -> ([[f64; N]; N], [f64; N], [f64; N]) {
+    let mut h = *a;
+    for k in 0..N.saturating_sub(2) {
+        // The reflection I - 2 w w' / (w' w) that zeros h[k + 2..][k].
+        let norm = h[k + 1..]
+            .iter()
+            .map(|row| row[k] * row[k])
+            .sum::<f64>()
+            .sqrt();
+        if norm == 0.0 {
+            continue;
+        }
+        let alpha = if h[k + 1][k] > 0.0 { -norm } else { norm };
+        let mut w = [0.0; N];
+        for i in k + 1..N {
+            w[i] = h[i][k];
+        }
+        w[k + 1] -= alpha;
+        let ww = w[k + 1..].iter().map(|v| v * v).sum::<f64>();
+        if ww == 0.0 {
+            continue;
+        }
+        let scale = 2.0 / ww;
+        // From the left: rows k + 1.. of H, and the vectors.
+        for j in 0..N {
+            let mut s = 0.0;
+            for i in k + 1..N {
+                s += w[i] * h[i][j];
+            }
+            let s = s * scale;
+            for i in k + 1..N {
+                h[i][j] -= s * w[i];
+            }
+        }
+        for z in [&mut x, &mut y] {
+            let s = (k + 1..N).map(|i| w[i] * z[i]).sum::<f64>() * scale;
+            for i in k + 1..N {
+                z[i] -= s * w[i];
+            }
+        }
+        // From the right: columns k + 1.. of H.
+        for row in &mut h {
+            let mut s = 0.0;
+            for i in k + 1..N {
+                s += row[i] * w[i];
+            }
+            let s = s * scale;
+            for i in k + 1..N {
+                row[i] -= s * w[i];
+            }
+        }
+        h[k + 1][k] = alpha;
+        for row in &mut h[k + 2..] {
+            row[k] = 0.0;
+        }
+    }
+    (h, x, y)
+}
+
+/// Solves `m y = b` in place (`b` becomes `y`) for an upper Hessenberg `m` by Gaussian
+/// elimination with partial pivoting (by the larger modulus of the two rows that have an
+/// entry in the column); `false` for a zero (or NaN) pivot.
+fn hessenberg_solve<const U: usize>(
     m: &mut [[Complex<f64>; U]; U],
     b: &mut [Complex<f64>; U],
 ) -> bool {
     for c in 0..U {
-        let mut piv = c;
-        let mut best = m[c][c].norm_sqr();
-        for (r, row) in m.iter().enumerate().skip(c + 1) {
-            let size = row[c].norm_sqr();
-            if size > best {
-                best = size;
-                piv = r;
-            }
+        if c + 1 < U && m[c + 1][c].norm_sqr() > m[c][c].norm_sqr() {
+            m.swap(c, c + 1);
+            b.swap(c, c + 1);
         }
-        if best.is_nan() || best == 0.0 {
+        let size = m[c][c].norm_sqr();
+        if size.is_nan() || size == 0.0 {
             return false;
         }
-        if piv != c {
-            m.swap(c, piv);
-            b.swap(c, piv);
-        }
-        let pivot_row = m[c];
-        let inv = pivot_row[c].inv();
-        for r in c + 1..U {
-            let f = m[r][c] * inv;
+        if c + 1 < U {
+            let f = m[c + 1][c] / m[c][c];
             if f != Complex::new(0.0, 0.0) {
+                let pivot_row = m[c];
                 for j in c + 1..U {
                     let d = f * pivot_row[j];
-                    m[r][j] -= d;
+                    m[c + 1][j] -= d;
                 }
                 let d = f * b[c];
-                b[r] -= d;
+                b[c + 1] -= d;
             }
         }
     }
@@ -581,6 +642,62 @@ mod tests {
         assert_eq!(load_ratio_of_lift_off(0.0), None);
         assert_eq!(load_ratio_of_lift_off(0.5), None);
         assert_eq!(load_ratio_of_lift_off(f64::NAN), None);
+    }
+
+    /// The Hessenberg form's shifted solves against nalgebra's dense complex LU of
+    /// `A + lambda I` itself: `c' (A + lambda I)^-1 y` for random matrices of order 6 and
+    /// 5 (one with a zero column below the diagonal, which the reduction skips) at the
+    /// poles of Wk.
+    #[test]
+    fn hessenberg_solves_equal_dense_ones() {
+        fn check<const N: usize>(uniform: &mut impl FnMut() -> f64, zero_column: bool) {
+            let mut a: [[f64; N]; N] = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
+            if zero_column {
+                for row in a.iter_mut().skip(1) {
+                    row[0] = 0.0;
+                }
+            }
+            let c: [f64; N] = std::array::from_fn(|_| uniform());
+            let y: [f64; N] = std::array::from_fn(|_| uniform());
+            let (h, u, v) = hessenberg(&a, c, y);
+            for (i, row) in h.iter().enumerate() {
+                for &x in &row[..i.saturating_sub(1)] {
+                    assert_eq!(x, 0.0, "below the subdiagonal");
+                }
+            }
+            for &(l, _) in wk_modes() {
+                let dense = nalgebra::DMatrix::<Complex<f64>>::from_fn(N, N, |i, j| {
+                    Complex::new(a[i][j], 0.0) + if i == j { l } else { Complex::new(0.0, 0.0) }
+                });
+                let rhs =
+                    nalgebra::DVector::<Complex<f64>>::from_fn(N, |i, _| Complex::new(y[i], 0.0));
+                let x = dense.lu().solve(&rhs).expect("regular");
+                let want: Complex<f64> = (0..N).map(|i| x[i] * c[i]).sum();
+                let mut m: [[Complex<f64>; N]; N] =
+                    std::array::from_fn(|i| std::array::from_fn(|j| Complex::new(h[i][j], 0.0)));
+                for (i, row) in m.iter_mut().enumerate() {
+                    row[i] += l;
+                }
+                let mut g = v.map(|x| Complex::new(x, 0.0));
+                assert!(hessenberg_solve(&mut m, &mut g));
+                let got: Complex<f64> = g.iter().zip(&u).map(|(g, u)| g * u).sum();
+                assert!(
+                    (got - want).norm() <= 1e-12 * want.norm(),
+                    "{got} vs {want}"
+                );
+            }
+        }
+        let mut state = 0x4e55_u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for case in 0..20 {
+            check::<6>(&mut uniform, case % 4 == 0);
+            check::<5>(&mut uniform, case % 4 == 1);
+        }
     }
 
     /// Phi against values of the standard normal distribution (Abramowitz & Stegun,
