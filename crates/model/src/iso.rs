@@ -356,14 +356,15 @@ fn hessenberg<const N: usize>(
         }
         let scale = 2.0 / ww;
         // From the left: rows k + 1.. of H, and the vectors.
-        for j in 0..N {
-            let mut s = 0.0;
-            for i in k + 1..N {
-                s += w[i] * h[i][j];
+        let mut s = [0.0; N];
+        for (row, wi) in h[k + 1..].iter().zip(&w[k + 1..]) {
+            for (sj, hij) in s.iter_mut().zip(row) {
+                *sj += wi * hij;
             }
-            let s = s * scale;
-            for i in k + 1..N {
-                h[i][j] -= s * w[i];
+        }
+        for (row, wi) in h[k + 1..].iter_mut().zip(&w[k + 1..]) {
+            for (hij, sj) in row.iter_mut().zip(&s) {
+                *hij -= scale * sj * wi;
             }
         }
         for z in [&mut x, &mut y] {
