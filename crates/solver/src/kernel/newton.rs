@@ -81,6 +81,9 @@ where
     pub(crate) b: OMatrix<f64, D, M>,
     pub(crate) n: OMatrix<f64, D, M>,
     pub(crate) r: OMatrix<f64, M, M>,
+    /// `||Q||_1`, `||A||_1` and `||G||_1` of the reduced problem, which every relative
+    /// residual takes ([`Self::scale`]).
+    pub(crate) norms: [f64; 3],
 }
 
 impl<D: Dim, M: Dim> Reduced<D, M>
@@ -131,7 +134,8 @@ where
     /// The denominator of [`Self::relative_residual`].
     fn scale(&self, x: &Square<D>) -> f64 {
         let nx = norm1(x);
-        norm1(&self.q) + 2.0 * norm1(&self.a) * nx + norm1(&self.g) * nx * nx
+        let [q, a, g] = self.norms;
+        q + 2.0 * a * nx + g * nx * nx
     }
 
     /// `||Res||_1 / (||Q||_1 + 2 ||A||_1 ||X||_1 + ||G||_1 ||X||_1^2)` (the CAREX measure).

@@ -52,6 +52,7 @@ where
     let mut qr = Square::<D>::from_fn_generic(d, d, |i, j| q[(i, j)] - times(&n, &rinv_nt, i, j));
     symmetrize(&mut qr);
     Some(Reduced {
+        norms: [norm1(&qr), norm1(&ar), norm1(&g)],
         a: ar,
         g,
         rinv_bt,
