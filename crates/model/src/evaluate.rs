@@ -957,6 +957,7 @@ fn lqr_pass(
             riccati,
             iteration,
             workspace,
+            None,
         )
     } else {
         solve_pass(
@@ -968,6 +969,7 @@ fn lqr_pass(
             riccati,
             iteration,
             workspace,
+            None,
         )
     }
 }
@@ -1341,6 +1343,8 @@ fn iterate(
     // (the same partition, coefficients that settle), and each pass's solves refine on the
     // factors of an earlier one while they are near enough.
     let mut workspace = Workspace::new();
+    // The storage of the last pass's system, which the next pass assembles its own in.
+    let mut spare: Option<System> = None;
     let mut riccati: Option<DMatrix<f64>> = from.and_then(|n| n.riccati.clone());
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
@@ -1426,6 +1430,7 @@ fn iterate(
                 riccati.as_ref(),
                 iteration,
                 &mut workspace,
+                spare.take(),
             )
         } else {
             solve_pass(
@@ -1437,6 +1442,7 @@ fn iterate(
                 riccati.as_ref(),
                 iteration,
                 &mut workspace,
+                spare.take(),
             )
         };
         let Pass {
@@ -1501,26 +1507,28 @@ fn iterate(
             }
         };
         riccati = s;
-        if let Some(status) = done {
-            let report = IterationReport {
-                status: decided(status, solver),
-                iterations: iteration,
-                history,
-                unsettled,
-                solver,
-            };
-            let pass = Pass {
-                sys,
-                gain,
-                riccati,
-                cov,
-                solver,
-            };
-            return finish(&p, control, model, regime, eq, pass, report).map(|mut e| {
-                e.secants = secants;
-                (e, multipliers)
-            });
-        }
+        let Some(status) = done else {
+            spare = sys;
+            continue;
+        };
+        let report = IterationReport {
+            status: decided(status, solver),
+            iterations: iteration,
+            history,
+            unsettled,
+            solver,
+        };
+        let pass = Pass {
+            sys,
+            gain,
+            riccati,
+            cov,
+            solver,
+        };
+        return finish(&p, control, model, regime, eq, pass, report).map(|mut e| {
+            e.secants = secants;
+            (e, multipliers)
+        });
     }
 }
 
@@ -1833,7 +1841,8 @@ fn covariance(
 
 /// One pass: the equivalent-linear system for `eq`, its gain (active: the Riccati solution,
 /// warm-started from `riccati`) and the stationary covariance, on the solver's `workspace`
-/// of the passes before.
+/// of the passes before; the system is assembled in the storage of the last pass's
+/// (`spare`) where there is one.
 #[allow(clippy::too_many_arguments)]
 fn solve_pass(
     p: &Params,
@@ -1844,6 +1853,7 @@ fn solve_pass(
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
     workspace: &mut Workspace,
+    spare: Option<System>,
 ) -> Result<Pass, ModelError> {
     match control {
         Control::Passive => {
@@ -1858,7 +1868,7 @@ fn solve_pass(
             })
         }
         Control::Active => {
-            let sys = System::new(p, eq);
+            let sys = System::reassembled(spare, p, eq);
             // The Riccati solution and the covariance of its closed loop, on one Schur form
             // of the closed loop.
             let (sol, cov) = care_lyap_in(
@@ -1898,6 +1908,7 @@ fn solve_pass(
 /// states `x5 = [y1, y1', y2, y2', h]` with `z = -c_h q`: `x = T x5`, `x5 = L x`, and the
 /// subspace `x = T x5` is invariant, so `F5 = L F T`, `G5 = L G`, the weights `T' A T`,
 /// `T' N`, and back `P = T P5 T'`, `K = K5 L` (no gain on z), `S = L' S5 L`.
+#[allow(clippy::too_many_arguments)]
 fn solve_pass_algebraic(
     p: &Params,
     eq: &Equivalent,
@@ -1906,8 +1917,9 @@ fn solve_pass_algebraic(
     riccati: Option<&DMatrix<f64>>,
     iteration: usize,
     workspace: &mut Workspace,
+    spare: Option<System>,
 ) -> Result<Pass, ModelError> {
-    let sys = System::new(p, eq);
+    let sys = System::reassembled(spare, p, eq);
     let (t, l) = reduction(Regime::Algebraic, eq).expect("gamma = 0 has five states");
     let f5 = &l * &sys.f * &t;
     let g5 = &l * &sys.g;

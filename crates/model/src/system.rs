@@ -47,13 +47,20 @@ pub struct System {
 impl System {
     /// The state matrix F for the given coefficients (what a passive pass needs).
     pub fn dynamics(p: &Params, eq: &Equivalent) -> DMatrix<f64> {
+        let mut f = DMatrix::<f64>::zeros(STATES, STATES);
+        Self::write_dynamics(&mut f, p, eq);
+        f
+    }
+
+    /// Writes the entries of [`Self::dynamics`] that are not structurally zero into `f`
+    /// (6 x 6, its other entries zero).
+    fn write_dynamics(f: &mut DMatrix<f64>, p: &Params, eq: &Equivalent) {
         let v = &p.vehicle;
         let (big_m, small_m) = (v.sprung_mass, v.unsprung_mass);
         let alpha = p.hysteresis.alpha;
         let ak = alpha * v.stiffness;
         let hk = (1.0 - alpha) * v.stiffness;
         let c2 = v.damping + eq.c_eq;
-        let mut f = DMatrix::<f64>::zeros(STATES, STATES);
         f[(0, 1)] = 1.0;
         f[(1, 0)] = -ak / big_m;
         f[(1, 1)] = -c2 / big_m;
@@ -71,7 +78,6 @@ impl System {
         f[(4, 3)] = eq.c_h;
         f[(4, 4)] = -eq.k_h;
         f[(5, 5)] = -p.road.pole();
-        f
     }
 
     /// `D Q_w D'`, the noise intensity matrix of the state equation (its only non-zero
@@ -84,25 +90,55 @@ impl System {
 
     /// Assembles F, G, D and the weights for the given coefficients.
     pub fn new(p: &Params, eq: &Equivalent) -> Self {
+        let mut sys = Self {
+            f: DMatrix::zeros(STATES, STATES),
+            g: DMatrix::zeros(STATES, 1),
+            d: DMatrix::zeros(STATES, 1),
+            q_w: 0.0,
+            a: DMatrix::zeros(STATES, STATES),
+            n: DMatrix::zeros(STATES, 1),
+            b: DMatrix::zeros(1, 1),
+            f_row: DVector::zeros(STATES),
+            e_q: DVector::from_row_slice(&[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]),
+            e_t: DVector::from_row_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]),
+        };
+        sys.write(p, eq);
+        sys
+    }
+
+    /// [`Self::new`] in the storage of `spare` (a system of earlier coefficients, as the
+    /// passes of one evaluation make) where there is one: the same entries, without
+    /// allocating.
+    pub fn reassembled(spare: Option<Self>, p: &Params, eq: &Equivalent) -> Self {
+        match spare {
+            Some(mut sys) if sys.f.shape() == (STATES, STATES) => {
+                sys.write(p, eq);
+                sys
+            }
+            _ => Self::new(p, eq),
+        }
+    }
+
+    /// Writes every entry that depends on the parameters or the coefficients.
+    fn write(&mut self, p: &Params, eq: &Equivalent) {
         let big_m = p.vehicle.sprung_mass;
         let small_m = p.vehicle.unsprung_mass;
-        let f = Self::dynamics(p, eq);
-        let mut g = DMatrix::<f64>::zeros(STATES, 1);
-        g[(1, 0)] = 1.0 / big_m;
-        g[(3, 0)] = -1.0 / small_m;
-        let mut d = DMatrix::<f64>::zeros(STATES, 1);
-        d[(5, 0)] = 1.0;
-        let q_w = p.road.intensity();
-
-        let f_row = f.row(1).transpose();
-        let e_q = DVector::from_row_slice(&[1.0, 0.0, -1.0, 0.0, 0.0, 0.0]);
-        let e_t = DVector::from_row_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, -1.0]);
+        Self::write_dynamics(&mut self.f, p, eq);
+        self.g[(1, 0)] = 1.0 / big_m;
+        self.g[(3, 0)] = -1.0 / small_m;
+        self.d[(5, 0)] = 1.0;
+        self.q_w = p.road.intensity();
+        let f_row: [f64; STATES] = std::array::from_fn(|i| self.f[(1, i)]);
+        self.f_row.as_mut_slice().copy_from_slice(&f_row);
+        let e_q: [f64; STATES] = std::array::from_fn(|i| self.e_q[i]);
+        let e_t: [f64; STATES] = std::array::from_fn(|i| self.e_t[i]);
         let w = &p.weights;
         // rho1 f'f + rho2 e_q'e_q + rho3 e_t'e_t, entry by entry (the same operations as the
-        // matrix expression, without its temporaries). With a weight of zero its term is left
-        // out, also where the product it would multiply has overflowed (0 * inf is NaN); the
-        // common case keeps the branch-free form.
-        let a = if w.rho1 == 0.0 || w.rho2 == 0.0 || w.rho3 == 0.0 {
+        // matrix expression, without its temporaries), column by column. With a weight of
+        // zero its term is left out, also where the product it would multiply has
+        // overflowed (0 * inf is NaN); the common case keeps the branch-free form.
+        let a = self.a.as_mut_slice();
+        if w.rho1 == 0.0 || w.rho2 == 0.0 || w.rho3 == 0.0 {
             let weighted = |product: f64, weight: f64| {
                 if weight == 0.0 {
                     0.0
@@ -110,31 +146,27 @@ impl System {
                     product * weight
                 }
             };
-            DMatrix::from_fn(STATES, STATES, |i, j| {
-                weighted(f_row[i] * f_row[j], w.rho1)
-                    + weighted(e_q[i] * e_q[j], w.rho2)
-                    + weighted(e_t[i] * e_t[j], w.rho3)
-            })
+            for (j, column) in a.chunks_exact_mut(STATES).enumerate() {
+                for (i, x) in column.iter_mut().enumerate() {
+                    *x = weighted(f_row[i] * f_row[j], w.rho1)
+                        + weighted(e_q[i] * e_q[j], w.rho2)
+                        + weighted(e_t[i] * e_t[j], w.rho3);
+                }
+            }
         } else {
-            DMatrix::from_fn(STATES, STATES, |i, j| {
-                f_row[i] * f_row[j] * w.rho1 + e_q[i] * e_q[j] * w.rho2 + e_t[i] * e_t[j] * w.rho3
-            })
-        };
-        // F is finite (the solvers refuse it otherwise before N is read): N needs no guard.
-        let n = DMatrix::from_fn(STATES, 1, |i, _| f_row[i] * (w.rho1 / big_m));
-        let b = DMatrix::from_element(1, 1, w.rho1 / (big_m * big_m) + w.rho4);
-        Self {
-            f,
-            g,
-            d,
-            q_w,
-            a,
-            n,
-            b,
-            f_row,
-            e_q,
-            e_t,
+            for (j, column) in a.chunks_exact_mut(STATES).enumerate() {
+                for (i, x) in column.iter_mut().enumerate() {
+                    *x = f_row[i] * f_row[j] * w.rho1
+                        + e_q[i] * e_q[j] * w.rho2
+                        + e_t[i] * e_t[j] * w.rho3;
+                }
+            }
         }
+        // F is finite (the solvers refuse it otherwise before N is read): N needs no guard.
+        for (x, fi) in self.n.iter_mut().zip(&f_row) {
+            *x = fi * (w.rho1 / big_m);
+        }
+        self.b[(0, 0)] = w.rho1 / (big_m * big_m) + w.rho4;
     }
 
     /// `D Q_w D'`, the noise intensity matrix of the state equation.
