@@ -35,22 +35,25 @@ pub(crate) fn square(name: &'static str, m: &DMatrix<f64>) -> Result<usize, Solv
     Ok(m.nrows())
 }
 
-/// Fails on the first NaN or infinite entry.
+/// Fails on the first NaN or infinite entry (column by column).
 pub(crate) fn finite(name: &'static str, m: &DMatrix<f64>) -> Result<(), SolverError> {
-    for c in 0..m.ncols() {
-        for r in 0..m.nrows() {
-            let value = m[(r, c)];
-            if !value.is_finite() {
-                return Err(SolverError::NonFinite {
-                    name,
-                    row: r,
-                    col: c,
-                    value,
-                });
-            }
-        }
+    let entries = m.as_slice();
+    // Every entry finite: the sum of the entries times zero is zero, and NaN otherwise
+    // (inf 0 is NaN), in a loop without branches (the solvers check every matrix of every
+    // call).
+    if entries.iter().fold(0.0, |sum, v| sum + v * 0.0) == 0.0 {
+        return Ok(());
     }
-    Ok(())
+    let rows = m.nrows().max(1);
+    match entries.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(SolverError::NonFinite {
+            name,
+            row: i % rows,
+            col: i / rows,
+            value: entries[i],
+        }),
+        None => Ok(()),
+    }
 }
 
 /// Fails unless `m` is symmetric to `tol` relative to its largest entry.
@@ -93,5 +96,35 @@ pub(crate) fn no_overflow(what: &'static str, m: &DMatrix<f64>) -> Result<(), So
         Ok(())
     } else {
         Err(SolverError::Overflow { what })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finite_names_the_first_bad_entry_column_by_column() {
+        let mut m = DMatrix::from_fn(3, 2, |r, c| (r + 3 * c) as f64 - 2.5e300);
+        assert!(finite("M", &m).is_ok());
+        m[(1, 1)] = f64::INFINITY;
+        m[(2, 0)] = f64::NAN;
+        match finite("M", &m) {
+            Err(SolverError::NonFinite {
+                name,
+                row,
+                col,
+                value,
+            }) => {
+                assert_eq!((name, row, col), ("M", 2, 0));
+                assert!(value.is_nan());
+            }
+            other => panic!("{other:?}"),
+        }
+        m[(2, 0)] = 0.0;
+        assert!(matches!(
+            finite("M", &m),
+            Err(SolverError::NonFinite { row: 1, col: 1, value, .. }) if value == f64::INFINITY
+        ));
     }
 }
