@@ -955,6 +955,20 @@ fn apply<const U: usize>(f: &Kept, flip: bool, weight: &[f64; U], mut b: [f64; U
 mod tests {
     use super::*;
 
+    /// Uniform numbers in [-1/2, 1/2) from a xorshift generator seeded with `state`.
+    fn uniform_from(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
+    fn transpose(m: &Mat<6>) -> Mat<6> {
+        std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]))
+    }
+
     #[test]
     fn unknowns_are_numbered_row_by_row_of_the_upper_triangle() {
         for m in 1..=MAX_ORDER {
@@ -992,15 +1006,7 @@ mod tests {
     /// converge, and refuses a matrix that the certificate does not carry over to.
     #[test]
     fn a_solve_on_kept_factors_agrees_with_a_fresh_one() {
-        let mut state = 0x1dea_u64;
-        let mut uniform = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let transpose =
-            |m: &Mat<6>| -> Mat<6> { std::array::from_fn(|i| std::array::from_fn(|j| m[j][i])) };
+        let mut uniform = uniform_from(0x1dea_u64);
         let relative = |p: &Mat<6>, q: &Mat<6>| {
             let (mut d, mut n) = (0.0_f64, 0.0_f64);
             for (x, y) in p.iter().flatten().zip(q.iter().flatten()) {
@@ -1085,15 +1091,7 @@ mod tests {
 
     #[test]
     fn ill_conditioned_kept_factors_refine_with_compensated_residuals() {
-        let mut state = 0x51_0e_u64;
-        let mut uniform = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let transpose =
-            |m: &Mat<6>| -> Mat<6> { std::array::from_fn(|i| std::array::from_fn(|j| m[j][i])) };
+        let mut uniform = uniform_from(0x51_0e_u64);
         // Entry by entry: the small entries are where a residual in working precision
         // loses its digits.
         let relative = |p: &Mat<6>, q: &Mat<6>| {
@@ -1167,13 +1165,7 @@ mod tests {
     /// same operations in the same order, no FMA.
     #[test]
     fn code_paths_give_the_same_bits() {
-        let mut state = 0x5eed_u64;
-        let mut uniform = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut uniform = uniform_from(0x5eed_u64);
         let (mut solved, mut reused) = (0, 0);
         for case in 0..200 {
             // Stable by a dominant negative diagonal; some states isolated (rows or
