@@ -109,13 +109,13 @@ impl System {
     /// [`Self::new`] in the storage of `spare` (a system of earlier coefficients, as the
     /// passes of one evaluation make) where there is one: the same entries, without
     /// allocating.
-    pub fn reassembled(spare: Option<Self>, p: &Params, eq: &Equivalent) -> Self {
+    pub(crate) fn reassembled(spare: Option<Self>, p: &Params, eq: &Equivalent) -> Self {
         match spare {
-            Some(mut sys) if sys.f.shape() == (STATES, STATES) => {
+            Some(mut sys) => {
                 sys.write(p, eq);
                 sys
             }
-            _ => Self::new(p, eq),
+            None => Self::new(p, eq),
         }
     }
 

@@ -969,6 +969,19 @@ mod tests {
         std::array::from_fn(|i| std::array::from_fn(|j| m[j][i]))
     }
 
+    /// A random matrix with a dominant negative diagonal (stable) and an isolated last row
+    /// (a road filter), as the quarter car's.
+    fn road_filtered(uniform: &mut impl FnMut() -> f64) -> Mat<6> {
+        let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
+        for (i, row) in a.iter_mut().enumerate() {
+            row[i] = -(3.0 + uniform());
+        }
+        for j in 0..5 {
+            a[5][j] = 0.0;
+        }
+        a
+    }
+
     #[test]
     fn unknowns_are_numbered_row_by_row_of_the_upper_triangle() {
         for m in 1..=MAX_ORDER {
@@ -1017,14 +1030,7 @@ mod tests {
         };
         let (mut reused, mut refused) = (0, 0);
         for case in 0..100 {
-            // A stable matrix with an isolated row (a road filter), as the quarter car's.
-            let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
-            for (i, row) in a.iter_mut().enumerate() {
-                row[i] = -(3.0 + uniform());
-            }
-            for j in 0..5 {
-                a[5][j] = 0.0;
-            }
+            let a = road_filtered(&mut uniform);
             let w: Mat<6> = std::array::from_fn(|i| std::array::from_fn(|j| f64::from(i == j)));
             // A neighbour 1e-7 away, and one far enough to be unstable.
             let size = if case % 10 == 9 { 10.0 } else { 1e-7 };
@@ -1102,14 +1108,10 @@ mod tests {
                 .fold(0.0_f64, f64::max)
         };
         for case in 0..40 {
-            // A road filter (the isolated last row) and a slow mode (state 4, as the
-            // hysteretic state with a small stiffness): a condition near 1e7.
-            let mut a: Mat<6> = std::array::from_fn(|_| std::array::from_fn(|_| uniform()));
-            for (i, row) in a.iter_mut().enumerate() {
-                row[i] = -(3.0 + uniform());
-            }
+            // And a slow mode (state 4, as the hysteretic state with a small stiffness):
+            // a condition near 1e7.
+            let mut a = road_filtered(&mut uniform);
             for j in 0..5 {
-                a[5][j] = 0.0;
                 a[4][j] *= 1e-6;
             }
             a[4][4] = -1e-6 * (1.0 + uniform());
