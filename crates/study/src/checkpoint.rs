@@ -41,10 +41,20 @@ pub fn tag(name: &str, study_sha256: &str, shard: Shard) -> String {
 /// Appends the checkpoint lines of `rows_csv` (rows as [`crate::write_rows`] writes them,
 /// one line each) to `out`.
 pub fn protect(rows_csv: &[u8], out: &mut Vec<u8>) {
-    for line in rows_csv.split_inclusive(|&b| b == b'\n') {
+    let mut rest = rows_csv;
+    while !rest.is_empty() {
+        let end = memchr::memchr(b'\n', rest).map_or(rest.len(), |i| i + 1);
+        let (line, tail) = rest.split_at(end);
         let body = line.strip_suffix(b"\n").unwrap_or(line);
-        out.extend_from_slice(format!("{:08x} ", crc32fast::hash(body)).as_bytes());
+        let sum = crc32fast::hash(body);
+        // `{sum:08x} `, without a formatter.
+        let mut prefix = [b' '; PREFIX];
+        for (i, digit) in prefix[..PREFIX - 1].iter_mut().enumerate() {
+            *digit = b"0123456789abcdef"[(sum >> (28 - 4 * i)) as usize & 0xf];
+        }
+        out.extend_from_slice(&prefix);
         out.extend_from_slice(line);
+        rest = tail;
     }
 }
 
@@ -445,4 +455,30 @@ pub fn merge_sorted(
         }
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each line behind its CRC-32 as `{:08x} `, a last line without its newline too.
+    #[test]
+    fn lines_are_protected_by_their_checksums_in_hex() {
+        let text: &[u8] = b"0,1.5,x\n\n12,\"a,b\",3\nlast";
+        let mut out = Vec::new();
+        protect(text, &mut out);
+        let mut expected = Vec::new();
+        for line in text.split_inclusive(|&b| b == b'\n') {
+            let body = line.strip_suffix(b"\n").unwrap_or(line);
+            expected.extend_from_slice(format!("{:08x} ", crc32fast::hash(body)).as_bytes());
+            expected.extend_from_slice(line);
+        }
+        assert_eq!(out, expected);
+        assert!(
+            out.starts_with(format!("{:08x} 0,1.5,x\n", crc32fast::hash(b"0,1.5,x")).as_bytes())
+        );
+        let mut none = Vec::new();
+        protect(b"", &mut none);
+        assert!(none.is_empty());
+    }
 }

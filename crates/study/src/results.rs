@@ -673,24 +673,46 @@ fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str)) {
     cell(row.error.as_deref().unwrap_or_default());
 }
 
-/// CSV text of rows without the header, one line each.
+/// CSV text of rows without the header, one line each, as the `csv` crate writes them by
+/// default (a cell is quoted, its quotes doubled, when it holds a comma, a quote or a line
+/// break; `\n` ends a line), without its writer: this runs once per design point, where
+/// the writer's buffering and per-byte state machine cost more than the point's numbers.
 pub fn write_rows(rows: &[Row]) -> Vec<u8> {
-    // A small buffer: this runs once per design point, and the default (8 KiB, zeroed) cost
-    // more than the point's cells.
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .terminator(csv::Terminator::Any(b'\n'))
-        .buffer_capacity(512)
-        .from_writer(Vec::with_capacity(512 * rows.len()));
+    let mut out = Vec::with_capacity(512 * rows.len());
     let mut buf = String::new();
     for row in rows {
-        // Writing to a Vec cannot fail.
+        let mut first = true;
         cells(row, &mut buf, |cell| {
-            let _ = w.write_field(cell);
+            if !first {
+                out.push(b',');
+            }
+            first = false;
+            push_cell(&mut out, cell);
         });
-        let _ = w.write_record(None::<&[u8]>);
+        out.push(b'\n');
     }
-    w.into_inner().unwrap_or_default()
+    out
+}
+
+/// Appends one cell, quoted where the `csv` crate's writer quotes it
+/// (`QuoteStyle::Necessary`).
+fn push_cell(out: &mut Vec<u8>, cell: &str) {
+    let bytes = cell.as_bytes();
+    if !bytes
+        .iter()
+        .any(|b| matches!(b, b',' | b'"' | b'\n' | b'\r'))
+    {
+        out.extend_from_slice(bytes);
+        return;
+    }
+    out.push(b'"');
+    for &b in bytes {
+        if b == b'"' {
+            out.push(b'"');
+        }
+        out.push(b);
+    }
+    out.push(b'"');
 }
 
 /// The complete results.csv: header and rows.
@@ -879,6 +901,67 @@ mod display_tests {
         );
         assert_eq!(display_scale("mc_rms_stroke_ci95"), 1e3);
         assert_eq!(display_scale("rms_acceleration"), 1.0);
+    }
+}
+
+#[cfg(test)]
+mod row_tests {
+    use super::*;
+    use ridelab_model::{Comfort, Control, ModelKind};
+
+    /// The lines are the `csv` crate's writer's, byte for byte: plain cells, cells with
+    /// commas, quotes and line breaks (an error text), empty cells and Monte Carlo columns.
+    #[test]
+    fn rows_are_written_as_the_csv_writer_writes_them() {
+        let texts = [
+            None,
+            Some(String::new()),
+            Some("plain".to_string()),
+            Some("a, b".to_string()),
+            Some("say \"no\"".to_string()),
+            Some("two\nlines\r\n".to_string()),
+            Some("\"".to_string()),
+        ];
+        let mut rows = Vec::new();
+        for (i, error) in texts.iter().enumerate() {
+            for mc in [Vec::new(), vec![Some(0.25), None, Some(-1e-7)]] {
+                let mut metrics = [None; METRICS.len()];
+                for (j, m) in metrics.iter_mut().enumerate() {
+                    if (i + j) % 3 != 0 {
+                        *m = Some((j as f64 - 7.5) * 10f64.powi(j as i32 - 12));
+                    }
+                }
+                metrics[NAMED] = Some(i as f64);
+                metrics[NAMED + 1] = Some(1.0);
+                rows.push(Row {
+                    point: 1000 * i,
+                    case: Case {
+                        control: Control::Active,
+                        model: ModelKind::Nonlinear,
+                        comfort: Comfort::Raw,
+                    },
+                    swept: vec![0.1 * i as f64, -3e20],
+                    metrics,
+                    error: error.clone(),
+                    mc_error: (!mc.is_empty()).then(|| error.clone()).flatten(),
+                    mc,
+                });
+            }
+        }
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(Vec::new());
+        for row in &rows {
+            w.write_record(record(row)).unwrap();
+        }
+        let expected = w.into_inner().unwrap();
+        let written = write_rows(&rows);
+        assert_eq!(
+            String::from_utf8(written).unwrap(),
+            String::from_utf8(expected).unwrap()
+        );
     }
 }
 
