@@ -589,16 +589,14 @@ fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
     let Some(last) = history.last() else {
         return 0;
     };
-    let control = last.control;
     let n = history.len();
-    // The designs' values, the oldest first, `next` last.
+    // The designs' values, the oldest first, `next` last (a case's history is of one
+    // control).
     let mut values = [[0.0; PARAMETERS.len()]; PREDICTION_ORDER + 2];
-    for (v, p) in values
-        .iter_mut()
-        .zip(history.iter().map(|s| &s.params).chain([next]))
-    {
-        *v = crate::params::values(&design(p, control));
+    for (v, s) in values.iter_mut().zip(history) {
+        *v = s.values;
     }
+    values[n] = crate::params::values(&design(next, last.control));
     let values = &values[..=n];
     // The pairs of consecutive designs from the newest back while each fits the one after
     // it (as `evaluate_from` takes a start) and differs from it.
@@ -621,13 +619,17 @@ fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
         .take_while(|&j| pair(j))
         .count()
         .saturating_sub(1);
-    for i in 0..PARAMETERS.len() {
+    // The parameters that vary over the designs (a sweep varies few), found row by row.
+    let mut varies = [false; PARAMETERS.len()];
+    for v in &values[1..] {
+        for (slot, (a, b)) in varies.iter_mut().zip(v.iter().zip(&values[0])) {
+            *slot |= a != b;
+        }
+    }
+    for i in (0..PARAMETERS.len()).filter(|&i| varies[i]) {
         let x = |j: usize| values[j][i];
         if order == 0 {
             break;
-        }
-        if (1..=n).all(|j| x(j) == x(0)) {
-            continue;
         }
         // The windows of three designs from the newest back while they keep a progression
         // (a constant is an arithmetic one); `w` windows allow order `w`.
@@ -659,6 +661,9 @@ pub struct WarmStart {
     /// The parameters of the design the start was taken from (its regime and comfort
     /// measure with them).
     params: Params,
+    /// The values of the parameters the iteration depends on (`design(params, control)`),
+    /// which the prediction compares along the sweep.
+    values: [f64; PARAMETERS.len()],
     pub equivalent: Equivalent,
     pub riccati: Option<DMatrix<f64>>,
     /// Whether the start was extrapolated ([`WarmStart::predicted`]).
@@ -674,6 +679,7 @@ impl WarmStart {
             control: e.control,
             model: e.model,
             params: e.params,
+            values: crate::params::values(&design(&e.params, e.control)),
             equivalent: e.equivalent,
             riccati: e.riccati.clone(),
             predicted: false,
@@ -719,25 +725,33 @@ impl WarmStart {
                 continue;
             }
             // The newest term first, then the older ones in order.
-            let riccati = match tail
-                .iter()
-                .map(|s| s.riccati.as_ref())
-                .collect::<Option<Vec<_>>>()
-            {
-                Some(xs) if xs.iter().all(|y| y.shape() == xs[k].shape()) => {
-                    let mut sum = xs[k] * weights[k];
-                    for (y, w) in xs.iter().zip(weights).take(k) {
-                        sum.zip_apply(y, |a, b| *a += w * b);
+            let riccati = match &last.riccati {
+                Some(newest)
+                    if tail.iter().all(|s| {
+                        s.riccati
+                            .as_ref()
+                            .is_some_and(|y| y.shape() == newest.shape())
+                    }) =>
+                {
+                    let mut sum = newest * weights[k];
+                    for (s, w) in tail.iter().zip(weights).take(k) {
+                        if let Some(y) = &s.riccati {
+                            sum.zip_apply(y, |a, b| *a += w * b);
+                        }
                     }
                     Some(sum)
                 }
                 _ => last.riccati.clone(),
             };
             return Some(WarmStart {
+                control: last.control,
+                model: last.model,
+                params: last.params,
+                values: last.values,
                 equivalent: e,
                 riccati,
                 predicted: true,
-                ..last.clone()
+                secants: last.secants,
             });
         }
         Some(last.clone())
@@ -747,7 +761,9 @@ impl WarmStart {
     /// `control`, `model` and `regime`: the same control, model, regime and comfort
     /// measure, the designs within [`NEAR`], and both Bouc-Wen elements dissipative.
     fn fits(&self, p: &Params, control: Control, model: ModelKind, regime: Regime) -> bool {
-        self.fits_but_nearness(p, control, model, regime) && near(&self.params, p, control)
+        // The same control, so `values` are those of the design `near` compares.
+        self.fits_but_nearness(p, control, model, regime)
+            && near_values(&self.values, &crate::params::values(&design(p, control)))
     }
 
     /// [`Self::fits`] but for the nearness of the designs.
@@ -778,16 +794,9 @@ fn continues(p: &Params, regime: Regime) -> bool {
         || p.hysteresis.eta.abs() <= p.hysteresis.gamma
 }
 
-/// Whether the designs `a` and `b` of `control` differ by at most [`NEAR`] in every
-/// parameter the iteration depends on (a passive design's does not depend on the weights).
-fn near(a: &Params, b: &Params, control: Control) -> bool {
-    near_values(
-        &crate::params::values(&design(a, control)),
-        &crate::params::values(&design(b, control)),
-    )
-}
-
-/// [`near`] on the designs' parameter values.
+/// Whether two designs' parameter values (of the parameters the iteration depends on: a
+/// passive design's does not depend on the weights, [`design`]) differ by at most [`NEAR`]
+/// in every one.
 fn near_values(a: &[f64; PARAMETERS.len()], b: &[f64; PARAMETERS.len()]) -> bool {
     a.iter()
         .zip(b)
@@ -2282,6 +2291,7 @@ mod tests {
                     control: Control::Active,
                     model: ModelKind::Nonlinear,
                     params,
+                    values: crate::params::values(&params),
                     equivalent: Equivalent {
                         c_eq: 500.0 + 10.0 * t + t * t * t,
                         c_h: 0.5 - 0.01 * t * t,
