@@ -541,8 +541,8 @@ impl Params {
     ///
     /// `InvalidParameter` naming the first offending key.
     pub fn validate(&self, control: Control) -> Result<(), ModelError> {
-        for parameter in &PARAMETERS {
-            parameter.check(parameter.get(self))?;
+        for (parameter, value) in PARAMETERS.iter().zip(values(self)) {
+            parameter.check(value)?;
         }
         if control == Control::Active && self.weights.comfort == Comfort::Iso2631 {
             // The weighted acceleration has no feedthrough from u (Wk's low-pass section

@@ -114,7 +114,8 @@ pub(crate) fn store<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>) -> DMatrix<f64>
 where
     DefaultAllocator: Allocator<R, C>,
 {
-    DMatrix::from_fn(m.nrows(), m.ncols(), |r, c| m[(r, c)])
+    // Both storages are column-major and contiguous: one allocation and one copy.
+    DMatrix::from_column_slice(m.nrows(), m.ncols(), m.as_slice())
 }
 
 /// `sum f(m_ij)` over the entries row by row (the order of every sum over all entries in
