@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
 use ridelab_model::{Control, ModelError, Params, Settings, KEYS};
 use serde::Deserialize;
 use toml::Spanned;
@@ -496,45 +497,50 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
     }
     let plan = sweep.plan(seed);
     // Cross-parameter conditions (the control weight of active control) depend on the
-    // combination of values, so every planned point is checked.
+    // combination of values, so every planned point is checked: in parallel, and the first
+    // failure in point order is reported.
     for case in cases.iter().filter(|c| c.control == Control::Active) {
-        for i in 0..plan.len() {
+        let failed = (0..plan.len()).into_par_iter().find_map_first(|i| {
             let p = case.params(&plan.params(&base, &sweep.axes, i));
-            if let Err(e) = p.validate(case.control) {
-                // Point at what sets the offending weight: its axis, its base value, or
-                // the cases.
-                let offset = ["weights.rho4", "weights.rho1", "vehicle.sprung_mass"]
-                    .iter()
-                    .find_map(|k| setter(&spec, k))
-                    .or_else(|| spec.cases.as_ref().map(|c| c.span().start))
-                    .unwrap_or(0);
-                return Err(src.error(
-                    offset,
-                    format!("point {i} is invalid for the {} case: {e}", case.name()),
-                ));
-            }
+            p.validate(case.control).err().map(|e| (i, e))
+        });
+        if let Some((i, e)) = failed {
+            // Point at what sets the offending weight: its axis, its base value, or the
+            // cases.
+            let offset = ["weights.rho4", "weights.rho1", "vehicle.sprung_mass"]
+                .iter()
+                .find_map(|k| setter(&spec, k))
+                .or_else(|| spec.cases.as_ref().map(|c| c.span().start))
+                .unwrap_or(0);
+            return Err(src.error(
+                offset,
+                format!("point {i} is invalid for the {} case: {e}", case.name()),
+            ));
         }
     }
     // The scales the solvers resolve (ridelab_model::check_scales) also depend on the
     // combination of values: a point out of them would only fail when run.
-    for i in 0..plan.len() {
+    let failed = (0..plan.len()).into_par_iter().find_map_first(|i| {
         let p = plan.params(&base, &sweep.axes, i);
-        for case in &cases {
-            if let Err(e) = ridelab_model::check_scales(&p, case.control, case.model) {
-                let offset = match &e {
-                    ModelError::OutOfScale { key, .. } => setter(&spec, key),
-                    _ => None,
-                }
-                .unwrap_or(0);
-                return Err(src.error(
-                    offset,
-                    format!(
-                        "point {i} is out of the scales the solvers resolve for the {} case: {e}",
-                        case.name()
-                    ),
-                ));
-            }
+        cases.iter().find_map(|case| {
+            ridelab_model::check_scales(&p, case.control, case.model)
+                .err()
+                .map(|e| (i, case, e))
+        })
+    });
+    if let Some((i, case, e)) = failed {
+        let offset = match &e {
+            ModelError::OutOfScale { key, .. } => setter(&spec, key),
+            _ => None,
         }
+        .unwrap_or(0);
+        return Err(src.error(
+            offset,
+            format!(
+                "point {i} is out of the scales the solvers resolve for the {} case: {e}",
+                case.name()
+            ),
+        ));
     }
 
     let mut study = Study {

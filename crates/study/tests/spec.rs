@@ -153,6 +153,23 @@ fn active_control_needs_a_control_weight_at_every_point() {
     );
 }
 
+/// The points are checked in parallel; the first failing one in point order is named
+/// (here 3000: the second of three rho4 values over 3000 speeds, every later point
+/// failing too).
+#[test]
+fn the_first_failing_point_is_named() {
+    let text = "name = \"x\"\ncases = [\"active linear\"]\n[base.weights]\nrho1 = 0\n\
+                [[sweep.axis]]\nkey = \"weights.rho4\"\nvalues = [1e-6, 0, 0]\n\
+                [[sweep.axis]]\nkey = \"road.velocity\"\nfrom = 5\nto = 40\nsteps = 3000\n";
+    let (_, msg) = error_at(text);
+    assert!(msg.contains("point 3000 is invalid"), "{msg}");
+    let text = "name = \"x\"\ncases = [\"passive linear\"]\n\
+                [[sweep.axis]]\nkey = \"road.velocity\"\nvalues = [10.0, 1e155, 1e155]\n\
+                [[sweep.axis]]\nkey = \"weights.rho2\"\nfrom = 1\nto = 2\nsteps = 3000\n";
+    let (_, msg) = error_at(text);
+    assert!(msg.contains("point 3000 is out of the scales"), "{msg}");
+}
+
 #[test]
 fn cases_are_checked() {
     let (at, msg) = error_at("name = \"x\"\ncases = [\"active\"]\n");
