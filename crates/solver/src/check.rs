@@ -60,8 +60,15 @@ pub(crate) fn finite(name: &'static str, m: &DMatrix<f64>) -> Result<(), SolverE
 pub(crate) fn symmetric(name: &'static str, m: &DMatrix<f64>, tol: f64) -> Result<(), SolverError> {
     let n = m.ncols();
     let s = m.as_slice();
-    // Exactly symmetric (the common case): nothing to measure.
-    if (0..n).all(|c| (0..c).all(|r| s[r + c * n] == s[c + r * n])) {
+    // Exactly symmetric (the common case): nothing to measure. The pairs that differ are
+    // counted without a branch (a NaN differs from itself).
+    let differing = (0..n).fold(0_usize, |count, c| {
+        let column = &s[c * n..c * n + c];
+        column.iter().enumerate().fold(count, |count, (r, &v)| {
+            count + usize::from(v != s[c + r * n])
+        })
+    });
+    if differing == 0 {
         return Ok(());
     }
     let scale = m.amax().max(f64::MIN_POSITIVE);
