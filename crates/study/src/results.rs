@@ -504,10 +504,10 @@ pub fn format_number(x: f64) -> String {
 
 /// [`format_number`] appended to `out`: plain decimal (Rust's `Display`) for zero and
 /// magnitudes in [1e-4, 1e15), else scientific (`LowerExp`). The shortest digits come from
-/// ryu, laid out as Rust lays them out, where they are Rust's: ryu and Rust choose the
+/// zmij, laid out as Rust lays them out, where they are Rust's: zmij and Rust choose the
 /// same shortest, closest digits except where two are equally close (Rust rounds such a
-/// tie up, ryu to even), and such a tie needs an exact decimal expansion of at most 18
-/// significant digits, which [`tie_free`] rules out; other values take Rust's formatting.
+/// tie up), and such a tie needs an exact decimal expansion of at most 18 significant
+/// digits, which [`tie_free`] rules out; other values take Rust's formatting.
 fn write_number(out: &mut String, x: f64) {
     use std::fmt::Write;
     let plain = x == 0.0 || (1e-4..1e15).contains(&x.abs());
@@ -520,17 +520,25 @@ fn write_number(out: &mut String, x: f64) {
         };
         return;
     }
-    let mut buffer = ryu::Buffer::new();
+    let mut buffer = zmij::Buffer::new();
     let formatted = buffer.format_finite(x);
-    // Where ryu's layout is already Rust's (most numbers): ryu writes decimals for
-    // magnitudes in [1e-5, 1e16), with `.0` after an integer, and `d.ddde-N` beyond.
+    // Where zmij's layout is already Rust's (most numbers): zmij writes decimals for
+    // magnitudes in [1e-5, 1e16), with `.0` after an integer, and `d.ddde-N` or
+    // `d.ddde+N` beyond (Rust writes no `+`).
     let scientific = formatted.contains('e');
     if plain && !scientific {
         out.push_str(formatted.strip_suffix(".0").unwrap_or(formatted));
         return;
     }
     if !plain && scientific {
-        out.push_str(formatted);
+        match formatted.split_once("e+") {
+            Some((mantissa, exponent)) => {
+                out.push_str(mantissa);
+                out.push('e');
+                out.push_str(exponent);
+            }
+            None => out.push_str(formatted),
+        }
         return;
     }
     let text = formatted.as_bytes();
@@ -538,12 +546,13 @@ fn write_number(out: &mut String, x: f64) {
         Some((b'-', rest)) => (true, rest),
         _ => (false, text),
     };
-    // ryu writes `d.ddd`, `ddd.d`, `0.000ddd` or `d.ddde-N`: its digits and the position
-    // of the decimal point in them.
+    // zmij writes `d.ddd`, `ddd.d`, `0.000ddd` or `d.ddde-N` (`e+N`): its digits and the
+    // position of the decimal point in them.
     let (mantissa, exponent) = match text.iter().position(|&b| b == b'e') {
         Some(i) => {
             let (sign, digits) = match &text[i + 1..] {
                 [b'-', rest @ ..] => (-1, rest),
+                [b'+', rest @ ..] => (1, rest),
                 rest => (1, rest),
             };
             let e = digits
@@ -980,7 +989,8 @@ mod tests {
 
     /// The same bytes as Rust's formatting: edge values, random bit patterns, values of
     /// the results' range, and dyadic values with few significant bits, where two shortest
-    /// forms can be equally close (Rust rounds those ties up, ryu to even).
+    /// forms can be equally close (Rust rounds those ties up, a shortest-digit algorithm
+    /// may not). Checked once on 40 million values when zmij replaced ryu.
     #[test]
     fn numbers_are_formatted_as_rust_formats_them() {
         let edges = [
