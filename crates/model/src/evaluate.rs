@@ -736,7 +736,10 @@ impl WarmStart {
                     let mut sum = newest * weights[k];
                     for (s, w) in tail.iter().zip(weights).take(k) {
                         if let Some(y) = &s.riccati {
-                            sum.zip_apply(y, |a, b| *a += w * b);
+                            // On the storage (the same shape): a loop that vectorizes.
+                            for (a, b) in sum.as_mut_slice().iter_mut().zip(y.as_slice()) {
+                                *a += w * b;
+                            }
                         }
                     }
                     Some(sum)
