@@ -639,13 +639,13 @@ fn tie_free(x: f64) -> bool {
 /// The cells of one row, in [`header`] order.
 pub fn record(row: &Row) -> Vec<String> {
     let mut r = Vec::with_capacity(row.swept.len() + METRICS.len() + 4);
-    cells(row, &mut String::new(), |cell| r.push(cell.to_string()));
+    cells(row, &mut String::new(), |cell, _| r.push(cell.to_string()));
     r
 }
 
-/// Hands each cell of `row` to `cell`, in [`header`] order, formatted in `buf`.
-fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str)) {
-    use std::fmt::Write;
+/// Hands each cell of `row` to `cell`, in [`header`] order, formatted in `buf`, with
+/// whether it is text (a name or a message, which may need quotes) rather than a number.
+fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str, bool)) {
     let number = |buf: &mut String, v: Option<f64>| {
         buf.clear();
         if let Some(v) = v {
@@ -653,33 +653,49 @@ fn cells(row: &Row, buf: &mut String, mut cell: impl FnMut(&str)) {
         }
     };
     buf.clear();
-    // Writing to a String cannot fail.
-    let _ = write!(buf, "{}", row.point);
-    cell(buf);
+    push_integer(buf, row.point as u64);
+    cell(buf, false);
     for &v in &row.swept {
         number(buf, Some(v));
-        cell(buf);
+        cell(buf, false);
     }
-    cell(row.case.control_name());
-    cell(row.case.model.name());
+    cell(row.case.control_name(), true);
+    cell(row.case.model.name(), true);
     for (i, m) in row.metrics.iter().enumerate() {
         match m {
             Some(v) if (NAMED..NAMED + 2).contains(&i) => {
                 buf.clear();
-                let _ = write!(buf, "{}", *v as u64);
+                push_integer(buf, *v as u64);
             }
             _ => number(buf, *m),
         }
-        cell(buf);
+        cell(buf, false);
     }
     if !row.mc.is_empty() {
         for &m in &row.mc {
             number(buf, m);
-            cell(buf);
+            cell(buf, false);
         }
-        cell(row.mc_error.as_deref().unwrap_or_default());
+        cell(row.mc_error.as_deref().unwrap_or_default(), true);
     }
-    cell(row.error.as_deref().unwrap_or_default());
+    cell(row.error.as_deref().unwrap_or_default(), true);
+}
+
+/// Appends the decimal digits of `n` (as `Display` writes them), without a formatter.
+fn push_integer(out: &mut String, mut n: u64) {
+    let mut digits = [0_u8; 20];
+    let mut start = digits.len();
+    loop {
+        start -= 1;
+        digits[start] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    for &d in &digits[start..] {
+        out.push(char::from(d));
+    }
 }
 
 /// CSV text of rows without the header, one line each, as the `csv` crate writes them by
@@ -691,12 +707,17 @@ pub fn write_rows(rows: &[Row]) -> Vec<u8> {
     let mut buf = String::new();
     for row in rows {
         let mut first = true;
-        cells(row, &mut buf, |cell| {
+        cells(row, &mut buf, |cell, text| {
             if !first {
                 out.push(b',');
             }
             first = false;
-            push_cell(&mut out, cell);
+            // A number never needs quotes.
+            if text {
+                push_cell(&mut out, cell);
+            } else {
+                out.extend_from_slice(cell.as_bytes());
+            }
         });
         out.push(b'\n');
     }
@@ -917,6 +938,26 @@ mod display_tests {
 mod row_tests {
     use super::*;
     use ridelab_model::{Comfort, Control, ModelKind};
+
+    #[test]
+    fn integers_are_written_as_display_writes_them() {
+        for n in [
+            0,
+            1,
+            9,
+            10,
+            99,
+            100,
+            12_345,
+            4_000_000_007,
+            u64::MAX - 1,
+            u64::MAX,
+        ] {
+            let mut s = String::from("x");
+            push_integer(&mut s, n);
+            assert_eq!(s, format!("x{n}"));
+        }
+    }
 
     /// The lines are the `csv` crate's writer's, byte for byte: plain cells, cells with
     /// commas, quotes and line breaks (an error text), empty cells and Monte Carlo columns.
