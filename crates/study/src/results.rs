@@ -320,8 +320,8 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
     let mut starts: Vec<Vec<WarmStart>> = vec![Vec::new(); study.cases.len()];
     let mut rows = Vec::with_capacity(points.len() * study.cases.len());
     for i in points {
-        let params = plan.params(&study.base, &study.sweep.axes, i);
         let swept = plan.point(i);
+        let params = Plan::params_at(&study.base, &study.sweep.axes, &swept);
         for (&case, history) in study.cases.iter().zip(&mut starts) {
             let case_params = case.params(&params);
             let from = WarmStart::predicted(history, &case_params);

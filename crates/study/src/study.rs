@@ -323,8 +323,13 @@ impl Plan {
     /// The parameters of point `i`: the base with the swept values set. The values were
     /// range-checked when the study was parsed, so setting them cannot fail.
     pub fn params(&self, base: &Params, axes: &[Axis], i: usize) -> Params {
+        Self::params_at(base, axes, &self.point(i))
+    }
+
+    /// [`Self::params`] from the point's swept values ([`Self::point`]).
+    pub fn params_at(base: &Params, axes: &[Axis], swept: &[f64]) -> Params {
         let mut p = *base;
-        for (axis, v) in axes.iter().zip(self.point(i)) {
+        for (axis, &v) in axes.iter().zip(swept) {
             // Every listed value and both bounds of a range were checked when the study
             // was parsed, and values between the bounds are clamped to them; a key's range
             // is an interval, so this cannot fail.
