@@ -25,7 +25,11 @@ const DEPENDENT: f64 = 1e-8;
 /// neighbour's estimate of `g - I`, which changes little from one design to the next. The
 /// neighbour's differences serve that first step only: from the second on, the history is
 /// this iteration's own. On the throughput study this takes 2.5 passes a point instead of
-/// 2.8.
+/// 2.8. The neighbour's secants are stale by one design step, but a better first step buys
+/// little: replacing it by a Newton step on this point's own finite-difference Jacobian
+/// (an oracle, its passes not counted) took 2.38 passes a point instead of 2.48 on a
+/// 4000-point cut of that study. What leaves 40% of its points at three passes is the
+/// prediction's error (1e-7 to 1e-5), which one Newton step does not bring below 1e-10.
 ///
 /// ## Reference
 ///
