@@ -147,10 +147,13 @@ fn plan_lines(study: &Study, plan: &Plan) -> String {
         plan.block_size(),
         if plan.block_size() == 1 { "" } else { "s" },
         plan.block_size(),
-        if plan.block_size() == 1 {
-            "every point from the cold start"
-        } else {
-            "continuation inside each"
+        match plan.row_len().filter(|&l| l < plan.block_size()) {
+            _ if plan.block_size() == 1 => "every point from the cold start".to_string(),
+            Some(l) => format!(
+                "continuation inside each, along rows of {l} points and across up to {} rows",
+                plan.block_size().div_ceil(l)
+            ),
+            None => "continuation inside each".to_string(),
         },
         plan.blocks()
     ));

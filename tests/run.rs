@@ -512,7 +512,7 @@ fn resume_evaluates_only_what_is_missing_and_ends_identical() {
     fs::create_dir(&cut).unwrap();
     let version = env!("CARGO_PKG_VERSION");
     let tag =
-        format!("# ridelab {version} checkpoint v2 study=small study_sha256={sha} shard=1/1\n");
+        format!("# ridelab {version} checkpoint v3 study=small study_sha256={sha} shard=1/1\n");
     let mut partial = tag.clone();
     for l in &lines[..95] {
         partial.push_str(&protected(l));

@@ -585,7 +585,6 @@ const EXTRAPOLATION: [[f64; PREDICTION_ORDER + 1]; PREDICTION_ORDER] = [
 /// and every parameter the iteration depends on is constant over them or in arithmetic or
 /// in geometric progression (to 1e-9 relative: the rounding of a study plan's values).
 fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
-    const SPACING: f64 = 1e-9;
     let Some(last) = history.last() else {
         return 0;
     };
@@ -634,16 +633,19 @@ fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
         // The windows of three designs from the newest back while they keep a progression
         // (a constant is an arithmetic one); `w` windows allow order `w`.
         let scale = values.iter().fold(0.0_f64, |m, v| m.max(v[i].abs()));
+        let window = |j: usize| (x(j - 2), x(j - 1), x(j));
         let arithmetic = (2..=n)
             .rev()
-            .take_while(|&j| ((x(j) - x(j - 1)) - (x(j - 1) - x(j - 2))).abs() <= SPACING * scale)
+            .take_while(|&j| {
+                let (a, b, c) = window(j);
+                arithmetic(a, b, c, scale)
+            })
             .count();
         let geometric = (2..=n)
             .rev()
             .take_while(|&j| {
-                let same_sign = x(j) * x(j - 1) > 0.0 && x(j - 1) * x(j - 2) > 0.0;
-                let (a, b) = (x(j) * x(j - 2), x(j - 1) * x(j - 1));
-                same_sign && (a - b).abs() <= SPACING * a.abs().max(b.abs())
+                let (a, b, c) = window(j);
+                geometric(a, b, c)
             })
             .count();
         order = order.min(arithmetic.max(geometric));
@@ -668,6 +670,9 @@ pub struct WarmStart {
     pub riccati: Option<DMatrix<f64>>,
     /// Whether the start was extrapolated ([`WarmStart::predicted`]).
     predicted: bool,
+    /// The order of the extrapolation along the row that made this start (0: a fixed
+    /// point as it is); meaningless for a fixed point.
+    order: usize,
     /// The fixed point's iteration's last secants, which seed the acceleration.
     secants: Secants,
 }
@@ -683,7 +688,104 @@ impl WarmStart {
             equivalent: e.equivalent,
             riccati: e.riccati.clone(),
             predicted: false,
+            order: 0,
             secants: e.secants,
+        })
+    }
+
+    /// What this fixed point differs by from `row`, the start [`WarmStart::predicted`]
+    /// gave its design along its row of a grid (`None`: there was none, and the deviation
+    /// is the fixed point itself): what [`WarmStart::corrected`] adds to the row starts of
+    /// the rows after.
+    pub fn deviation(&self, row: Option<&WarmStart>) -> Deviation {
+        let minus = |x: f64, y: fn(&Equivalent) -> f64| x - row.map_or(0.0, |s| y(&s.equivalent));
+        let riccati = match (&self.riccati, row.map(|s| s.riccati.as_ref())) {
+            (Some(x), Some(Some(y))) if x.shape() == y.shape() => Some(x - y),
+            (Some(x), None) => Some(x.clone()),
+            _ => None,
+        };
+        Deviation {
+            order: row.map(|s| s.order),
+            values: self.values,
+            equivalent: [
+                minus(self.equivalent.c_eq, |e| e.c_eq),
+                minus(self.equivalent.c_h, |e| e.c_h),
+                minus(self.equivalent.k_h, |e| e.k_h),
+            ],
+            riccati,
+        }
+    }
+
+    /// The start `row` ([`WarmStart::predicted`] along the row of a grid) of the design
+    /// `next`, corrected by the deviations ([`WarmStart::deviation`]) of the designs up to
+    /// [`CROSS_ORDER`] rows before it, `above` (the newest first): the deviations
+    /// extrapolated across the rows by the polynomial through them. A row's prediction errs
+    /// by nearly what the rows before erred by at the same point, so the sum errs far less
+    /// (on the throughput study, by about a tenth; the polynomial is exact where the
+    /// coefficients are the product of a function along the row and a polynomial of the
+    /// row index of degree below the number of rows).
+    ///
+    /// A deviation is used only when it is of a row start of the same order as `row` and,
+    /// with the designs before, in an even progression with `next` (every parameter
+    /// constant, arithmetic or geometric, as [`WarmStart::predicted`] asks); a single one
+    /// only when its design differs from `next` in one parameter. The correction is left
+    /// out where it would change the sign of a coefficient: `None` where no correction
+    /// applies (`row` is the start). A corrected start is *predicted* (its first pass is
+    /// inexact, see [`iterate`]).
+    pub fn corrected(row: &WarmStart, next: &Params, above: &[&Deviation]) -> Option<WarmStart> {
+        let next_values = crate::params::values(&design(next, row.control));
+        // The rows usable from the newest back: the same order, and evenly spaced.
+        let usable = above
+            .iter()
+            .take(CROSS_ORDER + 1)
+            .enumerate()
+            .take_while(|&(j, d)| {
+                let placed = match j {
+                    0 => differ_in_one(&d.values, &next_values),
+                    1 => progression(&d.values, &above[0].values, &next_values),
+                    _ => progression(&d.values, &above[j - 1].values, &above[j - 2].values),
+                };
+                d.order == Some(row.order) && placed
+            })
+            .count();
+        if usable == 0 {
+            return None;
+        }
+        // Extrapolation to the next row: `EXTRAPOLATION` weights the oldest first.
+        let weights = match usable {
+            1 => &[1.0][..],
+            k => &EXTRAPOLATION[k - 2][..k],
+        };
+        let terms = || above[..usable].iter().rev().zip(weights);
+        let across = |i: usize| terms().map(|(d, w)| w * d.equivalent[i]).sum::<f64>();
+        let e = Equivalent {
+            c_eq: row.equivalent.c_eq + across(0),
+            c_h: row.equivalent.c_h + across(1),
+            k_h: row.equivalent.k_h + across(2),
+        };
+        let b = &row.equivalent;
+        let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
+        if !(same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h)) {
+            return None;
+        }
+        let mut riccati = row.riccati.clone();
+        if let Some(x) = &mut riccati {
+            let shaped =
+                |d: &&Deviation| d.riccati.as_ref().is_some_and(|y| y.shape() == x.shape());
+            if above[..usable].iter().all(shaped) {
+                for (d, w) in terms() {
+                    let y = d.riccati.as_ref().expect("every one is shaped, just above");
+                    for (a, b) in x.as_mut_slice().iter_mut().zip(y.as_slice()) {
+                        *a += w * b;
+                    }
+                }
+            }
+        }
+        Some(WarmStart {
+            equivalent: e,
+            riccati,
+            predicted: true,
+            ..row.clone()
         })
     }
 
@@ -754,10 +856,14 @@ impl WarmStart {
                 equivalent: e,
                 riccati,
                 predicted: true,
+                order: k,
                 secants: last.secants,
             });
         }
-        Some(last.clone())
+        Some(WarmStart {
+            order: 0,
+            ..last.clone()
+        })
     }
 
     /// Whether this start may start the point `p` (the parameters the iteration uses) of
@@ -795,6 +901,60 @@ impl WarmStart {
 fn continues(p: &Params, regime: Regime) -> bool {
     matches!(regime, Regime::Linear | Regime::Decoupled)
         || p.hysteresis.eta.abs() <= p.hysteresis.gamma
+}
+
+/// The largest degree of the polynomial across rows of [`WarmStart::corrected`] (it uses
+/// the deviations of up to `CROSS_ORDER + 1` rows). On the 4000-point cut of the
+/// throughput study (4 speeds, 25 values of rho3, rows of 40 values of rho2) in blocks of
+/// 25 rows, degrees 0, 1, 2 and 3 took 2.329, 2.255, 2.230 and 2.230 passes a point
+/// (2.476 along the rows alone, in blocks of one row).
+pub const CROSS_ORDER: usize = 2;
+
+/// A fixed point less the start its row predicted ([`WarmStart::deviation`]).
+#[derive(Debug, Clone)]
+pub struct Deviation {
+    /// The order of that start (`None`: there was none).
+    order: Option<usize>,
+    /// The design's parameter values, as [`WarmStart`] keeps them.
+    values: [f64; PARAMETERS.len()],
+    /// `c_eq`, `c_h`, `k_h`.
+    equivalent: [f64; 3],
+    riccati: Option<DMatrix<f64>>,
+}
+
+/// Whether every parameter is constant or in arithmetic or geometric progression over the
+/// designs `a`, `b`, `c` (to [`SPACING`]).
+fn progression(
+    a: &[f64; PARAMETERS.len()],
+    b: &[f64; PARAMETERS.len()],
+    c: &[f64; PARAMETERS.len()],
+) -> bool {
+    (0..PARAMETERS.len()).all(|i| {
+        let (x, y, z) = (a[i], b[i], c[i]);
+        arithmetic(x, y, z, x.abs().max(y.abs()).max(z.abs())) || geometric(x, y, z)
+    })
+}
+
+/// The relative rounding of a study plan's values, to which designs count as evenly
+/// spaced.
+const SPACING: f64 = 1e-9;
+
+/// Whether `x, y, z` are in arithmetic progression (a constant is one) to [`SPACING`]
+/// times `scale`.
+fn arithmetic(x: f64, y: f64, z: f64, scale: f64) -> bool {
+    ((z - y) - (y - x)).abs() <= SPACING * scale
+}
+
+/// Whether `x, y, z` are in geometric progression to [`SPACING`] relative.
+fn geometric(x: f64, y: f64, z: f64) -> bool {
+    let same_sign = z * y > 0.0 && y * x > 0.0;
+    let (a, b) = (z * x, y * y);
+    same_sign && (a - b).abs() <= SPACING * a.abs().max(b.abs())
+}
+
+/// Whether two designs differ in at most one parameter.
+fn differ_in_one(a: &[f64; PARAMETERS.len()], b: &[f64; PARAMETERS.len()]) -> bool {
+    a.iter().zip(b).filter(|(x, y)| x != y).count() <= 1
 }
 
 /// Whether two designs' parameter values (of the parameters the iteration depends on: a
@@ -2288,24 +2448,30 @@ mod tests {
             .enumerate()
             .map(|(i, &rho2)| {
                 let t = i as f64;
-                let mut params = Params::default();
-                params.weights.rho2 = rho2;
-                WarmStart {
-                    control: Control::Active,
-                    model: ModelKind::Nonlinear,
-                    params,
-                    values: crate::params::values(&params),
-                    equivalent: Equivalent {
-                        c_eq: 500.0 + 10.0 * t + t * t * t,
-                        c_h: 0.5 - 0.01 * t * t,
-                        k_h: 2.0 + 0.1 * t,
-                    },
-                    riccati: Some(DMatrix::from_element(6, 6, 1.0 + t * t * t)),
-                    predicted: false,
-                    secants: Secants::default(),
-                }
+                let coefficients = [
+                    500.0 + 10.0 * t + t * t * t,
+                    0.5 - 0.01 * t * t,
+                    2.0 + 0.1 * t,
+                ];
+                fixed_point(at(rho2), coefficients, 1.0 + t * t * t)
             })
             .collect()
+    }
+
+    /// The fixed point of active control at `params` with coefficients `[c_eq, c_h, k_h]`
+    /// and every entry of the Riccati solution `x`.
+    fn fixed_point(params: Params, [c_eq, c_h, k_h]: [f64; 3], x: f64) -> WarmStart {
+        WarmStart {
+            control: Control::Active,
+            model: ModelKind::Nonlinear,
+            params,
+            values: crate::params::values(&params),
+            equivalent: Equivalent { c_eq, c_h, k_h },
+            riccati: Some(DMatrix::from_element(6, 6, x)),
+            predicted: false,
+            order: 0,
+            secants: Secants::default(),
+        }
     }
 
     fn at(rho2: f64) -> Params {
@@ -2351,6 +2517,68 @@ mod tests {
         let p = WarmStart::predicted(&h, &next).unwrap();
         assert!(!p.predicted);
         assert_eq!(p.equivalent.k_h, 1.0);
+    }
+
+    /// The fixed point at row `r` (rho3 = 1e3 1.5^r) and column `c` (rho2 = 1e3 1.2^c) of a
+    /// grid whose coefficients and Riccati solution are `a(r) b(c)`: quadratic across the
+    /// rows, exponential along them (which no polynomial along a row continues exactly).
+    fn grid_point(r: usize, c: usize) -> WarmStart {
+        let mut params = Params::default();
+        params.weights.rho3 = 1e3 * 1.5_f64.powi(r as i32);
+        params.weights.rho2 = 1e3 * 1.2_f64.powi(c as i32);
+        let t = r as f64;
+        let f = (1.0 + 0.1 * t + 0.02 * t * t) * (0.3 * c as f64).exp();
+        fixed_point(params, [500.0 * f, 0.5 * f, 2.0 * f], 7.0 * f)
+    }
+
+    #[test]
+    fn a_row_start_corrected_by_the_rows_before_continues_their_deviations() {
+        const C: usize = 5;
+        let row = |r: usize| (0..C).map(|c| grid_point(r, c)).collect::<Vec<_>>();
+        let along = |r: usize| WarmStart::predicted(&row(r), &grid_point(r, C).params).unwrap();
+        let deviation = |r: usize| grid_point(r, C).deviation(Some(&along(r)));
+        let (d0, d1, d2) = (deviation(0), deviation(1), deviation(2));
+        let target = grid_point(3, C);
+        let start = along(3);
+        let relative = |s: &WarmStart| (s.equivalent.c_eq / target.equivalent.c_eq - 1.0).abs();
+        // Along the row alone the quartic misses the exponential.
+        assert!(relative(&start) > 1e-4, "{}", relative(&start));
+        // Three rows before: their deviations are quadratic in the row, continued exactly.
+        let s = WarmStart::corrected(&start, &target.params, &[&d2, &d1, &d0]).unwrap();
+        assert!(s.predicted);
+        assert!(relative(&s) < 1e-12, "{}", relative(&s));
+        assert!((s.equivalent.k_h / target.equivalent.k_h - 1.0).abs() < 1e-12);
+        let x = s.riccati.as_ref().unwrap()[(2, 3)];
+        assert!((x / target.riccati.as_ref().unwrap()[(2, 3)] - 1.0).abs() < 1e-12);
+        // Fewer rows, lower degrees: closer than the row start, not exact.
+        let linear = WarmStart::corrected(&start, &target.params, &[&d2, &d1]).unwrap();
+        let constant = WarmStart::corrected(&start, &target.params, &[&d2]).unwrap();
+        assert!(relative(&s) < relative(&linear) && relative(&linear) < relative(&constant));
+        assert!(relative(&constant) < 0.2 * relative(&start));
+        // A row before of another order along its row, or off the progression across the
+        // rows: the rows from there on are left out.
+        let mut other = d1.clone();
+        other.order = Some(start.order - 1);
+        let s = WarmStart::corrected(&start, &target.params, &[&d2, &other, &d0]).unwrap();
+        assert_eq!(s.equivalent, constant.equivalent);
+        let mut off = d0.clone();
+        off.values = grid_point(0, C - 1).values;
+        let s = WarmStart::corrected(&start, &target.params, &[&d2, &d1, &off]).unwrap();
+        assert_eq!(s.equivalent, linear.equivalent);
+        // The row before of a design that differs in two parameters, or no row: no
+        // correction.
+        let mut diagonal = d2.clone();
+        diagonal.values = grid_point(2, C - 1).values;
+        assert!(WarmStart::corrected(&start, &target.params, &[&diagonal, &d1]).is_none());
+        assert!(WarmStart::corrected(&start, &target.params, &[]).is_none());
+        // A correction that would change the sign of a coefficient is left out.
+        let mut flip = d2.clone();
+        flip.equivalent[1] = -10.0 * start.equivalent.c_h;
+        assert!(WarmStart::corrected(&start, &target.params, &[&flip]).is_none());
+        // Without a start along the row the deviation is the fixed point itself.
+        let own = target.deviation(None);
+        assert_eq!(own.order, None);
+        assert_eq!(own.equivalent[0], target.equivalent.c_eq);
     }
 
     #[test]

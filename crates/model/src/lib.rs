@@ -25,7 +25,8 @@ pub mod system;
 pub use error::ModelError;
 pub use evaluate::{
     evaluate, evaluate_constrained, evaluate_from, metrics, moments, ConstrainedEvaluation,
-    Evaluation, Iso, IterationReport, Metrics, Settings, Status, WarmStart, NEAR, PREDICTION_ORDER,
+    Deviation, Evaluation, Iso, IterationReport, Metrics, Settings, Status, WarmStart, CROSS_ORDER,
+    NEAR, PREDICTION_ORDER,
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{

@@ -3,7 +3,7 @@
 //! each the row's results.csv line behind the CRC-32 of that line:
 //!
 //! ```text
-//! # ridelab 0.1.0 checkpoint v2 study_sha256=... shard=1/1
+//! # ridelab 0.1.0 checkpoint v3 study_sha256=... shard=1/1
 //! 1c291ca3 0,5,passive,nonlinear,...
 //! ```
 //!
@@ -23,8 +23,10 @@ use crate::{Row, StudyError};
 /// The file name of the checkpoint in the output directory.
 pub const CHECKPOINT: &str = "results.csv.partial";
 
-/// The format of the checkpoint lines, in the tag.
-const FORMAT: &str = "v2";
+/// The format of the checkpoint lines, in the tag. v3: the rows of the continuation across
+/// the rows of a grid ([`Study`]'s default blocks of whole rows), which a checkpoint of v2,
+/// made in other blocks, would not continue as an uninterrupted run does.
+const FORMAT: &str = "v3";
 
 /// Hex digits and a space before each row's line.
 const PREFIX: usize = 9;

@@ -33,5 +33,6 @@ pub use results::{
 pub use spec::parse;
 pub use study::{
     same_value, Axis, AxisValues, Case, Claim, Expect, FigureKind, FigureSpec, Mode, MonteCarlo,
-    Plan, Shard, ShardSetError, Study, Sweep, DEFAULT_BLOCK, LOG_LIST_RATIO, MAX_EVALUATIONS,
+    Plan, Shard, ShardSetError, Study, Sweep, DEFAULT_BLOCK, GRID_BLOCK, GRID_MIN_BLOCKS,
+    LOG_LIST_RATIO, MAX_EVALUATIONS,
 };

@@ -2,11 +2,11 @@
 //! in order, continuing from one another; independent of the thread and shard count), and
 //! the results.csv format, written and read back bit for bit.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::ops::Range;
 
 use rayon::prelude::*;
-use ridelab_model::{evaluate_from, Params, WarmStart, PREDICTION_ORDER};
+use ridelab_model::{evaluate_from, Deviation, Params, WarmStart, CROSS_ORDER, PREDICTION_ORDER};
 
 use crate::study::{Case, MonteCarlo, Plan, Study};
 use crate::StudyError;
@@ -305,27 +305,53 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
 /// Evaluates every case at the points of block `b` of the plan ([`Plan::block`], of the
 /// study's `[sweep] block` points), in order: each case's evaluation starts from the same
 /// case's fixed points at the points before (extrapolated from up to eight of them,
-/// [`WarmStart::predicted`]) where [`evaluate_from`] admits that start, from the cold start at the block's first
-/// point and at a point after one that did not converge. These are the rows a run writes
+/// [`WarmStart::predicted`], and on a grid corrected by the rows before in the block,
+/// [`WarmStart::corrected`]) where [`evaluate_from`] admits that start, from the cold start
+/// at the block's first point and at a point after one that did not converge. These are the rows a run writes
 /// for the block, cases in study order.
 pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
     evaluate_run(study, plan, plan.block(b))
 }
 
 /// The rows of the consecutive `points` of one block, each case's evaluation continuing
-/// from its own at the points before.
+/// from its own at the points before: along the row of a grid ([`WarmStart::predicted`]),
+/// corrected by the rows before inside the block ([`WarmStart::corrected`]).
 fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
     // Per case, the fixed points of the points before (the oldest first), as many as the
     // prediction uses; emptied where a point does not converge.
     let mut starts: Vec<Vec<WarmStart>> = vec![Vec::new(); study.cases.len()];
     let mut rows = Vec::with_capacity(points.len() * study.cases.len());
+    // On a grid whose rows the block holds two of, per case the deviations of the points
+    // of the rows before (the oldest first; `None` at a point that did not converge), as
+    // many as the correction uses.
+    let row_len = plan.row_len().filter(|&l| l < points.len());
+    let kept = row_len.map_or(0, |l| (CROSS_ORDER + 1) * l);
+    let mut deviations: Vec<VecDeque<Option<Deviation>>> =
+        vec![VecDeque::with_capacity(kept); study.cases.len()];
     for i in points {
         let swept = plan.point(i);
         let params = Plan::params_at(&study.base, &study.sweep.axes, &swept);
-        for (&case, history) in study.cases.iter().zip(&mut starts) {
+        for ((&case, history), devs) in study.cases.iter().zip(&mut starts).zip(&mut deviations) {
             let case_params = case.params(&params);
-            let from = WarmStart::predicted(history, &case_params);
-            let (row, next) = evaluate_case(study, i, &swept, &params, case, from.as_ref());
+            let along = WarmStart::predicted(history, &case_params);
+            let corrected = match (row_len, &along) {
+                (Some(l), Some(start)) => {
+                    // The points 1, 2, .. rows before, while they converged.
+                    let above: Vec<&Deviation> = (1..=CROSS_ORDER + 1)
+                        .map_while(|k| devs.len().checked_sub(k * l).and_then(|j| devs[j].as_ref()))
+                        .collect();
+                    WarmStart::corrected(start, &case_params, &above)
+                }
+                _ => None,
+            };
+            let from = corrected.as_ref().or(along.as_ref());
+            let (row, next) = evaluate_case(study, i, &swept, &params, case, from);
+            if row_len.is_some() {
+                if devs.len() == kept {
+                    devs.pop_front();
+                }
+                devs.push_back(next.as_ref().map(|n| n.deviation(along.as_ref())));
+            }
             match next {
                 Some(next) => {
                     if history.len() > PREDICTION_ORDER {

@@ -456,7 +456,7 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
             samples: 0,
             block: DEFAULT_BLOCK,
         },
-        Some(s) => convert_sweep(src, &base, s)?,
+        Some(s) => convert_sweep(src, &base, s, spec.monte_carlo.is_some())?,
     };
     // The size first, from the axes alone: a plan too large to hold is never built.
     let points = sweep.len();
@@ -960,7 +960,12 @@ fn known_key(
         })
 }
 
-fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep, StudyError> {
+fn convert_sweep(
+    src: &Source<'_>,
+    base: &Params,
+    s: &SweepSpec,
+    monte_carlo: bool,
+) -> Result<Sweep, StudyError> {
     let mode = match &s.mode {
         None => Mode::Grid,
         Some(m) => Mode::parse(m.get_ref()).ok_or_else(|| {
@@ -1009,7 +1014,7 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
     };
     // A block of more points than any plan holds is one block, as MAX_EVALUATIONS is.
     let block = match &s.block {
-        None => DEFAULT_BLOCK,
+        None => None,
         Some(n) => {
             let v = *n.get_ref();
             if !(1..=MAX_EVALUATIONS as i64).contains(&v) {
@@ -1022,7 +1027,7 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
                     ),
                 ));
             }
-            v as usize
+            Some(v as usize)
         }
     };
     let mut axes: Vec<Axis> = Vec::new();
@@ -1077,6 +1082,7 @@ fn convert_sweep(src: &Source<'_>, base: &Params, s: &SweepSpec) -> Result<Sweep
             "a sampled sweep needs at least one `[[sweep.axis]]`",
         ));
     }
+    let block = block.unwrap_or_else(|| Sweep::default_block(mode, &axes, monte_carlo));
     Ok(Sweep {
         mode,
         axes,

@@ -231,8 +231,8 @@ pub struct Sweep {
     pub axes: Vec<Axis>,
     /// The number of samples of a sampled mode.
     pub samples: usize,
-    /// The points per continuation block (`[sweep] block`, [`DEFAULT_BLOCK`] unless the
-    /// study file sets it): see [`Plan::block_size`].
+    /// The points per continuation block (`[sweep] block`, [`Sweep::default_block`] unless
+    /// the study file sets it): see [`Plan::block_size`].
     pub block: usize,
 }
 
@@ -340,21 +340,36 @@ impl Plan {
     }
 }
 
-/// The points per continuation block of a study that does not set `[sweep] block`.
+/// The points per continuation block of a study that does not set `[sweep] block`, but for
+/// a grid ([`GRID_BLOCK`]).
 ///
 /// The points of a plan are evaluated in blocks of [`Plan::block_size`] consecutive points
 /// (block `b` holds points `b * size ..`, the last block the rest): inside a block each
-/// point starts from its predecessor's fixed point where [`ridelab_model::evaluate_from`]
+/// point starts from its predecessors' fixed points where [`ridelab_model::evaluate_from`]
 /// admits it, and a block's first point starts cold. The blocks are fixed by the study file
 /// alone, so a point's result does not depend on the thread or shard count; shards take
-/// whole blocks. On throughput.toml's grid a point takes 3.87 passes in blocks of 40 and of
-/// 256 alike, 3.90 in blocks of 32, 3.94 in blocks of 16 and 4.99 cold; a block of 40 is a
-/// few milliseconds of work, small enough to share among threads and shards (in blocks of
-/// 40 a plan of `len` points has at most `len / 40`, rounded up, shards). A study whose
-/// points are expensive for another reason (every point simulated by Monte Carlo, where
-/// continuation saves nothing) sets `block = 1`: every point cold, exactly as
-/// [`ridelab_model::evaluate`], and up to one shard a point.
+/// whole blocks. A block of 40 is a few milliseconds of work, small enough to share among
+/// threads and shards (in blocks of 40 a plan of `len` points has at most `len / 40`,
+/// rounded up, shards). A study whose points are expensive for another reason (every point
+/// simulated by Monte Carlo, where continuation saves nothing) sets `block = 1`: every
+/// point cold, exactly as [`ridelab_model::evaluate`], and up to one shard a point.
 pub const DEFAULT_BLOCK: usize = 40;
+
+/// The most points per block of a large grid (of two or more axes whose last axis has two
+/// values or more) whose study file sets no `[sweep] block` and has no `[monte_carlo]`:
+/// whole rows of the last axis ([`Plan::row_len`]), as many as fit in `GRID_BLOCK` points
+/// while the plan keeps at least [`GRID_MIN_BLOCKS`] blocks; where that is fewer than two
+/// rows, the default is [`DEFAULT_BLOCK`]. Inside a block a point's start along its row is
+/// corrected by the rows before it ([`ridelab_model::WarmStart::corrected`]), so the more
+/// rows a block holds, the fewer passes. On throughput.toml (rows of 40 points, 25 to a
+/// block) a point takes 2.23 passes against 2.48 in blocks of one row (40 points) and 2.29
+/// in blocks of 5 rows; a block is then about 30 ms of work.
+pub const GRID_BLOCK: usize = 1000;
+
+/// The fewest blocks a plan keeps in blocks of [`GRID_BLOCK`]: enough to share among the
+/// threads of a large machine (a plan of fewer blocks than threads leaves threads idle,
+/// and one of 2 blocks of costly points runs at half speed on 2 cores).
+pub const GRID_MIN_BLOCKS: usize = 64;
 
 impl Plan {
     /// The points per block (`[sweep] block`, at least 1; 1 is every point cold).
@@ -370,6 +385,16 @@ impl Plan {
     /// The points of block `b`, in increasing order.
     pub fn block(&self, b: usize) -> std::ops::Range<usize> {
         block_range(b, self.len, self.block)
+    }
+
+    /// The points of one row of a grid of two or more axes whose last axis has two values or
+    /// more (the values of that axis): point `i` and point `i - row` differ in the axes
+    /// before the last one only.
+    pub fn row_len(&self) -> Option<usize> {
+        match &self.source {
+            Source::Grid(axes) if axes.len() >= 2 => axes.last().map(Vec::len).filter(|&l| l >= 2),
+            _ => None,
+        }
     }
 
     /// The block that point `p` lies in.
@@ -524,6 +549,26 @@ fn unit(rng: &mut ChaCha8Rng) -> f64 {
 }
 
 impl Sweep {
+    /// The points per block of a sweep whose study file sets no `[sweep] block`: for a large
+    /// grid, whole rows of its last axis ([`GRID_BLOCK`]) unless the study has a
+    /// `[monte_carlo]` section; [`DEFAULT_BLOCK`] otherwise.
+    pub fn default_block(mode: Mode, axes: &[Axis], monte_carlo: bool) -> usize {
+        let (Mode::Grid, [.., last], false) = (mode, axes, monte_carlo) else {
+            return DEFAULT_BLOCK;
+        };
+        let row = last.values.len();
+        let points = axes
+            .iter()
+            .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+            .unwrap_or(usize::MAX);
+        let rows = (GRID_BLOCK / row.max(1)).min(points / GRID_MIN_BLOCKS / row.max(1));
+        if axes.len() >= 2 && row >= 2 && rows >= 2 && rows * row >= DEFAULT_BLOCK {
+            rows * row
+        } else {
+            DEFAULT_BLOCK
+        }
+    }
+
     /// The number of points, from the axes alone (`None` if it overflows).
     pub fn len(&self) -> Option<usize> {
         if self.axes.is_empty() {

@@ -3,7 +3,8 @@
 
 use ridelab_model::{Control, ModelKind, Params, KEYS};
 use ridelab_study::{
-    parse, AxisValues, Case, FigureKind, Location, Mode, StudyError, DEFAULT_BLOCK,
+    parse, AxisValues, Case, FigureKind, Location, Mode, StudyError, DEFAULT_BLOCK, GRID_BLOCK,
+    GRID_MIN_BLOCKS,
 };
 
 fn error_at(text: &str) -> (Location, String) {
@@ -360,6 +361,73 @@ fn axes_keep_their_description() {
             to: 1e6,
             log: true
         }
+    );
+}
+
+#[test]
+fn a_large_grid_is_cut_into_blocks_of_whole_rows_unless_the_study_says_otherwise() {
+    let axis = |key: &str, steps: usize| {
+        format!("[[sweep.axis]]\nkey = \"{key}\"\nfrom = 1\nto = 20\nsteps = {steps}\n")
+    };
+    let study = |mode: &str, axes: &[(&str, usize)], extra: &str| {
+        let axes: String = axes.iter().map(|&(k, n)| axis(k, n)).collect();
+        parse(
+            "s.toml",
+            &format!("{MINIMAL}cases = [\"active nonlinear\"]\n{extra}[sweep]\nmode = \"{mode}\"\n{axes}"),
+        )
+        .unwrap()
+    };
+    let (v, rho2, rho3) = ("road.velocity", "weights.rho2", "weights.rho3");
+    // As many rows as fit in GRID_BLOCK points: throughput.toml's 25 rows of 40.
+    let s = study("grid", &[(v, 100), (rho3, 25), (rho2, 40)], "");
+    let plan = s.plan();
+    assert_eq!((plan.row_len(), plan.block_size()), (Some(40), 25 * 40));
+    assert_eq!(plan.block_size(), 40 * (GRID_BLOCK / 40));
+    // Rows that do not divide GRID_BLOCK: the whole rows below it.
+    let s = study("grid", &[(v, 500), (rho2, 300)], "");
+    assert_eq!(s.plan().block_size(), 900);
+    // Fewer than GRID_MIN_BLOCKS blocks of that size: fewer rows a block, down to those
+    // that make DEFAULT_BLOCK points.
+    let s = study("grid", &[(v, 64 * 4), (rho2, 10)], "");
+    assert_eq!(s.plan().block_size(), 40);
+    let s = study("grid", &[(v, GRID_MIN_BLOCKS * 6), (rho2, 10)], "");
+    assert_eq!(
+        (s.plan().block_size(), s.plan().blocks()),
+        (60, GRID_MIN_BLOCKS)
+    );
+    let s = study("grid", &[(v, 100), (rho2, 3)], "");
+    assert_eq!(s.plan().block_size(), DEFAULT_BLOCK);
+    // A row longer than GRID_BLOCK, one axis, another mode, a Monte Carlo study or a block
+    // the file sets: not whole rows.
+    let mc = "[monte_carlo]\nsamples = 10\n";
+    for s in [
+        study("grid", &[(v, 100), (rho2, 2000)], ""),
+        study("grid", &[(v, 100_000)], ""),
+        study("zip", &[(v, 100_000), (rho2, 100_000)], ""),
+        study("grid", &[(v, 100), (rho3, 25), (rho2, 40)], mc),
+    ] {
+        assert_eq!(s.plan().block_size(), DEFAULT_BLOCK);
+    }
+    let s = parse(
+        "s.toml",
+        &format!(
+            "{MINIMAL}[sweep]\nblock = 7\n{}{}",
+            axis(v, 100),
+            axis(rho2, 40)
+        ),
+    )
+    .unwrap();
+    assert_eq!(s.plan().block_size(), 7);
+    // A grid whose last axis has one value has no rows.
+    let one = "[[sweep.axis]]\nkey = \"weights.rho2\"\nvalues = [5.0]\n";
+    let s = parse(
+        "s.toml",
+        &format!("{MINIMAL}[sweep]\n{}{one}", axis(v, 100_000)),
+    )
+    .unwrap();
+    assert_eq!(
+        (s.plan().row_len(), s.plan().block_size()),
+        (None, DEFAULT_BLOCK)
     );
 }
 
