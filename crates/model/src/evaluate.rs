@@ -782,10 +782,15 @@ impl WarmStart {
             }
         }
         Some(WarmStart {
+            control: row.control,
+            model: row.model,
+            params: row.params,
+            values: row.values,
             equivalent: e,
             riccati,
             predicted: true,
-            ..row.clone()
+            order: row.order,
+            secants: row.secants,
         })
     }
 
@@ -931,7 +936,10 @@ fn progression(
 ) -> bool {
     (0..PARAMETERS.len()).all(|i| {
         let (x, y, z) = (a[i], b[i], c[i]);
-        arithmetic(x, y, z, x.abs().max(y.abs()).max(z.abs())) || geometric(x, y, z)
+        // Most parameters are constant over a sweep: decided without the tests.
+        (x == y && y == z)
+            || arithmetic(x, y, z, x.abs().max(y.abs()).max(z.abs()))
+            || geometric(x, y, z)
     })
 }
 
