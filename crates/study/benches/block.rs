@@ -17,7 +17,7 @@ fn bench(c: &mut Criterion) {
         s.sweep.block = block;
         let plan = s.plan();
         let blocks = 1000 / block;
-        g.bench_function(&format!("1000 points in blocks of {block}"), |b| {
+        g.bench_function(format!("1000 points in blocks of {block}"), |b| {
             b.iter(|| {
                 (0..blocks)
                     .map(|i| evaluate_block(&s, &plan, i).len())
