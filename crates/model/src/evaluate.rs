@@ -3,7 +3,7 @@
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
-    care_lyap, care_lyap_in, lyap_in, CareSettings, Kernel, LyapSettings, NoStabilizingCause,
+    care_lyap, care_lyap_from, lyap_in, CareSettings, Kernel, LyapSettings, NoStabilizingCause,
     SolverError, Workspace,
 };
 
@@ -2051,17 +2051,15 @@ fn solve_pass(
             let sys = System::reassembled(spare, p, eq);
             // The Riccati solution and the covariance of its closed loop, on one Schur form
             // of the closed loop.
-            let (sol, cov) = care_lyap_in(
+            let (sol, cov) = care_lyap_from(
                 &sys.f,
                 &sys.g,
                 &sys.a,
                 &sys.b,
                 Some(&sys.n),
                 noise,
-                &CareSettings {
-                    warm_start: riccati.cloned(),
-                    ..care_settings.clone()
-                },
+                riccati,
+                care_settings,
                 workspace,
             )
             .map_err(|source| {
@@ -2130,17 +2128,15 @@ fn solve_pass_algebraic(
                 });
             }
             let start = riccati.map(|s| t.transpose() * s * &t);
-            let (sol, cov) = care_lyap_in(
+            let (sol, cov) = care_lyap_from(
                 &f5,
                 &g5,
                 &a5,
                 &sys.b,
                 Some(&n5),
                 &w5,
-                &CareSettings {
-                    warm_start: start,
-                    ..care_settings.clone()
-                },
+                start.as_ref(),
+                care_settings,
                 workspace,
             )
             .map_err(|source| ModelError::Solver {

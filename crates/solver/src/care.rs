@@ -164,9 +164,21 @@ pub fn care(
     n: Option<&DMatrix<f64>>,
     settings: &CareSettings,
 ) -> Result<Care, SolverError> {
-    let (nx, nu) = validate(a, b, q, r, n, settings)?;
+    let warm_start = settings.warm_start.as_ref();
+    let (nx, nu) = validate(a, b, q, r, n, warm_start, settings)?;
     dispatch!(settings.kernel, nx, nu, |D, M| {
-        solve::<D, M>(a, b, q, r, n, None, settings, &mut Workspace::new()).map(|(sol, _)| sol)
+        solve::<D, M>(
+            a,
+            b,
+            q,
+            r,
+            n,
+            None,
+            warm_start,
+            settings,
+            &mut Workspace::new(),
+        )
+        .map(|(sol, _)| sol)
     })
 }
 
@@ -215,25 +227,49 @@ pub fn care_lyap_in(
     settings: &CareSettings,
     workspace: &mut Workspace,
 ) -> Result<(Care, Lyap), SolverError> {
+    let warm_start = settings.warm_start.as_ref();
+    care_lyap_from(a, b, q, r, n, w, warm_start, settings, workspace)
+}
+
+/// [`care_lyap_in`] from the guess `warm_start` in place of
+/// [`CareSettings::warm_start`] (which is then not read): what an iteration that solves a
+/// sequence of nearby problems calls, without a copy of the guess into its settings.
+///
+/// # Errors
+///
+/// As [`care_lyap`], `warm_start` checked as [`CareSettings::warm_start`] is.
+#[allow(clippy::too_many_arguments)]
+pub fn care_lyap_from(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    w: &DMatrix<f64>,
+    warm_start: Option<&DMatrix<f64>>,
+    settings: &CareSettings,
+    workspace: &mut Workspace,
+) -> Result<(Care, Lyap), SolverError> {
     let nx = check::square("A", a)?;
     check::shape("W", w, nx, nx)?;
     check::finite("W", w)?;
     check::symmetric("W", w, settings.symmetry_tolerance)?;
-    let (nx, nu) = validate(a, b, q, r, n, settings)?;
+    let (nx, nu) = validate(a, b, q, r, n, warm_start, settings)?;
     let (sol, cov) = dispatch!(settings.kernel, nx, nu, |D, M| {
-        solve::<D, M>(a, b, q, r, n, Some(w), settings, workspace)?
+        solve::<D, M>(a, b, q, r, n, Some(w), warm_start, settings, workspace)?
     });
     Ok((sol, cov.expect("W was given")))
 }
 
-/// Checks the settings and the shapes, finiteness and symmetry of the data; returns the
-/// numbers of states and inputs.
+/// Checks the settings and the shapes, finiteness and symmetry of the data and of the
+/// guess `warm_start`; returns the numbers of states and inputs.
 fn validate(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
+    warm_start: Option<&DMatrix<f64>>,
     settings: &CareSettings,
 ) -> Result<(usize, usize), SolverError> {
     for (name, value) in [
@@ -268,7 +304,7 @@ fn validate(
     if let Some(n) = n {
         check::finite("N", n)?;
     }
-    if let Some(x0) = &settings.warm_start {
+    if let Some(x0) = warm_start {
         check::shape("initial X", x0, nx, nx)?;
         check::finite("initial X", x0)?;
     }
@@ -287,6 +323,7 @@ fn solve<D, M>(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
     w: Option<&DMatrix<f64>>,
+    warm_start: Option<&DMatrix<f64>>,
     settings: &CareSettings,
     workspace: &mut Workspace,
 ) -> Result<(Care, Option<Lyap>), SolverError>
@@ -333,7 +370,7 @@ where
         },
         residual_tolerance: settings.residual_tolerance,
     };
-    let warm = settings.warm_start.as_ref().map(load::<D, D>);
+    let warm = warm_start.map(load::<D, D>);
     let wf = w.map(load::<D, D>);
     let sol = riccati::solve(
         &p,

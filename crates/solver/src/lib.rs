@@ -24,7 +24,7 @@ mod lyap;
 mod report;
 mod workspace;
 
-pub use care::{care, care_lyap, care_lyap_in, Care, CareReport, CareSettings};
+pub use care::{care, care_lyap, care_lyap_from, care_lyap_in, Care, CareReport, CareSettings};
 pub use error::{NoStabilizingCause, SolverError};
 pub use kernel::Kernel;
 pub use lyap::{

@@ -11,8 +11,8 @@
 
 use nalgebra::DMatrix;
 use ridelab_solver::{
-    care, discretize, lyap, lyap_transient, Care, CareSettings, LyapSettings, NoStabilizingCause,
-    SolverError,
+    care, care_lyap_from, discretize, lyap, lyap_transient, Care, CareSettings, LyapSettings,
+    NoStabilizingCause, SolverError, Workspace,
 };
 
 fn m(rows: usize, cols: usize, data: &[f64]) -> DMatrix<f64> {
@@ -171,6 +171,20 @@ fn dimension_mismatch() {
                 warm_start: Some(DMatrix::zeros(3, 3).clone()),
                 ..CareSettings::default()
             },
+        ),
+        "initial X",
+    );
+    dim(
+        care_lyap_from(
+            &a,
+            &b,
+            &q,
+            &r,
+            Some(&n),
+            &q,
+            Some(&DMatrix::zeros(3, 3)),
+            &CareSettings::default(),
+            &mut Workspace::new(),
         ),
         "initial X",
     );

@@ -12,8 +12,8 @@ mod common;
 
 use common::TestRng;
 use ridelab_solver::{
-    care, care_lyap, care_lyap_in, lyap, lyap_in, CareSettings, Kernel, LyapSettings, Status,
-    Workspace,
+    care, care_lyap, care_lyap_from, care_lyap_in, lyap, lyap_in, CareSettings, Kernel,
+    LyapSettings, Status, Workspace,
 };
 
 /// `settings` on another kernel.
@@ -283,6 +283,7 @@ proptest! {
         let direct = CareSettings { kernel: Kernel::Direct, ..CareSettings::default() };
         let lyap_direct = LyapSettings { kernel: Kernel::Direct, ..LyapSettings::default() };
         let (mut active, mut passive) = (Workspace::new(), Workspace::new());
+        let mut from = Workspace::new();
         let mut warm: Option<DMatrix<f64>> = None;
         for step in 0..6 {
             let mut q = p.clone();
@@ -295,6 +296,12 @@ proptest! {
                 care_lyap_in(&f, &g, &a, &b, Some(&n), &w, &settings, &mut active).expect("solvable");
             prop_assert_eq!(kept.report.status, fresh.report.status);
             prop_assert_eq!(kept_cov.report.status, fresh_cov.report.status);
+            // The guess passed apart from the settings: the same solve, to the bit.
+            let (given, given_cov) =
+                care_lyap_from(&f, &g, &a, &b, Some(&n), &w, warm.as_ref(), &direct, &mut from)
+                    .expect("solvable");
+            prop_assert_eq!(&given.x, &kept.x);
+            prop_assert_eq!(&given_cov.p, &kept_cov.p);
             let schur = care(&f, &g, &a, &b, Some(&n), &CareSettings::default()).expect("solvable");
             let closed = &f - &g * &kept.k;
             let tol = tolerance(&closed, &schur.closed_loop_eigenvalues);
