@@ -546,7 +546,7 @@ pub fn evaluate(
     model: ModelKind,
     settings: &Settings,
 ) -> Result<Evaluation, ModelError> {
-    iterate(params, control, model, settings, None, None).map(|(e, _)| e)
+    iterate(params, control, model, settings, None, None, None).map(|(e, _)| e)
 }
 
 /// How far the design of a [`WarmStart`] may be from the point it starts: the largest
@@ -1001,20 +1001,40 @@ pub fn evaluate_from(
     settings: &Settings,
     start: Option<&WarmStart>,
 ) -> Result<Evaluation, ModelError> {
+    evaluate_from_in(params, control, model, settings, start, None)
+}
+
+/// [`evaluate_from`] with the storage of an earlier evaluation's system, `spare` (any
+/// evaluation's [`Evaluation::system`]), for its passes to assemble theirs in: the same
+/// result, without allocating a system (what a sweep does point after point).
+///
+/// # Errors
+///
+/// As [`evaluate`].
+pub fn evaluate_from_in(
+    params: &Params,
+    control: Control,
+    model: ModelKind,
+    settings: &Settings,
+    start: Option<&WarmStart>,
+    spare: Option<System>,
+) -> Result<Evaluation, ModelError> {
     let base = match model {
         ModelKind::Linear => params.linear(),
         ModelKind::Nonlinear => *params,
     };
     let regime = Regime::of(&base);
     let start = start.filter(|s| s.fits(&base, control, model, regime));
+    let mut spare = spare;
     if start.is_some() {
-        if let Ok((e, _)) = iterate(params, control, model, settings, None, start) {
+        if let Ok((e, _)) = iterate(params, control, model, settings, None, start, spare.take()) {
             if e.report.converged() {
                 return Ok(e);
             }
         }
     }
-    evaluate(params, control, model, settings)
+    // `evaluate`'s iteration.
+    iterate(params, control, model, settings, None, None, spare).map(|(e, _)| e)
 }
 
 /// The constrained optimal controller of a design point ([`crate::constrained`]): the
@@ -1075,6 +1095,7 @@ pub fn evaluate_constrained(
         model,
         settings,
         Some((limits, method)),
+        None,
         None,
     )?;
     let multipliers = multipliers.expect("an active design with limits has multipliers");
@@ -1486,7 +1507,8 @@ const REFERENCE_FAR: f64 = 2.0;
 const REFERENCE_FLOOR: f64 = 1e-2;
 
 /// The iteration of [`evaluate`], and with `design` that of [`evaluate_constrained`]; from
-/// `from` (a start that fits, see [`evaluate_from`]) instead of the linear passive start.
+/// `from` (a start that fits, see [`evaluate_from`]) instead of the linear passive start;
+/// its first pass assembles its system in `spare` where there is one.
 fn iterate(
     params: &Params,
     control: Control,
@@ -1494,6 +1516,7 @@ fn iterate(
     settings: &Settings,
     design: Option<(&Limits, Method)>,
     from: Option<&WarmStart>,
+    spare: Option<System>,
 ) -> Result<(Evaluation, Option<Multipliers>), ModelError> {
     params.validate(control)?;
     settings.validate()?;
@@ -1523,8 +1546,9 @@ fn iterate(
     // (the same partition, coefficients that settle), and each pass's solves refine on the
     // factors of an earlier one while they are near enough.
     let mut workspace = Workspace::new();
-    // The storage of the last pass's system, which the next pass assembles its own in.
-    let mut spare: Option<System> = None;
+    // The storage of the last pass's system (at the first, the caller's), which the next
+    // pass assembles its own in.
+    let mut spare = spare;
     let mut riccati: Option<DMatrix<f64>> = from.and_then(|n| n.riccati.clone());
     let mut iteration = 0;
     let mut relaxation = settings.relaxation;
@@ -2411,8 +2435,8 @@ impl Evaluation {
 #[cfg(test)]
 mod tests {
     use super::{
-        decided, Equivalent, Secants, SolverReport, Status, WarmStart, EXTRAPOLATION,
-        PREDICTION_ORDER,
+        decided, evaluate, evaluate_from, evaluate_from_in, Equivalent, Secants, Settings,
+        SolverReport, Status, WarmStart, EXTRAPOLATION, PREDICTION_ORDER,
     };
     use crate::params::{Control, ModelKind, Params};
     use nalgebra::DMatrix;
@@ -2583,6 +2607,35 @@ mod tests {
         let own = target.deviation(None);
         assert_eq!(own.order, None);
         assert_eq!(own.equivalent[0], target.equivalent.c_eq);
+    }
+
+    #[test]
+    fn an_evaluation_in_a_spare_system_is_the_same_to_the_bit() {
+        let s = Settings::default();
+        let mut other = Params::default();
+        other.road.velocity = 35.0;
+        other.weights.rho2 = 3e3;
+        let spare = || {
+            let passive = evaluate(&other, Control::Passive, ModelKind::Linear, &s).unwrap();
+            Some(passive.system)
+        };
+        let p = Params::default();
+        let mut near = p;
+        near.weights.rho2 *= 1.1;
+        let neighbour = evaluate(&near, Control::Active, ModelKind::Nonlinear, &s).unwrap();
+        let warm = WarmStart::of(&neighbour).unwrap();
+        for start in [None, Some(&warm)] {
+            for control in [Control::Active, Control::Passive] {
+                let model = ModelKind::Nonlinear;
+                let fresh = evaluate_from(&p, control, model, &s, start).unwrap();
+                let reused = evaluate_from_in(&p, control, model, &s, start, spare()).unwrap();
+                assert_eq!(reused.system, fresh.system);
+                assert_eq!(reused.covariance, fresh.covariance);
+                assert_eq!(reused.riccati, fresh.riccati);
+                assert_eq!(reused.gain, fresh.gain);
+                assert_eq!(reused.report.iterations, fresh.report.iterations);
+            }
+        }
     }
 
     #[test]

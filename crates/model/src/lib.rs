@@ -24,9 +24,9 @@ pub mod system;
 
 pub use error::ModelError;
 pub use evaluate::{
-    evaluate, evaluate_constrained, evaluate_from, metrics, moments, ConstrainedEvaluation,
-    Deviation, Evaluation, Iso, IterationReport, Metrics, Settings, Status, WarmStart, CROSS_ORDER,
-    NEAR, PREDICTION_ORDER,
+    evaluate, evaluate_constrained, evaluate_from, evaluate_from_in, metrics, moments,
+    ConstrainedEvaluation, Deviation, Evaluation, Iso, IterationReport, Metrics, Settings, Status,
+    WarmStart, CROSS_ORDER, NEAR, PREDICTION_ORDER,
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{

@@ -6,7 +6,9 @@ use std::collections::{BTreeMap, VecDeque};
 use std::ops::Range;
 
 use rayon::prelude::*;
-use ridelab_model::{evaluate_from, Deviation, Params, WarmStart, CROSS_ORDER, PREDICTION_ORDER};
+use ridelab_model::{
+    evaluate_from_in, Deviation, Params, System, WarmStart, CROSS_ORDER, PREDICTION_ORDER,
+};
 
 use crate::study::{Case, MonteCarlo, Plan, Study};
 use crate::StudyError;
@@ -306,7 +308,7 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
 /// study's `[sweep] block` points), in order: each case's evaluation starts from the same
 /// case's fixed points at the points before (extrapolated from up to eight of them,
 /// [`WarmStart::predicted`], and on a grid corrected by the rows before in the block,
-/// [`WarmStart::corrected`]) where [`evaluate_from`] admits that start, from the cold start
+/// [`WarmStart::corrected`]) where [`ridelab_model::evaluate_from`] admits that start, from the cold start
 /// at the block's first point and at a point after one that did not converge. These are the rows a run writes
 /// for the block, cases in study order.
 pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
@@ -328,6 +330,8 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
     let kept = row_len.map_or(0, |l| (CROSS_ORDER + 1) * l);
     let mut deviations: Vec<VecDeque<Option<Deviation>>> =
         vec![VecDeque::with_capacity(kept); study.cases.len()];
+    // The last evaluation's system, whose storage the next assembles its own in.
+    let mut spare: Option<System> = None;
     for i in points {
         let swept = plan.point(i);
         let params = Plan::params_at(&study.base, &study.sweep.axes, &swept);
@@ -345,7 +349,9 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
                 _ => None,
             };
             let from = corrected.as_ref().or(along.as_ref());
-            let (row, next) = evaluate_case(study, i, &swept, &params, case, from);
+            let (row, next, system) =
+                evaluate_case(study, i, &swept, &params, case, from, spare.take());
+            spare = system;
             if row_len.is_some() {
                 if devs.len() == kept {
                     devs.pop_front();
@@ -368,7 +374,8 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
 }
 
 /// The row of `case` at point `i` (swept values `swept`, parameters `params`) evaluated
-/// from `from`, and the start it gives the next point (`None` unless it converged).
+/// from `from` (its system assembled in `spare`, [`evaluate_from_in`]), the start it gives
+/// the next point (`None` unless it converged) and the evaluation's system.
 fn evaluate_case(
     study: &Study,
     i: usize,
@@ -376,7 +383,8 @@ fn evaluate_case(
     params: &Params,
     case: Case,
     from: Option<&WarmStart>,
-) -> (Row, Option<WarmStart>) {
+    spare: Option<System>,
+) -> (Row, Option<WarmStart>, Option<System>) {
     let mut metrics = [None; METRICS.len()];
     let mut mc = if study.monte_carlo.is_some() {
         vec![None; MC_COLUMNS.len()]
@@ -385,12 +393,14 @@ fn evaluate_case(
     };
     let mut mc_error = None;
     let mut next = None;
-    let error = match evaluate_from(
+    let mut system = None;
+    let error = match evaluate_from_in(
         &case.params(params),
         case.control,
         case.model,
         &study.settings,
         from,
+        spare,
     ) {
         Ok(e) => {
             if let Some(m) = study.monte_carlo.as_ref().filter(|m| m.covers(i, case)) {
@@ -425,13 +435,15 @@ fn evaluate_case(
             metrics[NAMED + 2] = change.is_finite().then_some(change);
             // A non-finite metric would be a defect upstream; never let it reach a table
             // (nor the next point's start).
-            if metrics.iter().flatten().any(|v| !v.is_finite()) {
+            let error = if metrics.iter().flatten().any(|v| !v.is_finite()) {
                 metrics = [None; METRICS.len()];
                 Some("non-finite result".to_string())
             } else {
                 next = WarmStart::of(&e);
                 None
-            }
+            };
+            system = Some(e.system);
+            error
         }
         // One line per row, whatever the message: checkpoints and merges read results.csv
         // line by line.
@@ -449,7 +461,7 @@ fn evaluate_case(
         mc,
         mc_error,
     };
-    (row, next)
+    (row, next, system)
 }
 
 /// The simulated [`MC_COLUMNS`] values of one row (estimates and half-widths), or the
