@@ -323,9 +323,9 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
     // prediction uses; emptied where a point does not converge.
     let mut starts: Vec<Vec<WarmStart>> = vec![Vec::new(); study.cases.len()];
     let mut rows = Vec::with_capacity(points.len() * study.cases.len());
-    // On a grid whose rows the block holds two of, per case the deviations of the points
-    // of the rows before (the oldest first; `None` at a point that did not converge), as
-    // many as the correction uses.
+    // On a grid whose rows are shorter than the block, per case the deviations of the
+    // points of the rows before (the oldest first; `None` at a point that did not
+    // converge), as many as the correction uses.
     let row_len = plan.row_len().filter(|&l| l < points.len());
     let kept = row_len.map_or(0, |l| (CROSS_ORDER + 1) * l);
     let mut deviations: Vec<VecDeque<Option<Deviation>>> =
