@@ -763,9 +763,7 @@ impl WarmStart {
             c_h: row.equivalent.c_h + across(1),
             k_h: row.equivalent.k_h + across(2),
         };
-        let b = &row.equivalent;
-        let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
-        if !(same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h)) {
+        if !same_signs(&e, &row.equivalent) {
             return None;
         }
         let mut riccati = row.riccati.clone();
@@ -775,9 +773,7 @@ impl WarmStart {
             if above[..usable].iter().all(shaped) {
                 for (d, w) in terms() {
                     let y = d.riccati.as_ref().expect("every one is shaped, just above");
-                    for (a, b) in x.as_mut_slice().iter_mut().zip(y.as_slice()) {
-                        *a += w * b;
-                    }
+                    add_scaled(x, *w, y);
                 }
             }
         }
@@ -826,9 +822,7 @@ impl WarmStart {
                 c_h: extrapolate(|e| e.c_h),
                 k_h: extrapolate(|e| e.k_h),
             };
-            let b = &last.equivalent;
-            let same_sign = |x: f64, y: f64| x == y || x * y > 0.0;
-            if !(same_sign(e.c_eq, b.c_eq) && same_sign(e.c_h, b.c_h) && same_sign(e.k_h, b.k_h)) {
+            if !same_signs(&e, &last.equivalent) {
                 continue;
             }
             // The newest term first, then the older ones in order.
@@ -843,10 +837,7 @@ impl WarmStart {
                     let mut sum = newest * weights[k];
                     for (s, w) in tail.iter().zip(weights).take(k) {
                         if let Some(y) = &s.riccati {
-                            // On the storage (the same shape): a loop that vectorizes.
-                            for (a, b) in sum.as_mut_slice().iter_mut().zip(y.as_slice()) {
-                                *a += w * b;
-                            }
+                            add_scaled(&mut sum, *w, y);
                         }
                     }
                     Some(sum)
@@ -906,6 +897,20 @@ impl WarmStart {
 fn continues(p: &Params, regime: Regime) -> bool {
     matches!(regime, Regime::Linear | Regime::Decoupled)
         || p.hysteresis.eta.abs() <= p.hysteresis.gamma
+}
+
+/// Whether every coefficient of `e` has the sign of `b`'s (or equals it): an
+/// extrapolation that changes a sign is not used.
+fn same_signs(e: &Equivalent, b: &Equivalent) -> bool {
+    let same = |x: f64, y: f64| x == y || x * y > 0.0;
+    same(e.c_eq, b.c_eq) && same(e.c_h, b.c_h) && same(e.k_h, b.k_h)
+}
+
+/// `x += w y` for matrices of the same shape, on their storage: a loop that vectorizes.
+fn add_scaled(x: &mut DMatrix<f64>, w: f64, y: &DMatrix<f64>) {
+    for (a, b) in x.as_mut_slice().iter_mut().zip(y.as_slice()) {
+        *a += w * b;
+    }
 }
 
 /// The largest degree of the polynomial across rows of [`WarmStart::corrected`] (it uses
