@@ -560,6 +560,22 @@ pub fn evaluate(
 /// the accuracy that the tolerance on the change then gives.
 pub const NEAR: f64 = 0.25;
 
+/// How far apart the designs of a start *predicted* from four fixed points or more
+/// ([`WarmStart::predicted`] of order 3 or more) may be: each from the next, and the
+/// newest from the point it starts. A polynomial through evenly spaced fixed points errs
+/// by about the step to the power of its order plus one, so at steps of up to 0.4 such a
+/// start is within about 0.4^4 = 0.026 (in the measure of [`NEAR`]), far closer than a
+/// neighbour's fixed point within [`NEAR`]. It admits the rows of a grid whose axis before
+/// the last is coarser than 0.25 (the throughput study's rho3, 25 values over four
+/// decades: steps of 0.319), so that a row's first point is predicted from the first
+/// points of the rows before it instead of starting cold. On sweeps of each of 13
+/// parameters in steps of 0.4 (three cases, along and across the rows) the results stayed
+/// as close to a 1e-13 reference as the cold starts'. From two or three fixed points
+/// (orders 1 and 2) at such steps the starts gained nothing (a row's first point took the
+/// cold start's 5 passes from three; at one point of the hysteresis study's n = 1, 2, 3,
+/// 7 passes from two against 5 cold), so those keep [`NEAR`].
+pub const NEAR_PREDICTED: f64 = 0.4;
+
 /// The largest order of the polynomial extrapolation of [`WarmStart::predicted`]. On a
 /// 4000-point cut of the throughput study (4 speeds, rho2 in 40 steps over four decades),
 /// orders 3, 5, 7, 9 and 11 took 3.42, 3.02, 2.82, 2.78 and 2.82 passes per point (750, 689,
@@ -581,7 +597,8 @@ const EXTRAPOLATION: [[f64; PREDICTION_ORDER + 1]; PREDICTION_ORDER] = [
 ];
 
 /// The largest order `k <= history.len() - 1` at which the last `k + 1` designs of
-/// `history` and `next` are evenly spaced: each fits the one after it and differs from it,
+/// `history` and `next` are evenly spaced: each fits the one after it but for nearness,
+/// is within [`NEAR_PREDICTED`] of it and differs from it,
 /// and every parameter the iteration depends on is constant over them or in arithmetic or
 /// in geometric progression (to 1e-9 relative: the rounding of a study plan's values).
 fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
@@ -598,7 +615,8 @@ fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
     values[n] = crate::params::values(&design(next, last.control));
     let values = &values[..=n];
     // The pairs of consecutive designs from the newest back while each fits the one after
-    // it (as `evaluate_from` takes a start) and differs from it.
+    // it (as `evaluate_from` takes a start, within `NEAR_PREDICTED`: a start of order 1
+    // must be within `NEAR` too, which `fits` asks) and differs from it.
     let pair = |j: usize| {
         let a = &history[j];
         let fits = match history.get(j + 1) {
@@ -611,7 +629,8 @@ fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
                 a.fits_but_nearness(&base, a.control, a.model, Regime::of(&base))
             }
         };
-        fits && near_values(&values[j], &values[j + 1]) && values[j] != values[j + 1]
+        fits && near_values(&values[j], &values[j + 1], NEAR_PREDICTED)
+            && values[j] != values[j + 1]
     };
     let mut order = (0..n)
         .rev()
@@ -864,11 +883,20 @@ impl WarmStart {
 
     /// Whether this start may start the point `p` (the parameters the iteration uses) of
     /// `control`, `model` and `regime`: the same control, model, regime and comfort
-    /// measure, the designs within [`NEAR`], and both Bouc-Wen elements dissipative.
+    /// measure, the designs within [`NEAR`] ([`NEAR_PREDICTED`] for a start predicted at
+    /// order 3 or more), and both Bouc-Wen elements dissipative.
     fn fits(&self, p: &Params, control: Control, model: ModelKind, regime: Regime) -> bool {
         // The same control, so `values` are those of the design `near` compares.
         self.fits_but_nearness(p, control, model, regime)
-            && near_values(&self.values, &crate::params::values(&design(p, control)))
+            && near_values(
+                &self.values,
+                &crate::params::values(&design(p, control)),
+                if self.predicted && self.order >= 3 {
+                    NEAR_PREDICTED
+                } else {
+                    NEAR
+                },
+            )
     }
 
     /// [`Self::fits`] but for the nearness of the designs.
@@ -971,12 +999,12 @@ fn differ_in_one(a: &[f64; PARAMETERS.len()], b: &[f64; PARAMETERS.len()]) -> bo
 }
 
 /// Whether two designs' parameter values (of the parameters the iteration depends on: a
-/// passive design's does not depend on the weights, [`design`]) differ by at most [`NEAR`]
-/// in every one.
-fn near_values(a: &[f64; PARAMETERS.len()], b: &[f64; PARAMETERS.len()]) -> bool {
+/// passive design's does not depend on the weights, [`design`]) differ by at most `limit`
+/// (relative) in every one.
+fn near_values(a: &[f64; PARAMETERS.len()], b: &[f64; PARAMETERS.len()], limit: f64) -> bool {
     a.iter()
         .zip(b)
-        .all(|(&x, &y)| x == y || (x - y).abs() <= NEAR * x.abs().max(y.abs()))
+        .all(|(&x, &y)| x == y || (x - y).abs() <= limit * x.abs().max(y.abs()))
 }
 
 /// The parameters the iteration of `control` depends on: `p`, with the default weights for
@@ -992,7 +1020,8 @@ fn design(p: &Params, control: Control) -> Params {
 /// [`evaluate`] from `start` (see [`WarmStart`]), to the same tolerance and with a deciding
 /// exact pass, so that the result agrees with [`evaluate`]'s to that tolerance. A start
 /// that does not fit (another control, model, regime or comfort measure, a design farther
-/// than [`NEAR`], a Bouc-Wen element that is not dissipative) is ignored, and a point
+/// than [`NEAR`] or, predicted at order 3 or more, than [`NEAR_PREDICTED`], a Bouc-Wen element that is not
+/// dissipative) is ignored, and a point
 /// whose warm-started iteration does not converge is evaluated again from the cold start:
 /// the result is then [`evaluate`]'s.
 ///

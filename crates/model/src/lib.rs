@@ -26,7 +26,7 @@ pub use error::ModelError;
 pub use evaluate::{
     evaluate, evaluate_constrained, evaluate_from, evaluate_from_in, metrics, moments,
     ConstrainedEvaluation, Deviation, Evaluation, Iso, IterationReport, Metrics, Settings, Status,
-    WarmStart, CROSS_ORDER, NEAR, PREDICTION_ORDER,
+    WarmStart, CROSS_ORDER, NEAR, NEAR_PREDICTED, PREDICTION_ORDER,
 };
 pub use linearization::{Equivalent, Moments};
 pub use params::{

@@ -3,6 +3,7 @@
 
 use ridelab_model::{
     evaluate, evaluate_from, Control, ModelKind, Params, Settings, Status, WarmStart, NEAR,
+    NEAR_PREDICTED,
 };
 
 #[test]
@@ -301,6 +302,46 @@ fn a_warm_start_from_a_near_design_agrees_with_the_cold_start_and_others_are_ign
         let warm = evaluate_from(&point, control, nonlinear, &s, Some(&start)).unwrap();
         let cold = evaluate(&point, control, nonlinear, &s).unwrap();
         assert_eq!(bits(&warm), bits(&cold));
+    }
+}
+
+/// The first points of the throughput study's rows of rho2 (rho3 over four decades in 25
+/// geometric steps, 32% apart: farther than `NEAR`): a start extrapolated from four of
+/// them or more (within `NEAR_PREDICTED`) is taken and reaches the cold start's fixed
+/// point in fewer passes; one from fewer of them is ignored.
+#[test]
+fn a_start_predicted_from_four_designs_a_coarse_step_apart_is_taken_and_agrees() {
+    let s = Settings::default();
+    let (active, nonlinear) = (Control::Active, ModelKind::Nonlinear);
+    let at = |k: i32| {
+        let mut p = Params::default();
+        p.road.velocity = 20.0;
+        p.weights.rho2 = 10.0;
+        p.weights.rho3 = 1e2 * 1e4f64.powf(f64::from(k) / 24.0);
+        p
+    };
+    let step = 1.0 - at(0).weights.rho3 / at(1).weights.rho3;
+    assert!(NEAR < step && step <= NEAR_PREDICTED, "{step}");
+    let fixed = |k: i32| WarmStart::of(&evaluate(&at(k), active, nonlinear, &s).unwrap()).unwrap();
+    let history: Vec<WarmStart> = (9..14).map(fixed).collect();
+    let next = at(14);
+    let cold = evaluate(&next, active, nonlinear, &s).unwrap();
+    for k in [4, 5] {
+        let start = WarmStart::predicted(&history[5 - k..], &next).unwrap();
+        let warm = evaluate_from(&next, active, nonlinear, &s, Some(&start)).unwrap();
+        assert!(warm.report.converged());
+        agree(&warm, &cold, 3e-10, &format!("from {k} designs, "));
+        assert!(
+            warm.report.iterations < cold.report.iterations,
+            "from {k} designs: {} passes, cold {}",
+            warm.report.iterations,
+            cold.report.iterations
+        );
+    }
+    for k in [1, 2, 3] {
+        let start = WarmStart::predicted(&history[5 - k..], &next).unwrap();
+        let warm = evaluate_from(&next, active, nonlinear, &s, Some(&start)).unwrap();
+        assert_eq!(bits(&warm), bits(&cold), "from {k} designs");
     }
 }
 

@@ -330,16 +330,22 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
     let kept = row_len.map_or(0, |l| (CROSS_ORDER + 1) * l);
     let mut deviations: Vec<VecDeque<Option<Deviation>>> =
         vec![VecDeque::with_capacity(kept); study.cases.len()];
+    // Per case, the fixed points of the first points of the rows before (the oldest
+    // first), which predict the first point of a row: the point before it ends the row
+    // before, the far end of the last axis.
+    let mut firsts: Vec<Vec<WarmStart>> = vec![Vec::new(); study.cases.len()];
     // The last evaluation's system, whose storage the next assembles its own in.
     let mut spare: Option<System> = None;
     for i in points {
         let swept = plan.point(i);
         let params = Plan::params_at(&study.base, &study.sweep.axes, &swept);
-        for ((&case, history), devs) in study.cases.iter().zip(&mut starts).zip(&mut deviations) {
+        let first = row_len.is_some_and(|l| i % l == 0);
+        let cases = study.cases.iter().zip(&mut starts).zip(&mut deviations);
+        for (((&case, history), devs), firsts) in cases.zip(&mut firsts) {
             let case_params = case.params(&params);
-            let along = WarmStart::predicted(history, &case_params);
+            let along = WarmStart::predicted(if first { firsts } else { history }, &case_params);
             let corrected = match (row_len, &along) {
-                (Some(l), Some(start)) => {
+                (Some(l), Some(start)) if !first => {
                     // The points 1, 2, .. rows before, while they converged.
                     let above: Vec<&Deviation> = (1..=CROSS_ORDER + 1)
                         .map_while(|k| devs.len().checked_sub(k * l).and_then(|j| devs[j].as_ref()))
@@ -358,19 +364,28 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
                 }
                 devs.push_back(next.as_ref().map(|n| n.deviation(along.as_ref())));
             }
-            match next {
-                Some(next) => {
-                    if history.len() > PREDICTION_ORDER {
-                        history.remove(0);
-                    }
-                    history.push(next);
-                }
-                None => history.clear(),
+            if first {
+                keep(firsts, next.clone());
             }
+            keep(history, next);
             rows.push(row);
         }
     }
     rows
+}
+
+/// Appends a point's fixed point to a `history` of as many as the prediction uses (the
+/// oldest first), or empties it where the point did not converge.
+fn keep(history: &mut Vec<WarmStart>, next: Option<WarmStart>) {
+    match next {
+        Some(next) => {
+            if history.len() > PREDICTION_ORDER {
+                history.remove(0);
+            }
+            history.push(next);
+        }
+        None => history.clear(),
+    }
 }
 
 /// The row of `case` at point `i` (swept values `swept`, parameters `params`) evaluated

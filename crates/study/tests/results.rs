@@ -219,6 +219,9 @@ fn blocks_agree_with_cold_starts_at_every_point_of_the_shipped_studies() {
         let plan = study.plan();
         let blocks: Vec<usize> =
             (0..plan.blocks().min(limit.div_ceil(plan.block_size()))).collect();
+        // Of the throughput block's rows from the fifth on (rho3 32% apart, predicted from
+        // four rows or more), how many first points took fewer passes than cold.
+        let firsts = std::sync::atomic::AtomicUsize::new(0);
         let (warm, cold, seen) = blocks
             .par_iter()
             .map(|&b| {
@@ -238,7 +241,12 @@ fn blocks_agree_with_cold_starts_at_every_point_of_the_shipped_studies() {
                     assert!(worst <= 1e-9, "{what}: {worst:e}");
                     let tail = worst_difference(&row, &c, Some("lift_off_probability"));
                     assert!(tail <= 1e-6, "{what}: lift_off_probability {tail:e}");
-                    warm += row.metrics[16].unwrap() as usize;
+                    let passes = row.metrics[16].unwrap() as usize;
+                    if name == "throughput" && row.point % 40 == 0 && row.point >= 4 * 40 {
+                        let faster = usize::from(passes < c.report.iterations);
+                        firsts.fetch_add(faster, std::sync::atomic::Ordering::Relaxed);
+                    }
+                    warm += passes;
                     cold += c.report.iterations;
                 }
                 (warm, cold, 1)
@@ -252,6 +260,8 @@ fn blocks_agree_with_cold_starts_at_every_point_of_the_shipped_studies() {
                 5 * warm < 4 * cold + cold / 10,
                 "{warm} passes warm, {cold} cold"
             );
+            let firsts = firsts.into_inner();
+            assert_eq!(firsts, 21, "{firsts} of 21 rows' first points");
         }
         chained += usize::from(warm < cold);
     }
