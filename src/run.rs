@@ -2,14 +2,15 @@
 //! the Pareto tables, figures, the HTML report and the manifest out; checkpoints for
 //! `--resume`; shards for `--shard` and their merge.
 //!
-//! Rows stream: each chunk of evaluated blocks of points is appended to the checkpoint
+//! Rows stream: each evaluated block of points is appended to the checkpoint
 //! (`results.csv.partial`, every line behind its checksum) and taken into the figures'
 //! [`Collector`], which keeps only what it draws, and in a run that resumed nothing
-//! written to results.csv as it comes (blocks finish in point order); after a resume
-//! results.csv is assembled from the checkpoint in point order instead. Each chunk is
-//! taken in while the next one is evaluated. A merge streams its shards the same way.
-//! Memory is bounded by two chunks, the figures and the Pareto fronts (every non-dominated
-//! row is kept for its table), not by the number of points.
+//! written to results.csv as it comes (blocks are taken in point order,
+//! [`map_in_order`]); after a resume results.csv is assembled from the checkpoint in point
+//! order instead. Blocks are taken in on the calling thread while the worker threads
+//! evaluate the blocks after them. A merge streams its shards the same way. Memory is bounded by
+//! [`WINDOW_PER_THREAD`] blocks a thread, the figures and the Pareto fronts (every
+//! non-dominated row is kept for its table), not by the number of points.
 
 use std::fs;
 use std::io::{BufRead, BufReader, IsTerminal, Read, Seek, SeekFrom, Write};
@@ -22,8 +23,8 @@ use clap::Args;
 use rayon::prelude::*;
 use ridelab_report::{render_html, render_png};
 use ridelab_study::{
-    checkpoint, evaluate_block, figure_data_csv, parse, write_rows, write_table, AxisValues,
-    Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
+    checkpoint, evaluate_block, figure_data_csv, map_in_order, parse, write_rows, write_table,
+    AxisValues, Collected, Collector, Manifest, Plan, Row, Shard, ShardSetError, Study, VERSION,
 };
 use sha2::{Digest, Sha256};
 
@@ -311,34 +312,37 @@ impl CheckpointWriter {
     }
 }
 
-/// A chunk of evaluated blocks: each block's rows, their results.csv lines and the same
-/// lines behind their checksums (the checkpoint's), and the number of its points (each
-/// point has a row per case).
+/// An evaluated block: its rows, their results.csv lines and the same lines behind their
+/// checksums (the checkpoint's), and the number of its points (each point has a row per
+/// case).
 struct Evaluated {
-    blocks: Vec<(Vec<Row>, Vec<u8>, Vec<u8>)>,
+    rows: Vec<Row>,
+    plain: Vec<u8>,
+    lines: Vec<u8>,
     points: usize,
 }
 
-/// Evaluates `blocks` of `plan` in parallel, formatting and protecting their lines there.
-fn evaluate_chunk(study: &Study, plan: &Plan, blocks: &[usize]) -> Evaluated {
+/// Evaluates block `b` of `plan`, formatting and protecting its lines.
+fn evaluate_one(study: &Study, plan: &Plan, b: usize) -> Evaluated {
+    let rows = evaluate_block(study, plan, b);
+    let plain = write_rows(&rows);
+    let mut lines = Vec::with_capacity(plain.len() + 16 * rows.len());
+    checkpoint::protect(&plain, &mut lines);
     Evaluated {
-        blocks: blocks
-            .par_iter()
-            .map(|&b| {
-                let rows = evaluate_block(study, plan, b);
-                let plain = write_rows(&rows);
-                let mut lines = Vec::with_capacity(plain.len() + 16 * rows.len());
-                checkpoint::protect(&plain, &mut lines);
-                (rows, plain, lines)
-            })
-            .collect(),
-        points: blocks.iter().map(|&b| plan.block(b).len()).sum(),
+        rows,
+        plain,
+        lines,
+        points: plan.block(b).len(),
     }
 }
 
-/// Takes a chunk in: its rows into the collector, its protected lines onto the
-/// checkpoint (flushed, so that a resume finds them) and, when results.csv is written as
-/// the rows come, its lines into the table; returns the bytes appended to the checkpoint.
+/// The blocks per thread that may wait, evaluated, to be taken in: the memory of a run is
+/// bounded by this many blocks a thread.
+const WINDOW_PER_THREAD: usize = 4;
+
+/// Takes a block in: its rows into the collector, its protected lines onto the checkpoint
+/// (flushed, so that a resume finds them) and, when results.csv is written as the rows
+/// come, its lines into the table; returns the bytes appended to the checkpoint.
 fn take_in(
     evaluated: &Evaluated,
     collector: &mut Collector,
@@ -346,23 +350,17 @@ fn take_in(
     ck_path: &Path,
     table: Option<&mut Table>,
 ) -> Result<usize> {
-    let mut bytes = Vec::with_capacity(evaluated.blocks.iter().map(|b| b.2.len()).sum());
-    for (rows, _, lines) in &evaluated.blocks {
-        bytes.extend_from_slice(lines);
-        for r in rows {
-            collector.push(r);
-        }
+    for r in &evaluated.rows {
+        collector.push(r);
     }
     appender
-        .write_all(&bytes)
+        .write_all(&evaluated.lines)
         .and_then(|()| appender.flush())
         .with_context(|| format!("cannot write {}", ck_path.display()))?;
     if let Some(table) = table {
-        for (_, plain, _) in &evaluated.blocks {
-            table.write_all(plain)?;
-        }
+        table.write_all(&evaluated.plain)?;
     }
-    Ok(bytes.len())
+    Ok(evaluated.lines.len())
 }
 
 /// results.csv written in point order as the rows come, hashed on the way.
@@ -502,37 +500,28 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     if !todo.is_empty() {
         ck.runs.push(ck.offset);
     }
-    // While one chunk is evaluated, the chunk before it is taken in (the collector, the
-    // checkpoint, the table): the serial work overlaps the parallel one.
-    let chunk = (todo.len() / 50).clamp(8, 100);
-    let mut taken: Option<Evaluated> = None;
-    let mut chunks = todo.chunks(chunk);
-    loop {
-        let next = chunks.next();
-        if next.is_none() && taken.is_none() {
-            break;
-        }
-        let (evaluated, took) = rayon::join(
-            || next.map(|blocks| evaluate_chunk(study, &plan, blocks)),
-            || -> Result<()> {
-                let Some(evaluated) = taken.take() else {
-                    return Ok(());
-                };
-                let appended = take_in(
-                    &evaluated,
-                    &mut collector,
-                    &mut appender,
-                    &ck_path,
-                    table.as_mut(),
-                )?;
-                ck.offset += appended as u64;
-                progress.advance(evaluated.points);
-                Ok(())
-            },
-        );
-        took?;
-        taken = evaluated;
-    }
+    // The blocks are evaluated on the threads and taken in (the collector, the checkpoint,
+    // the table) on this one, in order, each as soon as it and the blocks before it are
+    // done: the serial work overlaps the parallel one, and no thread waits for another.
+    let threads = rayon::current_num_threads();
+    map_in_order(
+        &todo,
+        threads,
+        WINDOW_PER_THREAD * threads,
+        |&b| evaluate_one(study, &plan, b),
+        |evaluated| -> Result<()> {
+            let appended = take_in(
+                &evaluated,
+                &mut collector,
+                &mut appender,
+                &ck_path,
+                table.as_mut(),
+            )?;
+            ck.offset += appended as u64;
+            progress.advance(evaluated.points);
+            Ok(())
+        },
+    )?;
     progress.finish();
     drop(appender);
 

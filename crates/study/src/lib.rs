@@ -13,6 +13,7 @@ mod collect;
 mod drawn_csv;
 mod error;
 mod manifest;
+mod ordered;
 pub mod pareto;
 mod results;
 mod spec;
@@ -25,6 +26,7 @@ pub use collect::{
 pub use drawn_csv::figure_data_csv;
 pub use error::{Location, StudyError};
 pub use manifest::{Manifest, ShardTag, VERSION};
+pub use ordered::map_in_order;
 pub use results::{
     column_header, column_label, describe_value, display_label, display_scale, evaluate_block,
     evaluate_point, evaluate_points, format_number, header, is_metric, read_rows, record,
