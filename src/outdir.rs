@@ -24,6 +24,17 @@ pub struct AtomicFile {
     tmp: PathBuf,
     target: PathBuf,
     file: Option<BufWriter<fs::File>>,
+    behind: Option<SyncBehind>,
+}
+
+/// The disk writes of a large file started while it is written ([`AtomicFile::sync_behind`]).
+struct SyncBehind {
+    /// The bytes written between two syncs.
+    every: u64,
+    /// The bytes written since the last sync began.
+    written: u64,
+    /// The sync under way, on a thread of its own.
+    pending: Option<std::thread::JoinHandle<std::io::Result<()>>>,
 }
 
 impl AtomicFile {
@@ -35,30 +46,87 @@ impl AtomicFile {
             tmp,
             target: dir.join(name),
             file: Some(BufWriter::with_capacity(1 << 20, file)),
+            behind: None,
         })
     }
 
-    pub fn writer(&mut self) -> &mut BufWriter<fs::File> {
-        self.file.as_mut().expect("an uncommitted file is open")
+    /// Syncs the file to disk on a thread of its own after every `every` bytes written
+    /// (while no earlier sync is under way), so that [`AtomicFile::commit`] waits only for
+    /// the last of them: for a file written over a long run (results.csv, 42 MB in the
+    /// throughput study, whose sync at the end took 0.11 s).
+    pub fn sync_behind(mut self, every: u64) -> Self {
+        self.behind = Some(SyncBehind {
+            every,
+            written: 0,
+            pending: None,
+        });
+        self
     }
 
     pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
-        let target = self.target.display().to_string();
-        self.writer()
-            .write_all(bytes)
-            .with_context(|| format!("cannot write {target}"))
+        Write::write_all(self, bytes)
+            .with_context(|| format!("cannot write {}", self.target.display()))
+    }
+
+    /// Begins a sync ([`AtomicFile::sync_behind`]) once `every` bytes were written since
+    /// the last one began, if that one is over; `n` bytes were just written.
+    fn sync_behind_after(&mut self, n: usize) -> std::io::Result<()> {
+        let (Some(behind), Some(file)) = (&mut self.behind, &self.file) else {
+            return Ok(());
+        };
+        behind.written += n as u64;
+        let idle = behind.pending.as_ref().is_none_or(|p| p.is_finished());
+        if behind.written >= behind.every && idle {
+            if let Some(done) = behind.pending.take() {
+                join_sync(done)?;
+            }
+            let clone = file.get_ref().try_clone()?;
+            behind.pending = Some(std::thread::spawn(move || clone.sync_data()));
+            behind.written = 0;
+        }
+        Ok(())
     }
 
     /// Flushes, syncs and renames the file into place.
     pub fn commit(mut self) -> Result<()> {
         let file = self.file.take().expect("committed once");
+        let pending = self.behind.take().and_then(|b| b.pending);
         let result = (|| -> std::io::Result<()> {
+            if let Some(p) = pending {
+                join_sync(p)?;
+            }
             let file = file.into_inner().map_err(|e| e.into_error())?;
             file.sync_all()?;
             fs::rename(&self.tmp, &self.target)
         })();
         result.with_context(|| format!("cannot write {}", self.target.display()))
     }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self
+            .file
+            .as_mut()
+            .expect("an uncommitted file is open")
+            .write(buf)?;
+        self.sync_behind_after(n)?;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file
+            .as_mut()
+            .expect("an uncommitted file is open")
+            .flush()
+    }
+}
+
+/// The outcome of a sync begun by [`AtomicFile::sync_behind`].
+fn join_sync(pending: std::thread::JoinHandle<std::io::Result<()>>) -> std::io::Result<()> {
+    pending
+        .join()
+        .unwrap_or_else(|_| Err(std::io::Error::other("the sync's thread panicked")))
 }
 
 impl Drop for AtomicFile {
@@ -282,7 +350,38 @@ fn describe_shard(s: Shard) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::is_leftover;
+    use super::{is_leftover, AtomicFile};
+
+    #[test]
+    fn a_file_synced_behind_its_writes_holds_them_all_once_committed() {
+        let dir = std::env::temp_dir().join(format!("ridelab-sync-behind-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut expected = Vec::new();
+        // Syncs after every 1000 bytes: many begin (and some are skipped while one is under
+        // way) while the file is written.
+        let mut f = AtomicFile::create(&dir, "big.csv")
+            .unwrap()
+            .sync_behind(1000);
+        for i in 0..2000 {
+            let line = format!("{i},{}\n", i * i);
+            expected.extend_from_slice(line.as_bytes());
+            f.write_all(line.as_bytes()).unwrap();
+        }
+        f.commit().unwrap();
+        assert_eq!(std::fs::read(dir.join("big.csv")).unwrap(), expected);
+        // Dropped uncommitted, it leaves nothing, whatever sync is under way.
+        let mut g = AtomicFile::create(&dir, "other.csv")
+            .unwrap()
+            .sync_behind(10);
+        g.write_all(&expected).unwrap();
+        drop(g);
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        assert_eq!(names, ["big.csv"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn leftovers_are_our_temporary_names_only() {

@@ -363,6 +363,10 @@ fn take_in(
     Ok(evaluated.lines.len())
 }
 
+/// The bytes of results.csv written between two syncs to disk while a run writes it
+/// ([`AtomicFile::sync_behind`]).
+const SYNC_BEHIND: u64 = 8 << 20;
+
 /// results.csv written in point order as the rows come, hashed on the way.
 struct Table {
     file: AtomicFile,
@@ -373,7 +377,7 @@ impl Table {
     /// The file under its temporary name, with the header written.
     fn create(study: &Study, dir: &Path) -> Result<Self> {
         let mut table = Self {
-            file: AtomicFile::create(dir, "results.csv")?,
+            file: AtomicFile::create(dir, "results.csv")?.sync_behind(SYNC_BEHIND),
             hash: Sha256::new(),
         };
         table.write_all(&write_table(study, &[]))?;
@@ -662,10 +666,10 @@ fn assemble(loaded: &Loaded, dir: &Path, ck: &CheckpointWriter) -> Result<String
             f.take(to - from),
         )));
     }
-    let mut out = AtomicFile::create(dir, "results.csv")?;
+    let mut out = AtomicFile::create(dir, "results.csv")?.sync_behind(SYNC_BEHIND);
     let header = write_table(&loaded.study, &[]);
     let mut hashing = Hashing {
-        inner: out.writer(),
+        inner: &mut out,
         hash: Sha256::new(),
     };
     hashing.write_all(&header)?;
@@ -1014,9 +1018,9 @@ pub fn merge(args: &MergeArgs) -> Result<ExitCode> {
             Ok(Box::new(open_table(study, &s.dir.join("results.csv"))?))
         })
         .collect::<Result<Vec<_>>>()?;
-    let mut out = AtomicFile::create(&args.out, "results.csv")?;
+    let mut out = AtomicFile::create(&args.out, "results.csv")?.sync_behind(SYNC_BEHIND);
     let mut hashing = Hashing {
-        inner: out.writer(),
+        inner: &mut out,
         hash: Sha256::new(),
     };
     hashing.write_all(&write_table(study, &[]))?;
