@@ -692,39 +692,46 @@ fn write_report(
         .iter()
         .map(|f| figures::figure(study, f))
         .collect();
-    let svgs = figures::svgs(&report, SVG_SIZE.0, SVG_SIZE.1)?;
-    let page_svgs = figures::page_svgs(&report, SVG_SIZE.0, SVG_SIZE.1)?;
-    let pngs: Vec<Vec<u8>> = report
-        .par_iter()
-        .map(|f| render_png(f, PNG_SIZE.0, PNG_SIZE.1))
-        .collect::<Result<_, _>>()?;
+    let (svgs, (page_svgs, pngs)) = rayon::join(
+        || figures::svgs(&report, SVG_SIZE.0, SVG_SIZE.1),
+        || {
+            rayon::join(
+                || figures::page_svgs(&report, SVG_SIZE.0, SVG_SIZE.1),
+                || {
+                    report
+                        .par_iter()
+                        .map(|f| render_png(f, PNG_SIZE.0, PNG_SIZE.1))
+                        .collect::<Result<Vec<Vec<u8>>, _>>()
+                },
+            )
+        },
+    );
+    let (svgs, page_svgs, pngs) = (svgs?, page_svgs?, pngs?);
     let prov = Provenance {
         version: VERSION,
         sha256: &loaded.sha256,
         points: plan.len(),
     };
     let html = render_html(&figures::page(study, collected, &report, &page_svgs, &prov));
-    let mut files = vec!["results.csv".to_string()];
-    for ((data, svg), png) in collected.figures.iter().zip(&svgs).zip(&pngs) {
+    // The files in the manifest's order, written (and synced) in parallel.
+    let mut outputs: Vec<(String, Vec<u8>)> = Vec::new();
+    for ((data, svg), png) in collected.figures.iter().zip(svgs).zip(pngs) {
         if let Some(front) = &data.front {
             let name = format!("pareto-{}.csv", data.spec.name);
-            outdir::write_atomic(dir, &name, &write_table(study, front))?;
-            files.push(name);
+            outputs.push((name, write_table(study, front)));
         }
         let data_name = format!("{}.data.csv", data.spec.name);
-        outdir::write_atomic(dir, &data_name, &figure_data_csv(study, data))?;
-        files.push(data_name);
-        let svg_name = format!("{}.svg", data.spec.name);
-        outdir::write_atomic(dir, &svg_name, svg.as_bytes())?;
-        let png_name = format!("{}.png", data.spec.name);
-        outdir::write_atomic(dir, &png_name, png)?;
-        files.push(svg_name);
-        files.push(png_name);
+        outputs.push((data_name, figure_data_csv(study, data)));
+        outputs.push((format!("{}.svg", data.spec.name), svg.into_bytes()));
+        outputs.push((format!("{}.png", data.spec.name), png));
     }
-    outdir::write_atomic(dir, "index.html", html.as_bytes())?;
-    outdir::write_atomic(dir, "study.toml", loaded.text.as_bytes())?;
-    files.push("index.html".into());
-    files.push("study.toml".into());
+    outputs.push(("index.html".into(), html.into_bytes()));
+    outputs.push(("study.toml".into(), loaded.text.clone().into_bytes()));
+    outputs
+        .par_iter()
+        .try_for_each(|(name, bytes)| outdir::write_atomic(dir, name, bytes))?;
+    let mut files = vec!["results.csv".to_string()];
+    files.extend(outputs.into_iter().map(|(name, _)| name));
     Ok(files)
 }
 
