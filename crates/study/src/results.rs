@@ -578,19 +578,23 @@ fn write_number(out: &mut String, x: f64) {
     // Where zmij's layout is already Rust's (most numbers): zmij writes decimals for
     // magnitudes in [1e-5, 1e16), with `.0` after an integer, and `d.ddde-N` or
     // `d.ddde+N` beyond (Rust writes no `+`).
-    let scientific = formatted.contains('e');
-    if plain && !scientific {
+    // The exponent, when there is one, is the last two to four characters, after an `e`
+    // (`e-5`, `e+16`, `e-308`): looked for there alone.
+    let bytes = formatted.as_bytes();
+    let marker = (bytes.len().saturating_sub(5)..bytes.len().saturating_sub(2))
+        .rev()
+        .find(|&i| bytes[i] == b'e');
+    if plain && marker.is_none() {
         out.push_str(formatted.strip_suffix(".0").unwrap_or(formatted));
         return;
     }
-    if !plain && scientific {
-        match formatted.split_once("e+") {
-            Some((mantissa, exponent)) => {
-                out.push_str(mantissa);
-                out.push('e');
-                out.push_str(exponent);
+    if let (false, Some(e)) = (plain, marker) {
+        match bytes[e + 1] {
+            b'+' => {
+                out.push_str(&formatted[..=e]);
+                out.push_str(&formatted[e + 2..]);
             }
-            None => out.push_str(formatted),
+            _ => out.push_str(formatted),
         }
         return;
     }
