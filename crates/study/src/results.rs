@@ -336,8 +336,9 @@ fn evaluate_run(study: &Study, plan: &Plan, points: Range<usize>) -> Vec<Row> {
     let mut firsts: Vec<Vec<WarmStart>> = vec![Vec::new(); study.cases.len()];
     // The last evaluation's system, whose storage the next assembles its own in.
     let mut spare: Option<System> = None;
+    let mut swept = Vec::new();
     for i in points {
-        let swept = plan.point(i);
+        plan.point_into(i, &mut swept);
         let params = Plan::params_at(&study.base, &study.sweep.axes, &swept);
         let first = row_len.is_some_and(|l| i % l == 0);
         let cases = study.cases.iter().zip(&mut starts).zip(&mut deviations);

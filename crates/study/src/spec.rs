@@ -496,15 +496,35 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
         ));
     }
     let plan = sweep.plan(seed);
-    // Cross-parameter conditions (the control weight of active control) depend on the
-    // combination of values, so every planned point is checked: in parallel, and the first
-    // failure in point order is reported.
-    for case in cases.iter().filter(|c| c.control == Control::Active) {
-        let failed = (0..plan.len()).into_par_iter().find_map_first(|i| {
-            let p = case.params(&plan.params(&base, &sweep.axes, i));
-            p.validate(case.control).err().map(|e| (i, e))
-        });
-        if let Some((i, e)) = failed {
+    // Cross-parameter conditions (the control weight of active control) and the scales
+    // the solvers resolve (ridelab_model::check_scales) depend on the combination of
+    // values (a point out of the scales would only fail when run), so every planned point
+    // is checked: in parallel, and the first failure in point order is reported.
+    let failed = (0..plan.len())
+        .into_par_iter()
+        .map_init(Vec::new, |swept, i| {
+            plan.point_into(i, swept);
+            let p = crate::Plan::params_at(&base, &sweep.axes, swept);
+            let invalid = cases
+                .iter()
+                .filter(|c| c.control == Control::Active)
+                .find_map(|case| {
+                    case.params(&p)
+                        .validate(case.control)
+                        .err()
+                        .map(|e| (i, case, Err(e)))
+                });
+            invalid.or_else(|| {
+                cases.iter().find_map(|case| {
+                    ridelab_model::check_scales(&p, case.control, case.model)
+                        .err()
+                        .map(|e| (i, case, Ok(e)))
+                })
+            })
+        })
+        .find_map_first(|failure| failure);
+    match failed {
+        Some((i, case, Err(e))) => {
             // Point at what sets the offending weight: its axis, its base value, or the
             // cases.
             let offset = ["weights.rho4", "weights.rho1", "vehicle.sprung_mass"]
@@ -517,30 +537,21 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
                 format!("point {i} is invalid for the {} case: {e}", case.name()),
             ));
         }
-    }
-    // The scales the solvers resolve (ridelab_model::check_scales) also depend on the
-    // combination of values: a point out of them would only fail when run.
-    let failed = (0..plan.len()).into_par_iter().find_map_first(|i| {
-        let p = plan.params(&base, &sweep.axes, i);
-        cases.iter().find_map(|case| {
-            ridelab_model::check_scales(&p, case.control, case.model)
-                .err()
-                .map(|e| (i, case, e))
-        })
-    });
-    if let Some((i, case, e)) = failed {
-        let offset = match &e {
-            ModelError::OutOfScale { key, .. } => setter(&spec, key),
-            _ => None,
+        Some((i, case, Ok(e))) => {
+            let offset = match &e {
+                ModelError::OutOfScale { key, .. } => setter(&spec, key),
+                _ => None,
+            }
+            .unwrap_or(0);
+            return Err(src.error(
+                offset,
+                format!(
+                    "point {i} is out of the scales the solvers resolve for the {} case: {e}",
+                    case.name()
+                ),
+            ));
         }
-        .unwrap_or(0);
-        return Err(src.error(
-            offset,
-            format!(
-                "point {i} is out of the scales the solvers resolve for the {} case: {e}",
-                case.name()
-            ),
-        ));
+        None => {}
     }
 
     let mut study = Study {
