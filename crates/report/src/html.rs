@@ -16,6 +16,7 @@
 //! [`Tip::link`](crate::Tip::link)); the target of a link is highlighted with `:target`,
 //! which needs no script.
 
+use base64::Engine as _;
 use std::fmt::Write as _;
 use std::sync::OnceLock;
 
@@ -121,7 +122,7 @@ fn font_faces() -> &'static str {
             format!(
                 "@font-face{{font-family:\"DejaVu Sans\";font-style:normal;font-weight:{weight};\
                  src:url(data:font/ttf;base64,{}) format(\"truetype\")}}\n",
-                base64(bytes)
+                base64::engine::general_purpose::STANDARD.encode(bytes)
             )
         };
         // The licence contains no "*/", so it cannot end the comment early.
@@ -132,28 +133,6 @@ fn font_faces() -> &'static str {
             face("bold", dejavu::sans::bold())
         )
     })
-}
-
-/// Standard base64 with padding (RFC 4648).
-fn base64(bytes: &[u8]) -> String {
-    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
-    for chunk in bytes.chunks(3) {
-        let b = [
-            chunk[0],
-            *chunk.get(1).unwrap_or(&0),
-            *chunk.get(2).unwrap_or(&0),
-        ];
-        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
-        for k in 0..4 {
-            if k <= chunk.len() {
-                out.push(ALPHABET[((n >> (18 - 6 * k)) & 63) as usize] as char);
-            } else {
-                out.push('=');
-            }
-        }
-    }
-    out
 }
 
 /// Escapes the five characters with a meaning in HTML, for text and attribute values.
