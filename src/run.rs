@@ -529,13 +529,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
     progress.finish();
     drop(appender);
 
-    // results.csv is committed (synced to disk) while the figures and the page are made.
-    let (results_sha256, report) = rayon::join(
-        || match table {
+    // results.csv is committed (synced to disk, or assembled after a resume) on a thread
+    // of its own while the figures and the page are made on rayon's.
+    let (results_sha256, report) = std::thread::scope(|scope| {
+        let results = scope.spawn(|| match table {
             Some(t) => t.commit(),
             None => assemble(&loaded, &dir, &ck),
-        },
-        || -> Result<_> {
+        });
+        let report = (|| -> Result<_> {
             let collected = collector.finish()?;
             let files = if shard.is_all() {
                 write_report(&loaded, &plan, &collected, &dir)?
@@ -544,8 +545,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
                 vec!["results.csv".to_string(), "study.toml".to_string()]
             };
             Ok((collected, files))
-        },
-    );
+        })();
+        let results = results
+            .join()
+            .unwrap_or_else(|payload| std::panic::resume_unwind(payload));
+        (results, report)
+    });
     let results_sha256 = results_sha256?;
     let (collected, files) = report?;
     finish(
@@ -713,7 +718,8 @@ fn write_report(
         points: plan.len(),
     };
     let html = render_html(&figures::page(study, collected, &report, &page_svgs, &prov));
-    // The files in the manifest's order, written (and synced) in parallel.
+    // The files in the manifest's order, written and synced in parallel, each on a thread
+    // of its own (a sync waits for the disk, not for a core).
     let mut outputs: Vec<(String, Vec<u8>)> = Vec::new();
     for ((data, svg), png) in collected.figures.iter().zip(svgs).zip(pngs) {
         if let Some(front) = &data.front {
@@ -727,9 +733,16 @@ fn write_report(
     }
     outputs.push(("index.html".into(), html.into_bytes()));
     outputs.push(("study.toml".into(), loaded.text.clone().into_bytes()));
-    outputs
-        .par_iter()
-        .try_for_each(|(name, bytes)| outdir::write_atomic(dir, name, bytes))?;
+    std::thread::scope(|scope| {
+        let writes: Vec<_> = outputs
+            .iter()
+            .map(|(name, bytes)| scope.spawn(move || outdir::write_atomic(dir, name, bytes)))
+            .collect();
+        writes.into_iter().try_for_each(|w| {
+            w.join()
+                .unwrap_or_else(|payload| std::panic::resume_unwind(payload))
+        })
+    })?;
     let mut files = vec!["results.csv".to_string()];
     files.extend(outputs.into_iter().map(|(name, _)| name));
     Ok(files)
