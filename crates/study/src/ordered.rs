@@ -53,6 +53,17 @@ impl<T> Drop for PanicGuard<'_, T> {
     }
 }
 
+/// Stops the workers when the taker is done, returns early or unwinds (a panic of `take`),
+/// so that none waits for room in the window for ever.
+struct StopOnDrop<'a, T>(&'a Shared<T>);
+
+impl<T> Drop for StopOnDrop<'_, T> {
+    fn drop(&mut self) {
+        self.0.lock().stop = true;
+        self.0.space.notify_all();
+    }
+}
+
 /// Maps every item of `items` with `map` on `threads` threads and hands the results to
 /// `take` on the calling thread in the order of `items`, each as soon as it and the ones
 /// before it are mapped. The threads take the items in order and never wait for one
@@ -126,12 +137,16 @@ where
     };
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads).map(|_| scope.spawn(worker)).collect();
+        let stop = StopOnDrop(&shared);
         let outcome = (|| {
             for _ in 0..items.len() {
                 let result = {
                     let mut s = shared.lock();
                     loop {
                         if let Some(Some(_)) = s.ready.front() {
+                            // Taken in the same lock as the front is popped: a worker
+                            // places its result at its item minus `taken`.
+                            s.taken += 1;
                             break s.ready.pop_front().flatten();
                         }
                         if s.panicked {
@@ -143,16 +158,12 @@ where
                 let Some(result) = result else {
                     return Ok(());
                 };
-                shared.lock().taken += 1;
                 shared.space.notify_all();
                 take(result)?;
             }
             Ok(())
         })();
-        if outcome.is_err() {
-            shared.lock().stop = true;
-            shared.space.notify_all();
-        }
+        drop(stop);
         for h in handles {
             if let Err(payload) = h.join() {
                 std::panic::resume_unwind(payload);
@@ -246,6 +257,26 @@ mod tests {
         assert_eq!(taken, (0..10).collect::<Vec<_>>());
         // At most the window beyond the failed item, plus the one each thread was on.
         assert!(mapped.load(Ordering::SeqCst) <= 11 + 4 + 2);
+    }
+
+    #[test]
+    fn a_panic_of_take_stops_the_threads_and_reaches_the_caller() {
+        let items: Vec<usize> = (0..1000).collect();
+        let caught = std::panic::catch_unwind(|| {
+            let _: Result<(), ()> = map_in_order(
+                &items,
+                3,
+                2,
+                |&i| i,
+                |i| {
+                    assert!(i != 5, "cannot take {i}");
+                    Ok(())
+                },
+            );
+        })
+        .unwrap_err();
+        let message = caught.downcast_ref::<String>().cloned().unwrap_or_default();
+        assert_eq!(message, "cannot take 5");
     }
 
     #[test]
