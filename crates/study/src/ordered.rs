@@ -136,8 +136,9 @@ where
         }
     };
     std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads).map(|_| scope.spawn(worker)).collect();
+        // Before the workers, so that they stop even if spawning one fails.
         let stop = StopOnDrop(&shared);
+        let handles: Vec<_> = (0..threads).map(|_| scope.spawn(worker)).collect();
         let outcome = (|| {
             for _ in 0..items.len() {
                 let result = {
