@@ -576,6 +576,9 @@ pub const NEAR: f64 = 0.25;
 /// 7 passes from two against 5 cold), so those keep [`NEAR`].
 pub const NEAR_PREDICTED: f64 = 0.4;
 
+/// The lowest order of a predicted start that [`NEAR_PREDICTED`] applies to.
+const NEAR_PREDICTED_ORDER: usize = 3;
+
 /// The largest order of the polynomial extrapolation of [`WarmStart::predicted`]. On a
 /// 4000-point cut of the throughput study (4 speeds, rho2 in 40 steps over four decades),
 /// orders 3, 5, 7, 9 and 11 took 3.42, 3.02, 2.82, 2.78 and 2.82 passes per point (750, 689,
@@ -891,7 +894,7 @@ impl WarmStart {
             && near_values(
                 &self.values,
                 &crate::params::values(&design(p, control)),
-                if self.predicted && self.order >= 3 {
+                if self.predicted && self.order >= NEAR_PREDICTED_ORDER {
                     NEAR_PREDICTED
                 } else {
                     NEAR

@@ -361,6 +361,13 @@ fn field_at(text: &str, offset: usize) -> Option<String> {
     })
 }
 
+/// Which check of a planned point failed: the active control's weights
+/// (`Params::validate`) or the scales the solvers resolve (`check_scales`).
+enum PointCheck {
+    Weights,
+    Scales,
+}
+
 fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
     let name = spec.name.get_ref().clone();
     if name.is_empty()
@@ -512,19 +519,19 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
                     case.params(&p)
                         .validate(case.control)
                         .err()
-                        .map(|e| (i, case, Err(e)))
+                        .map(|e| (i, case, PointCheck::Weights, e))
                 });
             invalid.or_else(|| {
                 cases.iter().find_map(|case| {
                     ridelab_model::check_scales(&p, case.control, case.model)
                         .err()
-                        .map(|e| (i, case, Ok(e)))
+                        .map(|e| (i, case, PointCheck::Scales, e))
                 })
             })
         })
         .find_map_first(|failure| failure);
     match failed {
-        Some((i, case, Err(e))) => {
+        Some((i, case, PointCheck::Weights, e)) => {
             // Point at what sets the offending weight: its axis, its base value, or the
             // cases.
             let offset = ["weights.rho4", "weights.rho1", "vehicle.sprung_mass"]
@@ -537,7 +544,7 @@ fn convert(src: &Source<'_>, spec: StudySpec) -> Result<Study, StudyError> {
                 format!("point {i} is invalid for the {} case: {e}", case.name()),
             ));
         }
-        Some((i, case, Ok(e))) => {
+        Some((i, case, PointCheck::Scales, e)) => {
             let offset = match &e {
                 ModelError::OutOfScale { key, .. } => setter(&spec, key),
                 _ => None,
