@@ -42,7 +42,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Evaluate only shard I of N (1 <= I <= N): the blocks of the study's block size
-    /// (`[sweep] block`, default 40 points) whose index is I-1 modulo N, so N is at most the
+    /// (`[sweep] block`; by default 40 points, or whole rows of up to 1000 points on a large
+    /// grid: `ridelab check` prints it) whose index is I-1 modulo N, so N is at most the
     /// number of blocks. Combine the shard directories with `ridelab merge`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<String>,
