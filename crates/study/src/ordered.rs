@@ -179,6 +179,12 @@ mod tests {
     use super::*;
     use std::sync::atomic::{AtomicUsize, Ordering};
 
+    /// The message of the panic `f` must end in.
+    fn panic_message(f: impl FnOnce() + std::panic::UnwindSafe) -> String {
+        let caught = std::panic::catch_unwind(f).expect_err("a panic");
+        caught.downcast_ref::<String>().cloned().unwrap_or_default()
+    }
+
     #[test]
     fn results_come_in_order_whatever_the_threads_and_the_window() {
         let items: Vec<u64> = (0..200).collect();
@@ -263,7 +269,7 @@ mod tests {
     #[test]
     fn a_panic_of_take_stops_the_threads_and_reaches_the_caller() {
         let items: Vec<usize> = (0..1000).collect();
-        let caught = std::panic::catch_unwind(|| {
+        let message = panic_message(|| {
             let _: Result<(), ()> = map_in_order(
                 &items,
                 3,
@@ -274,16 +280,14 @@ mod tests {
                     Ok(())
                 },
             );
-        })
-        .unwrap_err();
-        let message = caught.downcast_ref::<String>().cloned().unwrap_or_default();
+        });
         assert_eq!(message, "cannot take 5");
     }
 
     #[test]
     fn a_panic_of_map_reaches_the_caller_with_its_message() {
         let items: Vec<usize> = (0..50).collect();
-        let caught = std::panic::catch_unwind(|| {
+        let message = panic_message(|| {
             let _: Result<(), ()> = map_in_order(
                 &items,
                 2,
@@ -294,9 +298,7 @@ mod tests {
                 },
                 |_| Ok(()),
             );
-        })
-        .unwrap_err();
-        let message = caught.downcast_ref::<String>().cloned().unwrap_or_default();
+        });
         assert_eq!(message, "item 17 is bad");
     }
 }
