@@ -601,9 +601,9 @@ const EXTRAPOLATION: [[f64; PREDICTION_ORDER + 1]; PREDICTION_ORDER] = [
 
 /// The largest order `k <= history.len() - 1` at which the last `k + 1` designs of
 /// `history` and `next` are evenly spaced: each fits the one after it but for nearness,
-/// is within [`NEAR_PREDICTED`] of it and differs from it,
-/// and every parameter the iteration depends on is constant over them or in arithmetic or
-/// in geometric progression (to 1e-9 relative: the rounding of a study plan's values).
+/// is within [`NEAR_PREDICTED`] of it and differs from it, and every parameter the
+/// iteration depends on is constant over them or in arithmetic or in geometric progression
+/// (to 1e-9 relative: the rounding of a study plan's values).
 fn evenly_spaced_order(history: &[WarmStart], next: &Params) -> usize {
     let Some(last) = history.last() else {
         return 0;
@@ -1023,10 +1023,10 @@ fn design(p: &Params, control: Control) -> Params {
 /// [`evaluate`] from `start` (see [`WarmStart`]), to the same tolerance and with a deciding
 /// exact pass, so that the result agrees with [`evaluate`]'s to that tolerance. A start
 /// that does not fit (another control, model, regime or comfort measure, a design farther
-/// than [`NEAR`] or, predicted at order 3 or more, than [`NEAR_PREDICTED`], a Bouc-Wen element that is not
-/// dissipative) is ignored, and a point
-/// whose warm-started iteration does not converge is evaluated again from the cold start:
-/// the result is then [`evaluate`]'s.
+/// than [`NEAR`] or, predicted at order 3 or more, than [`NEAR_PREDICTED`], a Bouc-Wen
+/// element that is not dissipative) is ignored, and a point whose warm-started iteration
+/// does not converge is evaluated again from the cold start: the result is then
+/// [`evaluate`]'s.
 ///
 /// # Errors
 ///
