@@ -5,10 +5,10 @@
 //! Rows stream: each evaluated block of points is appended to the checkpoint
 //! (`results.csv.partial`, every line behind its checksum) and taken into the figures'
 //! [`Collector`], which keeps only what it draws, and in a run that resumed nothing
-//! written to results.csv as it comes (blocks are taken in point order,
-//! [`map_in_order`]); after a resume results.csv is assembled from the checkpoint in point
-//! order instead. Blocks are taken in on the calling thread while the worker threads
-//! evaluate the blocks after them. A merge streams its shards the same way. Memory is bounded by
+//! written to results.csv as it comes (blocks are taken in point order, [`map_in_order`]);
+//! after a resume results.csv is assembled from the checkpoint in point order instead.
+//! Blocks are taken in on the calling thread while the worker threads evaluate the blocks
+//! after them. A merge streams its shards the same way. Memory is bounded by
 //! [`WINDOW_PER_THREAD`] blocks a thread, the figures and the Pareto fronts (every
 //! non-dominated row is kept for its table), not by the number of points.
 
