@@ -308,9 +308,10 @@ pub fn evaluate_point(study: &Study, plan: &Plan, i: usize) -> Vec<Row> {
 /// study's `[sweep] block` points), in order: each case's evaluation starts from the same
 /// case's fixed points at the points before (extrapolated from up to eight of them,
 /// [`WarmStart::predicted`], and on a grid corrected by the rows before in the block,
-/// [`WarmStart::corrected`]) where [`ridelab_model::evaluate_from`] admits that start, from the cold start
-/// at the block's first point and at a point after one that did not converge. These are the rows a run writes
-/// for the block, cases in study order.
+/// [`WarmStart::corrected`]; a row's first point from the first points of the rows before
+/// it) where [`ridelab_model::evaluate_from`] admits that start, from the cold start at the
+/// block's first point and at a point after one that did not converge. These are the rows
+/// a run writes for the block, cases in study order.
 pub fn evaluate_block(study: &Study, plan: &Plan, b: usize) -> Vec<Row> {
     evaluate_run(study, plan, plan.block(b))
 }
